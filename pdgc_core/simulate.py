@@ -1,0 +1,141 @@
+"""Batched simulation: run a policy over many episodes and return tidy tables."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .batch import FisheryBatch, episode_seeds, rngs_from_seeds
+from .models import ModelSpec, make_model
+
+__all__ = ["Rollout", "SimulationResult", "rollout", "simulate"]
+
+PolicyFn = Callable[[np.ndarray], np.ndarray]
+EPISODE_COLUMNS = ["episode", "seed", "reward", "harvest", "penalty", "length", "survived", "study_reward"]
+
+
+@dataclass
+class Rollout:
+    """Per-episode totals, each shaped ``batch_shape + (n_episodes,)``."""
+
+    reward: np.ndarray  # honest: harvest + penalty
+    harvest: np.ndarray
+    penalty: np.ndarray
+    length: np.ndarray
+    survived: np.ndarray  # reached the step limit without a near-extinction
+    study_reward: np.ndarray  # the study's reading: total before the final step
+    trajectory: dict[str, np.ndarray] | None = None  # (steps, episodes) arrays
+
+
+def rollout(
+    model: ModelSpec,
+    policy: PolicyFn,
+    seeds: Sequence[int],
+    *,
+    batch_shape: tuple[int, ...] = (),
+    record: bool = False,
+) -> Rollout:
+    """Run ``policy`` on one episode per seed (replicated over ``batch_shape``) to the end."""
+    spec = make_model(model)
+    batch = FisheryBatch(spec, len(seeds), batch_shape=batch_shape)
+    batch.reset(rngs_from_seeds(seeds))
+    shape = batch.batch_shape + (batch.n_episodes,)
+    alive = np.ones(shape, dtype=bool)
+    extinct = np.zeros(shape, dtype=bool)
+    reward, harvest, penalty, last = (np.zeros(shape) for _ in range(4))
+    length = np.zeros(shape, dtype=np.int64)
+    frames: list[tuple[np.ndarray, ...]] = []
+    for _ in range(spec.max_steps):
+        before = batch.pop
+        action = policy(before)
+        out = batch.step(action)
+        if record:
+            mortality = np.broadcast_to(np.clip(action, 0, 1), batch.action_shape)
+            frames.append((before, mortality, out.reward - out.penalty, out.reward, alive.copy()))
+        step_harvest = out.reward - out.penalty
+        reward += np.where(alive, out.reward, 0.0)
+        harvest += np.where(alive, step_harvest, 0.0)
+        penalty += np.where(alive, out.penalty, 0.0)
+        np.copyto(last, out.reward, where=alive)
+        length += alive
+        ended = out.terminated | out.truncated
+        extinct |= alive & out.terminated
+        alive &= ~ended
+        if not alive.any():
+            break
+    survived = ~extinct & (length == spec.max_steps)
+    trajectory = _stack(frames, spec) if record else None
+    return Rollout(reward, harvest, penalty, length, survived, reward - last, trajectory)
+
+
+def _stack(frames: list[tuple[np.ndarray, ...]], spec: ModelSpec) -> dict[str, np.ndarray]:
+    pops, actions, catches, rewards, alive = (np.stack(a) for a in zip(*frames, strict=True))
+    out = {name: pops[..., i] for i, name in enumerate(spec.species)}
+    for j, name in enumerate(spec.harvested_names):
+        out[f"M_{name}"] = actions[..., j]
+    out.update(harvest=catches, reward=rewards, alive=alive)
+    return out
+
+
+@dataclass
+class SimulationResult:
+    episodes: pd.DataFrame  # episode, seed, reward, harvest, penalty, length, survived, ...
+    trajectories: pd.DataFrame | None = None  # t, episode, X, (Y, Z), M_X, (M_Y), harvest, reward
+
+
+def simulate(
+    model: str | ModelSpec,
+    policy: PolicyFn,
+    n_episodes: int = 100,
+    seed: int = 0,
+    *,
+    trajectories: bool = False,
+    seeds: Sequence[int] | None = None,
+    chunk: int = 20_000,
+) -> SimulationResult:
+    """Simulate ``n_episodes`` managed by ``policy``; episode seeds come from ``seed``.
+
+    Episodes run in chunks of ``chunk`` so that memory stays bounded for large batches.
+    """
+    spec = make_model(model)
+    seeds = list(seeds) if seeds is not None else episode_seeds(seed, n_episodes)
+    tables, trajs = [], []
+    for start in range(0, len(seeds), chunk):
+        part = seeds[start : start + chunk]
+        r = rollout(spec, policy, part, record=trajectories)
+        tables.append(episode_table(r, part, first=start))
+        if trajectories:
+            assert r.trajectory is not None
+            trajs.append(trajectory_table(r.trajectory, first=start))
+    return SimulationResult(
+        pd.concat(tables, ignore_index=True), pd.concat(trajs, ignore_index=True) if trajs else None
+    )
+
+
+def episode_table(r: Rollout, seeds: Sequence[int], first: int = 0) -> pd.DataFrame:
+    """Tidy per-episode table of a rollout without a batch shape."""
+    return pd.DataFrame(
+        {
+            "episode": np.arange(first, first + len(seeds)),
+            "seed": np.asarray(seeds, dtype=np.uint64),
+            "reward": r.reward,
+            "harvest": r.harvest,
+            "penalty": r.penalty,
+            "length": r.length,
+            "survived": r.survived,
+            "study_reward": r.study_reward,
+        }
+    )
+
+
+def trajectory_table(traj: dict[str, np.ndarray], first: int = 0) -> pd.DataFrame:
+    """Long table, one row per (step, episode) while the episode was running."""
+    alive = traj["alive"]
+    steps, n = alive.shape
+    t, ep = np.meshgrid(np.arange(steps), np.arange(first, first + n), indexing="ij")
+    cols = {"t": t[alive], "episode": ep[alive]}
+    cols.update({k: v[alive] for k, v in traj.items() if k != "alive"})
+    return pd.DataFrame(cols)

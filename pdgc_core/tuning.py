@@ -1,0 +1,134 @@
+"""Grid tuning of the classical strategies, every grid point on the same random streams."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .batch import episode_seeds
+from .models import ModelSpec, make_model
+from .policies import CEsc, CMort, Policy, Precautionary
+from .simulate import rollout
+
+__all__ = ["STRATEGIES", "TuningResult", "grid_points", "near_optimal", "tune"]
+
+STRATEGIES = ("cmort", "cesc", "precautionary")
+LABELS = {"cmort": "CMort", "cesc": "CEsc", "precautionary": "Precautionary"}
+
+
+@dataclass
+class TuningResult:
+    model: str
+    strategy: str
+    table: pd.DataFrame  # one row per grid point: parameters, mean/sd/se reward, survival, ...
+    params: list[str]
+    seconds: float
+
+    @property
+    def best_row(self) -> pd.Series:
+        return self.table.loc[self.table["mean_reward"].idxmax()]
+
+    @property
+    def best(self) -> list[float]:
+        return [float(self.best_row[p]) for p in self.params]
+
+    def policy(self, spec: str | ModelSpec | None = None) -> Policy:
+        """The tuned policy (the best grid point)."""
+        spec = make_model(spec or self.model)
+        return _policies(self.strategy, np.asarray([self.best]), spec, single=True)
+
+
+def grid_points(spec: ModelSpec, strategy: str, n: int | None = None) -> tuple[list[str], np.ndarray]:
+    """The study's grids: CMort on [0, 0.5], CEsc on [0, 1]; 101 points for one fishery,
+    51 x 51 for two. Precautionary: lower <= upper biomass on [0, 1] and maximum mortality
+    on [0, 0.5], ``n`` (default 11) points per axis, the same rule for every fishery."""
+    if strategy not in STRATEGIES:
+        raise ValueError(f"unknown strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}")
+    if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2):
+        raise ValueError(f"grid must be an integer >= 2 (points per axis), got {n!r}")
+    k = spec.n_harvested
+    names = spec.harvested_names
+    if strategy == "precautionary":
+        n = n or 11
+        b, f = np.linspace(0, 1, n), np.linspace(0, 0.5, n)
+        lo, hi, fm = (a.ravel() for a in np.meshgrid(b, b, f, indexing="ij"))
+        keep = lo <= hi
+        return ["lower", "upper", "fmax"], np.stack([lo[keep], hi[keep], fm[keep]], axis=1)
+    n = n or (101 if k == 1 else 51)
+    top = 0.5 if strategy == "cmort" else 1.0
+    axis = np.linspace(0, top, n)
+    points = np.stack([a.ravel() for a in np.meshgrid(*[axis] * k, indexing="ij")], axis=1)
+    prefix = "M" if strategy == "cmort" else "E"
+    return [f"{prefix}_{s}" for s in names], points
+
+
+def _policies(strategy: str, points: np.ndarray, spec: ModelSpec, single: bool = False) -> Policy:
+    """Policies for ``points`` (g, p) with parameters shaped (g, 1, k) to broadcast."""
+    k = spec.n_harvested
+    if strategy == "precautionary":
+        lo, hi, fm = (np.repeat(points[:, i, None], k, axis=1)[:, None, :] for i in range(3))
+        if single:
+            return Precautionary(lo[0, 0], hi[0, 0], fm[0, 0], harvested=spec.harvested)
+        return Precautionary(lo, hi, fm, harvested=spec.harvested)
+    p = points[0] if single else points[:, None, :]
+    if strategy == "cmort":
+        return CMort(p)
+    return CEsc(p, harvested=spec.harvested)
+
+
+def tune(
+    model: str | ModelSpec,
+    strategy: str,
+    *,
+    grid: int | None = None,
+    episodes: int = 100,
+    seed: int = 0,
+    n_jobs: int | None = None,
+    chunk_episodes: int = 65_536,
+    progress: Callable[[int], None] | None = None,
+) -> TuningResult:
+    """Score every grid point by the mean honest reward of ``episodes`` episodes.
+
+    All grid points see the same episode seeds. Work is split into chunks of about
+    ``chunk_episodes`` episodes (bounded memory) run on ``n_jobs`` threads (numpy releases
+    the GIL); ``progress`` is called with the number of grid points finished.
+    """
+    spec = make_model(model)
+    names, points = grid_points(spec, strategy, grid)
+    seeds = episode_seeds(seed, episodes)
+    per_chunk = max(1, chunk_episodes // episodes)
+    chunks = [points[i : i + per_chunk] for i in range(0, len(points), per_chunk)]
+    n_jobs = n_jobs or min(2, os.cpu_count() or 1)
+
+    def score(chunk: np.ndarray) -> pd.DataFrame:
+        r = rollout(spec, _policies(strategy, chunk, spec), seeds, batch_shape=(len(chunk),))
+        table = pd.DataFrame(chunk, columns=names)
+        table["mean_reward"] = r.reward.mean(axis=1)
+        table["sd_reward"] = r.reward.std(axis=1, ddof=1) if episodes > 1 else 0.0
+        table["se_reward"] = table["sd_reward"] / np.sqrt(episodes)
+        table["survival"] = r.survived.mean(axis=1)
+        table["mean_harvest"] = r.harvest.mean(axis=1)
+        table["mean_length"] = r.length.mean(axis=1)
+        if progress is not None:
+            progress(len(chunk))
+        return table
+
+    start = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=n_jobs) as pool:
+        tables = list(pool.map(score, chunks))
+    seconds = time.perf_counter() - start
+    return TuningResult(spec.key, strategy, pd.concat(tables, ignore_index=True), names, seconds)
+
+
+def near_optimal(result: TuningResult, n_se: float = 1.0) -> pd.DataFrame:
+    """The "ridge of optimality": grid points whose mean reward is within ``n_se``
+    standard errors of the best (same random streams make the comparison fair)."""
+    best = result.best_row
+    tol = n_se * best["se_reward"]
+    return result.table[result.table["mean_reward"] >= best["mean_reward"] - tol]
