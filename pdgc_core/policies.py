@@ -150,6 +150,13 @@ def _build_precautionary(args: str, spec: ModelSpec) -> Policy:
 _KINDS.update({"cmort": _build_cmort, "cesc": _build_cesc, "precautionary": _build_precautionary})
 
 
+def _load_rl() -> None:
+    try:
+        import pdgc_core.rl  # noqa: F401  (registers the ppo and gp kinds)
+    except ImportError as err:
+        raise ValueError(f"ppo/gp policies need the RL extra (pip install 'pdgc[rl]'): {err}") from None
+
+
 def parse_policy(spec_text: str, model: str | ModelSpec) -> Policy:
     """Build a policy from text: ``cmort:0.26,0.26``, ``cmort:0.26,0.26@0.8`` (80 %),
     ``cesc:0.38,0.52``, ``precautionary:LOWER,UPPER,FMAX``, and kinds registered later
@@ -157,6 +164,8 @@ def parse_policy(spec_text: str, model: str | ModelSpec) -> Policy:
     spec = make_model(model)
     kind, sep, args = str(spec_text).partition(":")
     kind = kind.strip().lower()
+    if kind in ("ppo", "gp") and kind not in _KINDS:
+        _load_rl()
     if not sep or kind not in _KINDS:
         known = ", ".join(f"{k}:..." for k in _KINDS)
         raise ValueError(f"bad policy {spec_text!r}; expected one of {known}")
