@@ -1,0 +1,117 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 1. Classical fishery management: constant mortality and constant escapement
+#
+# **The question.** Every year a manager measures the stock and decides how much of it may be
+# caught. Before asking what a learning algorithm can do, we look at the two rules that
+# fisheries science has relied on for decades, and at how they behave on the simplest model
+# of the study (Model 1, one species with a tipping point).
+#
+# Write $X_t$ for the stock (biomass) in year $t$ and $M_t \in [0, 1]$ for the share of it
+# taken by fishing, the *mortality*. The year's catch is $M_t X_t$, and what is left,
+# $(1 - M_t) X_t$, grows and reproduces until the next year.
+#
+# **Constant mortality (CMort).** Take the same share every year, whatever the stock:
+# $$ M(X) = M^*, \qquad \text{harvest} = M^* X. $$
+# This is how most quotas are set in practice: a fishing rate at or somewhat below the
+# rate that would give the maximum sustainable yield (MSY).
+#
+# **Constant escapement (CEsc).** Leave the same amount $E$ of fish in the water every year
+# (the *escapement*) and take everything above it; close the fishery when the stock is
+# below $E$:
+# $$ M(X) = \max\!\left(1 - \frac{E}{X},\ 0\right), \qquad \text{harvest} = \max(X - E,\ 0). $$
+# For a single species whose growth is concave, a theorem of resource economics says that
+# a constant-escapement rule is optimal; the catch swings from year to year, but the stock
+# left behind is always the same.
+#
+# Both rules have one number per fished species. In the study, and here, that number is
+# chosen by simulation: every value on a grid is scored by the mean reward over many
+# simulated episodes, and the best one wins (notebook 4 shows the tuning in detail).
+
+# %% tags=["parameters"]
+profile = "quick"
+seed = 0
+figures_dir = None
+runs_dir = None
+
+# %%
+
+from pdgc_core import make_model, plotting, simulate, study, tune
+from pdgc_core.profiles import get_profile
+
+prof = get_profile(profile)
+figs = study.output_dir(figures_dir)
+print(f"profile {prof.name}: {prof.description}; figures go to {figs}")
+
+# %% [markdown]
+# ## Model 1 in one line
+#
+# Model 1 is May's (1977) model of a prey stock under a fixed predator:
+# $$ X_{t+1} = X_t + r X_t\left(1 - \frac{X_t}{K}\right) - \frac{\beta H X_t^2}{c^2 + X_t^2} + \sigma X_t \xi_t, \qquad \xi_t \sim N(0, 1), $$
+# applied after the harvest, with $r = K = 1$, $\beta H = 0.25$, $c = 0.1$ and $\sigma = 0.05$.
+# The predation term makes the stock fragile: push it too low and it falls to a much lower
+# state (notebook 2). An episode lasts 200 years, or ends early with a penalty if the stock
+# drops to 0.05 or below.
+
+# %%
+spec = make_model("model1")
+cmort_tuning = tune(spec, "cmort", grid=prof.grid, episodes=prof.tune_episodes, seed=seed)
+cesc_tuning = tune(spec, "cesc", grid=prof.grid, episodes=prof.tune_episodes, seed=seed)
+policies = {"CMort": cmort_tuning.policy(), "CEsc": cesc_tuning.policy()}
+print(f"tuned CMort: M* = {cmort_tuning.best[0]:.3f}   mean reward {cmort_tuning.best_row.mean_reward:.3f}")
+print(f"tuned CEsc:  E  = {cesc_tuning.best[0]:.3f}   mean reward {cesc_tuning.best_row.mean_reward:.3f}")
+
+# %% [markdown]
+# ## The two shapes, and what they do to the stock
+#
+# We run a few 200-year episodes under each tuned rule (the same random seeds for both,
+# so they face the same weather) and draw the rules next to the episodes.
+
+# %%
+n_show = 3
+trajectories = {
+    label: simulate(spec, policy, n_show, seed, trajectories=True).trajectories
+    for label, policy in policies.items()
+}
+fig = plotting.plot_classical_policies(policies, trajectories)
+plotting.save_figure(fig, "fig_model1_cmort_cesc_policies_and_trajectories", figs)
+
+# %% [markdown]
+# **What the figure shows.** Top left: CMort is a flat line, CEsc is zero up to the
+# escapement $E$ and then rises towards one. Top right: the catch as a function of the stock;
+# under CEsc it is the whole surplus above $E$ (a line of slope one starting at $E$), under
+# CMort a fixed proportion of the stock. Bottom: under CEsc the stock left after the harvest
+# is held at $E$ and the catch follows the good and the bad years; under CMort the catch is
+# smooth. On Model 1 the tuned CMort rate comes out tiny: the tipping point punishes any
+# rate that is too high in a run of bad years, so the grid search settles on a fishery
+# that is almost closed, and it catches far less than CEsc, which fishes only in good years.
+
+# %%
+for label, policy in policies.items():
+    ep = simulate(spec, policy, prof.eval_episodes, seed).episodes
+    print(
+        f"{label:6s} mean reward {ep['reward'].mean():.3f}   survival {ep['survived'].mean():.0%}   "
+        f"mean length {ep['length'].mean():.0f} years"
+    )
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Set `sigma=0` (`make_model("model1", sigma=0)`) and tune both rules again. How close
+#    does CMort come to CEsc without noise? (The study notes that they match.)
+# 2. Evaluate CEsc at 0.8 and 1.2 times the tuned escapement. Which mistake costs more,
+#    leaving too many fish or too few?
+# 3. Under CEsc the catch varies a lot from year to year. Compute the standard deviation of
+#    the yearly catch under both rules from `trajectories`; why might a fishing industry
+#    prefer CMort even when it catches less?

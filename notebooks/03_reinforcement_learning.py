@@ -1,0 +1,147 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 3. Reinforcement learning: fishing rules learned from simulation
+#
+# **The question.** CMort and CEsc are rules with one number per fishery. Could a rule that
+# looks at the whole state of the ecosystem (all three species) do better, and can we find
+# one without solving the model's equations? Reinforcement learning (RL) searches for such a
+# rule by trial and error in a simulator: an *agent* chooses actions, the *environment*
+# (our fishery model) answers with a new state and a reward, and the agent adjusts its
+# behaviour to collect more reward.
+#
+# ## The fishery as a Markov decision process
+#
+# A Markov decision process (MDP) is given by
+# - a state space $\mathcal S$ (the populations $N_t$),
+# - an action space $\mathcal A$ (the mortalities $M_X$, and $M_Y$ in Models 3-4),
+# - a transition law $T(N_{t+1} \mid N_t, a_t, t)$ (one year of harvest and growth, with noise),
+# - a reward $r(N_t, a_t, t)$ (the biomass caught, and a penalty at a near-extinction),
+# - a distribution $d(N_0)$ of starting states, and a discount factor $\gamma \in [0, 1]$.
+#
+# A *policy* $\pi(a \mid N)$ says which action to take in each state. Following it from a
+# random start produces a path $\tau = (N_0, a_0, N_1, a_1, \ldots)$, and RL looks for the
+# policy with the largest expected discounted return
+# $$ J(\pi) = \mathbb E_{\tau \sim \pi}\Big[\sum_{t} \gamma^t\, r(N_t, a_t, t)\Big]. $$
+# The discount $\gamma < 1$ makes the agent care mostly about the next
+# $\sim 1/(1-\gamma)$ years, which steadies learning; the strategies are always *scored* by
+# the undiscounted total reward of an episode.
+
+# %% tags=["parameters"]
+profile = "quick"
+seed = 0
+figures_dir = None
+runs_dir = None
+
+# %%
+import time
+
+from IPython.display import display
+
+from pdgc_core import evaluate, plotting, study
+from pdgc_core.profiles import MODEL_KEYS, get_profile
+
+prof = get_profile(profile)
+figs = study.output_dir(figures_dir)
+
+# %% [markdown]
+# The four MDPs differ only in the state (one or three species) and the action (one or two
+# mortalities). The agent sees the populations divided by 4, so that its input lies in
+# $[0, 1]$; the reward is the catch, and an episode that reaches a near-extinction ends at
+# once with a penalty that is larger the earlier it happens.
+
+# %%
+mdp = study.mdp_table()
+plotting.save_table(mdp, "table_mdp", figs, caption="The MDP of each model.")
+display(mdp)
+
+# %% [markdown]
+# ## Deep RL and PPO
+#
+# The space of all policies is far too large to search directly (even a coarse table of
+# 1000 bins per species would have $10^9$ entries for three species). Deep RL restricts the
+# search to policies given by a small neural network $\pi_\theta$, here two hidden layers of
+# 64 units that output a Gaussian distribution over actions, and improves $\theta$ by
+# gradient ascent on $J$. The algorithm used in the study is *proximal policy optimisation*
+# (PPO): it collects a batch of experience with the current policy, then takes several
+# gradient steps on a surrogate objective whose probability ratio
+# $\rho_t = \pi_\theta(a_t \mid N_t) / \pi_{\theta_\text{old}}(a_t \mid N_t)$ is clipped,
+# $$ L(\theta) = \mathbb E_t\big[\min(\rho_t \hat A_t,\ \operatorname{clip}(\rho_t, 1-\epsilon, 1+\epsilon) \hat A_t)\big], $$
+# so that one batch cannot move the policy too far ($\hat A_t$ estimates how much better the
+# action was than usual). RL here is *model-free*: the agent never sees the equations, only
+# the simulator's answers.
+#
+# The study trained PPO with Ray RLlib; pdgc uses stable-baselines3 (its settings, and the
+# differences from the study's, are documented in `pdgc_core.rl.presets`). Under the
+# `paper` profile the agents are trained here for the study's budgets (0.4 M steps for
+# Model 1, 1.2 M for Models 2-4, during which episodes end only at a near-extinction);
+# under the other profiles the pretrained agents shipped with pdgc are loaded.
+
+# %%
+reason = study.rl_status()
+agents = {}
+if reason:
+    print(f"PPO is not available here: {reason}. The learning curves cannot be drawn.")
+else:
+    for key in MODEL_KEYS:
+        t0 = time.perf_counter()
+        try:
+            agents[key] = study.ensure_agent(key, prof, seed, runs_dir)
+        except study.RLUnavailable as err:
+            print(f"{key}: {err}")
+            continue
+        action = "trained" if prof.train else "found"
+        print(f"{key}: agent {action} in {agents[key]} ({time.perf_counter() - t0:.0f} s)")
+
+# %% [markdown]
+# ## Learning curves
+#
+# Each agent's progress file records, against the number of environment steps, the mean
+# reward of its recent training episodes (grey; these run without the 200-year limit and
+# with exploration noise) and the mean reward of deterministic 200-year evaluation episodes
+# on seeds it never trains on (purple). The dashed line is the tuned CEsc policy of
+# notebook 4 for reference.
+
+# %%
+curves = {}
+for key in agents:
+    try:
+        curves[key] = study.learning_curve(key, prof, runs_dir)
+    except study.RLUnavailable as err:
+        print(err)
+if curves:
+    tuned = study.tuned_policies(prof, seed, figs, models=list(curves))
+    references = {}
+    for key in curves:
+        policies = study.classical_policies(key, tuned[key])
+        references[key] = (
+            evaluate(key, {"CEsc": policies["CEsc"]}, prof.eval_episodes, seed).summary["mean_reward"].iloc[0]
+        )
+    fig = plotting.plot_learning_curves(curves, references)
+    plotting.save_figure(fig, "fig_ppo_learning_curves", figs)
+else:
+    print("No learning curves to draw (see above).")
+
+# %% [markdown]
+# **What the figure shows.** The evaluation reward of each agent rises over training; how
+# close it comes to (or how far it passes) the tuned CEsc line is the question of the
+# Results notebook. Training rewards (grey) are not comparable with the line: those episodes
+# are not cut at 200 years.
+#
+# ## Exercises
+#
+# 1. Train a small agent yourself: `pdgc_core.rl.train("model3", 50_000, 0, "my_run")`.
+#    How does its learning curve compare with the pretrained one?
+# 2. Change the discount factor (presets in `pdgc_core.rl.presets`) to 0.9. What horizon
+#    does the agent now plan for, and how does its evaluation reward change?
+# 3. Why do we evaluate on seeds the agent never trained on? What could go wrong otherwise?

@@ -1,0 +1,258 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 5. Results: classical rules against learned policies
+#
+# **The question.** On each of the four models, how do the tuned classical rules (CEsc,
+# CMort) compare with the PPO policy and with its smoothed version PPO+GP? And where the
+# learned policies win, what do they do differently?
+#
+# Every strategy is evaluated on the *same* episodes (common random numbers: the same start
+# jitter and the same weather for every strategy), 100 of them under the `paper` profile.
+# We report the *honest* reward of an episode, the total catch plus the near-extinction
+# penalty, and beside it the catch, the penalty, the episode length and the share of
+# episodes that reach 200 years without a near-extinction (the *survival* fraction).
+# Intervals are 95 % bootstrap intervals over episodes.
+#
+# *A note on the study's reading.* The published rewards were the running total recorded
+# before an episode's last step, which leaves out the last year's catch and the penalty of a
+# near-extinction. This flatters strategies that crash often. We show the honest reward and
+# keep the study's reading in the results table (column "Study reading") for comparison.
+#
+# **PPO+GP.** A PPO policy can be jagged, because it comes out of a noisy optimisation. The
+# study smoothed it with a Gaussian process (GP) regression: the PPO policy is sampled on
+# three grids, each varying one species over $[0, 1]$ with 51 points and the other two over 5
+# points of their "popular window" (the narrowest interval holding 70 % of the values seen
+# in PPO-managed episodes), and a GP with kernel $1.0 \cdot \text{RBF}(\ell = 10) +
+# \text{White}(0.1)$ is fitted to these samples. The GP's mean is the PPO+GP policy.
+
+# %% tags=["parameters"]
+profile = "quick"
+seed = 0
+figures_dir = None
+runs_dir = None
+
+# %%
+import numpy as np
+import pandas as pd
+
+from pdgc_core import evaluate, make_model, plotting, simulate, study
+from pdgc_core.profiles import MODEL_KEYS, get_profile
+
+prof = get_profile(profile)
+figs = study.output_dir(figures_dir)
+tuned = study.tuned_policies(prof, seed, figs)
+
+# %% [markdown]
+# ## The policies
+#
+# The classical rules come from notebook 4 (read from `tuned_policies.json`, or tuned here if
+# that file is missing or from another profile). The learned policies are the pretrained
+# agents shipped with pdgc, or, under the `paper` profile, the agents trained by notebook 3
+# (trained here if missing), with the GP fitted here.
+
+# %%
+policies, missing = {}, {}
+reason = study.rl_status()
+for key in MODEL_KEYS:
+    policies[key] = study.classical_policies(key, tuned[key])
+    if reason:
+        missing[key] = reason
+        continue
+    try:
+        learned, _ = study.rl_policies(key, prof, seed, runs_dir)
+    except study.RLUnavailable as err:
+        missing[key] = str(err)
+        continue
+    policies[key].update(learned)
+for key, why in missing.items():
+    print(f"{key}: PPO and PPO+GP are not available ({why}); only CEsc and CMort are shown.")
+print({key: list(p) for key, p in policies.items()})
+
+# %% [markdown]
+# ## Reward distributions
+#
+# One figure per model: every dot is one episode, the violin its distribution, the black
+# bar the mean.
+
+# %%
+evaluations = {}
+for key in MODEL_KEYS:
+    evaluations[key] = evaluate(key, policies[key], prof.eval_episodes, seed)
+    name = make_model(key).name
+    fig = plotting.plot_reward_distributions(
+        evaluations[key].episodes, title=f"{name}: episode reward over {prof.eval_episodes} episodes"
+    )
+    plotting.save_figure(fig, f"fig_{key}_reward_distributions", figs)
+
+table = study.results_table(evaluations)
+study.results_for_print(table)
+
+# %% [markdown]
+# **Reading the figures.** On Model 1, CEsc is the benchmark: it is close to optimal for a
+# single species, and CMort earns far less. On Model 2 the tuned rules earn about the same.
+# On Models 3 and 4, CMort beats CEsc: with two fished species that share a predator, fixing
+# the escapement of each one separately often lets the system crash. The rows of the table
+# above give the numbers for the learned policies.
+#
+# ## Model 4: episode lengths and rewards
+#
+# Why do the classical rules earn less on Model 4? Histograms of the first
+# episodes of each strategy (episode length on top, reward below).
+
+# %%
+m4 = evaluations["model4"].episodes
+fig = plotting.plot_episode_histograms(
+    m4,
+    n_first=prof.histogram_episodes,
+    title=f"Model 4: the first {prof.histogram_episodes} episodes of each strategy",
+)
+plotting.save_figure(fig, "fig_model4_episode_length_reward_histograms", figs)
+m4.groupby("policy", sort=False).agg(
+    survival=("survived", "mean"), mean_length=("length", "mean"), mean_reward=("reward", "mean")
+)
+
+# %% [markdown]
+# **What it shows.** Early ends (near-extinctions, mostly of the predator $Z$) are common
+# under the classical rules and are what pulls their rewards down: an episode cut short
+# loses both its future catch and the penalty.
+#
+# ## The CMort trade-off
+#
+# CMort can be made safer by fishing a fixed fraction below its optimum. We evaluate 80 %,
+# 90 %, 95 % and 100 % of the tuned CMort mortality of Model 4.
+
+# %%
+cmort4 = policies["model4"]["CMort"]
+tradeoff = study.cmort_tradeoff("model4", cmort4, prof.tradeoff_fractions, prof.eval_episodes, seed)
+fig = plotting.plot_cmort_tradeoff(tradeoff, title="Model 4: CMort at fractions of its optimum")
+plotting.save_figure(fig, "fig_model4_cmort_tradeoff", figs)
+plotting.save_table(
+    tradeoff[["policy", "fraction", "mean_reward", "sd_reward", "survival", "mean_length"]],
+    "table_model4_cmort_tradeoff",
+    figs,
+    caption="Model 4: CMort at fractions of its tuned mortality.",
+)
+tradeoff[["policy", "mean_reward", "sd_reward", "survival"]]
+
+# %% [markdown]
+# **What it shows.** Fishing below the optimal rate buys survival (more episodes reach 200
+# years) at the price of a lower mean catch: a single constant rate cannot be both
+# profitable and safe. A policy that reacts to the state can avoid the choice.
+#
+# ## What the PPO+GP policy does (Model 4)
+#
+# The learned policy maps three populations to two mortalities, too many dimensions to draw
+# at once. Following the study, we vary $X$ (or $Y$) over $[0, 1]$ while the other two
+# species take 5 values each within their popular window under PPO+GP management, and colour
+# each point by a third species. In grey: the tuned CEsc policy on the same states.
+
+# %%
+m4_spec = make_model("model4")
+cesc4 = policies["model4"]["CEsc"]
+
+
+if "PPO+GP" in policies["model4"]:
+    gp_values, cesc_values, windows = study.policy_projections(
+        m4_spec, policies["model4"]["PPO+GP"], cesc4, prof.gp_episodes, seed
+    )
+    print("popular windows under PPO+GP:", {s: tuple(round(v, 3) for v in w) for s, w in windows.items()})
+    fig = plotting.plot_policy_projections(gp_values, cesc_values, title="Model 4: the PPO+GP policy")
+    plotting.save_figure(fig, "fig_model4_ppo_gp_policy_projections", figs)
+else:
+    print(f"The PPO+GP policy of Model 4 is not available: {missing.get('model4')}")
+
+# %% [markdown]
+# **What it shows (when the policy is there).** Like CEsc, the learned policy does not fish a
+# species below a threshold and fishes harder the more there is. Unlike CEsc, the threshold
+# moves with the other species: the colour gradients in the $(X, M_X)$ and $(Y, M_Y)$ panels
+# show it reacting to the predator $Z$, and the cross panels ($M_Y$ against $X$, $M_X$
+# against $Y$) show that one fishery depends on the other stock, which CEsc ignores.
+#
+# ## The PPO policy itself (Model 4, App. B of the study)
+#
+# The same projections for the raw PPO policy: these are the scatter data the GP smooths.
+
+# %%
+if "PPO" in policies["model4"]:
+    ppo_values, cesc_ppo, _ = study.policy_projections(
+        m4_spec, policies["model4"]["PPO"], cesc4, prof.gp_episodes, seed
+    )
+    fig = plotting.plot_policy_projections(ppo_values, cesc_ppo, title="Model 4: the PPO policy (GP input)")
+    plotting.save_figure(fig, "fig_model4_ppo_policy_scatter", figs)
+else:
+    print(f"The PPO policy of Model 4 is not available: {missing.get('model4')}")
+
+# %% [markdown]
+# ## An episode managed by PPO+GP
+#
+# Actions above, populations below, for the first evaluation episode.
+
+# %%
+if "PPO+GP" in policies["model4"]:
+    one = simulate(m4_spec, policies["model4"]["PPO+GP"], 1, seed, trajectories=True).trajectories
+    fig = plotting.plot_managed_timeseries(one, m4_spec, title="Model 4: one episode under PPO+GP")
+    plotting.save_figure(fig, "fig_model4_ppo_gp_managed_timeseries", figs)
+else:
+    print("No PPO+GP policy for Model 4: the time series cannot be drawn.")
+
+# %% [markdown]
+# **What to look for.** When the predator $Z$ runs low, a policy that watches it can ease
+# off fishing on its prey $X$ and $Y$ and let $Z$ recover; a classical rule cannot.
+#
+# ## Model 1: does PPO recover constant escapement?
+#
+# For one species the optimal policy is expected to be (close to) CEsc. The PPO and PPO+GP
+# policies of Model 1 on a 101-point grid of $X$, with the tuned CEsc shape in grey.
+
+# %%
+if {"PPO", "PPO+GP"} <= set(policies["model1"]):
+    x = np.linspace(0.0, 1.0, 101)
+    grid1 = pd.DataFrame({"X": x})
+    for label in ("PPO", "PPO+GP"):
+        grid1[label] = np.clip(np.asarray(policies["model1"][label](x[:, None]))[:, 0], 0, 1)
+    fig = plotting.plot_model1_policies(grid1, cesc_escapement=tuned["model1"]["cesc"][0])
+    plotting.save_figure(fig, "fig_model1_ppo_and_ppo_gp_policies", figs)
+else:
+    print(f"The learned Model 1 policies are not available: {missing.get('model1')}")
+
+# %% [markdown]
+# The study's point here is the window below the escapement where no fishing happens: a
+# policy that stops fishing below some stock, and fishes harder above it, behaves like CEsc.
+#
+# ## Summary: all models and strategies
+#
+# Each cell shows the mean reward normalised by the best strategy of that model (so 1 is the
+# best) and the survival fraction; its colour encodes both at once (see the key).
+
+# %%
+fig = plotting.plot_summary(table)
+plotting.save_figure(fig, "fig_summary_models_strategies", figs)
+columns = list(study.RESULT_COLUMNS) + ["normalised_reward"]
+plotting.save_table(
+    table[columns].rename(columns=study.RESULT_COLUMNS),
+    "table_results",
+    figs,
+    caption=f"Results over {prof.eval_episodes} common episodes per strategy (honest reward, 95\\% bootstrap CI).",
+)
+study.results_for_print(table)
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Evaluate the strategies with `counting="study"` (`evaluate(..., counting="study")`).
+#    Which rankings change, and why does leaving out the final step favour CEsc?
+# 2. Repeat the comparison on a variant of Model 3 (`make_model("model3", "KFLUC")`) using
+#    the tuned and pretrained policies of Model 3. Which strategy is most robust?
+# 3. From the PPO+GP projections, estimate the escapement of $X$ when $Z$ is low and when
+#    $Z$ is high. Write down a two-parameter rule that mimics this and tune it.

@@ -1,0 +1,90 @@
+"""Run profiles: how much work the notebooks and ``pdgc reproduce`` do.
+
+* ``smoke``: seconds per notebook (CI): tiny grids, few episodes, no training.
+* ``quick``: minutes in all: the study's grids, fewer episodes, pretrained policies.
+* ``paper``: the study's settings: full grids, 100 episodes everywhere, PPO trained for
+  the study's budgets (0.4 M steps for Model 1, 1.2 M for Models 2-4).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+__all__ = ["PROFILES", "Profile", "get_profile"]
+
+MODEL_KEYS = ("model1", "model2", "model3", "model4")
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Settings shared by every notebook; ``grid=None`` means the study's full grid."""
+
+    name: str
+    description: str
+    eval_episodes: int  # evaluation episodes per strategy (same seeds for all)
+    tune_episodes: int  # episodes per grid point when tuning CMort/CEsc
+    grid: int | None  # points per axis for tuning; None: 101 (one fishery) / 51 x 51 (two)
+    train: bool  # train PPO here; False: load the pretrained policies
+    train_steps: Mapping[str, int] = field(default_factory=dict)  # per model, when training
+    rl_preset: str = "default"
+    gp_episodes: int = 100  # PPO-managed episodes that set the GP's popular windows
+    histogram_episodes: int = 50  # episodes per strategy in the Model 4 histograms
+    fixed_point_points: int = 401  # beta*H values in the Model 1 fixed-point diagram
+    trajectory_steps: int = 200  # steps shown in unharvested trajectories
+    tradeoff_fractions: tuple[float, ...] = (0.8, 0.9, 0.95, 1.0)
+
+    def grid_label(self) -> str:
+        return "study grid" if self.grid is None else f"{self.grid} points per axis"
+
+
+def _frozen(d: dict[str, int]) -> Mapping[str, int]:
+    return MappingProxyType(dict(d))
+
+
+PROFILES: dict[str, Profile] = {
+    "smoke": Profile(
+        name="smoke",
+        description="CI check: seconds per notebook, tiny grids, pretrained policies",
+        eval_episodes=8,
+        tune_episodes=8,
+        grid=6,
+        train=False,
+        gp_episodes=4,
+        histogram_episodes=8,
+        fixed_point_points=41,
+        trajectory_steps=60,
+    ),
+    "quick": Profile(
+        name="quick",
+        description="a few minutes in all: study grids, 100 evaluation episodes, pretrained policies",
+        eval_episodes=100,
+        tune_episodes=50,
+        grid=None,
+        train=False,
+        gp_episodes=50,
+    ),
+    "paper": Profile(
+        name="paper",
+        description="the study's settings: full grids, 100 episodes, PPO trained for the study's budgets",
+        eval_episodes=100,
+        tune_episodes=100,
+        grid=None,
+        train=True,
+        train_steps=_frozen(
+            {"model1": 400_000, "model2": 1_200_000, "model3": 1_200_000, "model4": 1_200_000}
+        ),
+        gp_episodes=100,
+    ),
+}
+
+
+def get_profile(name: str | Profile) -> Profile:
+    """The profile called ``name`` (``smoke``, ``quick`` or ``paper``)."""
+    if isinstance(name, Profile):
+        return name
+    key = str(name).strip().lower()
+    if key not in PROFILES:
+        raise ValueError(f"unknown profile {name!r}; choose one of {', '.join(PROFILES)}")
+    return PROFILES[key]

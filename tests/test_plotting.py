@@ -1,0 +1,108 @@
+"""Figure and table helpers: files written whole, figures that show what they claim."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import pytest
+
+from pdgc_core import CEsc, CMort, model1_fixed_points, near_optimal, plotting, tune
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+def test_save_figure_writes_png_and_pdf_and_no_temp_files(tmp_path):
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    plotting.save_figure(fig, "fig_line", tmp_path, verbose=False)
+    assert (tmp_path / "fig_line.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "fig_line.pdf").read_bytes()[:4] == b"%PDF"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig_line.pdf", "fig_line.png"]
+
+
+def test_save_figure_leaves_the_old_file_when_writing_fails(tmp_path, monkeypatch):
+    fig, _ = plt.subplots()
+    plotting.save_figure(fig, "fig_a", tmp_path, verbose=False)
+    before = (tmp_path / "fig_a.png").read_bytes()
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(fig, "savefig", broken)
+    with pytest.raises(OSError):
+        plotting.save_figure(fig, "fig_a", tmp_path, verbose=False)
+    assert (tmp_path / "fig_a.png").read_bytes() == before
+    assert not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
+
+
+def test_save_table_writes_csv_and_booktabs_latex(tmp_path):
+    table = pd.DataFrame({"Model": ["Model 1", "Model 2"], "reward": [1.23456, 19.0]})
+    plotting.save_table(table, "table_x", tmp_path, caption="A caption.", verbose=False)
+    assert pd.read_csv(tmp_path / "table_x.csv").equals(table)
+    tex = (tmp_path / "table_x.tex").read_text()
+    assert "\\toprule" in tex and "A caption." in tex and "1.235" in tex
+
+
+def test_two_dimensional_colour_key_has_distinct_corners():
+    corners = plotting._bilinear_colours(np.array([0, 1, 0, 1.0]), np.array([0, 0, 1, 1.0]))
+    assert len({tuple(np.round(c, 3)) for c in corners}) == 4
+    # values outside [0, 1] are clipped, not extrapolated
+    assert np.allclose(plotting._bilinear_colours(np.array(2.0), np.array(-1.0)), corners[1])
+
+
+def test_principal_line_follows_a_diagonal_cloud():
+    t = np.linspace(0, 1, 20)
+    xs, ys = plotting._principal_line(np.stack([t, 1 - t], axis=1))
+    slope = (ys[1] - ys[0]) / (xs[1] - xs[0])
+    assert slope == pytest.approx(-1.0)
+
+
+def test_fixed_point_diagram_draws_unstable_branch_dotted():
+    fig = plotting.plot_fixed_points(model1_fixed_points(np.linspace(0.0, 0.4, 81)))
+    styles = {line.get_linestyle() for line in fig.axes[0].lines}
+    assert {"-", ":"} <= styles
+
+
+def test_classical_policy_figure_shows_both_rules():
+    policies = {"CMort": CMort([0.1]), "CEsc": CEsc([0.5])}
+    traj = pd.DataFrame({"t": [0, 1], "episode": [0, 0], "X": [0.7, 0.6], "harvest": [0.1, 0.1]})
+    fig = plotting.plot_classical_policies(policies, {"CMort": traj, "CEsc": traj})
+    labels = {line.get_label() for line in fig.axes[0].lines}
+    assert {"CMort", "CEsc"} <= labels
+
+
+def test_tuning_heatmap_marks_best_and_ridge():
+    res = tune("model3", "cesc", grid=5, episodes=4, seed=0)
+    fig = plotting.plot_tuning_heatmap(res, near_optimal(res))
+    texts = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert any(t.startswith("best") for t in texts)
+
+
+def test_summary_figure_has_a_cell_per_model_and_strategy():
+    table = pd.DataFrame(
+        {
+            "Model": ["Model 1", "Model 1", "Model 2", "Model 2"],
+            "policy": ["CEsc", "CMort", "CEsc", "CMort"],
+            "normalised_reward": [1.0, 0.2, 0.98, 1.0],
+            "survival": [0.8, 0.9, 1.0, 1.0],
+        }
+    )
+    fig = plotting.plot_summary(table)
+    cells = [t for t in fig.axes[0].texts if t.get_text().startswith("reward")]
+    assert len(cells) == 4
+
+
+def test_reward_distribution_marks_each_mean():
+    ep = pd.DataFrame({"policy": ["A"] * 3 + ["B"] * 3, "reward": [1.0, 2, 3, 4, 5, 6]})
+    fig = plotting.plot_reward_distributions(ep)
+    means = sorted(float(t.get_text()) for t in fig.axes[0].texts)
+    assert means == [2.0, 5.0]

@@ -1,0 +1,115 @@
+"""Profiles, the notebook runner's bookkeeping and the study helpers."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pdgc_core import CEsc, make_model, study
+from pdgc_core.profiles import PROFILES, get_profile
+from pdgc_core.reproduce import EXPECTED_OUTPUTS, expected_files, notebook_paths, reproduce
+
+
+def test_profiles_grow_from_smoke_to_paper():
+    smoke, quick, paper = (get_profile(n) for n in ("smoke", "quick", "paper"))
+    assert smoke.eval_episodes < quick.eval_episodes <= paper.eval_episodes == 100
+    assert paper.grid is None and paper.tune_episodes == 100 and paper.train
+    assert not smoke.train and not quick.train
+    assert set(paper.train_steps) == {"model1", "model2", "model3", "model4"}
+
+
+def test_unknown_profile_is_a_clear_error():
+    with pytest.raises(ValueError, match=r"unknown profile 'fast'.*smoke, quick, paper"):
+        get_profile("fast")
+    assert get_profile(" Paper ") is PROFILES["paper"]
+
+
+def test_expected_outputs_are_figures_in_pairs_and_tables_in_pairs():
+    for notebook in EXPECTED_OUTPUTS:
+        files = expected_files(notebook)
+        stems = {f.rsplit(".", 1)[0]: set() for f in files}
+        for f in files:
+            stem, ext = f.rsplit(".", 1)
+            stems[stem].add(ext)
+        for stem, exts in stems.items():
+            if stem.startswith("fig_"):
+                assert exts == {"png", "pdf"}, stem
+            elif stem.startswith("table_"):
+                assert exts == {"csv", "tex"}, stem
+    with pytest.raises(ValueError, match="unknown notebook"):
+        expected_files("06_nothing")
+
+
+def test_notebook_selection_by_number_and_name():
+    assert [p.stem for p in notebook_paths(["05"])] == ["05_results"]
+    assert [p.stem for p in notebook_paths(["models", "01"])] == ["01_classical_management", "02_models"]
+    with pytest.raises(ValueError, match="no notebook matches 'zzz'"):
+        notebook_paths(["zzz"])
+
+
+def test_reproduce_rejects_bad_profile_and_seed(tmp_path):
+    with pytest.raises(ValueError, match="unknown profile"):
+        reproduce("huge", build=tmp_path)
+    with pytest.raises(ValueError, match="seed"):
+        reproduce("smoke", -1, build=tmp_path)
+
+
+def test_popular_window_is_the_narrowest_interval_with_the_mass():
+    values = np.r_[np.linspace(0.4, 0.5, 70), [0.0, 0.9, 0.95] * 10]
+    lo, hi = study.popular_window(values, mass=0.7)
+    assert (lo, hi) == pytest.approx((0.4, 0.5))
+    with pytest.raises(ValueError):
+        study.popular_window([])
+
+
+def test_projection_grid_varies_one_species_over_the_unit_interval():
+    spec = make_model("model4")
+    grid = study.projection_grid(spec, {"X": (0.2, 0.4), "Y": (0.3, 0.5), "Z": (0.1, 0.2)})
+    gx = grid[grid["axis"] == "X"]
+    assert len(gx) == 51 * 5 * 5
+    assert gx["X"].min() == 0 and gx["X"].max() == 1
+    assert gx["Y"].between(0.3, 0.5).all() and gx["Z"].between(0.1, 0.2).all()
+    values = study.policy_on_grid(spec, CEsc([0.5, 0.5], harvested=(0, 1)), gx)
+    # CEsc's M_X depends on X alone: max(1 - 0.5 / X, 0)
+    expected = np.where(gx["X"] > 0.5, 1 - 0.5 / gx["X"].clip(lower=1e-12), 0)
+    assert np.allclose(values["M_X"], expected)
+
+
+def test_tuned_policies_are_saved_and_reused(tmp_path, monkeypatch):
+    first = study.tuned_policies("smoke", 0, tmp_path, models=["model1"])
+    saved = json.loads((tmp_path / study.TUNED_FILE).read_text())
+    assert (
+        saved["profile"] == "smoke" and saved["models"]["model1"]["cesc"]["best"] == first["model1"]["cesc"]
+    )
+
+    def no_tuning(*args, **kwargs):
+        raise AssertionError("should have read the saved values")
+
+    monkeypatch.setattr(study, "tune_all", no_tuning)
+    assert study.tuned_policies("smoke", 0, tmp_path, models=["model1"]) == first
+
+
+def test_figures_folder_follows_the_environment(tmp_path, monkeypatch):
+    monkeypatch.setenv("PDGC_FIGURES", str(tmp_path / "env_figs"))
+    assert study.output_dir() == tmp_path / "env_figs"
+    assert study.output_dir(tmp_path / "arg") == tmp_path / "arg"
+
+
+def test_cmort_tradeoff_loses_survival_as_mortality_rises():
+    spec = make_model("model4")
+    table = study.cmort_tradeoff(
+        spec,
+        study.classical_policies(spec, {"cmort": [0.3, 0.3], "cesc": [0.4, 0.4]})["CMort"],
+        (0.5, 1.0),
+        30,
+        0,
+    )
+    assert table["survival"].iloc[0] >= table["survival"].iloc[1]
+    assert list(table["fraction"]) == [0.5, 1.0]
+
+
+def test_mdp_and_model_tables_have_one_row_per_model():
+    assert len(study.mdp_table()) == 4 and len(study.model_table()) == 4
+    assert list(study.model_table()["Harvested"]) == ["X", "X", "X and Y", "X and Y"]
