@@ -116,7 +116,7 @@ else:
 curves = {}
 for key in agents:
     try:
-        curves[key] = study.learning_curve(key, prof, runs_dir)
+        curves[key] = study.learning_curve(key, prof, runs_dir, seed)
     except study.RLUnavailable as err:
         print(err)
 if curves:

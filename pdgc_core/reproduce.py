@@ -9,6 +9,7 @@ lists the files each notebook must write; the tests, the CI and the README use i
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -178,22 +179,31 @@ def reproduce(
     times: dict[str, float] = {}
     start = time.perf_counter()
     for i, path in enumerate(paths, 1):
-        echo(f"[{i}/{len(paths)}] {path.stem} ...", end="", flush=True)
+        echo(f"[{i}/{len(paths)}] {path.stem} ...", flush=True)
         t0 = time.perf_counter()
         try:
             run_notebook(
                 path, build / "notebooks", profile=prof.name, seed=seed, figures_dir=figures, runs_dir=runs
             )
         except Exception as err:
-            echo(f" failed after {time.perf_counter() - t0:.1f} s")
+            echo(f"    failed after {_clock(time.perf_counter() - t0)}")
             raise RuntimeError(
                 f"notebook {path.stem} failed ({type(err).__name__}); "
                 f"see {build / 'notebooks' / (path.stem + '.ipynb')}"
             ) from err
         times[path.stem] = time.perf_counter() - t0
-        echo(f" done in {_clock(times[path.stem])}")
-    echo(f"all {len(paths)} notebooks done in {_clock(time.perf_counter() - start)}")
+        echo(f"    done in {_clock(times[path.stem])}", flush=True)
+    total = time.perf_counter() - start
+    echo(f"all {len(paths)} notebooks done in {_clock(total)}")
+    _write_timings(build / "notebooks" / "timings.json", times, total, prof.name, seed)
     return times
+
+
+def _write_timings(path: Path, times: dict[str, float], total: float, profile: str, seed: int) -> None:
+    data = {"profile": profile, "seed": seed, "total_s": round(total, 1), "notebooks_s": times}
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    tmp.replace(path)
 
 
 def _clock(seconds: float) -> str:

@@ -293,12 +293,23 @@ def ensure_agent(
     from . import rl
 
     prof = get_profile(profile)
-    folder = agent_dir(model, prof, runs)
-    if not (folder / "policy.json").exists():
-        if not prof.train:
+    folder = agent_dir(model, prof, runs, seed)
+    if not prof.train:
+        if not (folder / "policy.json").exists():
             raise RLUnavailable(f"no pretrained PPO policy for {model} (looked in {folder})")
-        rl.train(model, prof.train_steps[model], seed, folder, preset=prof.rl_preset)
+        return folder
+    steps = prof.train_steps[model]
+    if not _trained(folder, steps):
+        # an interrupted run continues from its newest checkpoint
+        resume = _has_files(folder / "checkpoints")
+        rl.train(model, steps, seed, folder, preset=prof.rl_preset, resume=resume)
     return folder
+
+
+def _trained(folder: Path, steps: int) -> bool:
+    """Whether ``folder`` holds an agent whose training reached ``steps``."""
+    meta = folder / "policy.json"
+    return meta.exists() and int(json.loads(meta.read_text()).get("total_steps", 0)) >= steps
 
 
 def rl_policies(
@@ -318,7 +329,7 @@ def rl_policies(
         gp = rl.GPPolicy.load(gp_dir)
     elif prof.train:
         gp, scatter = rl.fit_gp(model, ppo, seed=seed, n_episodes=prof.gp_episodes)
-        gp.save(gp_dir)
+        gp.save(gp_dir, scatter=scatter)
     else:
         raise RLUnavailable(f"no pretrained PPO+GP policy for {model} (looked in {gp_dir})")
     return {"PPO": ppo, "PPO+GP": gp}, scatter
@@ -329,17 +340,19 @@ def pretrained_dir(model: str, kind: str = "ppo") -> Path:
     return Path(__file__).resolve().parent / "pretrained" / model / kind
 
 
-def agent_dir(model: str, profile: str | Profile, runs: str | os.PathLike[str] | None = None) -> Path:
-    """Folder of the PPO agent a profile uses: trained under runs/ or pretrained."""
+def agent_dir(
+    model: str, profile: str | Profile, runs: str | os.PathLike[str] | None = None, seed: int = 0
+) -> Path:
+    """Folder of the PPO agent a profile uses: trained under runs/seed<S>/ or pretrained."""
     prof = get_profile(profile)
-    return runs_dir(runs) / model / "ppo" if prof.train else pretrained_dir(model, "ppo")
+    return runs_dir(runs) / f"seed{seed}" / model / "ppo" if prof.train else pretrained_dir(model, "ppo")
 
 
 def learning_curve(
-    model: str, profile: str | Profile, runs: str | os.PathLike[str] | None = None
+    model: str, profile: str | Profile, runs: str | os.PathLike[str] | None = None, seed: int = 0
 ) -> pd.DataFrame:
     """The PPO learning curve (progress.csv) of the agent the profile uses."""
-    path = agent_dir(model, profile, runs) / "progress.csv"
+    path = agent_dir(model, profile, runs, seed) / "progress.csv"
     if not path.exists():
         raise RLUnavailable(f"no learning curve for {model}: {path} is missing")
     return pd.read_csv(path)
