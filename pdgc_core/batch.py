@@ -17,7 +17,7 @@ import numpy as np
 from .dynamics import step as dynamics_step
 from .models import STEP_LIMIT, ModelSpec, make_model
 
-__all__ = ["BatchStep", "FisheryBatch", "check_mortality", "episode_seeds", "rngs_from_seeds"]
+__all__ = ["BatchStep", "FisheryBatch", "check_mortality", "episode_seeds", "rngs_from_seeds", "total_catch"]
 
 
 class BatchStep(NamedTuple):
@@ -63,6 +63,18 @@ def check_mortality(mortality: object, shape: tuple[int, ...]) -> np.ndarray:
         raise ValueError("mortality contains NaN or infinite values")
     # validate and clip before broadcasting: a grid of CMort policies stays small
     return np.broadcast_to(np.clip(m, 0.0, 1.0), shape)
+
+
+def total_catch(catch: np.ndarray) -> np.ndarray:
+    """Catch summed over harvested species (the last axis).
+
+    Column adds give the same numbers as ``catch.sum(axis=-1)`` for a handful of species
+    but run many times faster: numpy reduces a short last axis slowly.
+    """
+    total = catch[..., 0].copy()
+    for j in range(1, catch.shape[-1]):
+        total += catch[..., j]
+    return total
 
 
 class FisheryBatch:
@@ -133,5 +145,5 @@ class FisheryBatch:
             truncated = truncated & ~outcome.terminated
         else:
             truncated = np.zeros_like(outcome.terminated)
-        reward = outcome.catch.sum(axis=-1) + penalty
+        reward = total_catch(outcome.catch) + penalty
         return BatchStep(reward, outcome.catch, penalty, outcome.terminated, truncated)

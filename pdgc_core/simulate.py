@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .batch import FisheryBatch, episode_seeds, rngs_from_seeds
+from .batch import FisheryBatch, episode_seeds, rngs_from_seeds, total_catch
 from .models import ModelSpec, make_model
 
 __all__ = ["Rollout", "SimulationResult", "rollout", "simulate"]
@@ -52,13 +52,15 @@ def rollout(
         before = batch.pop
         action = policy(before)
         out = batch.step(action)
+        # the catch itself, not reward - penalty (that differs by rounding at a penalty)
+        step_harvest = total_catch(out.catch)
         if record:
             mortality = np.broadcast_to(np.clip(action, 0, 1), batch.action_shape)
-            frames.append((before, mortality, out.reward - out.penalty, out.reward, alive.copy()))
-        step_harvest = out.reward - out.penalty
-        reward += np.where(alive, out.reward, 0.0)
-        harvest += np.where(alive, step_harvest, 0.0)
-        penalty += np.where(alive, out.penalty, 0.0)
+            frames.append((before, mortality, step_harvest, out.reward, alive.copy()))
+        # finite values times a 0/1 mask: same sums as np.where(alive, v, 0), several times faster
+        reward += out.reward * alive
+        harvest += step_harvest * alive
+        penalty += out.penalty * alive
         np.copyto(last, out.reward, where=alive)
         length += alive
         ended = out.terminated | out.truncated
@@ -95,10 +97,13 @@ def simulate(
     trajectories: bool = False,
     seeds: Sequence[int] | None = None,
     chunk: int = 20_000,
+    progress: Callable[[int], None] | None = None,
 ) -> SimulationResult:
     """Simulate ``n_episodes`` managed by ``policy``; episode seeds come from ``seed``.
 
-    Episodes run in chunks of ``chunk`` so that memory stays bounded for large batches.
+    Episodes run in chunks of ``chunk`` so that memory stays bounded for large batches;
+    the tables do not depend on ``chunk``. ``progress`` is called with the number of
+    episodes finished after each chunk.
     """
     spec = make_model(model)
     seeds = list(seeds) if seeds is not None else episode_seeds(seed, n_episodes)
@@ -110,9 +115,12 @@ def simulate(
         if trajectories:
             assert r.trajectory is not None
             trajs.append(trajectory_table(r.trajectory, first=start))
-    return SimulationResult(
-        pd.concat(tables, ignore_index=True), pd.concat(trajs, ignore_index=True) if trajs else None
-    )
+        if progress is not None:
+            progress(len(part))
+    traj = pd.concat(trajs, ignore_index=True) if trajs else None
+    if len(trajs) > 1:  # each chunk is ordered by step; order the whole table the same way
+        traj = traj.sort_values(["t", "episode"], kind="stable", ignore_index=True)
+    return SimulationResult(pd.concat(tables, ignore_index=True), traj)
 
 
 def episode_table(r: Rollout, seeds: Sequence[int], first: int = 0) -> pd.DataFrame:
