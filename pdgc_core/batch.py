@@ -99,22 +99,31 @@ class FisheryBatch:
         self.pop = np.zeros(self.batch_shape + (e, n))
         self.t = np.zeros(e, dtype=np.int64)
         self._rngs: list[np.random.Generator | None] = [None] * e
-        self._noise = np.zeros((e, self._block, n))
+        self._noise = np.zeros((self._block, e, n))  # step-major: a shared step is a slice
         self._block_start = np.zeros(e, dtype=np.int64)
         self._rows = np.arange(e)
         self.action_shape = self.batch_shape + (e, self.spec.n_harvested)
 
     def reset(self, rngs: Sequence[np.random.Generator], index: Sequence[int] | None = None) -> None:
-        """Start episodes ``index`` (default all) afresh, each with its generator."""
-        index = range(self.n_episodes) if index is None else index
-        x0 = np.asarray(self.spec.x0)
+        """Start episodes ``index`` (default all) afresh, each with its generator.
+
+        Each generator draws the start jitter, then one block of per-step noise, in one call.
+        """
+        index = np.arange(self.n_episodes) if index is None else np.asarray(index, dtype=np.int64)
+        rngs = list(rngs)
+        if len(rngs) != len(index):
+            raise ValueError(f"reset needs one generator per episode: {len(rngs)} for {len(index)}")
+        if not len(index):
+            return
+        n = self.spec.n_species
+        draws = np.stack([rng.standard_normal(n * (1 + self._block)) for rng in rngs])
         for i, rng in zip(index, rngs, strict=True):
             self._rngs[i] = rng
-            start = np.maximum(x0 + self.spec.init_sd * rng.standard_normal(x0.shape), 0.0)
-            self.pop[..., i, :] = start
-            self._noise[i] = rng.standard_normal((self._block, self.spec.n_species))
-            self._block_start[i] = 0
-            self.t[i] = 0
+        x0 = np.asarray(self.spec.x0)
+        self.pop[..., index, :] = np.maximum(x0 + self.spec.init_sd * draws[:, :n], 0.0)
+        self._noise[:, index, :] = draws[:, n:].reshape(len(index), self._block, n).transpose(1, 0, 2)
+        self._block_start[index] = 0
+        self.t[index] = 0
 
     @property
     def observation(self) -> np.ndarray:
@@ -123,13 +132,15 @@ class FisheryBatch:
 
     def _noise_now(self) -> np.ndarray:
         offset = self.t - self._block_start
-        for i in np.flatnonzero(offset >= self._block):
+        for i in np.flatnonzero(offset >= self._block):  # long episodes: next block
             rng = self._rngs[i]
             assert rng is not None, "episode stepped before reset"
-            self._noise[i] = rng.standard_normal((self._block, self.spec.n_species))
+            self._noise[:, i, :] = rng.standard_normal((self._block, self.spec.n_species))
             self._block_start[i] = self.t[i]
             offset[i] = 0
-        return self._noise[self._rows, offset]
+        if np.all(offset == offset[0]):
+            return self._noise[offset[0]]
+        return self._noise[offset, self._rows]
 
     def step(self, mortality: object) -> BatchStep:
         """Advance every episode one year under ``mortality`` (shape ``action_shape``)."""

@@ -45,9 +45,10 @@ def _kernel(pop, mort, harvested, noise, prm, t, flags, threshold, checked, new,
     n = pop.shape[1]
     n_ep = noise.shape[0]
     multiplicative, klimit, abiotic_y, abiotic_z, may = flags
+    shared = prm.shape[0] == 1  # one parameter row when every episode is at the same step
     for row in range(pop.shape[0]):
         e = row % n_ep
-        p = prm[e]
+        p = prm[0] if shared else prm[e]
         # 1. harvest
         x = pop[row, 0]
         y = pop[row, 1] if n > 1 else 0.0
@@ -100,11 +101,11 @@ def _kernel(pop, mort, harvested, noise, prm, t, flags, threshold, checked, new,
                 gy = r_y * y * (1.0 - y / k_y) - c_xy * x * y
             new[row, 0] = max(x + gx - beta * z * x2 / (c2 + x2) + sx, 0.0)
             if abiotic_y:
-                new[row, 1] = 0.4 * (1.0 + np.sin(2.0 * np.pi * t[e] / 50.0))
+                new[row, 1] = 0.4 * (1.0 + np.sin(2.0 * np.pi * t[0 if shared else e] / 50.0))
             else:
                 new[row, 1] = max(y + gy - d * beta * z * y2 / (c2 + y2) + sy, 0.0)
             if abiotic_z:
-                new[row, 2] = max(z + 0.02 * z * np.cos(2.0 * np.pi * t[e] / 50.0), 0.0)
+                new[row, 2] = max(z + 0.02 * z * np.cos(2.0 * np.pi * t[0 if shared else e] / 50.0), 0.0)
             else:
                 new[row, 2] = max(z + alpha * (z * (b * (x + d * y) - d_z) + sz), 0.0)
         # 3. near-extinction check
@@ -115,9 +116,11 @@ def _kernel(pop, mort, harvested, noise, prm, t, flags, threshold, checked, new,
         term[row] = ended
 
 
-def _param_table(spec: ModelSpec, t: np.ndarray | int, n_ep: int) -> np.ndarray:
+def _param_table(spec: ModelSpec, t: np.ndarray | int) -> np.ndarray:
+    """Parameter rows in kernel order: one row for a shared step ``t``, else one per episode."""
     values = spec.params_at(t)
-    cols = [np.broadcast_to(np.asarray(values[k], dtype=float), (n_ep,)) for k in PARAM_ORDER[spec.growth]]
+    rows = np.size(t)
+    cols = [np.broadcast_to(np.asarray(values[k], dtype=float), (rows,)) for k in PARAM_ORDER[spec.growth]]
     return np.ascontiguousarray(np.stack(cols, axis=1))
 
 
@@ -141,7 +144,9 @@ def step(
     flat = np.ascontiguousarray(pop, dtype=float).reshape(-1, n)
     m = np.ascontiguousarray(np.broadcast_to(mortality, shape[:-1] + (spec.n_harvested,)), dtype=float)
     m = m.reshape(-1, spec.n_harvested)
-    tt = np.broadcast_to(np.asarray(t, dtype=float), (n_ep,)).copy()
+    tt = np.atleast_1d(np.asarray(t, dtype=float))
+    if tt.shape not in ((1,), (n_ep,)):
+        raise ValueError(f"t must be one step index or one per episode ({n_ep}), got shape {tt.shape}")
     flags = (
         spec.noise == "multiplicative",
         spec.competition == "carrying_capacity",
@@ -155,7 +160,7 @@ def step(
     term = np.empty(flat.shape[0], dtype=np.bool_)
     harvested = np.asarray(spec.harvested, dtype=np.int64)
     noise = np.ascontiguousarray(noise, dtype=float)
-    prm = _param_table(spec, t, n_ep)
+    prm = _param_table(spec, t)
     _kernel(
         flat,
         m,
