@@ -1,0 +1,46 @@
+"""Stability analysis: parameter perturbations and the summary of reward differences."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pdgc_core import make_model
+from pdgc_core.stability import DYNAMIC_PARAMS, perturb, summarise
+
+
+def test_zero_strength_leaves_parameters_unchanged():
+    spec = make_model("model4")
+    out = perturb(spec, 0.0, np.random.default_rng(0))
+    assert out == {k: spec.params[k] for k in DYNAMIC_PARAMS["three_species"]}
+
+
+def test_perturbation_factors_have_the_requested_spread_and_stay_positive():
+    spec = make_model("model4")
+    rng = np.random.default_rng(1)
+    factors = np.array(
+        [[p[k] / spec.params[k] for k in p] for p in (perturb(spec, 0.2, rng) for _ in range(2000))]
+    )
+    assert np.all(factors > 0)
+    assert abs(factors.std() - 0.2) < 0.01
+    assert abs(factors.mean() - 1.0) < 0.01
+    # noise strengths and alpha are not dynamic parameters
+    assert "sigma_X" not in perturb(spec, 0.2, rng)
+
+
+def test_perturbation_is_reproducible_and_rejects_bad_strength():
+    spec = make_model("model1")
+    a = perturb(spec, 0.1, np.random.default_rng(5))
+    b = perturb(spec, 0.1, np.random.default_rng(5))
+    assert a == b and set(a) == set(DYNAMIC_PARAMS["may"])
+    with pytest.raises(ValueError, match="sigma_param"):
+        perturb(spec, -0.1, np.random.default_rng(0))
+
+
+def test_summarise_gives_mean_and_sd_per_strength():
+    table = pd.DataFrame(
+        {"sigma_param": [0.1, 0.1, 0.2], "diff_PPO": [1.0, 3.0, 5.0], "diff_PPO+GP": [2.0, 2.0, 4.0]}
+    )
+    s = summarise(table).set_index("sigma_param")
+    assert s.loc[0.1, ("diff_PPO", "mean")] == 2.0
+    assert s.loc[0.1, ("diff_PPO", "std")] == pytest.approx(np.sqrt(2.0))
+    assert s.loc[0.2, ("diff_PPO+GP", "count")] == 1
