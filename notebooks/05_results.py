@@ -167,7 +167,9 @@ if "PPO+GP" in policies["model4"]:
         m4_spec, policies["model4"]["PPO+GP"], cesc4, prof.gp_episodes, seed
     )
     print("popular windows under PPO+GP:", {s: tuple(round(v, 3) for v in w) for s, w in windows.items()})
-    fig = plotting.plot_policy_projections(gp_values, cesc_values, title="Model 4: the PPO+GP policy")
+    fig = plotting.plot_policy_projections(
+        gp_values, cesc_values, title="Model 4: the PPO+GP policy", label="PPO+GP"
+    )
     plotting.save_figure(fig, "fig_model4_ppo_gp_policy_projections", figs)
 else:
     print(f"The PPO+GP policy of Model 4 is not available: {missing.get('model4')}")
@@ -181,14 +183,20 @@ else:
 #
 # ## The PPO policy itself (Model 4, App. B of the study)
 #
-# The same projections for the raw PPO policy: these are the scatter data the GP smooths.
+# The same projections for the raw PPO policy: the scatter data the GP was fitted on (its
+# windows come from PPO-managed episodes). Compare how noisy it is with the GP's version.
 
 # %%
 if "PPO" in policies["model4"]:
-    ppo_values, cesc_ppo, _ = study.policy_projections(
-        m4_spec, policies["model4"]["PPO"], cesc4, prof.gp_episodes, seed
+    ppo_values = study.gp_scatter("model4", prof, runs_dir, seed)
+    if ppo_values is None:  # the GP was saved without its scatter data: sample PPO afresh
+        ppo_values, _, _ = study.policy_projections(
+            m4_spec, policies["model4"]["PPO"], cesc4, prof.gp_episodes, seed
+        )
+    cesc_ppo = study.policy_on_grid(m4_spec, cesc4, ppo_values[["axis", *m4_spec.species]])
+    fig = plotting.plot_policy_projections(
+        ppo_values, cesc_ppo, title="Model 4: the PPO policy (the GP's input)"
     )
-    fig = plotting.plot_policy_projections(ppo_values, cesc_ppo, title="Model 4: the PPO policy (GP input)")
     plotting.save_figure(fig, "fig_model4_ppo_policy_scatter", figs)
 else:
     print(f"The PPO policy of Model 4 is not available: {missing.get('model4')}")

@@ -401,6 +401,7 @@ def plot_policy_projections(
     values: pd.DataFrame,
     reference: pd.DataFrame | None = None,
     title: str = "",
+    label: str = "policy",
     reference_label: str = "tuned CEsc",
 ) -> Figure:
     """A two-fishery policy along the paper's axes: M_X and M_Y against X (rows of the
@@ -412,7 +413,7 @@ def plot_policy_projections(
         if reference is not None:
             ref = reference[reference["axis"] == axis].sort_values(axis)
             ax.scatter(ref[axis], ref[action], s=6, color="0.75", label=reference_label, zorder=1)
-        sc = ax.scatter(part[axis], part[action], c=part[colour], s=9, cmap="plasma", zorder=2)
+        sc = ax.scatter(part[axis], part[action], c=part[colour], s=9, cmap="plasma", zorder=2, label=label)
         fig.colorbar(sc, ax=ax, label=f"{colour} (natural units)")
         ax.set(
             xlabel=f"{axis} (natural units)", ylabel=f"${action.replace('_', '_{')}}}$", ylim=(-0.03, 1.03)
@@ -433,6 +434,7 @@ def plot_managed_timeseries(traj: pd.DataFrame, spec: ModelSpec | str, title: st
         bottom.plot(traj["t"], traj[s], color=SPECIES_COLOURS[s], label=s)
     bottom.axhline(spec.threshold, color="0.5", ls=":", lw=1, label="threshold")
     top.set(ylabel="mortality (action)", title=title)
+    top.set_ylim(bottom=0)
     bottom.set(xlabel="year t", ylabel="population (natural units)")
     for ax in (top, bottom):
         ax.legend(frameon=False, ncol=4, fontsize=9)

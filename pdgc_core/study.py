@@ -28,13 +28,13 @@ __all__ = [
     "cmort_tradeoff",
     "ensure_agent",
     "equations_table",
+    "gp_scatter",
     "learning_curve",
     "mdp_table",
     "model_table",
     "output_dir",
     "policy_on_grid",
     "policy_projections",
-    "popular_window",
     "projection_grid",
     "repo_root",
     "results_table",
@@ -358,34 +358,29 @@ def learning_curve(
     return pd.read_csv(path)
 
 
-def popular_window(values: np.ndarray, mass: float = 0.7) -> tuple[float, float]:
-    """The narrowest interval holding at least ``mass`` of ``values``."""
-    v = np.sort(np.asarray(values, dtype=float).ravel())
-    if v.size == 0:
-        raise ValueError("popular_window needs at least one value")
-    k = max(1, int(np.ceil(mass * v.size)))
-    widths = v[k - 1 :] - v[: v.size - k + 1]
-    i = int(np.argmin(widths))
-    return float(v[i]), float(v[i + k - 1])
+def projection_grid(spec: ModelSpec, windows: Mapping[str, tuple[float, float]]) -> pd.DataFrame:
+    """States along the paper's axes (the GP's grids G_X, G_Y, G_Z of App. C): one species
+    on 51 points of [0, 1], the other two on 5 points of their popular window; column
+    ``axis`` names the species that varies."""
+    from .rl.gp import grids
+
+    points, names = grids(spec, dict(windows))
+    frame = pd.DataFrame(points, columns=list(spec.species))
+    frame.insert(0, "axis", [str(n).removeprefix("G_") for n in names])
+    return frame
 
 
-def projection_grid(
-    spec: ModelSpec, windows: Mapping[str, tuple[float, float]], n_line: int = 51, n_window: int = 5
-) -> pd.DataFrame:
-    """States along the paper's axes: one species on ``n_line`` points of [0, 1], the
-    other two on ``n_window`` points of their popular window; column ``axis`` names the
-    species that varies."""
-    frames = []
-    for axis in spec.species:
-        axes = [
-            np.linspace(0.0, 1.0, n_line) if s == axis else np.linspace(*windows[s], n_window)
-            for s in spec.species
-        ]
-        mesh = np.meshgrid(*axes, indexing="ij")
-        frame = pd.DataFrame({s: m.ravel() for s, m in zip(spec.species, mesh, strict=True)})
-        frame.insert(0, "axis", axis)
-        frames.append(frame)
-    return pd.concat(frames, ignore_index=True)
+def gp_scatter(
+    model: str, profile: str | Profile, runs: str | os.PathLike[str] | None = None, seed: int = 0
+) -> pd.DataFrame | None:
+    """The PPO scatter data the PPO+GP policy was fitted on (``scatter.csv`` beside the GP),
+    with an ``axis`` column; None when it was not saved."""
+    path = agent_dir(model, profile, runs, seed).parent / "gp" / "scatter.csv"
+    if not path.exists():
+        return None
+    table = pd.read_csv(path)
+    table.insert(0, "axis", table.pop("grid").str.removeprefix("G_"))
+    return table
 
 
 def policy_on_grid(spec: ModelSpec, policy: Policy, grid: pd.DataFrame) -> pd.DataFrame:
@@ -403,9 +398,11 @@ def policy_projections(
 ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, tuple[float, float]]]:
     """``policy`` and ``reference`` on the paper's projection grids, the popular windows
     taken from ``n_episodes`` episodes managed by ``policy``."""
+    from .rl.gp import popular_window
+
     traj = simulate(spec, policy, n_episodes, seed, trajectories=True).trajectories
     assert traj is not None
-    windows = {s: popular_window(traj[s]) for s in spec.species}
+    windows = {s: popular_window(traj[s].to_numpy()) for s in spec.species}
     grid = projection_grid(spec, windows)
     return policy_on_grid(spec, policy, grid), policy_on_grid(spec, reference, grid), windows
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from pdgc_core import CEsc, make_model, study
@@ -56,25 +57,23 @@ def test_reproduce_rejects_bad_profile_and_seed(tmp_path):
         reproduce("smoke", -1, build=tmp_path)
 
 
-def test_popular_window_is_the_narrowest_interval_with_the_mass():
-    values = np.r_[np.linspace(0.4, 0.5, 70), [0.0, 0.9, 0.95] * 10]
-    lo, hi = study.popular_window(values, mass=0.7)
-    assert (lo, hi) == pytest.approx((0.4, 0.5))
-    with pytest.raises(ValueError):
-        study.popular_window([])
-
-
 def test_projection_grid_varies_one_species_over_the_unit_interval():
+    pytest.importorskip("pdgc_core.rl.gp")
     spec = make_model("model4")
     grid = study.projection_grid(spec, {"X": (0.2, 0.4), "Y": (0.3, 0.5), "Z": (0.1, 0.2)})
     gx = grid[grid["axis"] == "X"]
-    assert len(gx) == 51 * 5 * 5
+    assert len(gx) == 51 * 5 * 5 and set(grid["axis"]) == {"X", "Y", "Z"}
     assert gx["X"].min() == 0 and gx["X"].max() == 1
     assert gx["Y"].between(0.3, 0.5).all() and gx["Z"].between(0.1, 0.2).all()
-    values = study.policy_on_grid(spec, CEsc([0.5, 0.5], harvested=(0, 1)), gx)
-    # CEsc's M_X depends on X alone: max(1 - 0.5 / X, 0)
-    expected = np.where(gx["X"] > 0.5, 1 - 0.5 / gx["X"].clip(lower=1e-12), 0)
-    assert np.allclose(values["M_X"], expected)
+
+
+def test_policy_on_grid_gives_cesc_its_known_shape():
+    spec = make_model("model4")
+    x = np.linspace(0, 1, 11)
+    grid = pd.DataFrame({"axis": "X", "X": x, "Y": 0.4, "Z": 0.3})
+    values = study.policy_on_grid(spec, CEsc([0.5, 0.5], harvested=(0, 1)), grid)
+    assert np.allclose(values["M_X"], np.where(x > 0.5, 1 - 0.5 / np.maximum(x, 1e-12), 0))
+    assert np.allclose(values["M_Y"], 0)  # Y = 0.4 is below its escapement
 
 
 def test_tuned_policies_are_saved_and_reused(tmp_path, monkeypatch):
