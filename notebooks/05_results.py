@@ -96,14 +96,16 @@ for key in MODEL_KEYS:
     plotting.save_figure(fig, f"fig_{key}_reward_distributions", figs)
 
 table = study.results_table(evaluations)
-study.results_for_print(table)
+print("\n".join(study.ranking_lines(table)))
 
 # %% [markdown]
-# **Reading the figures.** On Model 1, CEsc is the benchmark: it is close to optimal for a
-# single species, and CMort earns far less. On Model 2 the tuned rules earn about the same.
-# On Models 3 and 4, CMort beats CEsc: with two fished species that share a predator, fixing
-# the escapement of each one separately often lets the system crash. The rows of the table
-# above give the numbers for the learned policies.
+# **Reading the figures.** The lines above rank the strategies of each model by mean reward,
+# with 95 % intervals: where two intervals overlap, the data do not separate the strategies.
+# On Model 1, CEsc is the benchmark: it is close to optimal for a single species, and CMort
+# earns far less. On Model 2 the tuned rules earn about the same. On Models 3 and 4 CMort
+# beats CEsc: with two fished species that share a predator, fixing the escapement of each
+# one separately often lets the system crash. The study found the learned policies ahead of
+# both classical rules on Models 3 and 4; the ranking above is what this run measured.
 #
 # ## Model 4: episode lengths and rewards
 #

@@ -36,6 +36,7 @@ __all__ = [
     "policy_on_grid",
     "policy_projections",
     "projection_grid",
+    "ranking_lines",
     "repo_root",
     "results_table",
     "rl_policies",
@@ -337,7 +338,9 @@ def rl_policies(
 
 def pretrained_dir(model: str, kind: str = "ppo") -> Path:
     """Where the package ships the pretrained ``kind`` ("ppo" or "gp") policy of ``model``."""
-    return Path(__file__).resolve().parent / "pretrained" / model / kind
+    from .rl.pretrained import pretrained_dir as shipped
+
+    return shipped(model, kind)
 
 
 def agent_dir(
@@ -439,6 +442,21 @@ RESULT_COLUMNS = {
     "survival": "Survival",
     "mean_study_reward": "Study reading",
 }
+
+
+def ranking_lines(table: pd.DataFrame) -> list[str]:
+    """One line per model: strategies from best to worst mean reward, with 95 % intervals
+    and survival, so that a reader sees which differences are larger than the noise."""
+    lines = []
+    for name, part in table.groupby("Model", sort=False):
+        part = part.sort_values("mean_reward", ascending=False)
+        cells = [
+            f"{r.policy} {r.mean_reward:.2f} [{r.ci_low:.2f}, {r.ci_high:.2f}] "
+            f"({100 * r.survival:.0f}% survive)"
+            for r in part.itertuples()
+        ]
+        lines.append(f"{name}: " + "  >  ".join(cells))
+    return lines
 
 
 def results_for_print(table: pd.DataFrame) -> pd.DataFrame:
