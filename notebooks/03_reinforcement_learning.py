@@ -107,10 +107,11 @@ else:
 # ## Learning curves
 #
 # Each agent's progress file records, against the number of environment steps, the mean
-# reward of its recent training episodes (grey; these run without the 200-year limit and
-# with exploration noise) and the mean reward of deterministic 200-year evaluation episodes
-# on seeds it never trains on (purple). The dashed line is the tuned CEsc policy of
-# notebook 4 for reference.
+# reward of deterministic 200-year evaluation episodes on seeds it never trains on (top,
+# with the tuned CEsc policy of notebook 4 as a dashed line), and the mean reward of its
+# recent training episodes (bottom). Training episodes run with exploration noise and
+# without the 200-year limit (they end only at a near-extinction), so their totals are on
+# a different scale and are not comparable with the line above.
 
 # %%
 curves = {}
@@ -133,10 +134,11 @@ else:
     print("No learning curves to draw (see above).")
 
 # %% [markdown]
-# **What the figure shows.** The evaluation reward of each agent rises over training; how
-# close it comes to (or how far it passes) the tuned CEsc line is the question of the
-# Results notebook. Training rewards (grey) are not comparable with the line: those episodes
-# are not cut at 200 years.
+# **What the figure shows.** The evaluation reward of each agent rises quickly and then
+# levels off; where it ends relative to the tuned CEsc line is the subject of the Results
+# notebook (the agent kept is the one with the best evaluation reward seen during
+# training). The training rewards wander much more: long episodes make their totals large
+# and noisy.
 #
 # ## Exercises
 #

@@ -199,28 +199,39 @@ def plot_unharvested(trajectories: Mapping[str, pd.DataFrame]) -> Figure:
 def plot_learning_curves(
     curves: Mapping[str, pd.DataFrame], references: Mapping[str, float] | None = None
 ) -> Figure:
-    """Learning curve of each model: training episode reward and held-out evaluation reward
-    against environment steps; optional dashed line per model (e.g. tuned CEsc)."""
+    """Learning curve of each model against environment steps. Top: mean reward of
+    deterministic 200-year evaluation episodes (held-out seeds), with an optional dashed
+    reference per model (e.g. tuned CEsc). Bottom: mean reward of recent training episodes,
+    which run without the 200-year limit and so are on another scale."""
     n = len(curves)
-    fig, axes = plt.subplots(1, n, figsize=(3.8 * n, 3.4), constrained_layout=True, squeeze=False)
-    for ax, (key, curve) in zip(axes[0], curves.items(), strict=True):
-        if "mean_episode_reward" in curve:
-            ax.plot(curve["steps"], curve["mean_episode_reward"], color="0.6", label="training episodes")
-        if "eval_mean_reward" in curve:
-            ev = curve.dropna(subset=["eval_mean_reward"])
-            ax.plot(
-                ev["steps"],
-                ev["eval_mean_reward"],
-                color=_colour("PPO"),
-                marker="o",
-                ms=3,
-                label="evaluation",
-            )
+    fig, axes = plt.subplots(2, n, figsize=(3.8 * n, 6.0), constrained_layout=True, squeeze=False)
+    for col, (key, curve) in enumerate(curves.items()):
+        top, bottom = axes[0, col], axes[1, col]
+        ev = curve.dropna(subset=["eval_mean_reward"])
+        top.plot(
+            ev["steps"],
+            ev["eval_mean_reward"],
+            color=_colour("PPO"),
+            marker="o",
+            ms=3,
+            label="PPO evaluation",
+        )
         if references and key in references:
-            ax.axhline(references[key], color=_colour("CEsc"), ls="--", lw=1, label="tuned CEsc")
-        ax.set(title=make_model(key).name, xlabel="environment steps", ylabel="mean episode reward")
-        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 3))
-        ax.legend(frameon=False, fontsize=8)
+            top.axhline(references[key], color=_colour("CEsc"), ls="--", lw=1, label="tuned CEsc")
+        top.set(title=make_model(key).name, ylabel="evaluation reward (200 years)")
+        top.legend(frameon=False, fontsize=8)
+        train = (
+            curve.dropna(subset=["mean_episode_reward"]) if "mean_episode_reward" in curve else curve.iloc[:0]
+        )
+        bottom.plot(train["steps"], train["mean_episode_reward"], color="0.45")
+        bottom.set_xlim(top.get_xlim())
+        if train.empty:
+            msg = "no training episode has ended:\nwithout a time limit they end\nonly at a near-extinction"
+            bottom.text(0.5, 0.5, msg, transform=bottom.transAxes, ha="center", va="center", color="0.4")
+            bottom.set_yticks([])
+        bottom.set(xlabel="environment steps", ylabel="training episode reward (no time limit)")
+        for ax in (top, bottom):
+            ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 3))
     return fig
 
 
