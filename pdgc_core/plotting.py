@@ -91,9 +91,11 @@ def save_table(
     *,
     caption: str = "",
     float_format: str = "{:.3f}",
+    escape: bool = True,
     verbose: bool = True,
 ) -> None:
-    """Write ``name.csv`` and ``name.tex`` (booktabs, our caption) to ``figures_dir``."""
+    """Write ``name.csv`` and ``name.tex`` (booktabs, our caption) to ``figures_dir``;
+    cell text is LaTeX-escaped unless ``escape=False`` (cells already written in LaTeX)."""
     folder = Path(figures_dir)
     folder.mkdir(parents=True, exist_ok=True)
     csv, tex = folder / f"{name}.csv", folder / f"{name}.tex"
@@ -102,7 +104,7 @@ def save_table(
     for col in shown.columns:
         if pd.api.types.is_float_dtype(shown[col]):
             shown[col] = shown[col].map(lambda v: "" if pd.isna(v) else float_format.format(v))
-    latex = shown.to_latex(index=False, escape=False, caption=caption or None, label=f"tab:{name}")
+    latex = shown.to_latex(index=False, escape=escape, caption=caption or None, label=f"tab:{name}")
     _atomic(tex, lambda p: p.write_text(latex))
     _report([csv, tex], verbose)
 

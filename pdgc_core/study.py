@@ -95,7 +95,7 @@ def model_table() -> pd.DataFrame:
                 "Equations": "May (1977) tipping point" if spec.growth == "may" else "three species",
                 "Species": spec.n_species,
                 "Harvested": " and ".join(spec.harvested_names),
-                "Stationary": "yes" if spec.stationary else "no ($r_X$ drifts)",
+                "Stationary": "yes" if spec.stationary else "no (r_X drifts)",
             }
         )
     return pd.DataFrame(rows)
