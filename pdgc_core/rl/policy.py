@@ -1,0 +1,184 @@
+"""The trained PPO policy as a plain vectorised policy, saved without pickles.
+
+A saved policy is a folder with ``policy.pt`` (a torch ``state_dict`` of the SB3 actor-critic,
+loaded with ``torch.load(weights_only=True)``) and ``policy.json`` (metadata: model, preset,
+seed, steps, score, command, and the SHA-256 of the weights so that a mismatched pair is
+refused). :class:`PPOPolicy` rebuilds only the actor from the weights; SB3 is not needed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..models import ModelSpec, make_model
+from .vecenv import action_to_mortality
+
+__all__ = ["FORMAT", "PPOPolicy", "atomic_write", "read_metadata", "save_policy", "sha256"]
+
+FORMAT = "pdgc-ppo-1"
+WEIGHTS = "policy.pt"
+META = "policy.json"
+ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def atomic_write(path: Path, write: Any) -> None:
+    """Call ``write(tmp_path)`` then move the result onto ``path`` in one rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def read_metadata(folder: str | Path, kind: str = FORMAT, name: str = META) -> dict[str, Any]:
+    """Read and check a policy's JSON metadata; clear errors for missing or foreign files."""
+    path = Path(folder) / name
+    if not path.is_file():
+        raise FileNotFoundError(f"no saved policy in {folder}: {name} is missing")
+    try:
+        meta = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path} is not valid JSON: {err}") from None
+    if not isinstance(meta, dict) or meta.get("format") != kind:
+        raise ValueError(f"{path} is not a {kind} policy file")
+    return meta
+
+
+def _actor(state: dict[str, torch.Tensor], activation: str) -> nn.Sequential:
+    """Rebuild SB3's actor (``mlp_extractor.policy_net`` then ``action_net``) from weights."""
+    layers: list[nn.Module] = []
+    i = 0
+    while f"mlp_extractor.policy_net.{i}.weight" in state:
+        w = state[f"mlp_extractor.policy_net.{i}.weight"]
+        lin = nn.Linear(w.shape[1], w.shape[0])
+        lin.load_state_dict({"weight": w, "bias": state[f"mlp_extractor.policy_net.{i}.bias"]})
+        layers += [lin, ACTIVATIONS[activation]()]
+        i += 2
+    w = state["action_net.weight"]
+    head = nn.Linear(w.shape[1], w.shape[0])
+    head.load_state_dict({"weight": w, "bias": state["action_net.bias"]})
+    layers.append(head)
+    return nn.Sequential(*layers).eval()
+
+
+class PPOPolicy:
+    """Deterministic PPO policy: populations (natural units) -> mortalities.
+
+    ``obs = clip(pop / 4, 0, 1)`` as float32, ``a`` = the actor's mean action clipped to
+    [-1, 1], ``M = (a + 1) / 2``: exactly what SB3's ``predict(deterministic=True)`` does
+    through :class:`~pdgc_core.rl.vecenv.FisheryVecEnv`.
+    """
+
+    label = "PPO"
+
+    def __init__(
+        self,
+        state_dict: dict[str, torch.Tensor],
+        model: str | ModelSpec,
+        *,
+        activation: str = "tanh",
+        metadata: dict[str, Any] | None = None,
+        obs_norm: dict[str, Any] | None = None,
+    ) -> None:
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"unknown activation {activation!r}; known: {', '.join(ACTIVATIONS)}")
+        self.spec = make_model(model)
+        try:
+            self.net = _actor(state_dict, activation)
+        except (KeyError, RuntimeError) as err:
+            raise ValueError(f"weights do not hold an SB3 actor-critic policy: {err}") from None
+        n_in, n_out = self.net[0].in_features, self.net[-1].out_features
+        if (n_in, n_out) != (self.spec.n_species, self.spec.n_harvested):
+            raise ValueError(
+                f"policy maps {n_in} populations to {n_out} mortalities; {self.spec.name} needs "
+                f"{self.spec.n_species} -> {self.spec.n_harvested}"
+            )
+        self.metadata = dict(metadata or {})
+        self.obs_norm = obs_norm
+        if obs_norm is not None:
+            self._mean = np.asarray(obs_norm["mean"], dtype=float)
+            self._scale = np.sqrt(np.asarray(obs_norm["var"], dtype=float) + float(obs_norm["epsilon"]))
+            if self._mean.shape != (n_in,) or self._scale.shape != (n_in,):
+                raise ValueError(f"observation normalisation needs {n_in} means and variances")
+
+    def __call__(self, pop: np.ndarray) -> np.ndarray:
+        pop = np.asarray(pop, dtype=float)
+        if pop.shape[-1:] != (self.spec.n_species,):
+            raise ValueError(f"populations have shape {pop.shape}; last axis must be {self.spec.n_species}")
+        obs = np.clip(pop.reshape(-1, pop.shape[-1]) / self.spec.obs_bound, 0.0, 1.0).astype(np.float32)
+        if self.obs_norm is not None:  # as SB3's VecNormalize: float64 arithmetic, then float32
+            clip = float(self.obs_norm["clip"])
+            obs = np.clip((obs - self._mean) / self._scale, -clip, clip).astype(np.float32)
+        with torch.no_grad():
+            a = self.net(torch.from_numpy(obs)).numpy()
+        m = action_to_mortality(np.clip(a, -1.0, 1.0)).astype(float)
+        return np.clip(m, 0.0, 1.0).reshape(pop.shape[:-1] + (self.spec.n_harvested,))
+
+    @classmethod
+    def load(cls, folder: str | Path) -> PPOPolicy:
+        """Load a policy saved by :func:`pdgc_core.rl.train` (or :meth:`save`)."""
+        folder = Path(folder)
+        meta = read_metadata(folder)
+        weights = folder / WEIGHTS
+        if not weights.is_file():
+            raise FileNotFoundError(f"no saved policy in {folder}: {WEIGHTS} is missing")
+        if meta.get("weights_sha256") and sha256(weights) != meta["weights_sha256"]:
+            raise ValueError(f"{weights} does not match {folder / META} (checksum differs)")
+        try:
+            state = torch.load(weights, map_location="cpu", weights_only=True)
+        except Exception as err:  # torch raises several types for foreign or broken files
+            raise ValueError(f"cannot read policy weights {weights}: {err}") from None
+        model = dict(meta.get("model_spec") or {"model": meta.get("model")})
+        spec = make_model(model.pop("model"), model.pop("variant", None), **model)
+        act = meta.get("activation", "tanh")
+        return cls(state, spec, activation=act, metadata=meta, obs_norm=meta.get("obs_norm"))
+
+    def save(self, folder: str | Path, state_dict: dict[str, torch.Tensor], **metadata: Any) -> Path:
+        """Write ``state_dict`` and metadata to ``folder`` (each file written atomically)."""
+        return save_policy(folder, state_dict, self.spec, **{**self.metadata, **metadata})
+
+
+def save_policy(
+    folder: str | Path, state_dict: dict[str, torch.Tensor], spec: ModelSpec, **metadata: Any
+) -> Path:
+    """Save weights then metadata (with the weights' checksum) into ``folder``."""
+    folder = Path(folder)
+    state = {k: v.detach().cpu().clone() for k, v in state_dict.items()}
+    atomic_write(folder / WEIGHTS, lambda p: torch.save(state, p))
+    meta = {
+        "format": FORMAT,
+        "label": "PPO",
+        "model": spec.key,
+        "model_spec": spec.to_dict(),
+        "activation": "tanh",
+        **metadata,
+        "weights_sha256": sha256(folder / WEIGHTS),
+    }
+    atomic_write(folder / META, lambda p: p.write_text(json.dumps(meta, indent=2, default=_jsonable)))
+    return folder
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"cannot write {type(value).__name__} to JSON")

@@ -1,0 +1,138 @@
+"""PPO hyperparameter presets: ``default`` (ours, chosen by measurement) and ``paper``.
+
+Both use SB3's PPO with separate policy and value networks of two hidden layers of 64
+tanh units and a state-independent Gaussian over actions in [-1, 1] (mapped linearly to
+mortality in [0, 1]).
+
+``paper`` mirrors the study's RLlib run (its defaults of the time) as far as SB3 allows:
+4000 environment steps per iteration (8 environments x 500 steps), minibatch 128, 30
+passes, learning rate 5e-5, gamma 0.99, GAE lambda 1.0, clip 0.3, value-loss weight 1,
+no entropy bonus, no gradient clipping. What SB3 cannot mirror:
+
+* RLlib added an adaptive KL penalty (coefficient 0.2) to the loss; SB3's PPO has no KL
+  penalty (its ``target_kl`` stops an update early instead, a different mechanism), so
+  none is used.
+* RLlib's value-function clip (50) clipped the squared value error itself; SB3's
+  ``clip_range_vf`` clips the change of the predicted value, so it is left off.
+* RLlib's Gaussian took its log standard deviation from the network (state-dependent);
+  SB3's is a free parameter per action.
+* Initialisation differs (SB3 uses orthogonal initialisation).
+
+``default`` is described where it is defined, with the measurements that chose it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+__all__ = ["PRESETS", "Preset", "get_preset"]
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Everything PPO is configured with, apart from the model and the seed."""
+
+    name: str
+    n_envs: int = 64
+    n_steps: int = 64  # per environment and rollout
+    batch_size: int = 256
+    n_epochs: int = 10
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    clip_range_vf: float | None = None
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    target_kl: float | None = None
+    log_std_init: float = 0.0
+    # initial mean mortality: the action head's bias starts at 2 M - 1 (SB3 starts at M = 0.5)
+    init_mortality: float | None = None
+    # divide rewards by a running estimate of the return's spread (SB3 VecNormalize)
+    normalize_reward: bool = False
+    # standardise observations by running mean and variance (SB3 VecNormalize); the
+    # statistics are saved with the policy and applied by PPOPolicy
+    normalize_obs: bool = False
+    net_arch: tuple[int, ...] = (64, 64)
+    activation: str = "tanh"
+    description: str = ""
+
+    @property
+    def rollout_size(self) -> int:
+        return self.n_envs * self.n_steps
+
+    def ppo_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for ``stable_baselines3.PPO``."""
+        from torch import nn
+
+        act = {"tanh": nn.Tanh, "relu": nn.ReLU}[self.activation]
+        return {
+            "n_steps": self.n_steps,
+            "batch_size": self.batch_size,
+            "n_epochs": self.n_epochs,
+            "learning_rate": self.learning_rate,
+            "gamma": self.gamma,
+            "gae_lambda": self.gae_lambda,
+            "clip_range": self.clip_range,
+            "clip_range_vf": self.clip_range_vf,
+            "ent_coef": self.ent_coef,
+            "vf_coef": self.vf_coef,
+            "max_grad_norm": self.max_grad_norm,
+            "target_kl": self.target_kl,
+            "policy_kwargs": {
+                "net_arch": {"pi": list(self.net_arch), "vf": list(self.net_arch)},
+                "activation_fn": act,
+                "log_std_init": self.log_std_init,
+            },
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["net_arch"] = list(self.net_arch)
+        return d
+
+
+PAPER = Preset(
+    name="paper",
+    n_envs=8,
+    n_steps=500,
+    batch_size=128,
+    n_epochs=30,
+    learning_rate=5e-5,
+    gamma=0.99,
+    gae_lambda=1.0,
+    clip_range=0.3,
+    clip_range_vf=None,
+    ent_coef=0.0,
+    vf_coef=1.0,
+    max_grad_norm=1e10,
+    description="the study's RLlib settings as far as SB3 allows (see the module docstring)",
+)
+
+DEFAULT = Preset(
+    name="default",
+    log_std_init=-2.0,
+    init_mortality=0.05,
+    normalize_reward=True,
+    normalize_obs=True,
+    description="chosen by measurement for all four models alike (see the module docstring)",
+)
+
+PRESETS: dict[str, Preset] = {p.name: p for p in (DEFAULT, PAPER)}
+
+
+def get_preset(name: str | Preset, **overrides: Any) -> Preset:
+    """A preset by name, with optional field overrides (``get_preset("default", n_envs=8)``)."""
+    if isinstance(name, Preset):
+        preset = name
+    elif name in PRESETS:
+        preset = PRESETS[name]
+    else:
+        raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
+    known = {f.name for f in fields(Preset)}
+    bad = sorted(set(overrides) - known)
+    if bad:
+        raise ValueError(f"unknown preset field(s) {', '.join(bad)}; known: {', '.join(sorted(known))}")
+    return replace(preset, **overrides) if overrides else preset

@@ -1,0 +1,156 @@
+"""PPO training (tiny budgets), resume, saved policies and their metadata."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import torch
+from stable_baselines3.common.callbacks import BaseCallback
+
+from pdgc_core.evaluate import evaluate
+from pdgc_core.rl import PPOPolicy, get_preset, train
+from pdgc_core.rl.train import _build
+from pdgc_core.rl.vecenv import action_to_mortality
+
+SMALL = get_preset("default", n_envs=16, n_steps=64, batch_size=256, n_epochs=4)  # 1024 steps/rollout
+
+
+@dataclass(frozen=True, eq=False)
+class UniformRandom:
+    """Uniformly random mortality each step (a vectorised policy with its own generator)."""
+
+    seed: int = 0
+    label: str = "random"
+
+    def __post_init__(self):
+        object.__setattr__(self, "rng", np.random.default_rng(self.seed))
+
+    def __call__(self, pop):
+        return self.rng.random(pop.shape[:-1] + (1,))
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ppo_m1")
+    result = train("model1", 12_288, 0, out, SMALL, eval_every=4096, eval_episodes=50)
+    return out, result
+
+
+def test_training_beats_a_random_policy_on_model1(trained):
+    out, _ = trained
+    ppo = PPOPolicy.load(out)
+    ev = evaluate("model1", {"PPO": ppo, "random": UniformRandom(1)}, n_episodes=200, seed=3)
+    s = ev.summary.set_index("policy")
+    assert s.loc["PPO", "ci_low"] > s.loc["random", "ci_high"]
+    assert s.loc["PPO", "mean_length"] > s.loc["random", "mean_length"]
+
+
+def test_curve_checkpoints_and_metadata(trained):
+    out, result = trained
+    assert result.steps >= 12_288
+    curve = result.curve
+    assert list(curve["steps"]) == sorted(curve["steps"]) and len(curve) >= 3
+    assert curve["best_eval_reward"].iloc[-1] == pytest.approx(curve["eval_mean_reward"].max())
+    assert (out / "progress.csv").is_file()
+    assert 1 <= len(list((out / "checkpoints").glob("ckpt_*"))) <= 2
+    meta = json.loads((out / "policy.json").read_text())
+    assert meta["model"] == "model1" and meta["seed"] == 0 and meta["preset"] == "default"
+    assert meta["best_eval_reward"] == pytest.approx(result.best_eval_reward)
+    assert meta["steps"] == result.best_steps and meta["total_steps"] == result.steps
+    assert meta["hyperparameters"]["n_envs"] == 16 and meta["command"].startswith("pdgc train model1")
+    assert meta["label"] == "PPO"
+    assert not list(out.rglob("*.zip")) and not list(out.rglob("*.pkl"))
+
+
+def test_saved_policy_acts_exactly_like_sb3(trained):
+    out, _ = trained
+    ppo = PPOPolicy.load(out)
+    sb3 = _build(ppo.spec, SMALL, 0, False, None)
+    sb3.policy.load_state_dict(torch.load(out / "policy.pt", weights_only=True))
+    pop = np.random.default_rng(0).uniform(0, 1.5, (300, 1))
+    norm = ppo.obs_norm
+    obs = np.clip(pop / 4, 0, 1).astype(np.float32)
+    obs = np.clip((obs - np.array(norm["mean"])) / np.sqrt(np.array(norm["var"]) + norm["epsilon"]), -10, 10)
+    action, _ = sb3.predict(obs.astype(np.float32), deterministic=True)
+    expected = np.clip(action_to_mortality(action).astype(float), 0, 1)
+    assert np.array_equal(ppo(pop), expected)
+    # batch shapes are kept; a reload gives identical actions
+    grid = pop.reshape(3, 100, 1)
+    assert np.array_equal(PPOPolicy.load(out)(grid), ppo(grid))
+
+
+def test_loading_refuses_bad_or_missing_files(trained, tmp_path):
+    out, _ = trained
+    with pytest.raises(FileNotFoundError, match=r"policy\.json"):
+        PPOPolicy.load(tmp_path)
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "policy.json").write_text((out / "policy.json").read_text())
+    (bad / "policy.pt").write_bytes(b"not torch")
+    with pytest.raises(ValueError, match="checksum"):
+        PPOPolicy.load(bad)
+    (bad / "policy.json").write_text("{not json")
+    with pytest.raises(ValueError, match="JSON"):
+        PPOPolicy.load(bad)
+    (bad / "policy.json").write_text(json.dumps({"format": "something-else"}))
+    with pytest.raises(ValueError, match="not a pdgc-ppo"):
+        PPOPolicy.load(bad)
+    meta = json.loads((out / "policy.json").read_text())
+    meta["weights_sha256"] = None
+    (bad / "policy.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="cannot read policy weights"):
+        PPOPolicy.load(bad)
+
+
+def test_train_refuses_to_overwrite_and_bad_arguments(trained, tmp_path):
+    out, _ = trained
+    with pytest.raises(ValueError, match="already holds"):
+        train("model1", 1000, 0, out, SMALL)
+    with pytest.raises(ValueError, match="nothing to resume"):
+        train("model1", 1000, 0, tmp_path / "new", SMALL, resume=True)
+    with pytest.raises(ValueError, match="steps"):
+        train("model1", 0, 0, tmp_path / "x", SMALL)
+    with pytest.raises(ValueError, match="preset"):
+        train("model1", 1000, 0, tmp_path / "y", "fancy")
+
+
+class StopAfter(BaseCallback):
+    def __init__(self, steps):
+        super().__init__()
+        self.steps = steps
+
+    def _on_step(self):
+        if self.num_timesteps >= self.steps:
+            raise KeyboardInterrupt
+        return True
+
+
+def test_resume_after_interruption_reaches_target(tmp_path):
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        train("model3", 8192, 1, out, SMALL, eval_every=2048, eval_episodes=20, callback=StopAfter(5000))
+    before = (out / "progress.csv").read_text().splitlines()
+    assert len(before) >= 3  # header and at least two evaluations written before the stop
+    result = train("model3", 8192, 1, out, SMALL, resume=True, eval_every=2048, eval_episodes=20)
+    assert result.steps >= 8192
+    steps = list(result.curve["steps"])
+    assert steps == sorted(set(steps)) and steps[-1] >= 8192
+    after = (out / "progress.csv").read_text().splitlines()
+    assert after[: len(before)] == before  # the curve continues where it stopped
+    assert json.loads((out / "policy.json").read_text())["total_steps"] == result.steps
+
+
+def test_paper_preset_mirrors_the_study():
+    p = get_preset("paper")
+    assert p.rollout_size == 4000 and p.batch_size == 128 and p.n_epochs == 30
+    assert (p.learning_rate, p.gamma, p.gae_lambda, p.clip_range) == (5e-5, 0.99, 1.0, 0.3)
+    kw = p.ppo_kwargs()
+    assert kw["policy_kwargs"]["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
+    with pytest.raises(ValueError, match="unknown preset field"):
+        get_preset("default", nonsense=1)
