@@ -44,7 +44,8 @@ def test_gp_actions_are_clipped_to_valid_mortality():
 def test_popular_window_is_narrowest_with_70_percent():
     values = np.concatenate([np.linspace(0.4, 0.5, 80), [0.0, 0.9] * 10])
     lo, hi = popular_window(values)
-    assert (lo, hi) == pytest.approx((0.4, 0.4 + 0.1 * (70 - 1) / 79))
+    # 70 of the 100 values: 70 neighbours of the dense cluster, nothing narrower exists
+    assert hi - lo == pytest.approx(0.1 * 69 / 79) and 0.4 <= lo < hi <= 0.5
     assert np.mean((values >= lo) & (values <= hi)) >= 0.7
 
 

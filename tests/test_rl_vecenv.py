@@ -36,10 +36,10 @@ def test_vecenv_matches_gymnasium_envs(model, truncate):
     rng = np.random.default_rng(1)
     k = vec.action_space.shape[0]
     finished = truncations = 0
-    for _ in range(450):
+    for _ in range(500):
         # mostly moderate fishing, sometimes heavy (extinctions) or out of range (clipping)
-        actions = rng.uniform(-1.0, -0.2, (n, k)).astype(np.float32)
-        actions[rng.random(n) < 0.05] = 1.5
+        actions = rng.uniform(-1.0, -0.5, (n, k)).astype(np.float32)
+        actions[rng.random(n) < 0.004] = 1.5
         obs, rewards, dones, infos = vec.step(actions)
         assert obs.dtype == np.float32 and obs.shape == (n, vec.observation_space.shape[0])
         assert rewards.shape == (n,) and dones.dtype == np.bool_

@@ -7,8 +7,8 @@
    Populations are in natural units.
 3. Fit sklearn's ``GaussianProcessRegressor`` with kernel ``1.0 * RBF(10) + WhiteKernel(0.1)``
    to those actions, hyperparameters optimised by sklearn from that start (and, on the
-   small Model 1 grid, from :data:`RESTARTS` random starts): one GP per harvested species, so that each mortality
-   gets its own length scale and noise level.
+   small Model 1 grid, from :data:`RESTARTS` random starts): one GP per harvested
+   species, so that each mortality gets its own length scale and noise level.
 4. ``GPPolicy`` predicts with one batched call per GP for all episodes and clips to [0, 1].
 
 Saved without pickles: ``gp.json`` (kernel hyperparameters, windows, metadata) and

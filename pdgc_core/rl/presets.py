@@ -18,7 +18,24 @@ no entropy bonus, no gradient clipping. What SB3 cannot mirror:
   SB3's is a free parameter per action.
 * Initialisation differs (SB3 uses orthogonal initialisation).
 
-``default`` is described where it is defined, with the measurements that chose it.
+``default`` (chosen by short measured runs, the same for all four models): 64
+environments x 64 steps per rollout (4096, close to the study's 4000), minibatch 256,
+10 passes, learning rate 3e-4, GAE lambda 0.95, clip 0.2 (SB3's usual values), plus three
+remedies for Model 1, where plain settings never learn to fish (held-out honest reward
+-0.02 after 200 k steps: early noisy policies push the stock over the tipping point and
+PPO retreats to zero mortality, where clipped actions give no gradient):
+
+* ``log_std_init=-2``: exploration noise of about 0.07 in mortality instead of 0.5, so
+  exploring does not by itself crash a stock that tolerates little fishing;
+* ``init_mortality=0.05``: the first policy fishes lightly instead of at M = 0.5;
+* ``normalize_obs`` and ``normalize_reward``: observations (pop/4, all near 0.15) and
+  rewards (Model 1 catches ~0.01 a year against a penalty up to -100) standardised by
+  running statistics, which are stored with the policy.
+
+Measured (seed 0, held-out honest reward, best evaluation): Model 1 at 200 k steps: plain
+-0.02; with the normalisations only -0.02; normalisations + log_std -1: 1.27; all
+remedies: 1.69 (tuned CEsc: 1.67). Model 3 at 600 k steps: all remedies 69.1 (log_std -1:
+70.4; tuned CMort 63.0), so the remedies cost the three-species models nothing.
 """
 
 from __future__ import annotations
