@@ -177,11 +177,15 @@ else:
     print(f"The PPO+GP policy of Model 4 is not available: {missing.get('model4')}")
 
 # %% [markdown]
-# **What it shows (when the policy is there).** Like CEsc, the learned policy does not fish a
-# species below a threshold and fishes harder the more there is. Unlike CEsc, the threshold
-# moves with the other species: the colour gradients in the $(X, M_X)$ and $(Y, M_Y)$ panels
-# show it reacting to the predator $Z$, and the cross panels ($M_Y$ against $X$, $M_X$
-# against $Y$) show that one fishery depends on the other stock, which CEsc ignores.
+# **What it shows.** Like CEsc, the learned policy does not fish a species below a threshold
+# and fishes harder the more there is of it. Unlike CEsc, its threshold and its intensity
+# move with the other species: the colour gradients in the $(X, M_X)$ and $(Y, M_Y)$ panels
+# show it fishing less when the predator $Z$ is scarce, which leaves food for $Z$. The cross
+# panels ($M_Y$ against $X$, $M_X$ against $Y$) show that one fishery depends on the other
+# stock, which CEsc ignores (its grey levels are flat). The direction of that dependence
+# can differ between trained agents: with the pretrained agent $M_Y$ rises with $X$, while
+# the study reported an anti-correlation. Note also the narrow window of $Z$: the learned
+# policy keeps the predator low but above the threshold.
 #
 # ## The PPO policy itself (Model 4, App. B of the study)
 #
@@ -197,7 +201,7 @@ if "PPO" in policies["model4"]:
         )
     cesc_ppo = study.policy_on_grid(m4_spec, cesc4, ppo_values[["axis", *m4_spec.species]])
     fig = plotting.plot_policy_projections(
-        ppo_values, cesc_ppo, title="Model 4: the PPO policy (the GP's input)"
+        ppo_values, cesc_ppo, title="Model 4: the PPO policy (the GP's input)", label="PPO"
     )
     plotting.save_figure(fig, "fig_model4_ppo_policy_scatter", figs)
 else:
@@ -239,6 +243,11 @@ else:
 # %% [markdown]
 # The study's point here is the window below the escapement where no fishing happens: a
 # policy that stops fishing below some stock, and fishes harder above it, behaves like CEsc.
+# The study also saw its PPO fish at very low stocks, a left-over of early training, when
+# an impending collapse made a last big catch pay; such states are then almost never
+# visited again, so training does not correct them. Look for both features above, and for
+# where the learned policy departs from the CEsc curve at high stocks (states it rarely
+# meets, because it keeps the stock near its threshold).
 #
 # ## Summary: all models and strategies
 #
