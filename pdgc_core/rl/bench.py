@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+import numpy as np
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
@@ -26,6 +27,17 @@ def _rate(env: VecEnv, steps: int, seed: int, preset_name: str, n_envs: int) -> 
     return model.num_timesteps / (time.perf_counter() - start)
 
 
+def _step_rate(env: VecEnv, steps: int) -> float:
+    """Environment steps per second of the VecEnv alone (fixed actions, no learning)."""
+    env.reset()
+    actions = np.full((env.num_envs, *env.action_space.shape), -0.5, dtype=np.float32)
+    n = max(1, steps // env.num_envs)
+    start = time.perf_counter()
+    for _ in range(n):
+        env.step(actions)
+    return n * env.num_envs / (time.perf_counter() - start)
+
+
 def ppo_throughput(
     model: str = "model3",
     steps: int = 65_536,
@@ -37,7 +49,8 @@ def ppo_throughput(
 ) -> dict[str, Any]:
     """Environment steps per second of PPO training (updates included), same hyperparameters
     and seed, with :class:`FisheryVecEnv` and with ``DummyVecEnv`` over
-    ``RescaleAction(FisheryEnv)``; one torch thread each. Target: speed-up >= 5."""
+    ``RescaleAction(FisheryEnv)``; one torch thread each. Target: speed-up >= 5. Also the
+    step rates of the two VecEnvs alone, without learning."""
     if quick:
         steps = min(steps, 16_384)
     old = torch.get_num_threads()
@@ -46,6 +59,8 @@ def ppo_throughput(
         ours = _rate(FisheryVecEnv(model, n_envs, seed=seed), steps, seed, preset, n_envs)
         fns = [lambda: make_env(model, symmetric=True, truncate=False) for _ in range(n_envs)]
         dummy = _rate(DummyVecEnv(fns), steps, seed, preset, n_envs)
+        env_ours = _step_rate(FisheryVecEnv(model, n_envs, seed=seed), steps)
+        env_dummy = _step_rate(DummyVecEnv(fns), steps)
     finally:
         torch.set_num_threads(old)
     return {
@@ -57,4 +72,8 @@ def ppo_throughput(
         "dummyvecenv_steps_per_s": round(dummy, 1),
         "speedup": round(ours / dummy, 2),
         "target_speedup": 5.0,
+        # the VecEnvs alone: PPO's own update (SB3, the same in both runs) caps the speed-up above
+        "env_only_vecenv_steps_per_s": round(env_ours, 1),
+        "env_only_dummyvecenv_steps_per_s": round(env_dummy, 1),
+        "env_only_speedup": round(env_ours / env_dummy, 2),
     }
