@@ -34,6 +34,7 @@ __all__ = [
     "plot_model1_policies",
     "plot_policy_projections",
     "plot_reward_distributions",
+    "plot_stability",
     "plot_summary",
     "plot_tuning_grid",
     "plot_tuning_heatmap",
@@ -530,4 +531,30 @@ def plot_summary(table: pd.DataFrame, strategies: Sequence[str] = STRATEGIES) ->
         yticks=[0, 1],
     )
     leg.set_aspect("equal")
+    return fig
+
+
+def plot_stability(summary: pd.DataFrame, title: str = "") -> Figure:
+    """Mean (marker) and standard deviation (bar) over parameter sets of DRL minus CEsc
+    against the perturbation strength; ``summary`` from :func:`pdgc_core.stability.summarise`."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    x = summary["sigma_param"].to_numpy()
+    for k, label in enumerate(("PPO", "PPO+GP")):
+        ax.errorbar(
+            x + (k - 0.5) * 0.004,
+            summary[f"{label}_mean"],
+            yerr=summary[f"{label}_sd"].fillna(0.0),
+            fmt="o-",
+            capsize=4,
+            color=STRATEGY_COLOURS[label],
+            label=f"{label} - CEsc",
+        )
+    ax.axhline(0.0, color="grey", lw=1, ls=":")
+    n = int(summary["sets"].min())
+    ax.set(
+        xlabel=r"perturbation strength $\sigma_{param}$",
+        ylabel="mean reward difference to CEsc",
+        title=title or f"DRL advantage over CEsc under perturbed parameters ({n} set(s) per strength)",
+    )
+    ax.legend(frameon=False)
     return fig

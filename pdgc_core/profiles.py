@@ -34,6 +34,15 @@ class Profile:
     fixed_point_points: int = 401  # beta*H values in the Model 1 fixed-point diagram
     trajectory_steps: int = 200  # steps shown in unharvested trajectories
     tradeoff_fractions: tuple[float, ...] = (0.8, 0.9, 0.95, 1.0)
+    # stability analysis (notebook 6): perturbation strengths, parameter sets per strength,
+    # PPO budget per set, GP grids (stab_gp_axis x stab_gp_window^2; the study's 51 x 5 x 5),
+    # CEsc grid
+    stab_sigmas: tuple[float, ...] = (0.04, 0.08, 0.12, 0.16, 0.20)
+    stab_sets: int = 1
+    stab_train_steps: int = 100_000
+    stab_gp_axis: int = 21
+    stab_gp_window: int = 5
+    stab_grid: int | None = None
 
     def grid_label(self) -> str:
         return "study grid" if self.grid is None else f"{self.grid} points per axis"
@@ -55,6 +64,11 @@ PROFILES: dict[str, Profile] = {
         histogram_episodes=8,
         fixed_point_points=41,
         trajectory_steps=60,
+        stab_sigmas=(0.04, 0.20),
+        stab_train_steps=4096,
+        stab_gp_axis=11,
+        stab_gp_window=3,
+        stab_grid=6,
     ),
     "quick": Profile(
         name="quick",
@@ -76,6 +90,11 @@ PROFILES: dict[str, Profile] = {
             {"model1": 400_000, "model2": 1_200_000, "model3": 1_200_000, "model4": 1_200_000}
         ),
         gp_episodes=100,
+        # the study: 100 sets x 1.2 M steps x 51-point GP grids, 500 trainings in all (days
+        # here); three sets per strength at the Model 1 budget keep it near half an hour
+        stab_sets=3,
+        stab_train_steps=400_000,
+        stab_gp_axis=31,
     ),
 }
 

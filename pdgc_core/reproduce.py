@@ -89,6 +89,12 @@ EXPECTED_OUTPUTS: dict[str, dict[str, tuple[str, ...]]] = {
             for e in FIG
         ),
     },
+    "06_stability": {
+        "always": (),
+        "rl": tuple(
+            f"{n}.{e}" for n, ext in (("fig_model4_stability", FIG), ("table_stability", TAB)) for e in ext
+        ),
+    },
 }
 
 

@@ -53,6 +53,8 @@ def _one_set(
     eval_episodes: int,
     tune_grid: int | None,
     preset: str,
+    gp_axis: int,
+    gp_window: int,
 ) -> dict[str, Any]:
     from .rl import fit_gp, train  # optional dependency: torch and stable-baselines3
 
@@ -61,7 +63,7 @@ def _one_set(
     with tempfile.TemporaryDirectory() as tmp:
         result = train(model, steps=train_steps, seed=set_seed, out_dir=Path(tmp) / "ppo", preset=preset)
         ppo = result.policy
-        gp, _ = fit_gp(model, ppo, seed=set_seed)
+        gp, _ = fit_gp(model, ppo, seed=set_seed, n_axis=gp_axis, n_window=gp_window)
     ev = evaluate(model, {"CEsc": cesc, "PPO": ppo, "PPO+GP": gp}, eval_episodes, seed=set_seed + 1)
     means = ev.summary.set_index("policy")["mean_reward"]
     return {
@@ -84,12 +86,15 @@ def stability_analysis(
     eval_episodes: int = 100,
     tune_grid: int | None = None,
     preset: str = "default",
+    gp_axis: int = 51,
+    gp_window: int = 5,
     n_jobs: int = 1,
 ) -> pd.DataFrame:
     """One row per (sigma_param, set): mean rewards of CEsc, PPO, PPO+GP and differences.
 
     The paper used Model 4 and 100 sets per strength; that is 500 trainings, so
-    ``n_sets`` and ``train_steps`` are exposed for smaller studies. ``n_jobs > 1`` spreads
+    ``n_sets``, ``train_steps`` and the GP grid sizes ``gp_axis``, ``gp_window`` are exposed for smaller
+    studies. ``n_jobs > 1`` spreads
     sets over processes with joblib (the ``distributed`` extra).
     """
     spec = make_model(model)
@@ -101,7 +106,14 @@ def stability_analysis(
         for j in range(n_sets):
             params = perturb(spec, float(sigma), rng)
             jobs.append((float(sigma), j, params, int(seed * 1_000_003 + i * 1000 + j)))
-    kw = dict(train_steps=train_steps, eval_episodes=eval_episodes, tune_grid=tune_grid, preset=preset)
+    kw = dict(
+        train_steps=train_steps,
+        eval_episodes=eval_episodes,
+        tune_grid=tune_grid,
+        preset=preset,
+        gp_axis=gp_axis,
+        gp_window=gp_window,
+    )
     if n_jobs > 1:
         from joblib import Parallel, delayed
 
@@ -115,7 +127,11 @@ def stability_analysis(
 
 
 def summarise(table: pd.DataFrame) -> pd.DataFrame:
-    """Mean and standard deviation over parameter sets of DRL - CEsc, per strength."""
-    return (
-        table.groupby("sigma_param")[["diff_PPO", "diff_PPO+GP"]].agg(["mean", "std", "count"]).reset_index()
-    )
+    """Per strength: mean and standard deviation over parameter sets of DRL - CEsc
+    (columns ``PPO_mean``, ``PPO_sd``, ``PPO+GP_mean``, ``PPO+GP_sd``) and ``sets``."""
+    g = table.groupby("sigma_param")
+    out = pd.DataFrame({"sets": g.size()})
+    for label in ("PPO", "PPO+GP"):
+        out[f"{label}_mean"] = g[f"diff_{label}"].mean()
+        out[f"{label}_sd"] = g[f"diff_{label}"].std()
+    return out.reset_index()

@@ -41,6 +41,7 @@ def test_summarise_gives_mean_and_sd_per_strength():
         {"sigma_param": [0.1, 0.1, 0.2], "diff_PPO": [1.0, 3.0, 5.0], "diff_PPO+GP": [2.0, 2.0, 4.0]}
     )
     s = summarise(table).set_index("sigma_param")
-    assert s.loc[0.1, ("diff_PPO", "mean")] == 2.0
-    assert s.loc[0.1, ("diff_PPO", "std")] == pytest.approx(np.sqrt(2.0))
-    assert s.loc[0.2, ("diff_PPO+GP", "count")] == 1
+    assert s.loc[0.1, "PPO_mean"] == 2.0
+    assert s.loc[0.1, "PPO_sd"] == pytest.approx(np.sqrt(2.0))
+    assert s.loc[0.1, "PPO+GP_sd"] == 0.0
+    assert s.loc[0.2, "sets"] == 1

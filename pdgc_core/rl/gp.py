@@ -209,15 +209,25 @@ class GPPolicy:
 
 
 def fit_gp(
-    model: str | ModelSpec, ppo_policy: Policy, seed: int = 0, n_episodes: int = 100
+    model: str | ModelSpec,
+    ppo_policy: Policy,
+    seed: int = 0,
+    n_episodes: int = 100,
+    *,
+    n_axis: int = 51,
+    n_window: int = 5,
 ) -> tuple[GPPolicy, pd.DataFrame]:
-    """Smooth ``ppo_policy`` as in App. C; returns the GP policy and the scatter table."""
+    """Smooth ``ppo_policy`` as in App. C; returns the GP policy and the scatter table.
+
+    ``n_axis`` x ``n_window`` x ``n_window`` are the sizes of each grid (the study's 51 x 5 x 5);
+    smaller grids fit much faster (the cost grows with the cube of the number of points).
+    """
     spec = make_model(model)
     seeds = episode_seeds(seed, n_episodes, stream=WINDOW_STREAM)
     traj = simulate(spec, ppo_policy, seeds=seeds, trajectories=True).trajectories
     assert traj is not None
     windows = {s: popular_window(traj[s].to_numpy()) for s in spec.species}
-    points, names = grids(spec, windows)
+    points, names = grids(spec, windows, n_axis=n_axis, n_window=n_window)
     actions = np.asarray(ppo_policy(points), dtype=float)
     gp = GPPolicy.fit(
         spec,
