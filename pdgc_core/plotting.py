@@ -544,7 +544,7 @@ def plot_stability(summary: pd.DataFrame, title: str = "") -> Figure:
             x + (k - 0.5) * 0.004,
             summary[f"{label}_mean"],
             yerr=summary[f"{label}_sd"].fillna(0.0),
-            fmt="o-",
+            fmt="o",
             capsize=4,
             color=STRATEGY_COLOURS[label],
             label=f"{label} - CEsc",

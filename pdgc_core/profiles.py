@@ -37,11 +37,11 @@ class Profile:
     # stability analysis (notebook 6): perturbation strengths, parameter sets per strength,
     # PPO budget per set, GP grids (stab_gp_axis x stab_gp_window^2; the study's 51 x 5 x 5),
     # CEsc grid
-    stab_sigmas: tuple[float, ...] = (0.04, 0.08, 0.12, 0.16, 0.20)
+    stab_sigmas: tuple[float, ...] = (0.04, 0.12, 0.20)
     stab_sets: int = 1
     stab_train_steps: int = 100_000
     stab_gp_axis: int = 21
-    stab_gp_window: int = 5
+    stab_gp_window: int = 3
     stab_grid: int | None = None
 
     def grid_label(self) -> str:
@@ -92,9 +92,11 @@ PROFILES: dict[str, Profile] = {
         gp_episodes=100,
         # the study: 100 sets x 1.2 M steps x 51-point GP grids, 500 trainings in all (days
         # here); three sets per strength at the Model 1 budget keep it near half an hour
+        stab_sigmas=(0.04, 0.08, 0.12, 0.16, 0.20),
         stab_sets=3,
         stab_train_steps=400_000,
         stab_gp_axis=31,
+        stab_gp_window=5,
     ),
 }
 
