@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import shutil
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -300,11 +301,22 @@ def ensure_agent(
             raise RLUnavailable(f"no pretrained PPO policy for {model} (looked in {folder})")
         return folder
     steps = prof.train_steps[model]
+    wanted = json.loads(json.dumps(rl.get_preset(prof.rl_preset).to_dict()))
+    if _recorded_preset(folder) not in (None, wanted):
+        # trained with other hyperparameters (an older default): its agent, checkpoints and
+        # GP would be silently reused, so start this model afresh
+        shutil.rmtree(folder.parent)
     if not _trained(folder, steps):
         # an interrupted run continues from its newest checkpoint
         resume = _has_files(folder / "checkpoints")
         rl.train(model, steps, seed, folder, preset=prof.rl_preset, resume=resume)
     return folder
+
+
+def _recorded_preset(folder: Path) -> dict | None:
+    """Hyperparameters recorded with the agent in ``folder`` (written at its first evaluation)."""
+    meta = folder / "policy.json"
+    return json.loads(meta.read_text()).get("hyperparameters") if meta.is_file() else None
 
 
 def _trained(folder: Path, steps: int) -> bool:

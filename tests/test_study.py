@@ -112,3 +112,24 @@ def test_cmort_tradeoff_loses_survival_as_mortality_rises():
 def test_mdp_and_model_tables_have_one_row_per_model():
     assert len(study.mdp_table()) == 4 and len(study.model_table()) == 4
     assert list(study.model_table()["Harvested"]) == ["X", "X", "X and Y", "X and Y"]
+
+
+def test_an_agent_trained_with_other_hyperparameters_is_not_reused(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from dataclasses import replace
+
+    from pdgc_core.rl import get_preset
+
+    prof = replace(PROFILES["smoke"], train=True, train_steps={"model1": 2048})
+    folder = study.agent_dir("model1", prof, tmp_path, seed=0)
+    stale_gp = folder.parent / "gp"
+    folder.mkdir(parents=True)
+    stale_gp.mkdir()
+    (stale_gp / "gp.json").write_text("{}")
+    old = {**get_preset("default").to_dict(), "learning_rate": 1.0}
+    (folder / "policy.json").write_text(json.dumps({"hyperparameters": old, "total_steps": 10**9}))
+    study.ensure_agent("model1", prof, seed=0, runs=tmp_path)
+    meta = json.loads((folder / "policy.json").read_text())
+    assert meta["hyperparameters"] == json.loads(json.dumps(get_preset("default").to_dict()))
+    assert meta["total_steps"] >= 2048
+    assert not stale_gp.exists()
