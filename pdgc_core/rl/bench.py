@@ -11,14 +11,13 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
 from ..envs import make_env
-from .presets import get_preset
+from .presets import Preset, get_preset
 from .vecenv import FisheryVecEnv
 
 __all__ = ["ppo_throughput"]
 
 
-def _rate(env: VecEnv, steps: int, seed: int, preset_name: str, n_envs: int) -> float:
-    preset = get_preset(preset_name, n_envs=n_envs)
+def _rate(env: VecEnv, steps: int, seed: int, preset: Preset) -> float:
     if preset.normalize_reward or preset.normalize_obs:
         env = VecNormalize(env, norm_obs=preset.normalize_obs, norm_reward=preset.normalize_reward)
     model = PPO("MlpPolicy", env, seed=seed, device="cpu", **preset.ppo_kwargs())
@@ -41,7 +40,7 @@ def _step_rate(env: VecEnv, steps: int) -> float:
 def ppo_throughput(
     model: str = "model3",
     steps: int = 65_536,
-    n_envs: int = 64,
+    n_envs: int | None = None,
     *,
     preset: str = "default",
     seed: int = 0,
@@ -50,15 +49,18 @@ def ppo_throughput(
     """Environment steps per second of PPO training (updates included), same hyperparameters
     and seed, with :class:`FisheryVecEnv` and with ``DummyVecEnv`` over
     ``RescaleAction(FisheryEnv)``; one torch thread each. Target: speed-up >= 5. Also the
-    step rates of the two VecEnvs alone, without learning."""
+    step rates of the two VecEnvs alone, without learning. ``n_envs`` defaults to the
+    preset's."""
+    cfg = get_preset(preset) if n_envs is None else get_preset(preset, n_envs=n_envs)
+    n_envs = cfg.n_envs
     if quick:
         steps = min(steps, 16_384)
     old = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        ours = _rate(FisheryVecEnv(model, n_envs, seed=seed), steps, seed, preset, n_envs)
+        ours = _rate(FisheryVecEnv(model, n_envs, seed=seed), steps, seed, cfg)
         fns = [lambda: make_env(model, symmetric=True, truncate=False) for _ in range(n_envs)]
-        dummy = _rate(DummyVecEnv(fns), steps, seed, preset, n_envs)
+        dummy = _rate(DummyVecEnv(fns), steps, seed, cfg)
         env_ours = _step_rate(FisheryVecEnv(model, n_envs, seed=seed), steps)
         env_dummy = _step_rate(DummyVecEnv(fns), steps)
     finally:

@@ -18,12 +18,12 @@ no entropy bonus, no gradient clipping. What SB3 cannot mirror:
   SB3's is a free parameter per action.
 * Initialisation differs (SB3 uses orthogonal initialisation).
 
-``default`` (chosen by short measured runs, the same for all four models): 64
-environments x 64 steps per rollout (4096, close to the study's 4000), minibatch 256,
-10 passes, learning rate 3e-4, GAE lambda 0.95, clip 0.2 (SB3's usual values), plus three
-remedies for Model 1, where plain settings never learn to fish (held-out honest reward
--0.02 after 200 k steps: early noisy policies push the stock over the tipping point and
-PPO retreats to zero mortality, where clipped actions give no gradient):
+``default`` (chosen by measured runs, the same for all four models): 256 environments x
+32 steps per rollout (8192), minibatch 2048, 5 passes, learning rate 1e-3, GAE lambda
+0.95, clip 0.2, plus three remedies for Model 1, where plain settings never learn to fish
+(held-out honest reward -0.02 after 200 k steps: early noisy policies push the stock over
+the tipping point and PPO retreats to zero mortality, where clipped actions give no
+gradient):
 
 * ``log_std_init=-2``: exploration noise of about 0.07 in mortality instead of 0.5, so
   exploring does not by itself crash a stock that tolerates little fishing;
@@ -32,10 +32,34 @@ PPO retreats to zero mortality, where clipped actions give no gradient):
   rewards (Model 1 catches ~0.01 a year against a penalty up to -100) standardised by
   running statistics, which are stored with the policy.
 
-Measured (seed 0, held-out honest reward, best evaluation): Model 1 at 200 k steps: plain
--0.02; with the normalisations only -0.02; normalisations + log_std -1: 1.27; all
-remedies: 1.69 (tuned CEsc: 1.67). Model 3 at 600 k steps: all remedies 69.1 (log_std -1:
-70.4; tuned CMort 63.0), so the remedies cost the three-species models nothing.
+Why these sizes: SB3's own work per environment step (policy forward pass in the rollout,
+gradient passes in the update) is the same whichever VecEnv feeds it, so it caps the
+speed-up of the batched VecEnv. Many environments per rollout spread SB3's per-call
+rollout overhead; large minibatches and 5 passes cut the optimizer steps per sample, and
+the higher learning rate keeps the learning per sample. Measured (seed 0, Model 3, one
+torch thread, 65 k steps; speed-up of our VecEnv over DummyVecEnv in the same run, and the
+held-out honest reward of the best evaluation in 1.2 M training steps):
+
+* former default, 64 x 64, minibatch 256, 10 passes, lr 3e-4: 2.2 x; Model 3 70.6;
+* 256 x 64, minibatch 2048, 10 passes, lr 3e-4: 4.4 x;
+* 256 x 64, minibatch 4096, 10 passes, lr 3e-4: 5.0 x;
+* 256 x 32, minibatch 2048, 8 passes, lr 1e-3: 4.8 x; Model 3 67.7;
+* 256 x 16, minibatch 2048, 5 passes, lr 1e-3: 5.7 x; Model 3 68.6, Model 4 48.5;
+* 256 x 32, minibatch 2048, 5 passes, lr 1e-3 (this preset): 5.8-6.6 x; Model 3 68.0,
+  Model 4 52.5.
+
+Held-out honest reward of the best evaluation (seed 0) of this preset: Model 1 1.62 at
+0.4 M steps (256 x 64 with lr 3e-4: 1.16, lr 1e-3: 1.29), Model 2 19.80, Model 3 68.0,
+Model 4 52.5 at 1.2 M; a Model 3 training takes about 25 s instead of 160 s. On 1000 evaluation
+episodes (seed 0, honest; benchmarks/rl_quality.py) the shipped policies trained with it
+score PPO / PPO+GP: Model 1 1.596 / 1.579 (tuned CEsc 1.624), Model 2 19.83 / 19.81
+(CMort 19.82), Model 3 67.8 / 67.6 (CMort 62.8), Model 4 52.4 / 51.9 (CMort 43.7). The former
+default (64 environments x 64 steps, minibatch 256, 10 passes, learning rate 3e-4, the
+same remedies) scored Model 1 1.63, Model 2 19.9, Model 3 70.6, Model 4 52.6. Earlier
+measurements that chose the remedies (with the former sizes): Model 1 at 200 k steps:
+plain -0.02; with the normalisations only -0.02; normalisations + log_std -1: 1.27; all
+remedies: 1.69 (tuned CEsc: 1.67). Model 3 at 600 k steps: all remedies 69.1 (log_std
+-1: 70.4; tuned CMort 63.0), so the remedies cost the three-species models nothing.
 """
 
 from __future__ import annotations
@@ -130,6 +154,11 @@ PAPER = Preset(
 
 DEFAULT = Preset(
     name="default",
+    n_envs=256,
+    n_steps=32,
+    batch_size=2048,
+    n_epochs=5,
+    learning_rate=1e-3,
     log_std_init=-2.0,
     init_mortality=0.05,
     normalize_reward=True,
