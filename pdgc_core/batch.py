@@ -99,7 +99,7 @@ class FisheryBatch:
         self.pop = np.zeros(self.batch_shape + (e, n))
         self.t = np.zeros(e, dtype=np.int64)
         self._rngs: list[np.random.Generator | None] = [None] * e
-        self._noise = np.zeros((self._block, e, n))  # step-major: a shared step is a slice
+        self._noise = np.zeros((e, self._block, n))
         self._block_start = np.zeros(e, dtype=np.int64)
         self._rows = np.arange(e)
         self.action_shape = self.batch_shape + (e, self.spec.n_harvested)
@@ -107,7 +107,7 @@ class FisheryBatch:
     def reset(self, rngs: Sequence[np.random.Generator], index: Sequence[int] | None = None) -> None:
         """Start episodes ``index`` (default all) afresh, each with its generator.
 
-        Each generator draws the start jitter, then one block of per-step noise, in one call.
+        Each generator draws the start jitter, then one block of per-step noise.
         """
         index = np.arange(self.n_episodes) if index is None else np.asarray(index, dtype=np.int64)
         rngs = list(rngs)
@@ -116,12 +116,13 @@ class FisheryBatch:
         if not len(index):
             return
         n = self.spec.n_species
-        draws = np.stack([rng.standard_normal(n * (1 + self._block)) for rng in rngs])
-        for i, rng in zip(index, rngs, strict=True):
+        jitter = np.empty((len(index), n))
+        for j, (i, rng) in enumerate(zip(index, rngs, strict=True)):
             self._rngs[i] = rng
+            rng.standard_normal(out=jitter[j])
+            rng.standard_normal(out=self._noise[i])  # drawn in place: no copies of the block
         x0 = np.asarray(self.spec.x0)
-        self.pop[..., index, :] = np.maximum(x0 + self.spec.init_sd * draws[:, :n], 0.0)
-        self._noise[:, index, :] = draws[:, n:].reshape(len(index), self._block, n).transpose(1, 0, 2)
+        self.pop[..., index, :] = np.maximum(x0 + self.spec.init_sd * jitter, 0.0)
         self._block_start[index] = 0
         self.t[index] = 0
 
@@ -135,12 +136,12 @@ class FisheryBatch:
         for i in np.flatnonzero(offset >= self._block):  # long episodes: next block
             rng = self._rngs[i]
             assert rng is not None, "episode stepped before reset"
-            self._noise[:, i, :] = rng.standard_normal((self._block, self.spec.n_species))
+            rng.standard_normal(out=self._noise[i])
             self._block_start[i] = self.t[i]
             offset[i] = 0
         if np.all(offset == offset[0]):
-            return self._noise[offset[0]]
-        return self._noise[offset, self._rows]
+            return self._noise[:, offset[0]]
+        return self._noise[self._rows, offset]
 
     def step(self, mortality: object) -> BatchStep:
         """Advance every episode one year under ``mortality`` (shape ``action_shape``)."""
