@@ -144,6 +144,11 @@ def test_resume_after_interruption_reaches_target(tmp_path):
     after = (out / "progress.csv").read_text().splitlines()
     assert after[: len(before)] == before  # the curve continues where it stopped
     assert json.loads((out / "policy.json").read_text())["total_steps"] == result.steps
+    # resuming with other hyperparameters would mix two trainings: refused
+    with pytest.raises(ValueError, match="other settings"):
+        train("model3", 16384, 1, out, get_preset("default", n_envs=16, n_steps=64), resume=True)
+    with pytest.raises(ValueError, match="other settings"):
+        train("model3", 16384, 1, out, SMALL, resume=True, truncate=True)
 
 
 def test_paper_preset_mirrors_the_study():

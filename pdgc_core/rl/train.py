@@ -307,8 +307,8 @@ def train(
     """Train PPO on ``model`` for ``steps`` environment steps; see the module docstring.
 
     ``eval_every`` defaults to about 1/40 of ``steps`` (at least one rollout). With
-    ``resume=True`` training continues from the newest checkpoint in ``out_dir`` (same
-    preset and truncation as recorded there) until ``steps`` in total. ``callback`` is an
+    ``resume=True`` training continues from the newest checkpoint in ``out_dir`` until ``steps``
+    in total; the preset and truncation must be the ones recorded there. ``callback`` is an
     extra SB3 callback (tests use it to interrupt a run).
     """
     spec = make_model(model)
@@ -322,6 +322,14 @@ def train(
         raise ValueError(f"nothing to resume: no checkpoint in {out / 'checkpoints'}")
     if not resume and (out / "policy.json").exists():
         raise ValueError(f"{out} already holds a trained policy; use resume=True or a new folder")
+    if resume and (out / "policy.json").exists():
+        recorded = json.loads((out / "policy.json").read_text())
+        same = recorded.get("hyperparameters") == json.loads(json.dumps(cfg.to_dict()))
+        if not same or bool(recorded.get("truncate")) != bool(truncate):
+            raise ValueError(
+                f"{out} was trained with other settings (preset {recorded.get('preset')!r}, "
+                f"truncate={recorded.get('truncate')}); resume with the same ones or use a new folder"
+            )
     eval_every = _check_int("eval_every", eval_every, 1) if eval_every is not None else None
     eval_every = eval_every or max(cfg.rollout_size, steps // 40)
     meta = {
