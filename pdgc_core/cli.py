@@ -14,7 +14,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -24,6 +23,7 @@ import pandas as pd
 
 from . import __version__
 from .evaluate import COUNTINGS, evaluate
+from .files import atomic_write
 from .models import VARIANTS, ModelSpec, Schedule, list_models, make_model
 from .policies import parse_policy
 from .progress import progress_bar
@@ -170,15 +170,7 @@ def check_writable(path: str | os.PathLike[str] | None) -> None:
 def write_csv(table: pd.DataFrame, path: str | os.PathLike[str]) -> None:
     """Write ``table`` to ``path`` atomically: a temporary file in the same folder, then rename."""
     check_writable(path)
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=target.resolve().parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            table.to_csv(fh, index=False)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda tmp: table.to_csv(tmp, index=False))
 
 
 def _one_line(err: BaseException) -> str:

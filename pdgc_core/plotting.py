@@ -20,6 +20,7 @@ from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from .files import atomic_write
 from .models import ModelSpec, make_model
 from .tuning import TuningResult
 
@@ -59,15 +60,6 @@ def _colour(label: str, i: int = 0) -> str:
 # --- writing files -----------------------------------------------------------------------
 
 
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    try:
-        write(tmp)
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
 def save_figure(fig: Figure, name: str, figures_dir: str | os.PathLike[str], *, verbose: bool = True) -> None:
     """Write ``name.png`` and ``name.pdf`` to ``figures_dir``."""
     folder = Path(figures_dir)
@@ -75,7 +67,7 @@ def save_figure(fig: Figure, name: str, figures_dir: str | os.PathLike[str], *, 
     paths = []
     for ext in ("png", "pdf"):
         path = folder / f"{name}.{ext}"
-        _atomic(path, lambda p, ext=ext: fig.savefig(p, format=ext, bbox_inches="tight"))
+        atomic_write(path, lambda p, ext=ext: fig.savefig(p, format=ext, bbox_inches="tight"))
         paths.append(path)
     _report(paths, verbose)
 
@@ -100,13 +92,13 @@ def save_table(
     folder = Path(figures_dir)
     folder.mkdir(parents=True, exist_ok=True)
     csv, tex = folder / f"{name}.csv", folder / f"{name}.tex"
-    _atomic(csv, lambda p: table.to_csv(p, index=False))
+    atomic_write(csv, lambda p: table.to_csv(p, index=False))
     shown = table.copy()
     for col in shown.columns:
         if pd.api.types.is_float_dtype(shown[col]):
             shown[col] = shown[col].map(lambda v: "" if pd.isna(v) else float_format.format(v))
     latex = shown.to_latex(index=False, escape=escape, caption=caption or None, label=f"tab:{name}")
-    _atomic(tex, lambda p: p.write_text(latex))
+    atomic_write(tex, lambda p: p.write_text(latex))
     _report([csv, tex], verbose)
 
 

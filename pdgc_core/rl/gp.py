@@ -32,10 +32,11 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteKernel
 
 from ..batch import episode_seeds
+from ..files import atomic_write
 from ..models import ModelSpec, make_model
 from ..policies import Policy
 from ..simulate import simulate
-from .policy import atomic_write, read_metadata
+from .policy import read_metadata
 
 __all__ = ["GP_FORMAT", "GPPolicy", "fit_gp", "grids", "popular_window", "study_kernel"]
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -19,10 +17,11 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..files import atomic_write
 from ..models import ModelSpec, make_model
 from .vecenv import action_to_mortality
 
-__all__ = ["FORMAT", "PPOPolicy", "atomic_write", "read_metadata", "save_policy", "sha256"]
+__all__ = ["FORMAT", "PPOPolicy", "read_metadata", "save_policy", "sha256"]
 
 FORMAT = "pdgc-ppo-1"
 WEIGHTS = "policy.pt"
@@ -32,20 +31,6 @@ ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
 
 def sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def atomic_write(path: Path, write: Any) -> None:
-    """Call ``write(tmp_path)`` then move the result onto ``path`` in one rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def read_metadata(folder: str | Path, kind: str = FORMAT, name: str = META) -> dict[str, Any]:

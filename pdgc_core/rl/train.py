@@ -37,9 +37,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from ..batch import episode_seeds
+from ..files import atomic_write
 from ..models import ModelSpec, make_model
 from ..simulate import rollout
-from .policy import PPOPolicy, atomic_write, save_policy
+from .policy import PPOPolicy, save_policy
 from .presets import Preset, get_preset
 from .vecenv import FisheryVecEnv
 
