@@ -7,13 +7,7 @@ import pandas as pd
 
 from .models import MAY_PARAMS
 
-__all__ = ["model1_fixed_points", "model1_growth"]
-
-
-def model1_growth(x: np.ndarray, beta: float, r: float = 1.0, K: float = 1.0, c: float = 0.1) -> np.ndarray:
-    """Net yearly change g(X) = r X (1 - X/K) - beta X^2 / (c^2 + X^2) without noise."""
-    x = np.asarray(x, dtype=float)
-    return r * x * (1 - x / K) - beta * x**2 / (c**2 + x**2)
+__all__ = ["model1_fixed_points"]
 
 
 def model1_fixed_points(
