@@ -35,6 +35,7 @@ __all__ = [
     "plot_model1_policies",
     "plot_policy_projections",
     "plot_reward_distributions",
+    "plot_seed_means",
     "plot_stability",
     "plot_summary",
     "plot_tuning_grid",
@@ -523,6 +524,43 @@ def plot_summary(table: pd.DataFrame, strategies: Sequence[str] = STRATEGIES) ->
         yticks=[0, 1],
     )
     leg.set_aspect("equal")
+    return fig
+
+
+def plot_seed_means(
+    per_seed: pd.DataFrame, across: pd.DataFrame, strategies: Sequence[str] = STRATEGIES, title: str = ""
+) -> Figure:
+    """One panel per model: each training seed's mean reward as a point, and per strategy
+    the across-seed mean with its bootstrap interval (over seeds and episodes) as a bar.
+    Both tables need a ``Model`` column (``per_seed``: ``policy``, ``mean_reward``;
+    ``across``: ``policy``, ``mean``, ``mean_ci_low``, ``mean_ci_high``, ``runs``)."""
+    models = list(dict.fromkeys(across["Model"]))
+    fig, axes = plt.subplots(
+        1, len(models), figsize=(3.3 * len(models), 3.8), constrained_layout=True, squeeze=False
+    )
+    for ax, model in zip(axes[0], models, strict=True):
+        a = across[across["Model"] == model].set_index("policy")
+        p = per_seed[per_seed["Model"] == model]
+        names = [s for s in strategies if s in a.index]
+        for i, name in enumerate(names):
+            col = _colour(name, i)
+            pts = p.loc[p["policy"] == name, "mean_reward"].to_numpy(dtype=float)
+            offsets = np.linspace(-0.12, 0.12, len(pts)) if len(pts) > 1 else np.zeros(1)
+            ax.scatter(i + 0.18 + offsets, pts, s=18, color=col, alpha=0.8, zorder=3)
+            r = a.loc[name]
+            err = [[r["mean"] - r["mean_ci_low"]], [r["mean_ci_high"] - r["mean"]]]
+            ax.errorbar(i - 0.12, r["mean"], yerr=err, fmt="s", color=col, ms=6, capsize=4, zorder=4)
+        ax.set_xticks(range(len(names)), names, rotation=30)
+        ax.set_title(model)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0][0].set_ylabel("mean honest reward")
+    handles = [
+        Line2D([], [], marker="o", ls="", color="0.3", label="one training seed (classical: one tuning)"),
+        Line2D([], [], marker="s", ls="-", color="0.3", label="across-seed mean, 95 % bootstrap interval"),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncols=2, frameon=False)
+    if title:
+        fig.suptitle(title)
     return fig
 
 

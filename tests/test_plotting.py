@@ -106,3 +106,30 @@ def test_reward_distribution_marks_each_mean():
     fig = plotting.plot_reward_distributions(ep)
     means = sorted(float(t.get_text()) for t in fig.axes[0].texts)
     assert means == [2.0, 5.0]
+
+
+def test_seed_means_figure_has_a_point_per_seed_and_an_interval_per_strategy():
+    per_seed = pd.DataFrame(
+        {
+            "Model": ["Model 3"] * 4 + ["Model 4"] * 2,
+            "policy": ["CMort", "PPO", "PPO", "PPO", "CMort", "PPO"],
+            "mean_reward": [62.0, 66.0, 68.0, 65.0, 43.0, 51.0],
+        }
+    )
+    across = pd.DataFrame(
+        {
+            "Model": ["Model 3", "Model 3", "Model 4", "Model 4"],
+            "policy": ["CMort", "PPO", "CMort", "PPO"],
+            "mean": [62.0, 66.3, 43.0, 51.0],
+            "mean_ci_low": [61.0, 64.9, 42.0, 50.0],
+            "mean_ci_high": [63.0, 67.8, 44.0, 52.0],
+        }
+    )
+    fig = plotting.plot_seed_means(per_seed, across)
+    assert len(fig.axes) == 2
+    from matplotlib.collections import PathCollection
+
+    points = [len(c.get_offsets()) for c in fig.axes[0].collections if isinstance(c, PathCollection)]
+    assert sorted(points) == [1, 3]
+    bars = [line for line in fig.axes[0].lines if line.get_marker() == "s"]
+    assert sorted(round(b.get_ydata()[0], 1) for b in bars) == [62.0, 66.3]

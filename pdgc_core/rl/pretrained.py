@@ -1,55 +1,186 @@
-"""The policies shipped with the package (``pdgc_core/pretrained/<model>/{ppo,gp}/``).
+"""The policies shipped with the package: ``pdgc_core/pretrained/<model>/seed<S>/{ppo,gp}/``.
 
-Each was produced by ``pdgc train`` with the default preset (the command and seed are in
-its ``policy.json``) and smoothed by ``pdgc smooth`` (``gp.json``).
+Each model ships one PPO agent per training seed, produced by ``pdgc train`` with the default
+preset (the command and seed are in its ``policy.json``) and smoothed by ``pdgc smooth``
+(``gp.json``). ``seeds.json`` beside them lists the seeds, each seed's PPO score on held-out
+episodes and the default seed.
+
+The default (``ppo:pretrained``, ``gp:pretrained``) is chosen by :func:`median_seed`: the seed
+whose PPO agent has the median honest mean reward on :data:`SELECTION_EPISODES` held-out
+episodes (seed stream 2, the same episodes for every seed; never the evaluation episodes),
+so that the default is a typical run of the method, not its luckiest. ``ppo:pretrained@3``
+picks seed 3.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import json
+import shutil
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
+from typing import Any
 
+from ..files import atomic_write
 from ..models import ModelSpec, make_model
 from ..policies import Policy
 from .gp import GPPolicy
 from .policy import PPOPolicy
 
-__all__ = ["PRETRAINED_DIR", "load_pretrained", "policy_kind_builder", "pretrained_dir"]
+__all__ = [
+    "PRETRAINED_DIR",
+    "SELECTION_EPISODES",
+    "default_seed",
+    "load_pretrained",
+    "median_seed",
+    "policy_kind_builder",
+    "pretrained_dir",
+    "pretrained_seeds",
+    "selection_scores",
+    "ship_pretrained",
+]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent.parent / "pretrained"
 LOADERS: dict[str, Callable[[Path], Policy]] = {"ppo": PPOPolicy.load, "gp": GPPolicy.load}
+SEEDS_FILE = "seeds.json"
+SELECTION_EPISODES = 1000
+SELECTION_SEED = 0  # episode seed of the held-out selection episodes (stream 2)
+RULE = (
+    "the seed whose PPO agent has the median honest mean reward on {n} held-out episodes "
+    "(episode seed {seed}, stream 2; the lower of the two middle ones for an even count)"
+)
+# left out of the shipped PPO folders: training state and TensorBoard logs
+NOT_SHIPPED = ("checkpoints", "tb")
 
 
-def pretrained_dir(model: str | ModelSpec, kind: str = "ppo") -> Path:
-    """Folder of the shipped ``kind`` policy of ``model`` (the base model, no variants)."""
+def median_seed(scores: Mapping[int, float]) -> int:
+    """The seed with the median score: seeds sorted by (score, seed), the middle one, the
+    lower middle one for an even count. Never the best unless there are at most two."""
+    if not scores:
+        raise ValueError("median_seed needs at least one seed")
+    ranked = sorted(scores, key=lambda s: (float(scores[s]), int(s)))
+    return int(ranked[(len(ranked) - 1) // 2])
+
+
+def selection_scores(
+    model: str | ModelSpec, policies: Mapping[int, Policy], n_episodes: int = SELECTION_EPISODES
+) -> dict[int, float]:
+    """Honest mean reward of each seed's policy on the same held-out episodes (stream 2)."""
+    from .train import evaluate_held_out
+
     spec = make_model(model)
-    if kind not in LOADERS:
-        raise ValueError(f"unknown pretrained kind {kind!r}; choose one of {', '.join(LOADERS)}")
+    return {
+        int(s): evaluate_held_out(spec, p, SELECTION_SEED, n_episodes)["eval_mean_reward"]
+        for s, p in policies.items()
+    }
+
+
+def _base(model: str | ModelSpec) -> ModelSpec:
+    spec = make_model(model)
     if spec.variant is not None or spec.overrides:
         raise ValueError(
             f"pretrained policies exist for the base Models 1-4 only, not {spec.name} with "
             f"{spec.to_dict()}; train one with 'pdgc train'"
         )
-    return PRETRAINED_DIR / spec.key / kind
+    return spec
 
 
-def load_pretrained(model: str | ModelSpec, kind: str = "ppo") -> Policy:
+def _index(spec: ModelSpec) -> dict[str, Any]:
+    path = PRETRAINED_DIR / spec.key / SEEDS_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"no pretrained policies for {spec.name}: {path} is missing")
+    return json.loads(path.read_text())
+
+
+def pretrained_seeds(model: str | ModelSpec) -> list[int]:
+    """The training seeds shipped for ``model``."""
+    return [int(s) for s in _index(_base(model))["scores"]]
+
+
+def default_seed(model: str | ModelSpec) -> int:
+    """The seed ``ppo:pretrained`` and ``gp:pretrained`` use (see :func:`median_seed`)."""
+    return int(_index(_base(model))["default"])
+
+
+def pretrained_dir(model: str | ModelSpec, kind: str = "ppo", seed: int | None = None) -> Path:
+    """Folder of the shipped ``kind`` policy of ``model`` for training ``seed`` (default:
+    :func:`default_seed`); base models only, no variants."""
+    spec = _base(model)
+    if kind not in LOADERS:
+        raise ValueError(f"unknown pretrained kind {kind!r}; choose one of {', '.join(LOADERS)}")
+    if seed is None:
+        seed = default_seed(spec)
+    elif int(seed) not in pretrained_seeds(spec):
+        shipped = ", ".join(map(str, pretrained_seeds(spec)))
+        raise ValueError(f"no pretrained seed {seed} for {spec.name}; shipped seeds: {shipped}")
+    return PRETRAINED_DIR / spec.key / f"seed{int(seed)}" / kind
+
+
+def load_pretrained(model: str | ModelSpec, kind: str = "ppo", seed: int | None = None) -> Policy:
     """The shipped PPO (``kind="ppo"``) or PPO+GP (``kind="gp"``) policy of ``model``."""
-    folder = pretrained_dir(model, kind)
+    folder = pretrained_dir(model, kind, seed)
     if not folder.is_dir():
         raise FileNotFoundError(f"no pretrained {kind} policy for {make_model(model).name} in {folder}")
     return LOADERS[kind](folder)
 
 
+def _pretrained_arg(args: str, kind: str) -> int | None:
+    """``pretrained`` -> None (the default seed), ``pretrained@3`` -> 3."""
+    _, _, seed = args.partition("@")
+    if not seed:
+        return None
+    if not seed.strip().isdigit():
+        raise ValueError(f"policy '{kind}:{args}': the seed after @ must be a non-negative integer")
+    return int(seed)
+
+
 def policy_kind_builder(kind: str) -> Callable[[str, ModelSpec], Policy]:
-    """Builder for ``parse_policy``: ``kind:pretrained`` or ``kind:DIR``."""
+    """Builder for ``parse_policy``: ``kind:pretrained``, ``kind:pretrained@S`` or ``kind:DIR``."""
 
     def build(args: str, spec: ModelSpec) -> Policy:
         if not args:
-            raise ValueError(f"policy '{kind}:' needs a folder or 'pretrained' (e.g. {kind}:pretrained)")
-        policy = load_pretrained(spec, kind) if args == "pretrained" else LOADERS[kind](Path(args))
+            raise ValueError(f"policy '{kind}:' needs a folder or 'pretrained' (e.g. {kind}:pretrained@0)")
+        if args == "pretrained" or args.startswith("pretrained@"):
+            policy = load_pretrained(spec, kind, _pretrained_arg(args, kind))
+        else:
+            policy = LOADERS[kind](Path(args))
         if (policy.spec.key, policy.spec.variant) != (spec.key, spec.variant):  # type: ignore[attr-defined]
             raise ValueError(f"policy in {args} was trained on {policy.spec.name}, not {spec.name}")  # type: ignore[attr-defined]
         return policy
 
     return build
+
+
+def ship_pretrained(
+    runs: str | Path,
+    models: Iterable[str],
+    seeds: Iterable[int],
+    dest: str | Path = PRETRAINED_DIR,
+    n_episodes: int = SELECTION_EPISODES,
+) -> dict[str, dict[str, Any]]:
+    """Copy the agents trained under ``runs/seed<S>/<model>/{ppo,gp}`` into ``dest`` and
+    write each model's ``seeds.json`` with the held-out scores and the default seed."""
+    out = {}
+    for model in models:
+        spec = _base(model)
+        seeds = sorted(int(s) for s in seeds)
+        ppo = {s: PPOPolicy.load(Path(runs) / f"seed{s}" / spec.key / "ppo") for s in seeds}
+        scores = selection_scores(spec, ppo, n_episodes)
+        target = Path(dest) / spec.key
+        if target.exists():
+            shutil.rmtree(target)
+        for s in seeds:
+            src, dst = Path(runs) / f"seed{s}" / spec.key, target / f"seed{s}"
+            shutil.copytree(src / "ppo", dst / "ppo", ignore=shutil.ignore_patterns(*NOT_SHIPPED))
+            # saved afresh without the scatter table (figures rebuild it from the GP's points)
+            GPPolicy.load(src / "gp").save(dst / "gp")
+        index = {
+            "model": spec.key,
+            "rule": RULE.format(n=n_episodes, seed=SELECTION_SEED),
+            "selection_episodes": n_episodes,
+            "selection_stream": 2,
+            "scores": {str(s): scores[s] for s in seeds},
+            "default": median_seed(scores),
+        }
+        atomic_write(target / SEEDS_FILE, lambda p, d=index: p.write_text(json.dumps(d, indent=2)))
+        out[spec.key] = index
+    return out
