@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
+from pathlib import Path
 from typing import Any
 
 __all__ = ["add_commands", "cmd_smooth", "cmd_train"]
@@ -14,11 +16,45 @@ def _command_line() -> str:
     return "pdgc " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
+def _run_seed_tasks(args: argparse.Namespace, tasks: list[Any], what: str) -> int:
+    """Run per-seed tasks on the runner; one line per seed, one error line per failure."""
+    from ..runner import run_tasks
+    from .seeds import forget_unfinished
+
+    rows_dir = Path(args.out) / "tasks"
+    forget_unfinished(tasks, rows_dir)
+    report = run_tasks(
+        tasks,
+        rows_dir,
+        backend=args.backend,
+        workers=args.workers,
+        address=args.address,
+        progress=not args.quiet and sys.stderr.isatty(),
+    )
+    for task in tasks:
+        path = rows_dir / f"{task.key}.json"
+        if path.is_file():
+            print(what.format(**json.loads(path.read_text())))
+    for key, message in report.failed.items():
+        sys.stderr.write(f"pdgc: error: {key}: {message}\n")
+    print(f"{len(tasks)} seeds: {report}")
+    return 0 if report.ok else 1
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from ..cli import model_from_args
     from .train import train
 
     spec = model_from_args(args)
+    if args.seeds is not None:
+        from .seeds import train_tasks
+
+        if args.resume:
+            raise ValueError("--seeds resumes each unfinished seed by itself; drop --resume")
+        options = {"preset": args.preset, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
+        tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
+        line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
+        return _run_seed_tasks(args, tasks, line)
     result = train(
         spec,
         args.steps,
@@ -45,21 +81,48 @@ def cmd_smooth(args: argparse.Namespace) -> int:
     from .policy import PPOPolicy
 
     spec = model_from_args(args)
+    if args.seeds is not None:
+        from .seeds import smooth_tasks
+
+        tasks = smooth_tasks(spec, args.seeds, args.ppo, args.out, episodes=args.episodes)
+        return _run_seed_tasks(args, tasks, "seed {seed}: PPO+GP policy in {out}")
     gp, scatter = fit_gp(spec, PPOPolicy.load(args.ppo), seed=args.seed, n_episodes=args.episodes)
     gp.save(args.out, scatter=scatter, command=_command_line())
     print(f"{spec.name}: GP fitted on {len(scatter)} grid points; policy in {args.out}")
     return 0
 
 
+def seed_list(text: str) -> list[int]:
+    """``--seeds`` values: ``0-4``, ``0,2,7``."""
+    from ..aggregate import parse_seeds
+
+    try:
+        return parse_seeds(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _add_seed_options(p: Any, seed_help: str, seeds_help: str) -> None:
+    from ..cli import positive_int, seed_int
+
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--seed", type=seed_int, default=0, metavar="S", help=seed_help)
+    group.add_argument("--seeds", type=seed_list, metavar="LIST", help=seeds_help)
+    p.add_argument("--backend", choices=["local", "ray"], default="local", help="runner for --seeds")
+    p.add_argument("--workers", type=positive_int, metavar="N", help="parallel seeds (default: 1 per core)")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster to join ('auto' or host:port)")
+
+
 def add_commands(subparsers: Any) -> None:
     """Add ``train`` and ``smooth`` to the ``pdgc`` parser."""
-    from ..cli import add_model_arguments, positive_int, seed_int
+    from ..cli import add_model_arguments, positive_int
     from .presets import PRESETS
 
     p = subparsers.add_parser("train", help="train a PPO agent (stable-baselines3), keep the best policy")
     add_model_arguments(p)
     p.add_argument("--steps", type=positive_int, required=True, metavar="N", help="environment steps")
-    p.add_argument("--seed", type=seed_int, default=0, metavar="S")
+    seeds_help = "train one agent per seed (e.g. 0-4 or 0,2,7) into DIR/seed<S>, resumable per seed"
+    _add_seed_options(p, "training seed", seeds_help)
     p.add_argument("--out", required=True, metavar="DIR", help="folder for policy, curve, checkpoints")
     p.add_argument("--preset", choices=list(PRESETS), default="default", help="hyperparameters")
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in DIR")
@@ -73,6 +136,8 @@ def add_commands(subparsers: Any) -> None:
     add_model_arguments(p)
     p.add_argument("--ppo", required=True, metavar="DIR", help="a policy folder written by 'pdgc train'")
     p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--seed", type=seed_int, default=0, metavar="S", help="seed of the episodes for windows")
+    seeds_help = "smooth DIR/seed<S> into OUT/seed<S> for each seed S (windows from episodes of seed S)"
+    _add_seed_options(p, "seed of the episodes for windows", seeds_help)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--episodes", type=positive_int, default=100, metavar="N")
     p.set_defaults(func=cmd_smooth)
