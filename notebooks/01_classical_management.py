@@ -47,11 +47,12 @@ runs_dir = None
 
 # %%
 
-from pdgc_core import make_model, plotting, simulate, study, tune
+from pdgc_core import make_model, plotting, simulate, tune
+from pdgc_core.paths import output_dir
 from pdgc_core.profiles import get_profile
 
 prof = get_profile(profile)
-figs = study.output_dir(figures_dir)
+figs = output_dir(figures_dir)
 print(f"profile {prof.name}: {prof.description}; figures go to {figs}")
 
 # %% [markdown]

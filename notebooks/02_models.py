@@ -36,11 +36,13 @@ runs_dir = None
 import numpy as np
 from IPython.display import display
 
-from pdgc_core import make_model, model1_fixed_points, plotting, study
+from pdgc_core import make_model, model1_fixed_points, plotting
+from pdgc_core.paths import output_dir
 from pdgc_core.profiles import get_profile
+from pdgc_core.tables import model_table, unharvested_trajectories
 
 prof = get_profile(profile)
-figs = study.output_dir(figures_dir)
+figs = output_dir(figures_dir)
 
 # %% [markdown]
 # ## Table 1: the models
@@ -68,7 +70,7 @@ figs = study.output_dir(figures_dir)
 # `make_model(..., noise="additive")` gives the text's form.
 
 # %%
-table = study.model_table()
+table = model_table()
 plotting.save_table(table, "table_models", figs, caption="The four fishery models of the study.")
 display(table)
 
@@ -110,7 +112,7 @@ print(f"{two.min():.3f} to {two.max():.3f}" if len(two) else "none on this grid"
 # The dotted line is the near-extinction threshold 0.05: an episode that reaches it ends.
 
 # %%
-trajectories = study.unharvested_trajectories(n_episodes=3, seed=seed, steps=prof.trajectory_steps)
+trajectories = unharvested_trajectories(n_episodes=3, seed=seed, steps=prof.trajectory_steps)
 fig = plotting.plot_unharvested(trajectories)
 plotting.save_figure(fig, "fig_unharvested_trajectories", figs)
 

@@ -48,11 +48,15 @@ import time
 
 from IPython.display import display
 
-from pdgc_core import evaluate, plotting, study
+from pdgc_core import evaluate, plotting
+from pdgc_core.paths import output_dir
 from pdgc_core.profiles import MODEL_KEYS, get_profile
+from pdgc_core.rl.orchestrate import RLUnavailable, ensure_agent, learning_curve, rl_status
+from pdgc_core.tables import mdp_table
+from pdgc_core.tuned import classical_policies, tuned_policies
 
 prof = get_profile(profile)
-figs = study.output_dir(figures_dir)
+figs = output_dir(figures_dir)
 
 # %% [markdown]
 # The four MDPs differ only in the state (one or three species) and the action (one or two
@@ -61,7 +65,7 @@ figs = study.output_dir(figures_dir)
 # once with a penalty that is larger the earlier it happens.
 
 # %%
-mdp = study.mdp_table()
+mdp = mdp_table()
 plotting.save_table(mdp, "table_mdp", figs, caption="The MDP of each model.")
 display(mdp)
 
@@ -88,7 +92,7 @@ display(mdp)
 # under the other profiles the pretrained agents shipped with pdgc are loaded.
 
 # %%
-reason = study.rl_status()
+reason = rl_status()
 agents = {}
 if reason:
     print(f"PPO is not available here: {reason}. The learning curves cannot be drawn.")
@@ -96,8 +100,8 @@ else:
     for key in MODEL_KEYS:
         t0 = time.perf_counter()
         try:
-            agents[key] = study.ensure_agent(key, prof, seed, runs_dir)
-        except study.RLUnavailable as err:
+            agents[key] = ensure_agent(key, prof, seed, runs_dir)
+        except RLUnavailable as err:
             print(f"{key}: {err}")
             continue
         action = "trained" if prof.train else "found"
@@ -117,14 +121,14 @@ else:
 curves = {}
 for key in agents:
     try:
-        curves[key] = study.learning_curve(key, prof, runs_dir, seed)
-    except study.RLUnavailable as err:
+        curves[key] = learning_curve(key, prof, runs_dir, seed)
+    except RLUnavailable as err:
         print(err)
 if curves:
-    tuned = study.tuned_policies(prof, seed, figs, models=list(curves))
+    tuned = tuned_policies(prof, seed, figs, models=list(curves))
     references = {}
     for key in curves:
-        policies = study.classical_policies(key, tuned[key])
+        policies = classical_policies(key, tuned[key])
         references[key] = (
             evaluate(key, {"CEsc": policies["CEsc"]}, prof.eval_episodes, seed).summary["mean_reward"].iloc[0]
         )

@@ -46,15 +46,17 @@ runs_dir = None
 # %%
 from IPython.display import display
 
-from pdgc_core import near_optimal, plotting, study
+from pdgc_core import near_optimal, plotting
+from pdgc_core.paths import output_dir
 from pdgc_core.profiles import get_profile
+from pdgc_core.tuned import TUNED_FILE, save_tuned, tune_all, tuned_summary
 
 prof = get_profile(profile)
-figs = study.output_dir(figures_dir)
+figs = output_dir(figures_dir)
 print(f"profile {prof.name}: {prof.grid_label()}, {prof.tune_episodes} episodes per grid point")
 
 # %%
-results = study.tune_all(prof, seed)
+results = tune_all(prof, seed)
 for key, by_strategy in results.items():
     for strategy, res in by_strategy.items():
         print(
@@ -115,9 +117,9 @@ print(
 # `tuned_policies.json`, which notebook 5 reads (and recomputes when it is missing).
 
 # %%
-table = study.tuned_summary(results)
+table = tuned_summary(results)
 plotting.save_table(table, "table_tuned_policies", figs, caption="Tuned CMort and CEsc policies.")
-study.save_tuned(results, figs / study.TUNED_FILE, prof.name, seed)
+save_tuned(results, figs / TUNED_FILE, prof.name, seed)
 display(table)
 
 # %% [markdown]

@@ -46,12 +46,17 @@ runs_dir = None
 import numpy as np
 import pandas as pd
 
-from pdgc_core import evaluate, make_model, plotting, simulate, study
+from pdgc_core import evaluate, make_model, plotting, simulate
+from pdgc_core.paths import output_dir
 from pdgc_core.profiles import MODEL_KEYS, get_profile
+from pdgc_core.results import RESULT_COLUMNS, cmort_tradeoff, ranking_lines, results_for_print, results_table
+from pdgc_core.rl.orchestrate import RLUnavailable, gp_scatter, rl_policies, rl_status
+from pdgc_core.rl.projections import policy_on_grid, policy_projections
+from pdgc_core.tuned import classical_policies, tuned_policies
 
 prof = get_profile(profile)
-figs = study.output_dir(figures_dir)
-tuned = study.tuned_policies(prof, seed, figs)
+figs = output_dir(figures_dir)
+tuned = tuned_policies(prof, seed, figs)
 
 # %% [markdown]
 # ## The policies
@@ -63,15 +68,15 @@ tuned = study.tuned_policies(prof, seed, figs)
 
 # %%
 policies, missing = {}, {}
-reason = study.rl_status()
+reason = rl_status()
 for key in MODEL_KEYS:
-    policies[key] = study.classical_policies(key, tuned[key])
+    policies[key] = classical_policies(key, tuned[key])
     if reason:
         missing[key] = reason
         continue
     try:
-        learned, _ = study.rl_policies(key, prof, seed, runs_dir)
-    except study.RLUnavailable as err:
+        learned, _ = rl_policies(key, prof, seed, runs_dir)
+    except RLUnavailable as err:
         missing[key] = str(err)
         continue
     policies[key].update(learned)
@@ -95,8 +100,8 @@ for key in MODEL_KEYS:
     )
     plotting.save_figure(fig, f"fig_{key}_reward_distributions", figs)
 
-table = study.results_table(evaluations)
-print("\n".join(study.ranking_lines(table)))
+table = results_table(evaluations)
+print("\n".join(ranking_lines(table)))
 
 # %% [markdown]
 # **Reading the figures.** The lines above rank the strategies of each model by mean reward,
@@ -136,7 +141,7 @@ m4.groupby("policy", sort=False).agg(
 
 # %%
 cmort4 = policies["model4"]["CMort"]
-tradeoff = study.cmort_tradeoff("model4", cmort4, prof.tradeoff_fractions, prof.eval_episodes, seed)
+tradeoff = cmort_tradeoff("model4", cmort4, prof.tradeoff_fractions, prof.eval_episodes, seed)
 fig = plotting.plot_cmort_tradeoff(tradeoff, title="Model 4: CMort at fractions of its optimum")
 plotting.save_figure(fig, "fig_model4_cmort_tradeoff", figs)
 plotting.save_table(
@@ -165,7 +170,7 @@ cesc4 = policies["model4"]["CEsc"]
 
 
 if "PPO+GP" in policies["model4"]:
-    gp_values, cesc_values, windows = study.policy_projections(
+    gp_values, cesc_values, windows = policy_projections(
         m4_spec, policies["model4"]["PPO+GP"], cesc4, prof.gp_episodes, seed
     )
     print("popular windows under PPO+GP:", {s: tuple(round(v, 3) for v in w) for s, w in windows.items()})
@@ -194,12 +199,12 @@ else:
 
 # %%
 if "PPO" in policies["model4"]:
-    ppo_values = study.gp_scatter("model4", prof, runs_dir, seed)
+    ppo_values = gp_scatter("model4", prof, runs_dir, seed)
     if ppo_values is None:  # the GP was saved without its scatter data: sample PPO afresh
-        ppo_values, _, _ = study.policy_projections(
+        ppo_values, _, _ = policy_projections(
             m4_spec, policies["model4"]["PPO"], cesc4, prof.gp_episodes, seed
         )
-    cesc_ppo = study.policy_on_grid(m4_spec, cesc4, ppo_values[["axis", *m4_spec.species]])
+    cesc_ppo = policy_on_grid(m4_spec, cesc4, ppo_values[["axis", *m4_spec.species]])
     fig = plotting.plot_policy_projections(
         ppo_values, cesc_ppo, title="Model 4: the PPO policy (the GP's input)", label="PPO"
     )
@@ -257,14 +262,14 @@ else:
 # %%
 fig = plotting.plot_summary(table)
 plotting.save_figure(fig, "fig_summary_models_strategies", figs)
-columns = list(study.RESULT_COLUMNS) + ["normalised_reward"]
+columns = list(RESULT_COLUMNS) + ["normalised_reward"]
 plotting.save_table(
-    table[columns].rename(columns=study.RESULT_COLUMNS),
+    table[columns].rename(columns=RESULT_COLUMNS),
     "table_results",
     figs,
     caption=f"Results over {prof.eval_episodes} common episodes per strategy (honest reward, 95\\% bootstrap CI).",
 )
-study.results_for_print(table)
+results_for_print(table)
 
 # %% [markdown]
 # ## Exercises

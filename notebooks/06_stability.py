@@ -41,13 +41,15 @@ runs_dir = None
 # %%
 from IPython.display import display
 
-from pdgc_core import plotting, study
+from pdgc_core import plotting
+from pdgc_core.paths import output_dir
 from pdgc_core.profiles import get_profile
+from pdgc_core.rl.orchestrate import rl_status
 from pdgc_core.stability import stability_analysis, summarise
 
 prof = get_profile(profile)
-figs = study.output_dir(figures_dir)
-missing = study.rl_status()
+figs = output_dir(figures_dir)
+missing = rl_status()
 print(
     f"profile {prof.name}: strengths {prof.stab_sigmas}, {prof.stab_sets} set(s) each, "
     f"PPO {prof.stab_train_steps:,} steps per set, "

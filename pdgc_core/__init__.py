@@ -1,41 +1,59 @@
 """pdgc_core: fishery models, classical harvest strategies and honest evaluation for the
-study "Pretty darn good control" (Montealegre-Mora, Lapeyrolerie, Chapman, Keller, Boettiger)."""
+study "Pretty darn good control" (Montealegre-Mora, Lapeyrolerie, Chapman, Keller, Boettiger).
 
-from .batch import FisheryBatch, episode_seeds
-from .envs import FisheryEnv, make_env, register_envs
-from .evaluate import Evaluation, evaluate
-from .fixed_points import model1_fixed_points
-from .models import MODELS, VARIANTS, ModelSpec, list_models, make_model
-from .policies import CEsc, CMort, Policy, Precautionary, parse_policy
-from .simulate import SimulationResult, simulate
-from .tuning import TuningResult, near_optimal, tune
+Importing the package registers the gymnasium environments ``pdgc/Model1-v0`` ...
+``pdgc/Model4-v0`` and nothing more: each name below is loaded from its module on first
+use, so that ``pdgc --help`` starts at once and torch is never imported unless asked for.
+"""
+
+from __future__ import annotations
+
+from .lazy import lazy_package
+from .profiles import MODEL_KEYS
 
 __version__ = "0.1.0"
 
-register_envs()
+# name -> "module:attr"
+_EXPORTS = {
+    "FisheryBatch": "pdgc_core.batch:FisheryBatch",
+    "episode_seeds": "pdgc_core.batch:episode_seeds",
+    "FisheryEnv": "pdgc_core.envs:FisheryEnv",
+    "make_env": "pdgc_core.envs:make_env",
+    "Evaluation": "pdgc_core.evaluate:Evaluation",
+    "evaluate": "pdgc_core.evaluate:evaluate",
+    "model1_fixed_points": "pdgc_core.fixed_points:model1_fixed_points",
+    "MODELS": "pdgc_core.models:MODELS",
+    "VARIANTS": "pdgc_core.models:VARIANTS",
+    "ModelSpec": "pdgc_core.models:ModelSpec",
+    "list_models": "pdgc_core.models:list_models",
+    "make_model": "pdgc_core.models:make_model",
+    "CEsc": "pdgc_core.policies:CEsc",
+    "CMort": "pdgc_core.policies:CMort",
+    "Precautionary": "pdgc_core.policies:Precautionary",
+    "parse_policy": "pdgc_core.policies:parse_policy",
+    "Policy": "pdgc_core.simulate:Policy",
+    "SimulationResult": "pdgc_core.simulate:SimulationResult",
+    "simulate": "pdgc_core.simulate:simulate",
+    "TuningResult": "pdgc_core.tuning:TuningResult",
+    "near_optimal": "pdgc_core.tuning:near_optimal",
+    "tune": "pdgc_core.tuning:tune",
+}
 
-__all__ = [
-    "MODELS",
-    "VARIANTS",
-    "CEsc",
-    "CMort",
-    "Evaluation",
-    "FisheryBatch",
-    "FisheryEnv",
-    "ModelSpec",
-    "Policy",
-    "Precautionary",
-    "SimulationResult",
-    "TuningResult",
-    "episode_seeds",
-    "evaluate",
-    "list_models",
-    "make_env",
-    "make_model",
-    "model1_fixed_points",
-    "near_optimal",
-    "parse_policy",
-    "register_envs",
-    "simulate",
-    "tune",
-]
+__all__ = sorted([*_EXPORTS, "register_envs"])
+
+
+lazy_package(__name__, _EXPORTS)
+
+
+def register_envs() -> None:
+    """Register ``pdgc/Model{1..4}-v0`` with gymnasium (idempotent); the environment class
+    is imported by gymnasium when one is made."""
+    import gymnasium as gym
+
+    for i, key in enumerate(MODEL_KEYS, start=1):
+        env_id = f"pdgc/Model{i}-v0"
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="pdgc_core.envs:FisheryEnv", kwargs={"model": key})
+
+
+register_envs()

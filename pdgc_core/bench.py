@@ -8,8 +8,6 @@ episodes x 200 steps) in <= 4 s wall on a 2-core machine, and the batched simula
 
 from __future__ import annotations
 
-import importlib
-import inspect
 import os
 import platform
 import time
@@ -20,6 +18,7 @@ import numpy as np
 
 from .batch import episode_seeds
 from .envs import FisheryEnv
+from .lazy import MissingExtra, needs_extras
 from .models import ModelSpec, make_model
 from .policies import Policy, parse_policy
 from .progress import progress_bar
@@ -61,13 +60,13 @@ def batched_throughput(spec: ModelSpec, policy: Policy, n_episodes: int, seed: i
 
 
 def _ppo_throughput(quick: bool) -> dict[str, Any] | None:
+    """PPO training throughput (:mod:`pdgc_core.rl.bench`); None without the RL extra."""
     try:
-        module = importlib.import_module("pdgc_core.rl.bench")
-    except ImportError:
+        with needs_extras("the PPO benchmark"):
+            from .rl.bench import ppo_throughput
+    except MissingExtra:
         return None
-    fn = module.ppo_throughput
-    kwargs = {"quick": quick} if "quick" in inspect.signature(fn).parameters else {}
-    return dict(fn(**kwargs))
+    return ppo_throughput(quick=quick)
 
 
 def run_bench(
@@ -182,7 +181,7 @@ def format_report(result: dict[str, Any]) -> str:
     ppo = result.get("ppo")
     lines.append("")
     if ppo is None:
-        lines.append("PPO throughput: not measured (pdgc_core.rl.bench not available)")
+        lines.append("PPO throughput: not measured (needs the RL extra: torch and stable-baselines3)")
     else:
         lines.append("PPO throughput:")
         width = max(len(str(k)) for k in ppo) if ppo else 0

@@ -1,58 +1,67 @@
 """The ``pdgc`` command line (also ``python -m pdgc_core``).
 
-Subcommands here: ``models``, ``simulate``, ``tune``, ``evaluate``, ``bench``. Modules named
-in :data:`COMMAND_MODULES` add more (training, reproduction) through ``add_commands``.
-Every subcommand sets ``func(args) -> int``. A bad input (``ValueError``) or a missing
-file becomes one line ``pdgc: error: ...`` on stderr and exit code 2.
+Every command is one row of :data:`COMMANDS`; its module is imported only when that command
+is run (or asked for ``--help``), so ``pdgc --help`` starts at once and torch loads only
+for the RL commands. A bad input (``ValueError``) or a missing file becomes one line
+``pdgc: error: ...`` on stderr and exit code 2; so does a missing optional dependency,
+with the extra to install.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import json
-import math
-import os
 import sys
-from collections.abc import Sequence
-from pathlib import Path
-from typing import Any, NoReturn
-
-import numpy as np
-import pandas as pd
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import NoReturn
 
 from . import __version__
-from .evaluate import COUNTINGS, evaluate
-from .files import atomic_write
-from .models import VARIANTS, ModelSpec, Schedule, list_models, make_model
-from .policies import parse_policy
-from .progress import progress_bar
-from .simulate import simulate
-from .tuning import LABELS, STRATEGIES, grid_points, tune
+from .lazy import needs_extras, resolve
 
-__all__ = [
-    "COMMAND_MODULES",
-    "add_episode_arguments",
-    "add_model_arguments",
-    "build_parser",
-    "main",
-    "model_from_args",
-    "print_json",
-    "write_csv",
-]
+__all__ = ["COMMANDS", "Command", "build_parser", "main"]
 
-COMMAND_MODULES = ["pdgc_core.rl.commands", "pdgc_core.reproduce"]
-EVALUATE_KEYS = [
-    "policy",
-    "mean_reward",
-    "ci_low",
-    "ci_high",
-    "mean_harvest",
-    "mean_penalty",
-    "mean_length",
-    "survival",
-]
-SIMULATE_CHUNK = 5_000  # episodes per chunk (one progress-bar tick)
+
+@dataclass(frozen=True)
+class Command:
+    """One row of :data:`COMMANDS`."""
+
+    help: str  # one line for ``pdgc --help``
+    setup: str  # "module:attr" of ``setup(parser) -> None``: adds the arguments, sets ``func``
+
+
+# The commands, in the order ``pdgc --help`` lists them. To add one (say ``stability``):
+# write ``setup_stability(parser)`` that adds its arguments and sets
+# ``parser.set_defaults(func=cmd_stability)``, where ``cmd_stability(args) -> int`` runs it,
+# in the module that does the work (its heavy imports inside ``cmd_stability`` or at the
+# module's top: either way nothing loads until the command is chosen), then add one row
+# here: ``"stability": Command("...", "pdgc_core.stability_cli:setup_stability")``. The
+# shared options (model, episodes, seed, JSON output) are in :mod:`pdgc_core.cli_common`.
+COMMANDS: Mapping[str, Command] = MappingProxyType(
+    {
+        "models": Command("list the models and their variants", "pdgc_core.commands:setup_models"),
+        "simulate": Command("simulate a policy over many episodes", "pdgc_core.commands:setup_simulate"),
+        "tune": Command(
+            "grid-tune a classical strategy (same episodes for every grid point)",
+            "pdgc_core.commands:setup_tune",
+        ),
+        "evaluate": Command(
+            "score policies honestly on common random numbers", "pdgc_core.commands:setup_evaluate"
+        ),
+        "bench": Command("measure simulator and tuning speed", "pdgc_core.commands:setup_bench"),
+        "train": Command(
+            "train a PPO agent (stable-baselines3), keep the best policy", "pdgc_core.rl.commands:setup_train"
+        ),
+        "smooth": Command(
+            "fit the Gaussian-process smoothing (PPO+GP) of a PPO policy",
+            "pdgc_core.rl.commands:setup_smooth",
+        ),
+        "reproduce": Command(
+            "run every notebook headless and regenerate the figures and tables",
+            "pdgc_core.reproduce:setup_reproduce",
+        ),
+    }
+)
 
 
 class Parser(argparse.ArgumentParser):
@@ -63,114 +72,25 @@ class Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-# ----------------------------------------------------------------------------- argument types
-def _int_at_least(text: str, low: int, what: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = low - 1
-    if value < low:
-        raise argparse.ArgumentTypeError(f"{what}, got {text!r}")
-    return value
-
-
-def positive_int(text: str) -> int:
-    return _int_at_least(text, 1, "expected a positive integer")
-
-
-def seed_int(text: str) -> int:
-    return _int_at_least(text, 0, "seed must be a non-negative integer")
-
-
-def grid_int(text: str) -> int:
-    return _int_at_least(text, 2, "grid needs an integer of at least 2 points per axis")
-
-
-def _param_value(name: str, text: str) -> Any:
-    parts = [p.strip() for p in text.split(",")]
-    try:
-        numbers = [int(p) if p.lstrip("+-").isdigit() else float(p) for p in parts]
-    except ValueError:
-        raise ValueError(
-            f"parameter {name!r}: {text!r} is not a number (nor comma-separated numbers)"
-        ) from None
-    return numbers if len(numbers) > 1 or name == "x0" else numbers[0]
-
-
-def parse_params(items: Sequence[str]) -> dict[str, Any]:
-    """``["beta=0.28", "x0=0.5,0.5,0.7"]`` -> ``{"beta": 0.28, "x0": [0.5, 0.5, 0.7]}``."""
-    out: dict[str, Any] = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        name = name.strip()
-        if not sep or not name or not text.strip():
-            raise ValueError(f"--param needs NAME=VALUE (e.g. beta=0.28), got {item!r}")
-        out[name] = _param_value(name, text)
-    return out
-
-
-def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """The positional MODEL and the options that reach every model parameter."""
-    parser.add_argument("model", metavar="MODEL", help="model1 ... model4 (or 1 ... 4)")
-    parser.add_argument("--variant", help=f"a variant of Models 2-4: {', '.join(VARIANTS)}")
-    parser.add_argument(
-        "--param",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override a model parameter or episode setting (repeatable), e.g. beta=0.28, x0=0.5,0.5,0.7",
+def build_parser(only: str | None = None, *, all_commands: bool = True) -> argparse.ArgumentParser:
+    """The ``pdgc`` parser. Every command is listed; the arguments are set up for ``only``
+    or, without it, for all commands when ``all_commands`` (``False``: none, for ``--help``)."""
+    parser = Parser(
+        prog="pdgc",
+        description="Pretty darn good control: fishery models, classical harvest rules, RL, honest scoring.",
     )
-    parser.add_argument(
-        "--noise",
-        choices=["multiplicative", "additive"],
-        default="multiplicative",
-        help="noise form: multiplicative (the published runs, default) or additive (the paper's text)",
-    )
+    parser.add_argument("--version", action="version", version=f"pdgc {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, command in COMMANDS.items():
+        p = sub.add_parser(name, help=command.help, description=command.help)
+        if name == only or (only is None and all_commands):
+            resolve(command.setup, f"pdgc {name}")(p)
+    return parser
 
 
-def model_from_args(args: argparse.Namespace) -> ModelSpec:
-    """The validated model named by :func:`add_model_arguments`'s options."""
-    return make_model(args.model, args.variant, noise=args.noise, **parse_params(args.param))
-
-
-def add_episode_arguments(parser: argparse.ArgumentParser, episodes_help: str = "episodes") -> None:
-    """``--episodes N`` (default 100) and ``--seed S`` (default 0)."""
-    parser.add_argument("--episodes", type=positive_int, default=100, metavar="N", help=episodes_help)
-    parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="seed of the episode seeds")
-
-
-def _add_output_flags(parser: argparse.ArgumentParser, json_help: str) -> None:
-    parser.add_argument("--json", action="store_true", help=json_help)
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-# ----------------------------------------------------------------------------- output helpers
-def _native(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def print_json(data: Any) -> None:
-    """Print ``data`` as JSON (numpy scalars become plain numbers)."""
-    print(json.dumps(data, indent=2, default=_native))
-
-
-def check_writable(path: str | os.PathLike[str] | None) -> None:
-    """Fail early, before long work, when ``path``'s folder does not exist."""
-    if path is None:
-        return
-    folder = Path(path).resolve().parent
-    if not folder.is_dir():
-        raise FileNotFoundError(f"folder {str(folder)!r} does not exist (for output {str(path)!r})")
-
-
-def write_csv(table: pd.DataFrame, path: str | os.PathLike[str]) -> None:
-    """Write ``table`` to ``path`` atomically: a temporary file in the same folder, then rename."""
-    check_writable(path)
-    atomic_write(path, lambda tmp: table.to_csv(tmp, index=False))
+def _chosen(argv: Sequence[str]) -> str | None:
+    """The command named in ``argv``: its first word that is not an option."""
+    return next((a for a in argv if not a.startswith("-")), None)
 
 
 def _one_line(err: BaseException) -> str:
@@ -181,282 +101,25 @@ def _one_line(err: BaseException) -> str:
     return " ".join(text.split())
 
 
-# ----------------------------------------------------------------------------- models
-def describe_schedule(s: Schedule) -> str:
-    """A schedule in words, e.g. ``c_XY(t) = c_XY min(1 + t/100, 2)``."""
-    p = s.param
-    if s.kind == "decline":
-        return f"{p}(t) = {p} max(1 - t/{s.span:g}, {s.floor:.3g})"
-    if s.kind == "growth":
-        if math.isinf(s.cap):
-            return f"{p}(t) = {p} (1 + t/{s.span:g})"
-        return f"{p}(t) = {p} min(1 + t/{s.span:g}, {s.cap:g})"
-    if s.kind == "toward_one":
-        return f"{p}(t) = {p} - t |{p} - 1| / {s.span:g}"
-    wave = f"(1 + {s.amplitude:g} sin(2 pi t/{s.period:g}))"
-    if s.power == 1:
-        return f"{p}(t) = {p} {wave}"
-    k = 1 / s.power
-    return f"{p}(t)^{k:g} = {p}^{k:g} {wave}"
-
-
-def describe_variant(name: str) -> str:
-    """What a variant changes relative to Model 3 (or Model 4), in one line."""
-    v = VARIANTS[name]
-    parts = [describe_schedule(s) for s in v.get("schedules", ())]
-    if v.get("competition") == "carrying_capacity":
-        parts.insert(0, "competition lowers carrying capacity (K_X - c_XY Y, K_Y - c_XY X)")
-    if v.get("abiotic_y"):
-        parts.append("Y forced, not dynamic: Y(t+1) = 0.4 (1 + sin(2 pi t/50))")
-    if v.get("abiotic_z"):
-        parts.append("Z forced: Z <- Z + 0.02 Z cos(2 pi t/50)")
-    return "; ".join(parts)
-
-
-def cmd_models(args: argparse.Namespace) -> int:
-    models = list_models()
-    variants = [{"variant": k, "description": describe_variant(k)} for k in VARIANTS]
-    if args.json:
-        print_json({"models": models, "variants": variants})
-        return 0
-    table = pd.DataFrame(models).drop(columns="variants")
-    print(table.to_string(index=False))
-    print("\nVariants of Models 2-4 (--variant NAME):")
-    width = max(len(k) for k in VARIANTS)
-    for row in variants:
-        print(f"  {row['variant']:<{width}}  {row['description']}")
-    print("\nEvery parameter can be set with --param NAME=VALUE; noise form with --noise.")
-    return 0
-
-
-# ----------------------------------------------------------------------------- simulate
-def _summary_line(label: str, value: float, se: float | None = None) -> str:
-    if se is None:
-        return f"  {label:<14} {value:10.4f}"
-    return f"  {label:<14} {value:10.4f}  +/- {1.96 * se:.4f} (95 %)"
-
-
-def cmd_simulate(args: argparse.Namespace) -> int:
-    spec = model_from_args(args)
-    policy = parse_policy(args.policy, spec)
-    check_writable(args.out)
-    check_writable(args.trajectories)
-    with progress_bar(args.episodes, "simulate", enabled=not args.quiet, unit="ep") as bar:
-        result = simulate(
-            spec,
-            policy,
-            args.episodes,
-            args.seed,
-            trajectories=args.trajectories is not None,
-            chunk=SIMULATE_CHUNK,
-            progress=bar.update,
-        )
-    episodes = result.episodes
-    if args.out:
-        write_csv(episodes, args.out)
-    if args.trajectories:
-        assert result.trajectories is not None
-        write_csv(result.trajectories, args.trajectories)
-    n = len(episodes)
-    summary = {
-        "model": spec.key,
-        "variant": spec.variant,
-        "policy": args.policy,
-        "episodes": n,
-        "seed": args.seed,
-        **{f"mean_{c}": float(episodes[c].mean()) for c in ("reward", "harvest", "penalty", "length")},
-        "survival": float(episodes["survived"].mean()),
-        "se_reward": float(episodes["reward"].std(ddof=1) / math.sqrt(n)) if n > 1 else 0.0,
-    }
-    if args.json:
-        print_json(summary)
-        return 0
-    print(f"{spec.name}, policy {args.policy} ({policy.label}), {n} episodes, seed {args.seed}")
-    print(_summary_line("reward", summary["mean_reward"], summary["se_reward"]))
-    for key in ("harvest", "penalty", "length"):
-        print(_summary_line(key, summary[f"mean_{key}"]))
-    print(_summary_line("survival", summary["survival"]))
-    for path, what in ((args.out, "episodes"), (args.trajectories, "trajectories")):
-        if path:
-            print(f"  {what} written to {path}")
-    return 0
-
-
-# ----------------------------------------------------------------------------- tune
-def cmd_tune(args: argparse.Namespace) -> int:
-    spec = model_from_args(args)
-    check_writable(args.out)
-    _, points = grid_points(spec, args.strategy, args.grid)
-    with progress_bar(len(points), f"tune {args.strategy}", enabled=not args.quiet, unit="pt") as bar:
-        result = tune(
-            spec,
-            args.strategy,
-            grid=args.grid,
-            episodes=args.episodes,
-            seed=args.seed,
-            n_jobs=args.jobs,
-            progress=bar.update,
-        )
-    if args.out:
-        write_csv(result.table, args.out)
-    best = result.best_row
-    if args.json:
-        print_json(
-            {
-                "model": spec.key,
-                "strategy": args.strategy,
-                "best": result.best,
-                "mean_reward": float(best["mean_reward"]),
-                "survival": float(best["survival"]),
-                "seconds": result.seconds,
-            }
-        )
-        return 0
-    where = ", ".join(f"{p} = {v:g}" for p, v in zip(result.params, result.best, strict=True))
-    print(f"{spec.name}, {LABELS[args.strategy]}: best {where}")
-    print(_summary_line("mean reward", float(best["mean_reward"]), float(best["se_reward"])))
-    print(_summary_line("survival", float(best["survival"])))
-    n_points = len(result.table)
-    print(f"  {n_points} grid points x {args.episodes} episodes, seed {args.seed}, {result.seconds:.2f} s")
-    if args.out:
-        print(f"  grid written to {args.out}")
-    return 0
-
-
-# ----------------------------------------------------------------------------- evaluate
-def evaluation_rows(
-    summary: pd.DataFrame, labels: Sequence[str], kinds: Sequence[str]
-) -> list[dict[str, Any]]:
-    """Summary rows as dicts: the contract keys first, then the rest."""
-    rows = []
-    for (_, row), label, kind in zip(summary.iterrows(), labels, kinds, strict=True):
-        d = {k: _native(row[k]) for k in summary.columns}
-        d["policy"], d["kind"] = label, kind
-        rows.append({**{k: d.pop(k) for k in EVALUATE_KEYS}, **d})
-    return rows
-
-
-def cmd_evaluate(args: argparse.Namespace) -> int:
-    spec = model_from_args(args)
-    check_writable(args.out)
-    policies = {text: parse_policy(text, spec) for text in args.policy}
-    summaries, episodes = [], []
-    # one policy at a time for the progress bar; the seeds and the bootstrap resamples depend
-    # only on (seed, episodes), so this is the same as one call with every policy
-    with progress_bar(len(policies), "evaluate", enabled=not args.quiet, unit="policy") as bar:
-        for text, policy in policies.items():
-            ev = evaluate(spec, {text: policy}, args.episodes, args.seed, counting=args.counting)
-            summaries.append(ev.summary)
-            episodes.append(ev.episodes)
-            bar.update(1)
-    summary = pd.concat(summaries, ignore_index=True)
-    if args.out:
-        write_csv(pd.concat(episodes, ignore_index=True), args.out)
-    rows = evaluation_rows(summary, list(policies), [p.label for p in policies.values()])
-    if args.json:
-        print_json(rows)
-        return 0
-    print(
-        f"{spec.name}: {args.episodes} episodes, seed {args.seed}, {args.counting} counting "
-        "(same episodes for every policy; 95 % bootstrap intervals)"
-    )
-    shown = pd.DataFrame(
-        {
-            "policy": [r["policy"] for r in rows],
-            "reward": [f"{r['mean_reward']:.3f}" for r in rows],
-            "95 % CI": [f"[{r['ci_low']:.3f}, {r['ci_high']:.3f}]" for r in rows],
-            "harvest": [f"{r['mean_harvest']:.3f}" for r in rows],
-            "penalty": [f"{r['mean_penalty']:.3f}" for r in rows],
-            "length": [f"{r['mean_length']:.1f}" for r in rows],
-            "survival": [f"{r['survival']:.3f}" for r in rows],
-        }
-    )
-    print(shown.to_string(index=False))
-    if args.out:
-        print(f"episodes written to {args.out}")
-    return 0
-
-
-# ----------------------------------------------------------------------------- bench
-def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import format_report, run_bench
-
-    result = run_bench(quick=args.quick, progress=not args.quiet and not args.json)
-    if args.json:
-        print_json(result)
-    else:
-        print(format_report(result))
-    return 0
-
-
-# ----------------------------------------------------------------------------- parser
-def _load_plugins(subparsers: Any) -> None:
-    for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ImportError:
-            continue  # not written yet, or its optional dependencies are missing
-        module.add_commands(subparsers)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The full ``pdgc`` parser, plug-in subcommands included."""
-    parser = Parser(
-        prog="pdgc",
-        description="Pretty darn good control: fishery models, classical harvest rules, RL, honest scoring.",
-    )
-    parser.add_argument("--version", action="version", version=f"pdgc {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-
-    p = sub.add_parser("models", help="list the models and their variants")
-    p.add_argument("--json", action="store_true", help="print the list as JSON")
-    p.set_defaults(func=cmd_models)
-
-    p = sub.add_parser("simulate", help="simulate a policy over many episodes")
-    add_model_arguments(p)
-    p.add_argument("--policy", required=True, metavar="SPEC", help="e.g. cmort:0.26,0.26 or cesc:0.38,0.52")
-    add_episode_arguments(p)
-    p.add_argument("--out", metavar="FILE.csv", help="write the per-episode table")
-    p.add_argument("--trajectories", metavar="FILE.csv", help="write the per-step trajectory table")
-    _add_output_flags(p, "print the summary as JSON")
-    p.set_defaults(func=cmd_simulate)
-
-    p = sub.add_parser("tune", help="grid-tune a classical strategy (same episodes for every grid point)")
-    add_model_arguments(p)
-    p.add_argument("--strategy", required=True, choices=STRATEGIES)
-    p.add_argument("--grid", type=grid_int, metavar="N", help="points per axis (default: the study's grid)")
-    add_episode_arguments(p, "episodes per grid point")
-    p.add_argument("--jobs", type=positive_int, metavar="N", help="threads (default: up to 2)")
-    p.add_argument("--out", metavar="GRID.csv", help="write the whole grid table")
-    _add_output_flags(p, "print the best point as JSON")
-    p.set_defaults(func=cmd_tune)
-
-    p = sub.add_parser("evaluate", help="score policies honestly on common random numbers")
-    add_model_arguments(p)
-    p.add_argument("--policy", required=True, action="append", metavar="SPEC", help="repeatable")
-    add_episode_arguments(p, "episodes per policy (the same for all)")
-    p.add_argument("--counting", choices=COUNTINGS, default="honest", help="honest (default) or study")
-    p.add_argument("--out", metavar="FILE.csv", help="write the per-episode table of every policy")
-    _add_output_flags(p, "print a JSON list, one object per policy")
-    p.set_defaults(func=cmd_evaluate)
-
-    p = sub.add_parser("bench", help="measure simulator and tuning speed")
-    p.add_argument("--quick", action="store_true", help="smaller grids, a rough figure in seconds")
-    _add_output_flags(p, "print the measurements as JSON")
-    p.set_defaults(func=cmd_bench)
-
-    _load_plugins(sub)
-    return parser
+def _fail(err: BaseException) -> int:
+    sys.stderr.write(f"pdgc: error: {_one_line(err)}\n")
+    return 2
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``pdgc``; returns the exit code (2 for bad input)."""
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    chosen = _chosen(argv)
     try:
-        return int(args.func(args) or 0)
+        parser = build_parser(chosen if chosen in COMMANDS else None, all_commands=False)
+    except ValueError as err:  # a command whose optional dependency is missing
+        return _fail(err)
+    args = parser.parse_args(argv)
+    try:
+        with needs_extras(f"pdgc {args.command}"):
+            return int(args.func(args) or 0)
     except (ValueError, OSError) as err:
-        sys.stderr.write(f"pdgc: error: {_one_line(err)}\n")
-        return 2
+        return _fail(err)
     except KeyboardInterrupt:
         sys.stderr.write("pdgc: interrupted\n")
         return 130

@@ -16,9 +16,9 @@ import numpy as np
 from gymnasium import spaces
 
 from .batch import FisheryBatch
-from .models import MODELS, ModelSpec, make_model
+from .models import ModelSpec, make_model
 
-__all__ = ["FisheryEnv", "make_env", "register_envs"]
+__all__ = ["FisheryEnv", "make_env"]
 
 
 class FisheryEnv(gym.Env):
@@ -116,11 +116,3 @@ def make_env(model: str = "model1", *, symmetric: bool = False, **kwargs: Any) -
     if symmetric:
         env = gym.wrappers.RescaleAction(env, -1.0, 1.0)
     return env
-
-
-def register_envs() -> None:
-    """Register ``pdgc/Model{1..4}-v0`` with gymnasium (idempotent)."""
-    for i, key in enumerate(MODELS, start=1):
-        env_id = f"pdgc/Model{i}-v0"
-        if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point="pdgc_core.envs:FisheryEnv", kwargs={"model": key})

@@ -8,22 +8,17 @@ the batch, which is how grid tuning scores thousands of policies in one pass.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from types import MappingProxyType
 
 import numpy as np
 
+from .lazy import needs_extras, resolve
 from .models import ModelSpec, make_model
+from .simulate import Policy
 
-__all__ = ["CEsc", "CMort", "Policy", "Precautionary", "parse_policy", "register_policy_kind"]
-
-
-@runtime_checkable
-class Policy(Protocol):
-    label: str
-
-    def __call__(self, pop: np.ndarray) -> np.ndarray: ...
+__all__ = ["POLICY_KINDS", "CEsc", "CMort", "Policy", "PolicyKind", "Precautionary", "parse_policy"]
 
 
 def _params(values: object, name: str, k: int) -> np.ndarray:
@@ -113,15 +108,6 @@ class Precautionary:
         return self.fmax * np.clip(ramp, 0.0, 1.0)
 
 
-# Further policy kinds (ppo, gp) register themselves here: kind -> builder(args, spec).
-_KINDS: dict[str, Callable[[str, ModelSpec], Policy]] = {}
-
-
-def register_policy_kind(kind: str, builder: Callable[[str, ModelSpec], Policy]) -> None:
-    """Make ``kind:ARGS`` usable in :func:`parse_policy` and on the command line."""
-    _KINDS[kind] = builder
-
-
 def _numbers(args: str, kind: str) -> list[float]:
     try:
         return [float(v) for v in args.split(",") if v.strip()]
@@ -147,26 +133,51 @@ def _build_precautionary(args: str, spec: ModelSpec) -> Policy:
     return Precautionary(*v, harvested=spec.harvested)
 
 
-_KINDS.update({"cmort": _build_cmort, "cesc": _build_cesc, "precautionary": _build_precautionary})
+Builder = Callable[[str, ModelSpec], Policy]
 
 
-def _load_rl() -> None:
-    try:
-        import pdgc_core.rl  # noqa: F401  (registers the ppo and gp kinds)
-    except ImportError as err:
-        raise ValueError(f"ppo/gp policies need the RL extra (pip install 'pdgc[rl]'): {err}") from None
+@dataclass(frozen=True)
+class PolicyKind:
+    """One row of :data:`POLICY_KINDS`: how ``KIND:ARGS`` is written and what builds it."""
+
+    usage: str  # the text form, e.g. "cmort:M[,M][@FRACTION]"
+    builder: Builder | str  # builder(args, spec) -> Policy, or "module:attr" of one (lazy)
+    summary: str = ""
+
+    def build(self, kind: str, args: str, spec: ModelSpec) -> Policy:
+        what = f"policy kind {kind!r}"
+        builder = resolve(self.builder, what) if isinstance(self.builder, str) else self.builder
+        with needs_extras(what):
+            return builder(args, spec)
+
+
+# Every policy kind that parse_policy and the command line know. The RL kinds name their
+# builder as "module:attr", imported on first use, so that torch loads only when such a
+# policy is asked for. To add a kind: write ``build(args: str, spec: ModelSpec) -> Policy``
+# (raise ValueError with a one-line message on bad ARGS) in its own module and add one
+# row here, e.g. ``"optimal": PolicyKind("optimal:pretrained|DIR", "pdgc_core.optimal:build_policy",
+# "...")``; nothing registers itself anywhere else.
+POLICY_KINDS: Mapping[str, PolicyKind] = MappingProxyType(
+    {
+        "cmort": PolicyKind("cmort:M[,M][@FRACTION]", _build_cmort, "constant mortality"),
+        "cesc": PolicyKind("cesc:E[,E]", _build_cesc, "constant escapement"),
+        "precautionary": PolicyKind(
+            "precautionary:LOWER,UPPER,FMAX", _build_precautionary, "piecewise-linear control rule"
+        ),
+        "ppo": PolicyKind("ppo:DIR|pretrained", "pdgc_core.rl.pretrained:build_ppo", "a trained PPO agent"),
+        "gp": PolicyKind("gp:DIR|pretrained", "pdgc_core.rl.pretrained:build_gp", "PPO smoothed by a GP"),
+    }
+)
 
 
 def parse_policy(spec_text: str, model: str | ModelSpec) -> Policy:
-    """Build a policy from text: ``cmort:0.26,0.26``, ``cmort:0.26,0.26@0.8`` (80 %),
-    ``cesc:0.38,0.52``, ``precautionary:LOWER,UPPER,FMAX``, and kinds registered later
-    (``ppo:DIR``, ``gp:DIR``, ``ppo:pretrained``)."""
+    """Build a policy from text ``KIND:ARGS``, one of :data:`POLICY_KINDS`: ``cmort:0.26,0.26``,
+    ``cmort:0.26,0.26@0.8`` (80 %), ``cesc:0.38,0.52``, ``precautionary:LOWER,UPPER,FMAX``,
+    ``ppo:DIR``, ``ppo:pretrained``, ``gp:DIR``, ``gp:pretrained``."""
     spec = make_model(model)
     kind, sep, args = str(spec_text).partition(":")
     kind = kind.strip().lower()
-    if kind in ("ppo", "gp") and kind not in _KINDS:
-        _load_rl()
-    if not sep or kind not in _KINDS:
-        known = ", ".join(f"{k}:..." for k in _KINDS)
+    if not sep or kind not in POLICY_KINDS:
+        known = ", ".join(k.usage for k in POLICY_KINDS.values())
         raise ValueError(f"bad policy {spec_text!r}; expected one of {known}")
-    return _KINDS[kind](args.strip(), spec)
+    return POLICY_KINDS[kind].build(kind, args.strip(), spec)

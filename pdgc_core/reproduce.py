@@ -16,16 +16,17 @@ import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+from .cli_common import seed_int
+from .paths import output_dir, repo_root
 from .profiles import PROFILES, get_profile
-from .study import output_dir, repo_root
 
 __all__ = [
     "EXPECTED_OUTPUTS",
-    "add_commands",
     "expected_files",
     "notebook_paths",
     "reproduce",
     "run_notebook",
+    "setup_reproduce",
 ]
 
 FIG, TAB = ("png", "pdf"), ("csv", "tex")
@@ -225,37 +226,19 @@ def _command(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``pdgc reproduce`` to the CLI."""
-    p = subparsers.add_parser(
-        "reproduce",
-        help="run every notebook headless and regenerate the figures and tables",
-        description="Execute notebooks/*.py with papermill; executed notebooks go to BUILD/notebooks, "
-        "figures and tables to figures/ (or --figures / $PDGC_FIGURES).",
+def setup_reproduce(p: argparse.ArgumentParser) -> None:
+    """``pdgc reproduce``, a row of :data:`pdgc_core.cli.COMMANDS`."""
+    p.description = (
+        "Execute notebooks/*.py with papermill; executed notebooks go to BUILD/notebooks, "
+        "figures and tables to figures/ (or --figures / $PDGC_FIGURES)."
     )
     p.add_argument(
         "--profile", default="paper", choices=list(PROFILES), help="amount of work (default: paper)"
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of every random stream (default: 0)")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of every random stream (default: 0)")
     p.add_argument(
         "--only", nargs="+", metavar="NAME", help="run only these notebooks (name or number, e.g. 05)"
     )
     p.add_argument("--build", default="build", help="build folder (default: build)")
     p.add_argument("--figures", default=None, help="figures folder (default: figures/ or $PDGC_FIGURES)")
     p.set_defaults(func=_command)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m pdgc_core.reproduce``: the same as ``pdgc reproduce``."""
-    parser = argparse.ArgumentParser(prog="python -m pdgc_core.reproduce")
-    add_commands(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["reproduce", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return args.func(args)
-    except (ValueError, FileNotFoundError) as err:
-        print(f"pdgc: error: {err}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import pandas as pd
@@ -11,9 +12,21 @@ import pandas as pd
 from .batch import FisheryBatch, episode_seeds, rngs_from_seeds, total_catch
 from .models import ModelSpec, make_model
 
-__all__ = ["Rollout", "SimulationResult", "rollout", "simulate"]
+__all__ = ["Policy", "Rollout", "SimulationResult", "rollout", "simulate"]
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What every strategy is: a vectorised map from populations ``(..., n_species)`` to
+    mortalities ``(..., n_harvested)``, with a ``label`` for tables and figures."""
+
+    label: str
+
+    def __call__(self, pop: np.ndarray) -> np.ndarray: ...
+
+
 EPISODE_COLUMNS = ["episode", "seed", "reward", "harvest", "penalty", "length", "survived", "study_reward"]
 
 

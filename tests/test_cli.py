@@ -9,7 +9,7 @@ import sys
 import pandas as pd
 import pytest
 
-from pdgc_core import VARIANTS, cli
+from pdgc_core import VARIANTS, cli, commands
 
 TUNE_KEYS = ["model", "strategy", "best", "mean_reward", "survival", "seconds"]
 
@@ -80,7 +80,7 @@ def test_evaluate_json(capsys):
     )  # fmt: skip
     assert [r["policy"] for r in rows] == ["cmort:0.26,0.26", "cesc:0.38,0.52"]
     for row in rows:
-        assert list(row)[: len(cli.EVALUATE_KEYS)] == cli.EVALUATE_KEYS
+        assert list(row)[: len(commands.EVALUATE_KEYS)] == commands.EVALUATE_KEYS
         assert row["ci_low"] <= row["mean_reward"] <= row["ci_high"]
 
 
@@ -158,19 +158,24 @@ def test_errors_are_one_line_with_exit_code_2(capsys, argv, needle):
     assert needle in err
 
 
-def test_plugins_skip_missing_modules_but_not_other_errors(monkeypatch, tmp_path):
-    (tmp_path / "pdgc_plugin_ok.py").write_text(
-        "def add_commands(sub):\n"
-        "    p = sub.add_parser('hello')\n"
-        "    p.set_defaults(func=lambda args: print('hi') or 0)\n"
+def test_commands_come_from_the_table_and_load_only_when_chosen(monkeypatch, tmp_path, capsys):
+    (tmp_path / "pdgc_cmd_ok.py").write_text(
+        "def setup(p):\n    p.set_defaults(func=lambda args: print('hi') or 0)\n"
     )
-    (tmp_path / "pdgc_plugin_broken.py").write_text("raise RuntimeError('plugin bug')\n")
+    (tmp_path / "pdgc_cmd_broken.py").write_text("raise RuntimeError('command bug')\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ["pdgc_no_such_module", "pdgc_plugin_ok"])
-    assert cli.main(["hello"]) == 0
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ["pdgc_plugin_broken"])
-    with pytest.raises(RuntimeError, match="plugin bug"):
-        cli.build_parser()
+    table = {
+        **cli.COMMANDS,
+        "hello": cli.Command("say hi", "pdgc_cmd_ok:setup"),
+        "broken": cli.Command("a bug", "pdgc_cmd_broken:setup"),
+    }
+    monkeypatch.setattr(cli, "COMMANDS", table)
+    assert cli.main(["hello"]) == 0 and capsys.readouterr().out == "hi\n"
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])  # lists every command, imports none
+    assert "a bug" in capsys.readouterr().out
+    with pytest.raises(RuntimeError, match="command bug"):  # a real error is not hidden
+        cli.main(["broken"])
 
 
 def test_bench_quick_json(capsys, monkeypatch):

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from pdgc_core import study
 from pdgc_core.reproduce import EXPECTED_OUTPUTS, expected_files, notebook_paths, run_notebook
+from pdgc_core.rl.orchestrate import rl_ready
 
 pytestmark = pytest.mark.slow  # still part of the default run (CI runs it)
 
@@ -23,7 +23,7 @@ def test_notebook_runs_and_writes_its_outputs(notebook, tmp_path):
         path, build / "notebooks", profile="smoke", seed=0, figures_dir=figures, runs_dir=build / "runs"
     )
     assert executed.stat().st_size > 0
-    wanted = expected_files(notebook, rl=study.rl_ready("smoke"))
+    wanted = expected_files(notebook, rl=rl_ready("smoke"))
     missing = [f for f in wanted if not (figures / f).exists()]
     assert not missing, f"{notebook} did not write {missing}"
     empty = [f for f in wanted if (figures / f).stat().st_size == 0]

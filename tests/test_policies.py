@@ -107,3 +107,13 @@ def test_parsed_cesc_uses_the_models_harvested_species():
 def test_bad_policy_specs(text, message):
     with pytest.raises(ValueError, match=message):
         parse_policy(text, "model3")
+
+
+def test_an_unknown_kind_lists_every_kind_before_any_is_loaded():
+    from pdgc_core.policies import POLICY_KINDS
+
+    with pytest.raises(ValueError) as info:
+        parse_policy("nonsense:1", "model3")
+    for kind in POLICY_KINDS:
+        assert f"{kind}:" in str(info.value)
+    assert {"cmort", "cesc", "precautionary", "ppo", "gp"} <= set(POLICY_KINDS)

@@ -1,31 +1,29 @@
 """Deep reinforcement learning for the fishery models: PPO training and GP smoothing.
 
-Importing this package registers the policy kinds ``ppo:DIR``, ``ppo:pretrained``,
-``gp:DIR`` and ``gp:pretrained`` with :func:`pdgc_core.policies.parse_policy`.
+Nothing heavy is imported with the package: each name below is loaded from its module on
+first use (``from pdgc_core.rl import train`` imports torch and stable-baselines3 then).
+The policy kinds ``ppo:`` and ``gp:`` are rows of :data:`pdgc_core.policies.POLICY_KINDS`.
 """
 
 from __future__ import annotations
 
-from ..policies import register_policy_kind
-from .gp import GPPolicy, fit_gp
-from .policy import PPOPolicy
-from .presets import PRESETS, Preset, get_preset
-from .pretrained import load_pretrained, policy_kind_builder
-from .train import TrainResult, train
-from .vecenv import FisheryVecEnv
+from ..lazy import lazy_package
 
-__all__ = [
-    "PRESETS",
-    "FisheryVecEnv",
-    "GPPolicy",
-    "PPOPolicy",
-    "Preset",
-    "TrainResult",
-    "fit_gp",
-    "get_preset",
-    "load_pretrained",
-    "train",
-]
+# name -> "module:attr"
+_EXPORTS = {
+    "PRESETS": "pdgc_core.rl.presets:PRESETS",
+    "Preset": "pdgc_core.rl.presets:Preset",
+    "get_preset": "pdgc_core.rl.presets:get_preset",
+    "FisheryVecEnv": "pdgc_core.rl.vecenv:FisheryVecEnv",
+    "GPPolicy": "pdgc_core.rl.gp:GPPolicy",
+    "fit_gp": "pdgc_core.rl.gp:fit_gp",
+    "PPOPolicy": "pdgc_core.rl.policy:PPOPolicy",
+    "load_pretrained": "pdgc_core.rl.pretrained:load_pretrained",
+    "TrainResult": "pdgc_core.rl.train:TrainResult",
+    "train": "pdgc_core.rl.train:train",
+}
 
-register_policy_kind("ppo", policy_kind_builder("ppo"))
-register_policy_kind("gp", policy_kind_builder("gp"))
+__all__ = sorted(_EXPORTS)
+
+
+lazy_package(__name__, _EXPORTS)

@@ -1,4 +1,7 @@
-"""``pdgc train`` and ``pdgc smooth``: the RL subcommands plugged into :mod:`pdgc_core.cli`."""
+"""``pdgc train`` and ``pdgc smooth``, rows of :data:`pdgc_core.cli.COMMANDS`.
+
+Importing this module needs no torch (the presets are plain data); the commands import
+the training code when they run."""
 
 from __future__ import annotations
 
@@ -9,7 +12,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_commands", "cmd_smooth", "cmd_train"]
+from ..cli_common import add_model_arguments, model_from_args, positive_int, seed_int
+from .presets import PRESETS
+
+__all__ = ["cmd_smooth", "cmd_train", "seed_list", "setup_smooth", "setup_train"]
 
 
 def _command_line() -> str:
@@ -42,7 +48,6 @@ def _run_seed_tasks(args: argparse.Namespace, tasks: list[Any], what: str) -> in
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from ..cli import model_from_args
     from .train import train
 
     spec = model_from_args(args)
@@ -76,7 +81,6 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_smooth(args: argparse.Namespace) -> int:
-    from ..cli import model_from_args
     from .gp import fit_gp
     from .policy import PPOPolicy
 
@@ -103,8 +107,6 @@ def seed_list(text: str) -> list[int]:
 
 
 def _add_seed_options(p: Any, seed_help: str, seeds_help: str) -> None:
-    from ..cli import positive_int, seed_int
-
     group = p.add_mutually_exclusive_group()
     group.add_argument("--seed", type=seed_int, default=0, metavar="S", help=seed_help)
     group.add_argument("--seeds", type=seed_list, metavar="LIST", help=seeds_help)
@@ -113,12 +115,7 @@ def _add_seed_options(p: Any, seed_help: str, seeds_help: str) -> None:
     p.add_argument("--address", metavar="ADDR", help="Ray cluster to join ('auto' or host:port)")
 
 
-def add_commands(subparsers: Any) -> None:
-    """Add ``train`` and ``smooth`` to the ``pdgc`` parser."""
-    from ..cli import add_model_arguments, positive_int
-    from .presets import PRESETS
-
-    p = subparsers.add_parser("train", help="train a PPO agent (stable-baselines3), keep the best policy")
+def setup_train(p: argparse.ArgumentParser) -> None:
     add_model_arguments(p)
     p.add_argument("--steps", type=positive_int, required=True, metavar="N", help="environment steps")
     seeds_help = "train one agent per seed (e.g. 0-4 or 0,2,7) into DIR/seed<S>, resumable per seed"
@@ -132,7 +129,8 @@ def add_commands(subparsers: Any) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
 
-    p = subparsers.add_parser("smooth", help="fit the Gaussian-process smoothing (PPO+GP) of a PPO policy")
+
+def setup_smooth(p: argparse.ArgumentParser) -> None:
     add_model_arguments(p)
     p.add_argument("--ppo", required=True, metavar="DIR", help="a policy folder written by 'pdgc train'")
     p.add_argument("--out", required=True, metavar="DIR")

@@ -34,8 +34,7 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteK
 from ..batch import episode_seeds
 from ..files import atomic_write
 from ..models import ModelSpec, make_model
-from ..policies import Policy
-from ..simulate import simulate
+from ..simulate import Policy, simulate
 from .policy import read_metadata
 
 __all__ = ["GP_FORMAT", "GPPolicy", "fit_gp", "grids", "popular_window", "study_kernel"]

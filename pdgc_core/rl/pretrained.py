@@ -9,7 +9,7 @@ The default (``ppo:pretrained``, ``gp:pretrained``) is chosen by :func:`median_s
 whose PPO agent has the median honest mean reward on :data:`SELECTION_EPISODES` held-out
 episodes (seed stream 2, the same episodes for every seed; never the evaluation episodes),
 so that the default is a typical run of the method, not its luckiest. ``ppo:pretrained@3``
-picks seed 3.
+picks seed 3. Finding a folder needs no torch; loading a policy imports it.
 """
 
 from __future__ import annotations
@@ -22,17 +22,17 @@ from typing import Any
 
 from ..files import atomic_write
 from ..models import ModelSpec, make_model
-from ..policies import Policy
-from .gp import GPPolicy
-from .policy import PPOPolicy
+from ..simulate import Policy
 
 __all__ = [
+    "KINDS",
     "PRETRAINED_DIR",
     "SELECTION_EPISODES",
+    "build_gp",
+    "build_ppo",
     "default_seed",
     "load_pretrained",
     "median_seed",
-    "policy_kind_builder",
     "pretrained_dir",
     "pretrained_seeds",
     "selection_scores",
@@ -40,7 +40,7 @@ __all__ = [
 ]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent.parent / "pretrained"
-LOADERS: dict[str, Callable[[Path], Policy]] = {"ppo": PPOPolicy.load, "gp": GPPolicy.load}
+KINDS = ("ppo", "gp")
 SEEDS_FILE = "seeds.json"
 SELECTION_EPISODES = 1000
 SELECTION_SEED = 0  # episode seed of the held-out selection episodes (stream 2)
@@ -50,6 +50,16 @@ RULE = (
 )
 # left out of the shipped PPO folders: training state and TensorBoard logs
 NOT_SHIPPED = ("checkpoints", "tb")
+
+
+def _loader(kind: str) -> Callable[[Path], Policy]:
+    if kind == "ppo":
+        from .policy import PPOPolicy
+
+        return PPOPolicy.load
+    from .gp import GPPolicy
+
+    return GPPolicy.load
 
 
 def median_seed(scores: Mapping[int, float]) -> int:
@@ -105,8 +115,8 @@ def pretrained_dir(model: str | ModelSpec, kind: str = "ppo", seed: int | None =
     """Folder of the shipped ``kind`` policy of ``model`` for training ``seed`` (default:
     :func:`default_seed`); base models only, no variants."""
     spec = _base(model)
-    if kind not in LOADERS:
-        raise ValueError(f"unknown pretrained kind {kind!r}; choose one of {', '.join(LOADERS)}")
+    if kind not in KINDS:
+        raise ValueError(f"unknown pretrained kind {kind!r}; choose one of {', '.join(KINDS)}")
     if seed is None:
         seed = default_seed(spec)
     elif int(seed) not in pretrained_seeds(spec):
@@ -117,10 +127,11 @@ def pretrained_dir(model: str | ModelSpec, kind: str = "ppo", seed: int | None =
 
 def load_pretrained(model: str | ModelSpec, kind: str = "ppo", seed: int | None = None) -> Policy:
     """The shipped PPO (``kind="ppo"``) or PPO+GP (``kind="gp"``) policy of ``model``."""
-    folder = pretrained_dir(model, kind, seed)
+    spec = make_model(model)
+    folder = pretrained_dir(spec, kind, seed)
     if not folder.is_dir():
-        raise FileNotFoundError(f"no pretrained {kind} policy for {make_model(model).name} in {folder}")
-    return LOADERS[kind](folder)
+        raise FileNotFoundError(f"no pretrained {kind} policy for {spec.name} in {folder}")
+    return _loader(kind)(folder)
 
 
 def _pretrained_arg(args: str, kind: str) -> int | None:
@@ -133,8 +144,9 @@ def _pretrained_arg(args: str, kind: str) -> int | None:
     return int(seed)
 
 
-def policy_kind_builder(kind: str) -> Callable[[str, ModelSpec], Policy]:
-    """Builder for ``parse_policy``: ``kind:pretrained``, ``kind:pretrained@S`` or ``kind:DIR``."""
+def _builder(kind: str) -> Callable[[str, ModelSpec], Policy]:
+    """Builder for the ``kind`` row of :data:`pdgc_core.policies.POLICY_KINDS`:
+    ``kind:pretrained``, ``kind:pretrained@S`` or ``kind:DIR``."""
 
     def build(args: str, spec: ModelSpec) -> Policy:
         if not args:
@@ -142,12 +154,16 @@ def policy_kind_builder(kind: str) -> Callable[[str, ModelSpec], Policy]:
         if args == "pretrained" or args.startswith("pretrained@"):
             policy = load_pretrained(spec, kind, _pretrained_arg(args, kind))
         else:
-            policy = LOADERS[kind](Path(args))
+            policy = _loader(kind)(Path(args))
         if (policy.spec.key, policy.spec.variant) != (spec.key, spec.variant):  # type: ignore[attr-defined]
             raise ValueError(f"policy in {args} was trained on {policy.spec.name}, not {spec.name}")  # type: ignore[attr-defined]
         return policy
 
     return build
+
+
+build_ppo = _builder("ppo")
+build_gp = _builder("gp")
 
 
 def ship_pretrained(
@@ -159,6 +175,9 @@ def ship_pretrained(
 ) -> dict[str, dict[str, Any]]:
     """Copy the agents trained under ``runs/seed<S>/<model>/{ppo,gp}`` into ``dest`` and
     write each model's ``seeds.json`` with the held-out scores and the default seed."""
+    from .gp import GPPolicy
+    from .policy import PPOPolicy
+
     out = {}
     for model in models:
         spec = _base(model)

@@ -1,4 +1,4 @@
-"""Profiles, the notebook runner's bookkeeping and the study helpers."""
+"""Profiles, the notebook runner's bookkeeping and the helpers the notebooks call."""
 
 from __future__ import annotations
 
@@ -8,9 +8,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pdgc_core import CEsc, make_model, study
+from pdgc_core import CEsc, make_model, tuned
+from pdgc_core.paths import output_dir
 from pdgc_core.profiles import PROFILES, get_profile
 from pdgc_core.reproduce import EXPECTED_OUTPUTS, expected_files, notebook_paths, reproduce
+from pdgc_core.results import cmort_tradeoff
+from pdgc_core.rl.orchestrate import agent_dir, ensure_agent
+from pdgc_core.rl.projections import policy_on_grid, projection_grid
+from pdgc_core.tables import mdp_table, model_table
 
 
 def test_profiles_grow_from_smoke_to_paper():
@@ -60,7 +65,7 @@ def test_reproduce_rejects_bad_profile_and_seed(tmp_path):
 def test_projection_grid_varies_one_species_over_the_unit_interval():
     pytest.importorskip("pdgc_core.rl.gp")
     spec = make_model("model4")
-    grid = study.projection_grid(spec, {"X": (0.2, 0.4), "Y": (0.3, 0.5), "Z": (0.1, 0.2)})
+    grid = projection_grid(spec, {"X": (0.2, 0.4), "Y": (0.3, 0.5), "Z": (0.1, 0.2)})
     gx = grid[grid["axis"] == "X"]
     assert len(gx) == 51 * 5 * 5 and set(grid["axis"]) == {"X", "Y", "Z"}
     assert gx["X"].min() == 0 and gx["X"].max() == 1
@@ -71,14 +76,14 @@ def test_policy_on_grid_gives_cesc_its_known_shape():
     spec = make_model("model4")
     x = np.linspace(0, 1, 11)
     grid = pd.DataFrame({"axis": "X", "X": x, "Y": 0.4, "Z": 0.3})
-    values = study.policy_on_grid(spec, CEsc([0.5, 0.5], harvested=(0, 1)), grid)
+    values = policy_on_grid(spec, CEsc([0.5, 0.5], harvested=(0, 1)), grid)
     assert np.allclose(values["M_X"], np.where(x > 0.5, 1 - 0.5 / np.maximum(x, 1e-12), 0))
     assert np.allclose(values["M_Y"], 0)  # Y = 0.4 is below its escapement
 
 
 def test_tuned_policies_are_saved_and_reused(tmp_path, monkeypatch):
-    first = study.tuned_policies("smoke", 0, tmp_path, models=["model1"])
-    saved = json.loads((tmp_path / study.TUNED_FILE).read_text())
+    first = tuned.tuned_policies("smoke", 0, tmp_path, models=["model1"])
+    saved = json.loads((tmp_path / tuned.TUNED_FILE).read_text())
     assert (
         saved["profile"] == "smoke" and saved["models"]["model1"]["cesc"]["best"] == first["model1"]["cesc"]
     )
@@ -86,21 +91,21 @@ def test_tuned_policies_are_saved_and_reused(tmp_path, monkeypatch):
     def no_tuning(*args, **kwargs):
         raise AssertionError("should have read the saved values")
 
-    monkeypatch.setattr(study, "tune_all", no_tuning)
-    assert study.tuned_policies("smoke", 0, tmp_path, models=["model1"]) == first
+    monkeypatch.setattr(tuned, "tune_all", no_tuning)
+    assert tuned.tuned_policies("smoke", 0, tmp_path, models=["model1"]) == first
 
 
 def test_figures_folder_follows_the_environment(tmp_path, monkeypatch):
     monkeypatch.setenv("PDGC_FIGURES", str(tmp_path / "env_figs"))
-    assert study.output_dir() == tmp_path / "env_figs"
-    assert study.output_dir(tmp_path / "arg") == tmp_path / "arg"
+    assert output_dir() == tmp_path / "env_figs"
+    assert output_dir(tmp_path / "arg") == tmp_path / "arg"
 
 
 def test_cmort_tradeoff_loses_survival_as_mortality_rises():
     spec = make_model("model4")
-    table = study.cmort_tradeoff(
+    table = cmort_tradeoff(
         spec,
-        study.classical_policies(spec, {"cmort": [0.3, 0.3], "cesc": [0.4, 0.4]})["CMort"],
+        tuned.classical_policies(spec, {"cmort": [0.3, 0.3], "cesc": [0.4, 0.4]})["CMort"],
         (0.5, 1.0),
         30,
         0,
@@ -110,8 +115,8 @@ def test_cmort_tradeoff_loses_survival_as_mortality_rises():
 
 
 def test_mdp_and_model_tables_have_one_row_per_model():
-    assert len(study.mdp_table()) == 4 and len(study.model_table()) == 4
-    assert list(study.model_table()["Harvested"]) == ["X", "X", "X and Y", "X and Y"]
+    assert len(mdp_table()) == 4 and len(model_table()) == 4
+    assert list(model_table()["Harvested"]) == ["X", "X", "X and Y", "X and Y"]
 
 
 def test_an_agent_trained_with_other_hyperparameters_is_not_reused(tmp_path):
@@ -121,14 +126,14 @@ def test_an_agent_trained_with_other_hyperparameters_is_not_reused(tmp_path):
     from pdgc_core.rl import get_preset
 
     prof = replace(PROFILES["smoke"], train=True, train_steps={"model1": 2048})
-    folder = study.agent_dir("model1", prof, tmp_path, seed=0)
+    folder = agent_dir("model1", prof, tmp_path, seed=0)
     stale_gp = folder.parent / "gp"
     folder.mkdir(parents=True)
     stale_gp.mkdir()
     (stale_gp / "gp.json").write_text("{}")
     old = {**get_preset("default").to_dict(), "learning_rate": 1.0}
     (folder / "policy.json").write_text(json.dumps({"hyperparameters": old, "total_steps": 10**9}))
-    study.ensure_agent("model1", prof, seed=0, runs=tmp_path)
+    ensure_agent("model1", prof, seed=0, runs=tmp_path)
     meta = json.loads((folder / "policy.json").read_text())
     assert meta["hyperparameters"] == json.loads(json.dumps(get_preset("default").to_dict()))
     assert meta["total_steps"] >= 2048

@@ -1,0 +1,155 @@
+"""The RL policies the notebooks use: trained here under a training profile (and reused
+from ``runs/seed<S>/<model>/{ppo,gp}``), else the pretrained ones shipped with the package.
+
+Importing this module needs no torch: :func:`rl_status` says whether the RL part can run,
+and the functions that train or load import it when called.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import shutil
+from collections.abc import Iterable
+from pathlib import Path
+
+import pandas as pd
+
+from ..paths import runs_dir
+from ..profiles import MODEL_KEYS, Profile, get_profile
+from ..simulate import Policy
+from .pretrained import pretrained_dir
+
+__all__ = [
+    "RLUnavailable",
+    "agent_dir",
+    "ensure_agent",
+    "gp_scatter",
+    "learning_curve",
+    "rl_policies",
+    "rl_ready",
+    "rl_status",
+]
+
+
+class RLUnavailable(RuntimeError):
+    """The RL part (or a policy it needs) is not there; the message says what is missing."""
+
+
+def rl_status() -> str | None:
+    """None when the RL part can be used, else a sentence saying why not."""
+    if importlib.util.find_spec("torch") is None or importlib.util.find_spec("stable_baselines3") is None:
+        return "PPO needs the RL extra (torch and stable-baselines3), which is not installed"
+    return None
+
+
+def rl_ready(profile: str | Profile, models: Iterable[str] = MODEL_KEYS) -> bool:
+    """Whether the RL notebooks can show PPO for every model under ``profile``: the RL part
+    is importable and the profile either trains or finds pretrained PPO and GP policies."""
+    if rl_status() is not None:
+        return False
+    if get_profile(profile).train:
+        return True
+    return all(_has_files(pretrained_dir(m, k)) for m in models for k in ("ppo", "gp"))
+
+
+def _has_files(folder: Path) -> bool:
+    return folder.is_dir() and any(folder.iterdir())
+
+
+def agent_dir(
+    model: str, profile: str | Profile, runs: str | os.PathLike[str] | None = None, seed: int = 0
+) -> Path:
+    """Folder of the PPO agent a profile uses: trained under runs/seed<S>/ or pretrained."""
+    prof = get_profile(profile)
+    return runs_dir(runs) / f"seed{seed}" / model / "ppo" if prof.train else pretrained_dir(model, "ppo")
+
+
+def ensure_agent(
+    model: str, profile: str | Profile, seed: int = 0, runs: str | os.PathLike[str] | None = None
+) -> Path:
+    """Folder of the profile's PPO agent for ``model``; under a training profile the agent
+    is trained there first when missing. Raises :class:`RLUnavailable` with the reason."""
+    reason = rl_status()
+    if reason:
+        raise RLUnavailable(reason)
+    prof = get_profile(profile)
+    folder = agent_dir(model, prof, runs, seed)
+    if not prof.train:
+        if not (folder / "policy.json").exists():
+            raise RLUnavailable(f"no pretrained PPO policy for {model} (looked in {folder})")
+        return folder
+    from .presets import get_preset
+    from .train import train
+
+    steps = prof.train_steps[model]
+    wanted = json.loads(json.dumps(get_preset(prof.rl_preset).to_dict()))
+    if _recorded_preset(folder) not in (None, wanted):
+        # trained with other hyperparameters (an older default): its agent, checkpoints and
+        # GP would be silently reused, so start this model afresh
+        shutil.rmtree(folder.parent)
+    if not _trained(folder, steps):
+        # an interrupted run continues from its newest checkpoint
+        resume = _has_files(folder / "checkpoints")
+        train(model, steps, seed, folder, preset=prof.rl_preset, resume=resume)
+    return folder
+
+
+def _recorded_preset(folder: Path) -> dict | None:
+    """Hyperparameters recorded with the agent in ``folder`` (written at its first evaluation)."""
+    meta = folder / "policy.json"
+    return json.loads(meta.read_text()).get("hyperparameters") if meta.is_file() else None
+
+
+def _trained(folder: Path, steps: int) -> bool:
+    """Whether ``folder`` holds an agent whose training reached ``steps``."""
+    meta = folder / "policy.json"
+    return meta.exists() and int(json.loads(meta.read_text()).get("total_steps", 0)) >= steps
+
+
+def rl_policies(
+    model: str, profile: str | Profile, seed: int = 0, runs: str | os.PathLike[str] | None = None
+) -> tuple[dict[str, Policy], pd.DataFrame | None]:
+    """PPO and PPO+GP policies of ``model`` and, when the GP was fitted here, its PPO
+    scatter data. Training profiles use (or train) the agent under ``runs/<model>/ppo``
+    and fit the GP beside it; the others load the pretrained policies."""
+    prof = get_profile(profile)
+    folder = ensure_agent(model, prof, seed, runs)
+    from .gp import GPPolicy, fit_gp
+    from .policy import PPOPolicy
+
+    ppo = PPOPolicy.load(folder)
+    gp_dir = folder.parent / "gp"
+    scatter = None
+    if _has_files(gp_dir):
+        gp = GPPolicy.load(gp_dir)
+    elif prof.train:
+        gp, scatter = fit_gp(model, ppo, seed=seed, n_episodes=prof.gp_episodes)
+        gp.save(gp_dir, scatter=scatter)
+    else:
+        raise RLUnavailable(f"no pretrained PPO+GP policy for {model} (looked in {gp_dir})")
+    return {"PPO": ppo, "PPO+GP": gp}, scatter
+
+
+def learning_curve(
+    model: str, profile: str | Profile, runs: str | os.PathLike[str] | None = None, seed: int = 0
+) -> pd.DataFrame:
+    """The PPO learning curve (progress.csv) of the agent the profile uses."""
+    path = agent_dir(model, profile, runs, seed) / "progress.csv"
+    if not path.exists():
+        raise RLUnavailable(f"no learning curve for {model}: {path} is missing")
+    return pd.read_csv(path)
+
+
+def gp_scatter(
+    model: str, profile: str | Profile, runs: str | os.PathLike[str] | None = None, seed: int = 0
+) -> pd.DataFrame | None:
+    """The PPO scatter data the PPO+GP policy was fitted on (``scatter.csv`` beside the GP),
+    with an ``axis`` column; None when it was not saved."""
+    path = agent_dir(model, profile, runs, seed).parent / "gp" / "scatter.csv"
+    if not path.exists():
+        return None
+    table = pd.read_csv(path)
+    table.insert(0, "axis", table.pop("grid").str.removeprefix("G_"))
+    return table

@@ -1,0 +1,142 @@
+"""The package's import graph: no cycle, and no torch or scikit-learn where none is needed."""
+
+from __future__ import annotations
+
+import ast
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "pdgc_core"
+LAZY_REF = re.compile(r"^(pdgc_core(?:\.\w+)*):\w+$")  # the "module:attr" rows of the tables
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _is_type_checking(node: ast.AST) -> bool:
+    return isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+
+
+def imports_of(path: Path, modules: set[str]) -> set[str]:
+    """Modules of the package that ``path`` imports anywhere: at the top, inside functions,
+    through ``importlib.import_module("pdgc_core...")`` or a lazy ``"pdgc_core...:attr"``
+    reference (``if TYPE_CHECKING:`` blocks never run and are left out)."""
+    name = module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    tree = ast.parse(path.read_text())
+    skipped = {id(n) for node in ast.walk(tree) if _is_type_checking(node) for n in ast.walk(node)}
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if id(node) in skipped:
+            continue
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(anchor + ([node.module] if node.module else []))
+            found.add(base)
+            found.update(f"{base}.{a.name}" for a in node.names)  # "from . import x", x a module
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            match = LAZY_REF.match(node.value)
+            if match:
+                found.add(match.group(1))
+        elif (
+            isinstance(node, ast.Call)
+            and ast.unparse(node.func).endswith("import_module")
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+        ):
+            found.add(str(node.args[0].value))
+    return {m for m in found if m in modules and m != name}
+
+
+def import_graph() -> dict[str, set[str]]:
+    files = sorted(PACKAGE.rglob("*.py"))
+    modules = {module_name(p) for p in files}
+    return {module_name(p): imports_of(p, modules) for p in files}
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                return path[path.index(nxt) :] + [nxt]
+            if nxt not in state and (cycle := visit(nxt)):
+                return cycle
+        state[node] = 2
+        path.pop()
+        return None
+
+    for start in sorted(graph):
+        if start not in state and (cycle := visit(start)):
+            return cycle
+    return None
+
+
+def test_the_walk_sees_every_kind_of_import(tmp_path):
+    graph = import_graph()
+    assert "pdgc_core.rl.pretrained" in graph["pdgc_core.policies"]  # a lazy "module:attr" row
+    assert "pdgc_core.rl.train" in graph["pdgc_core.rl.orchestrate"]  # a function-local import
+    assert "pdgc_core.commands" in graph["pdgc_core.cli"]
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_the_package_has_no_import_cycle():
+    cycle = find_cycle(import_graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def _run(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+
+
+def test_importing_the_package_loads_no_torch_pandas_or_sklearn():
+    proc = _run(
+        "import sys, pdgc_core\n"
+        "heavy = {'torch', 'sklearn', 'stable_baselines3', 'pandas', 'numba'} & set(sys.modules)\n"
+        "assert not heavy, heavy"
+    )
+    assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["models"], ["train", "--help"], ["reproduce", "--help"]])
+def test_the_command_line_loads_torch_only_for_training(argv):
+    proc = _run(
+        "import sys\n"
+        "from pdgc_core.cli import main\n"
+        "try:\n"
+        f"    main({argv!r})\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "heavy = {'torch', 'sklearn', 'stable_baselines3'} & set(sys.modules)\n"
+        "assert not heavy, heavy"
+    )
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_an_rl_policy_without_torch_names_the_extra():
+    proc = _run(
+        "import sys\n"
+        "sys.modules['torch'] = None  # as if torch were not installed\n"
+        "from pdgc_core import parse_policy\n"
+        "try:\n"
+        "    parse_policy('ppo:pretrained', 'model1')\n"
+        "except ValueError as err:\n"
+        "    print(err)\n"
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "pdgc[rl]" in proc.stdout and "torch" in proc.stdout
