@@ -38,6 +38,10 @@ def episode_seeds(seed: int, n: int, stream: int = 0) -> list[int]:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"number of episodes must be a positive integer, got {n!r}")
+    if n > 1 << 26:  # above 64 M seeds (4 GiB as Python ints), check that they fit
+        from .memory import check_fits
+
+        check_fits(int(n) * 64, f"{n} episode seeds")
     ss = np.random.SeedSequence(int(seed), spawn_key=(int(stream),))
     return [int(s) for s in ss.generate_state(int(n), dtype=np.uint64) >> np.uint64(1)]
 

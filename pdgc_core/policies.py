@@ -32,6 +32,28 @@ def _params(values: object, name: str, k: int) -> np.ndarray:
     return a
 
 
+def _harvested(value: object, name: str) -> tuple[int, ...]:
+    """Species indices of the harvested stocks: distinct non-negative integers."""
+    try:
+        h = tuple(value)  # type: ignore[call-overload]
+    except TypeError:
+        raise TypeError(f"{name} harvested must be a tuple of species indices, got {value!r}") from None
+    if not h or not all(isinstance(i, (int, np.integer)) and not isinstance(i, bool) and i >= 0 for i in h):
+        raise ValueError(f"{name} harvested must be non-negative species indices, got {value!r}")
+    if len(set(h)) != len(h):
+        raise ValueError(f"{name} harvested names a species twice: {value!r}")
+    return tuple(int(i) for i in h)
+
+
+def _harvested_pop(pop: np.ndarray, harvested: tuple[int, ...], name: str) -> np.ndarray:
+    if pop.ndim == 0 or max(harvested) >= pop.shape[-1]:
+        raise ValueError(
+            f"{name} harvests species index {max(harvested)}, but the populations have "
+            f"{pop.shape[-1] if pop.ndim else 0} species"
+        )
+    return pop[..., list(harvested)]
+
+
 @dataclass(frozen=True, eq=False)
 class CMort:
     """Constant mortality: ``M = mortality`` whatever the state."""
@@ -64,11 +86,12 @@ class CEsc:
     label: str = "CEsc"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "harvested", _harvested(self.harvested, "CEsc"))
         e = _params(self.escapement, "CEsc escapement", len(self.harvested))
         object.__setattr__(self, "escapement", e)
 
     def __call__(self, pop: np.ndarray) -> np.ndarray:
-        x = pop[..., list(self.harvested)]
+        x = _harvested_pop(pop, self.harvested, "CEsc")
         shape = np.broadcast_shapes(x.shape, self.escapement.shape)
         ratio = np.divide(self.escapement, x, out=np.ones(shape), where=x > self.escapement)
         return np.subtract(1.0, ratio, out=ratio)
@@ -89,6 +112,7 @@ class Precautionary:
     label: str = "Precautionary"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "harvested", _harvested(self.harvested, "Precautionary"))
         k = len(self.harvested)
         lo = _params(self.lower, "precautionary lower biomass", k)
         hi = _params(self.upper, "precautionary upper biomass", k)
@@ -101,7 +125,7 @@ class Precautionary:
             object.__setattr__(self, name, v)
 
     def __call__(self, pop: np.ndarray) -> np.ndarray:
-        x = pop[..., list(self.harvested)]
+        x = _harvested_pop(pop, self.harvested, "Precautionary")
         width = self.upper - self.lower
         with np.errstate(divide="ignore", invalid="ignore"):
             ramp = np.where(width > 0, (x - self.lower) / width, (x > self.lower) * 1.0)

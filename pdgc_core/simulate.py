@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from .batch import FisheryBatch, episode_seeds, rngs_from_seeds, total_catch
+from .memory import check_fits, simulate_bytes
 from .models import ModelSpec, make_model
 
 __all__ = ["Policy", "Rollout", "SimulationResult", "rollout", "simulate"]
@@ -119,7 +120,22 @@ def simulate(
     episodes finished after each chunk.
     """
     spec = make_model(model)
-    seeds = list(seeds) if seeds is not None else episode_seeds(seed, n_episodes)
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise ValueError(f"chunk (episodes per batch) must be a positive integer, got {chunk!r}")
+    if seeds is not None:
+        if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence | np.ndarray):
+            raise TypeError(f"seeds must be a sequence of integers, got {type(seeds).__name__}")
+        seeds = [_seed(s) for s in seeds]
+        if not seeds:
+            raise ValueError("seeds is empty: give at least one episode seed")
+        n_episodes = len(seeds)
+    else:
+        episode_seeds(seed, 1)  # validates seed before the size check
+        n_episodes = _count(n_episodes)
+    what = f"{n_episodes} episodes" + (" with trajectories" if trajectories else "")
+    check_fits(simulate_bytes(spec, n_episodes, chunk=int(chunk), trajectories=trajectories), what)
+    if seeds is None:
+        seeds = episode_seeds(seed, n_episodes)
     tables, trajs = [], []
     for start in range(0, len(seeds), chunk):
         part = seeds[start : start + chunk]
@@ -134,6 +150,18 @@ def simulate(
     if len(trajs) > 1:  # each chunk is ordered by step; order the whole table the same way
         traj = traj.sort_values(["t", "episode"], kind="stable", ignore_index=True)
     return SimulationResult(pd.concat(tables, ignore_index=True), traj)
+
+
+def _seed(value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"episode seeds must be non-negative integers, got {value!r}")
+    return int(value)
+
+
+def _count(n: object) -> int:
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"number of episodes must be a positive integer, got {n!r}")
+    return int(n)
 
 
 def episode_table(r: Rollout, seeds: Sequence[int], first: int = 0) -> pd.DataFrame:

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from .batch import episode_seeds
+from .memory import check_fits, tune_bytes
 from .models import ModelSpec, make_model
 from .policies import CEsc, CMort, Policy, Precautionary
 from .simulate import rollout
@@ -101,10 +102,25 @@ def tune(
     """
     spec = make_model(model)
     names, points = grid_points(spec, strategy, grid)
-    seeds = episode_seeds(seed, episodes)
+    episode_seeds(seed, 1)  # checks seed; the size is checked before anything large is made
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"number of episodes must be a positive integer, got {episodes!r}")
+    if (
+        isinstance(chunk_episodes, bool)
+        or not isinstance(chunk_episodes, (int, np.integer))
+        or chunk_episodes < 1
+    ):
+        raise ValueError(f"chunk_episodes must be a positive integer, got {chunk_episodes!r}")
+    if n_jobs is not None and (
+        isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) or n_jobs < 1
+    ):
+        raise ValueError(f"n_jobs must be a positive integer, got {n_jobs!r}")
     per_chunk = max(1, chunk_episodes // episodes)
-    chunks = [points[i : i + per_chunk] for i in range(0, len(points), per_chunk)]
     n_jobs = n_jobs or min(2, os.cpu_count() or 1)
+    need = tune_bytes(spec, episodes, min(per_chunk, len(points)), min(n_jobs, len(points)))
+    check_fits(need, f"{episodes} episodes per grid point")
+    seeds = episode_seeds(seed, episodes)
+    chunks = [points[i : i + per_chunk] for i in range(0, len(points), per_chunk)]
 
     def score(chunk: np.ndarray) -> pd.DataFrame:
         r = rollout(spec, _policies(strategy, chunk, spec), seeds, batch_shape=(len(chunk),))
