@@ -77,14 +77,14 @@ def test_fit_gp_smooths_a_policy_and_tabulates_scatter(tmp_path):
     assert 0 < lo < hi < 1.5
     gp.save(tmp_path, scatter=scatter)
     meta = json.loads((tmp_path / "gp.json").read_text())
-    assert meta["format"] == "pdgc-gp-1" and meta["model"] == "model1" and len(meta["thetas"]) == 1
+    assert meta["format"] == "pdgc-gp-2" and meta["model"] == "model1" and len(meta["thetas"]) == 1
 
 
 def test_gp_load_refuses_bad_files(tmp_path):
     with pytest.raises(FileNotFoundError):
         GPPolicy.load(tmp_path)
     (tmp_path / "gp.json").write_text(
-        json.dumps({"format": "pdgc-gp-1", "model": "model1", "thetas": [[0.0]]})
+        json.dumps({"format": "pdgc-gp-1", "model": "model1", "thetas": [[0.0, 0.0, 0.0]]})
     )
     (tmp_path / "gp.npz").write_bytes(b"junk")
     with pytest.raises(ValueError, match="cannot read"):
@@ -131,3 +131,37 @@ def test_cli_train_and_smooth(tmp_path, capsys):
     assert GPPolicy.load(tmp_path / "gp").label == "PPO+GP"
     assert cli.main(["train", "model1", "--steps", "10", "--out", str(tmp_path / "none"), "--resume"]) == 2
     assert "nothing to resume" in capsys.readouterr().err
+
+
+def test_loading_a_gp_does_not_refit(monkeypatch):
+    from sklearn.gaussian_process import GaussianProcessRegressor
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("loading refitted the GP")
+
+    monkeypatch.setattr(GaussianProcessRegressor, "fit", refuse)
+    for model in MODELS:
+        gp = load_pretrained(model, "gp")
+        assert gp(np.full((2, gp.spec.n_species), 0.5)).shape == (2, gp.spec.n_harvested)
+
+
+@pytest.mark.parametrize("model", ["model1", "model2"])
+def test_stored_weights_predict_exactly_as_a_refit(tmp_path, model):
+    spec = make_model(model)
+    rng = np.random.default_rng(1)
+    if model == "model1":
+        saved = load_pretrained(model, "gp")  # the shipped folder, converted without refitting
+    else:
+        x = rng.uniform(0, 1, (40, 3))
+        fitted = GPPolicy.fit(spec, x, 0.3 + 0.1 * np.sin(3 * x[:, :1]), restarts=0)
+        fitted.save(tmp_path)
+        saved = GPPolicy.load(tmp_path)
+    refit = GPPolicy(spec, saved.inputs, saved.targets, saved.thetas)  # weights from sklearn's fit
+    pop = rng.uniform(0, 1.5, (500, spec.n_species))
+    assert np.array_equal(saved(pop), refit(pop))
+    assert np.array_equal(saved.alphas, refit.alphas)
+    from sklearn.gaussian_process import GaussianProcessRegressor
+
+    for j, kernel in enumerate(saved.kernels_):  # and exactly as sklearn's own predict
+        gpr = GaussianProcessRegressor(kernel=kernel, optimizer=None).fit(saved.inputs, saved.targets[:, j])
+        assert np.array_equal(np.clip(gpr.predict(pop), 0, 1), saved(pop)[:, j])

@@ -14,6 +14,7 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from pdgc_core.evaluate import evaluate
+from pdgc_core.models import make_model
 from pdgc_core.rl import PPOPolicy, get_preset, train
 from pdgc_core.rl.train import _build
 from pdgc_core.rl.vecenv import action_to_mortality
@@ -118,6 +119,33 @@ def test_train_refuses_to_overwrite_and_bad_arguments(trained, tmp_path):
         train("model1", 0, 0, tmp_path / "x", SMALL)
     with pytest.raises(ValueError, match="preset"):
         train("model1", 1000, 0, tmp_path / "y", "fancy")
+
+
+@pytest.mark.parametrize(
+    ("change", "needle"),
+    [
+        ({"model": "model3"}, "model model1, not model3"),
+        ({"model": make_model("model1", beta=0.2)}, "model model1, not model1 beta=0.2"),
+        ({"model": make_model("model1", noise="additive")}, "model model1, not model1 noise"),
+        ({"seed": 7}, "seed 0, not 7"),
+        ({"preset": "paper"}, 'preset "default", not "paper"'),
+        (
+            {"preset": get_preset("default", n_envs=8, n_steps=64, batch_size=256, n_epochs=4)},
+            "preset hyperparameters n_envs differ",
+        ),
+        ({"truncate": True}, "truncation false, not true"),
+        ({"eval_episodes": 500}, "held-out episodes 50, not 500"),
+    ],
+)
+def test_resume_refuses_another_run(trained, change, needle):
+    out, _ = trained
+    args = {"model": "model1", "seed": 0, "preset": SMALL, "truncate": False, "eval_episodes": 50, **change}
+    before = (out / "policy.json").read_text()
+    with pytest.raises(ValueError, match="other settings") as err:
+        train(args["model"], 50_000, args["seed"], out, args["preset"], resume=True,
+              truncate=args["truncate"], eval_episodes=args["eval_episodes"])  # fmt: skip
+    assert needle in str(err.value)
+    assert (out / "policy.json").read_text() == before  # nothing was written
 
 
 class StopAfter(BaseCallback):

@@ -11,17 +11,24 @@
    species, so that each mortality gets its own length scale and noise level.
 4. ``GPPolicy`` predicts with one batched call per GP for all episodes and clips to [0, 1].
 
-Saved without pickles: ``gp.json`` (kernel hyperparameters, windows, metadata) and
-``gp.npz`` (grid points and PPO actions, read with ``allow_pickle=False``); loading refits
-each GP with the stored hyperparameters and ``optimizer=None``, which rebuilds the same
-regressor. ``scatter.csv`` holds the grid points with the PPO (and GP) actions for figures.
+Saved without pickles, all or nothing (:func:`pdgc_core.artifacts.write_folder`, with a
+manifest of checksums): ``gp.json`` (kernel hyperparameters, windows, metadata) and
+``gp.npz`` (read with ``allow_pickle=False``): the training inputs and PPO actions and what
+prediction needs besides the kernel, the weights ``alpha = K^-1 y`` and the target
+normalisation. Loading is a read, no refit: the predictive mean is
+``y_std * k(x, inputs) @ alpha + y_mean``, the same arithmetic as sklearn's ``predict``.
+Folders of the first format (``pdgc-gp-1``, without ``alpha``) are still read, by refitting
+with the stored hyperparameters. ``scatter.csv`` holds the grid points with the PPO (and
+GP) actions for figures.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -31,15 +38,16 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteKernel
 
+from ..artifacts import read_manifest, require, write_folder
 from ..batch import episode_seeds
-from ..files import atomic_write
 from ..models import ModelSpec, make_model
 from ..simulate import Policy, simulate
-from .policy import read_metadata
+from .policy import read_metadata, spec_from_metadata
 
-__all__ = ["GP_FORMAT", "GPPolicy", "fit_gp", "grids", "popular_window", "study_kernel"]
+__all__ = ["GP_FORMAT", "GP_FORMATS", "GPPolicy", "fit_gp", "grids", "popular_window", "study_kernel"]
 
-GP_FORMAT = "pdgc-gp-1"
+GP_FORMAT = "pdgc-gp-2"
+GP_FORMATS = ("pdgc-gp-1", GP_FORMAT)  # -1: no alpha stored, loading refits
 # Random restarts of the hyperparameter search on small grids. From the study's starting
 # point alone (length scale 10, noise 0.1) L-BFGS stopped at a nearly flat fit on Model 1
 # (log marginal likelihood 182 against 375 at the optimum that restarts find; the flat fit
@@ -95,7 +103,12 @@ def _regressor(kernel: Kernel, seed: int, restarts: int | None) -> GaussianProce
 
 
 class GPPolicy:
-    """The PPO+GP policy: one Gaussian process per harvested species, actions clipped to [0, 1]."""
+    """The PPO+GP policy: one Gaussian process per harvested species, actions clipped to [0, 1].
+
+    ``alphas`` (points, species) are the weights of the predictive mean, with ``y_mean`` and
+    ``y_std`` the normalisation of the targets; without them they are computed once from
+    ``thetas`` by sklearn (a fit with ``optimizer=None``), as a refit would.
+    """
 
     label = "PPO+GP"
 
@@ -107,6 +120,9 @@ class GPPolicy:
         thetas: list[np.ndarray],
         *,
         metadata: dict[str, Any] | None = None,
+        alphas: np.ndarray | None = None,
+        y_mean: np.ndarray | None = None,
+        y_std: np.ndarray | None = None,
     ) -> None:
         self.spec = make_model(spec)
         self.inputs = np.asarray(inputs, dtype=float)
@@ -118,16 +134,27 @@ class GPPolicy:
             raise ValueError(f"GP targets must be (points, {k}) with {k} kernels")
         self.thetas = [np.asarray(t, dtype=float) for t in thetas]
         self.metadata = dict(metadata or {})
-        self.regressors = []
+        self.kernels_: list[Kernel] = []
         for j, theta in enumerate(self.thetas):
             try:
-                kernel = study_kernel().clone_with_theta(theta)
+                self.kernels_.append(study_kernel().clone_with_theta(theta))
             except ValueError as err:
                 raise ValueError(
                     f"bad GP hyperparameters for M_{self.spec.harvested_names[j]}: {err}"
                 ) from None
-            gpr = _regressor(kernel, 0, restarts=None)
-            self.regressors.append(gpr.fit(self.inputs, self.targets[:, j]))
+        if alphas is None:
+            fitted = [
+                _regressor(kernel, 0, restarts=None).fit(self.inputs, self.targets[:, j])
+                for j, kernel in enumerate(self.kernels_)
+            ]
+            alphas = np.stack([g.alpha_ for g in fitted], axis=1)
+            y_mean = np.concatenate([g._y_train_mean for g in fitted])
+            y_std = np.concatenate([g._y_train_std for g in fitted])
+        self.alphas = np.asarray(alphas, dtype=float)
+        self.y_mean = np.zeros(k) if y_mean is None else np.asarray(y_mean, dtype=float)
+        self.y_std = np.ones(k) if y_std is None else np.asarray(y_std, dtype=float)
+        if self.alphas.shape != self.targets.shape or self.y_mean.shape != (k,) or self.y_std.shape != (k,):
+            raise ValueError(f"GP weights must be (points, {k}) with {k} means and scales")
 
     @classmethod
     def fit(
@@ -159,22 +186,20 @@ class GPPolicy:
         if pop.shape[-1:] != (self.spec.n_species,):
             raise ValueError(f"populations have shape {pop.shape}; last axis must be {self.spec.n_species}")
         flat = pop.reshape(-1, pop.shape[-1])
-        m = np.stack([gpr.predict(flat) for gpr in self.regressors], axis=-1)
+        # sklearn's predictive mean, step by step: k(x, inputs) @ alpha, then undo the scaling
+        cols = [
+            self.y_std[j] * (kernel(flat, self.inputs) @ self.alphas[:, j]) + self.y_mean[j]
+            for j, kernel in enumerate(self.kernels_)
+        ]
+        m = np.stack(cols, axis=-1)
         return np.clip(m, 0.0, 1.0).reshape(pop.shape[:-1] + (self.spec.n_harvested,))
 
     @property
     def kernels(self) -> list[str]:
-        return [str(g.kernel_) for g in self.regressors]
+        return [str(kernel) for kernel in self.kernels_]
 
     def save(self, folder: str | Path, scatter: pd.DataFrame | None = None, **metadata: Any) -> Path:
-        """Write ``gp.npz``, ``scatter.csv`` (if given) and then ``gp.json`` into ``folder``."""
-        folder = Path(folder)
-        atomic_write(
-            folder / "gp.npz",
-            lambda p: np.savez(p.open("wb"), inputs=self.inputs, targets=self.targets),
-        )
-        if scatter is not None:
-            atomic_write(folder / "scatter.csv", lambda p: scatter.to_csv(p, index=False))
+        """Write ``gp.npz``, ``gp.json`` and ``scatter.csv`` (if given) into ``folder``, all or nothing."""
         meta = {
             "format": GP_FORMAT,
             "label": self.label,
@@ -185,27 +210,90 @@ class GPPolicy:
             "thetas": [t.tolist() for t in self.thetas],
             "kernels": self.kernels,
         }
+        buf = io.BytesIO()
+        arrays = {"inputs": self.inputs, "targets": self.targets, "alphas": self.alphas}
+        np.savez(buf, **arrays, y_mean=self.y_mean, y_std=self.y_std)
+        files: dict[str, bytes | str] = {"gp.npz": buf.getvalue(), "gp.json": json.dumps(meta, indent=2)}
+        if scatter is not None:
+            files["scatter.csv"] = scatter.to_csv(index=False)
+        write_folder(folder, files)
         self.metadata = {k: v for k, v in meta.items() if k not in ("thetas", "kernels", "format")}
-        atomic_write(folder / "gp.json", lambda p: p.write_text(json.dumps(meta, indent=2)))
-        return folder
+        return Path(folder)
 
     @classmethod
     def load(cls, folder: str | Path) -> GPPolicy:
-        """Rebuild a saved GP policy (no pickles)."""
+        """Read a saved GP policy (no pickles; the first format is refitted)."""
         folder = Path(folder)
-        meta = read_metadata(folder, GP_FORMAT, "gp.json")
-        path = folder / "gp.npz"
-        if not path.is_file():
-            raise FileNotFoundError(f"no saved GP policy in {folder}: gp.npz is missing")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                inputs, targets = data["inputs"], data["targets"]
-        except (OSError, KeyError, ValueError) as err:
-            raise ValueError(f"cannot read {path}: {err}") from None
-        model = dict(meta.get("model_spec") or {"model": meta["model"]})
-        spec = make_model(model.pop("model"), model.pop("variant", None), **model)
+        if not folder.is_dir() or not (
+            (folder / "gp.json").is_file() or (folder / "manifest.json").is_file()
+        ):
+            raise FileNotFoundError(f"no saved GP policy in {folder}: gp.json is missing")
+        paths = read_manifest(folder, ["gp.json", "gp.npz"], optional=["scatter.csv"])
+        meta = read_metadata(folder, GP_FORMATS, "gp.json", path=paths["gp.json"])
+        where = folder / "gp.json"
+        require(meta, {"thetas": list}, where)
+        spec = spec_from_metadata(meta, where)
+        k, n = spec.n_harvested, spec.n_species
+        thetas = meta["thetas"]
+        if len(thetas) != k or not all(
+            isinstance(t, list) and len(t) == 3 and all(_number(v) for v in t) for t in thetas
+        ):
+            raise ValueError(
+                f"{where}: field 'thetas' should hold {k} kernel(s) of 3 finite numbers "
+                "(log amplitude, log length scale, log noise), one per harvested species"
+            )
+        new = meta["format"] == GP_FORMAT
+        names = {"inputs": (None, n), "targets": (None, k)}
+        if new:
+            names.update(alphas=(None, k), y_mean=(k,), y_std=(k,))
+        arrays = _read_arrays(paths["gp.npz"], folder / "gp.npz", names)
+        points = len(arrays["inputs"])
+        for name in ("targets", "alphas"):
+            if name in arrays and len(arrays[name]) != points:
+                raise ValueError(f"{folder / 'gp.npz'}: {name} has {len(arrays[name])} rows, inputs {points}")
         extra = {k: v for k, v in meta.items() if k not in ("thetas", "kernels", "format")}
-        return cls(spec, inputs, targets, meta["thetas"], metadata=extra)
+        if not new:  # the first format: rebuild the weights by a fit with the stored hyperparameters
+            return cls(spec, arrays["inputs"], arrays["targets"], thetas, metadata=extra)
+        return cls(
+            spec,
+            arrays["inputs"],
+            arrays["targets"],
+            thetas,
+            metadata=extra,
+            alphas=arrays["alphas"],
+            y_mean=arrays["y_mean"],
+            y_std=arrays["y_std"],
+        )
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _read_arrays(path: Path, shown: Path, shapes: dict[str, tuple[int | None, ...]]) -> dict[str, np.ndarray]:
+    """Arrays ``shapes`` (None: any length) from an npz file; finite floats, nothing else read."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            missing = [name for name in shapes if name not in data.files]
+            if missing:
+                raise ValueError(f"{shown} has no array {missing[0]!r}")
+            arrays = {name: data[name] for name in shapes}
+    except (OSError, EOFError, KeyError, zipfile.BadZipFile) as err:
+        raise ValueError(f"cannot read {shown}: {err}") from None
+    except ValueError as err:
+        if str(shown) in str(err):
+            raise
+        raise ValueError(f"cannot read {shown}: {err}") from None
+    for name, shape in shapes.items():
+        a = arrays[name]
+        if a.ndim != len(shape) or any(
+            want is not None and got != want for got, want in zip(a.shape, shape, strict=True)
+        ):
+            want = "(" + ", ".join("N" if d is None else str(d) for d in shape) + ")"
+            raise ValueError(f"{shown}: array {name!r} has shape {a.shape}, expected {want}")
+        if not np.issubdtype(a.dtype, np.floating) or not np.all(np.isfinite(a)):
+            raise ValueError(f"{shown}: array {name!r} must hold finite floats")
+    return arrays
 
 
 def fit_gp(

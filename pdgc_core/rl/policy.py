@@ -1,14 +1,17 @@
 """The trained PPO policy as a plain vectorised policy, saved without pickles.
 
 A saved policy is a folder with ``policy.pt`` (a torch ``state_dict`` of the SB3 actor-critic,
-loaded with ``torch.load(weights_only=True)``) and ``policy.json`` (metadata: model, preset,
-seed, steps, score, command, and the SHA-256 of the weights so that a mismatched pair is
-refused). :class:`PPOPolicy` rebuilds only the actor from the weights; SB3 is not needed.
+loaded with ``torch.load(weights_only=True)``), ``policy.json`` (metadata: model, preset,
+seed, steps, score, command) and ``manifest.json`` (checksums of both), written with
+:func:`pdgc_core.artifacts.write_folder` so that a folder never holds the weights of one
+save with the metadata of another. :class:`PPOPolicy` rebuilds only the actor from the
+weights; SB3 is not needed.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 from pathlib import Path
 from typing import Any
@@ -17,11 +20,19 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..files import atomic_write
+from ..artifacts import read_json, read_manifest, require, write_folder
 from ..models import ModelSpec, make_model
 from .vecenv import action_to_mortality
 
-__all__ = ["FORMAT", "PPOPolicy", "read_metadata", "save_policy", "sha256"]
+__all__ = [
+    "FORMAT",
+    "PPOPolicy",
+    "check_weights",
+    "read_metadata",
+    "save_policy",
+    "sha256",
+    "spec_from_metadata",
+]
 
 FORMAT = "pdgc-ppo-1"
 WEIGHTS = "policy.pt"
@@ -33,18 +44,73 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def read_metadata(folder: str | Path, kind: str = FORMAT, name: str = META) -> dict[str, Any]:
+def read_metadata(
+    folder: str | Path, kind: str | tuple[str, ...] = FORMAT, name: str = META, path: Path | None = None
+) -> dict[str, Any]:
     """Read and check a policy's JSON metadata; clear errors for missing or foreign files."""
-    path = Path(folder) / name
+    path = path or Path(folder) / name
     if not path.is_file():
         raise FileNotFoundError(f"no saved policy in {folder}: {name} is missing")
-    try:
-        meta = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ValueError(f"{path} is not valid JSON: {err}") from None
-    if not isinstance(meta, dict) or meta.get("format") != kind:
-        raise ValueError(f"{path} is not a {kind} policy file")
+    meta = read_json(path)
+    kinds = (kind,) if isinstance(kind, str) else kind
+    if meta.get("format") not in kinds:
+        raise ValueError(f"{path} is not a {' or '.join(kinds)} policy file (format {meta.get('format')!r})")
     return meta
+
+
+def spec_from_metadata(meta: dict[str, Any], path: Path) -> ModelSpec:
+    """The model a saved policy was made for, from its ``model_spec`` (or ``model``) field."""
+    if "model_spec" in meta:
+        require(meta, {"model_spec": dict}, path)
+        require(meta["model_spec"], {"model": str}, f"{path} (model_spec)")
+        model = dict(meta["model_spec"])
+    else:
+        require(meta, {"model": str}, path)
+        model = {"model": meta["model"]}
+    try:
+        return make_model(model.pop("model"), model.pop("variant", None), **model)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}: model_spec does not describe a model: {err}") from None
+
+
+def _check_obs_norm(obs_norm: Any, path: Path) -> None:
+    if obs_norm is None:
+        return
+    where = f"{path} (obs_norm)"
+    require({"obs_norm": obs_norm}, {"obs_norm": dict}, path)
+    require(obs_norm, {"mean": list, "var": list, "clip": float, "epsilon": float}, where)
+    for key in ("mean", "var"):
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in obs_norm[key]):
+            raise ValueError(f"{where}: field {key!r} should be a list of numbers")
+
+
+def check_weights(state: Any, path: Path) -> dict[str, torch.Tensor]:
+    """Refuse a torch file that is not an SB3 actor-critic ``state_dict``."""
+    if not isinstance(state, dict) or not all(
+        isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()
+    ):
+        raise ValueError(f"{path} does not hold a state_dict (names -> tensors)")
+    needed = ("mlp_extractor.policy_net.0.weight", "action_net.weight", "action_net.bias")
+    missing = [k for k in needed if k not in state]
+    if missing:
+        raise ValueError(f"{path} is not an SB3 actor-critic policy: tensor {missing[0]!r} is missing")
+    i, width = 0, None
+    while f"mlp_extractor.policy_net.{i}.weight" in state:
+        w, b = state[f"mlp_extractor.policy_net.{i}.weight"], state.get(f"mlp_extractor.policy_net.{i}.bias")
+        if (
+            w.ndim != 2
+            or b is None
+            or b.shape != (w.shape[0],)
+            or (width is not None and w.shape[1] != width)
+        ):
+            raise ValueError(f"{path}: layer mlp_extractor.policy_net.{i} has inconsistent shapes")
+        width, i = w.shape[0], i + 2
+    w, b = state["action_net.weight"], state["action_net.bias"]
+    if w.ndim != 2 or w.shape[1] != width or b.shape != (w.shape[0],):
+        raise ValueError(f"{path}: action_net has shape {tuple(w.shape)}, not (actions, {width})")
+    if not all(torch.isfinite(t).all() for t in state.values() if t.is_floating_point()):
+        raise ValueError(f"{path} holds NaN or infinite weights")
+    return state
 
 
 def _actor(state: dict[str, torch.Tensor], activation: str) -> nn.Sequential:
@@ -121,20 +187,27 @@ class PPOPolicy:
     def load(cls, folder: str | Path) -> PPOPolicy:
         """Load a policy saved by :func:`pdgc_core.rl.train` (or :meth:`save`)."""
         folder = Path(folder)
-        meta = read_metadata(folder)
-        weights = folder / WEIGHTS
-        if not weights.is_file():
-            raise FileNotFoundError(f"no saved policy in {folder}: {WEIGHTS} is missing")
+        if not folder.is_dir() or not ((folder / META).is_file() or (folder / "manifest.json").is_file()):
+            raise FileNotFoundError(f"no saved policy in {folder}: {META} is missing")
+        paths = read_manifest(folder, [META, WEIGHTS])
+        meta = read_metadata(folder, path=paths[META])
+        weights = paths[WEIGHTS]
         if meta.get("weights_sha256") and sha256(weights) != meta["weights_sha256"]:
             raise ValueError(f"{weights} does not match {folder / META} (checksum differs)")
+        spec = spec_from_metadata(meta, folder / META)
+        act = meta.get("activation", "tanh")
+        if act not in ACTIVATIONS:
+            raise ValueError(f"{folder / META}: field 'activation' should be one of {', '.join(ACTIVATIONS)}")
+        _check_obs_norm(meta.get("obs_norm"), folder / META)
         try:
             state = torch.load(weights, map_location="cpu", weights_only=True)
         except Exception as err:  # torch raises several types for foreign or broken files
-            raise ValueError(f"cannot read policy weights {weights}: {err}") from None
-        model = dict(meta.get("model_spec") or {"model": meta.get("model")})
-        spec = make_model(model.pop("model"), model.pop("variant", None), **model)
-        act = meta.get("activation", "tanh")
-        return cls(state, spec, activation=act, metadata=meta, obs_norm=meta.get("obs_norm"))
+            raise ValueError(f"cannot read policy weights {folder / WEIGHTS}: {err}") from None
+        state = check_weights(state, folder / WEIGHTS)
+        try:
+            return cls(state, spec, activation=act, metadata=meta, obs_norm=meta.get("obs_norm"))
+        except ValueError as err:
+            raise ValueError(f"{folder / WEIGHTS}: {err}") from None
 
     def save(self, folder: str | Path, state_dict: dict[str, torch.Tensor], **metadata: Any) -> Path:
         """Write ``state_dict`` and metadata to ``folder`` (each file written atomically)."""
@@ -144,10 +217,11 @@ class PPOPolicy:
 def save_policy(
     folder: str | Path, state_dict: dict[str, torch.Tensor], spec: ModelSpec, **metadata: Any
 ) -> Path:
-    """Save weights then metadata (with the weights' checksum) into ``folder``."""
-    folder = Path(folder)
+    """Save weights and metadata into ``folder``, all or nothing (with a manifest)."""
     state = {k: v.detach().cpu().clone() for k, v in state_dict.items()}
-    atomic_write(folder / WEIGHTS, lambda p: torch.save(state, p))
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    weights = buf.getvalue()
     meta = {
         "format": FORMAT,
         "label": "PPO",
@@ -155,10 +229,10 @@ def save_policy(
         "model_spec": spec.to_dict(),
         "activation": "tanh",
         **metadata,
-        "weights_sha256": sha256(folder / WEIGHTS),
+        "weights_sha256": hashlib.sha256(weights).hexdigest(),
     }
-    atomic_write(folder / META, lambda p: p.write_text(json.dumps(meta, indent=2, default=_jsonable)))
-    return folder
+    text = json.dumps(meta, indent=2, default=_jsonable)
+    return write_folder(folder, {WEIGHTS: weights, META: text})
 
 
 def _jsonable(value: Any) -> Any:

@@ -19,11 +19,10 @@ one is kept as the result.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
-import os
 import shutil
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,15 +35,16 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from ..artifacts import read_json, read_manifest, require, write_folder
 from ..batch import episode_seeds
 from ..files import atomic_write
 from ..models import ModelSpec, make_model
 from ..simulate import rollout
-from .policy import PPOPolicy, save_policy
+from .policy import WEIGHTS, PPOPolicy, check_weights, save_policy
 from .presets import Preset, get_preset
 from .vecenv import FisheryVecEnv
 
-__all__ = ["HELD_OUT_STREAM", "TrainResult", "evaluate_held_out", "train"]
+__all__ = ["HELD_OUT_STREAM", "ResumeError", "TrainResult", "evaluate_held_out", "run_identity", "train"]
 
 HELD_OUT_STREAM = 2
 CURVE_COLUMNS = [
@@ -136,65 +136,122 @@ def _checkpoints(out: Path) -> list[Path]:
     return sorted(folder.glob("ckpt_*")) if folder.is_dir() else []
 
 
+CKPT_FILES = ("policy.pt", "optimizer.pt", "rng.pt", "state.json")
+STATE_FIELDS: dict[str, Any] = {
+    "num_timesteps": int,
+    "n_updates": int,
+    "numpy_pos": int,
+    "numpy_has_gauss": int,
+    "numpy_cached_gaussian": float,
+    "vecenv": dict,
+    "best": float,
+    "best_steps": int,
+    "last_eval": int,
+}
+
+
+def _tensor_bytes(obj: Any) -> bytes:
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    return buf.getvalue()
+
+
 def _save_checkpoint(model: PPO, out: Path, extra: dict[str, Any], keep: int = 2) -> Path:
+    """Write the full training state as one all-or-nothing folder ``ckpt_<steps>``."""
     folder = out / "checkpoints"
     folder.mkdir(parents=True, exist_ok=True)
     final = folder / f"ckpt_{model.num_timesteps:010d}"
-    tmp = Path(tempfile.mkdtemp(dir=folder, prefix=".tmp_ckpt_"))
-    try:
-        torch.save(model.policy.state_dict(), tmp / "policy.pt")
-        torch.save(model.policy.optimizer.state_dict(), tmp / "optimizer.pt")
-        # SB3 shuffles minibatches with numpy's global generator: save it for a faithful resume
-        np_state = np.random.get_state()  # noqa: NPY002
-        rng = {
-            "torch": torch.get_rng_state(),
-            "numpy_keys": torch.from_numpy(np_state[1].astype(np.int64)),
-        }
-        torch.save(rng, tmp / "rng.pt")
-        env = model.get_env()
-        state = {
-            "num_timesteps": int(model.num_timesteps),
-            "n_updates": int(model._n_updates),
-            "numpy_pos": int(np_state[2]),
-            "numpy_has_gauss": int(np_state[3]),
-            "numpy_cached_gaussian": float(np_state[4]),
-            "vecenv": _fisher_env(model).get_state(),
-            **extra,
-        }
-        if isinstance(env, VecNormalize):
-            rms = env.ret_rms
-            state["ret_rms"] = {"mean": float(rms.mean), "var": float(rms.var), "count": float(rms.count)}
-            state["obs_rms"] = _obs_norm(model)
-        (tmp / "state.json").write_text(json.dumps(state, indent=2))
-        if final.exists():
-            shutil.rmtree(final)
-        os.rename(tmp, final)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    # SB3 shuffles minibatches with numpy's global generator: save it for a faithful resume
+    np_state = np.random.get_state()  # noqa: NPY002
+    rng = {"torch": torch.get_rng_state(), "numpy_keys": torch.from_numpy(np_state[1].astype(np.int64))}
+    env = model.get_env()
+    state = {
+        "num_timesteps": int(model.num_timesteps),
+        "n_updates": int(model._n_updates),
+        "numpy_pos": int(np_state[2]),
+        "numpy_has_gauss": int(np_state[3]),
+        "numpy_cached_gaussian": float(np_state[4]),
+        "vecenv": _fisher_env(model).get_state(),
+        **extra,
+    }
+    if isinstance(env, VecNormalize):
+        rms = env.ret_rms
+        state["ret_rms"] = {"mean": float(rms.mean), "var": float(rms.var), "count": float(rms.count)}
+        state["obs_rms"] = _obs_norm(model)
+    files = {
+        "policy.pt": _tensor_bytes(model.policy.state_dict()),
+        "optimizer.pt": _tensor_bytes(model.policy.optimizer.state_dict()),
+        "rng.pt": _tensor_bytes(rng),
+        "state.json": json.dumps(state, indent=2),
+    }
+    write_folder(final, files)
     for old in _checkpoints(out)[:-keep]:
-        shutil.rmtree(old, ignore_errors=True)
+        # renamed first, so that a stop while deleting leaves no half checkpoint under ckpt_*
+        trash = old.with_name(f".{old.name}.old")
+        old.rename(trash)
+        shutil.rmtree(trash, ignore_errors=True)
+    for trash in folder.glob(".ckpt_*.old"):
+        shutil.rmtree(trash, ignore_errors=True)
     return final
 
 
-def _load_checkpoint(model: PPO, ckpt: Path) -> dict[str, Any]:
+def _read_checkpoint(ckpt: Path) -> tuple[dict[str, Any], Any, Any, dict[str, Any]]:
+    """Read and check every file of a checkpoint; a damaged one is refused by name."""
+    hint = f"; delete {ckpt} to resume from the checkpoint before it"
     try:
-        state = json.loads((ckpt / "state.json").read_text())
-        weights = torch.load(ckpt / "policy.pt", map_location="cpu", weights_only=True)
-        optim = torch.load(ckpt / "optimizer.pt", map_location="cpu", weights_only=True)
-        rng = torch.load(ckpt / "rng.pt", map_location="cpu", weights_only=True)
-    except (OSError, json.JSONDecodeError, RuntimeError) as err:
-        raise ValueError(f"cannot read checkpoint {ckpt}: {err}") from None
-    model.policy.load_state_dict(weights)
-    model.policy.optimizer.load_state_dict(optim)
+        paths = read_manifest(ckpt, CKPT_FILES)
+        state = read_json(paths["state.json"])
+        require(state, STATE_FIELDS, ckpt / "state.json")
+        require(
+            state["vecenv"], {"base_seed": int, "episodes_started": list}, f"{ckpt / 'state.json'} (vecenv)"
+        )
+        for key in ("ret_rms", "obs_rms"):
+            if state.get(key) is not None:
+                require(
+                    state[key],
+                    {"mean": (float, list), "var": (float, list), "count": float},
+                    f"{ckpt / 'state.json'} ({key})",
+                )
+        loaded = {}
+        for name in ("policy.pt", "optimizer.pt", "rng.pt"):
+            try:
+                loaded[name] = torch.load(paths[name], map_location="cpu", weights_only=True)
+            except Exception as err:  # torch raises several types for foreign or broken files
+                raise ValueError(f"cannot read {ckpt / name}: {' '.join(str(err).split())[:200]}") from None
+        rng = loaded["rng.pt"]
+        if not (
+            isinstance(rng, dict)
+            and isinstance(rng.get("torch"), torch.Tensor)
+            and rng["torch"].dtype == torch.uint8
+            and isinstance(rng.get("numpy_keys"), torch.Tensor)
+            and tuple(rng["numpy_keys"].shape) == (624,)
+        ):
+            raise ValueError(f"{ckpt / 'rng.pt'} does not hold the random states (torch, numpy_keys[624])")
+        if not isinstance(loaded["optimizer.pt"], dict) or "state" not in loaded["optimizer.pt"]:
+            raise ValueError(f"{ckpt / 'optimizer.pt'} does not hold an optimizer state_dict")
+        check_weights(loaded["policy.pt"], ckpt / "policy.pt")
+    except (OSError, ValueError) as err:
+        raise ValueError(f"cannot resume from checkpoint: {err}{hint}") from None
+    return state, loaded["policy.pt"], loaded["optimizer.pt"], rng
+
+
+def _load_checkpoint(model: PPO, ckpt: Path) -> dict[str, Any]:
+    state, weights, optim, rng = _read_checkpoint(ckpt)
+    try:
+        model.policy.load_state_dict(weights)
+        model.policy.optimizer.load_state_dict(optim)
+        _fisher_env(model).set_state(state["vecenv"])
+        torch.set_rng_state(rng["torch"])
+    except (RuntimeError, ValueError, KeyError) as err:
+        raise ValueError(
+            f"checkpoint {ckpt} does not fit this run: {' '.join(str(err).split())[:200]}"
+        ) from None
     model.num_timesteps = int(state["num_timesteps"])
     model._n_updates = int(state["n_updates"])
-    torch.set_rng_state(rng["torch"])
     keys = rng["numpy_keys"].numpy().astype(np.uint32)
     np.random.set_state(  # noqa: NPY002
         ("MT19937", keys, state["numpy_pos"], state["numpy_has_gauss"], state["numpy_cached_gaussian"])
     )
-    _fisher_env(model).set_state(state["vecenv"])
     env = model.get_env()
     if isinstance(env, VecNormalize) and "ret_rms" in state:
         env.ret_rms.mean = np.float64(state["ret_rms"]["mean"])
@@ -277,6 +334,7 @@ class _Trainer(BaseCallback):
             self.logger.record(f"eval/{key}", scores[key])
         _write_curve(run["out"], self.rows)
         extra = {"best": run["best"], "best_steps": run["best_steps"], "last_eval": self.last_eval}
+        extra["run"] = run["identity"]
         extra["wall_s"] = self.rows[-1]["wall_s"]
         _save_checkpoint(model, run["out"], extra)
 
@@ -287,6 +345,99 @@ def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
     from tqdm.auto import tqdm
 
     return tqdm(total=total, initial=initial, desc="PPO steps", unit="step", unit_scale=True)
+
+
+class ResumeError(ValueError):
+    """A training folder that cannot be (re)used as asked; ``cli`` is the same message in
+    the command line's words (``--resume`` instead of ``resume=True``)."""
+
+    def __init__(self, message: str, cli: str | None = None) -> None:
+        super().__init__(message)
+        self.cli = cli or message
+
+
+# what must stay the same for a resumed run to be one training: field -> words for messages
+IDENTITY = {
+    "model_spec": "model",
+    "seed": "seed",
+    "preset": "preset",
+    "hyperparameters": "preset hyperparameters",
+    "truncate": "truncation",
+    "eval_episodes": "held-out episodes",
+}
+
+
+def run_identity(
+    spec: ModelSpec, cfg: Preset, seed: int, truncate: bool, eval_episodes: int
+) -> dict[str, Any]:
+    """The settings that define a training run, as JSON values (compared on resume)."""
+    ident = {
+        "model_spec": spec.to_dict(),
+        "seed": int(seed),
+        "preset": cfg.name,
+        "hyperparameters": cfg.to_dict(),
+        "truncate": bool(truncate),
+        "eval_episodes": int(eval_episodes),
+    }
+    return json.loads(json.dumps(ident))
+
+
+def _recorded_identity(out: Path, ckpt: Path) -> dict[str, Any]:
+    """The run's settings from its newest checkpoint, else from its policy.json."""
+    state = ckpt / "state.json"
+    if state.is_file():
+        try:
+            run = json.loads(state.read_text()).get("run")
+        except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+            run = None  # reported when the checkpoint is read
+        if isinstance(run, dict):
+            return run
+    meta = out / "policy.json"
+    if meta.is_file():
+        try:
+            data = json.loads(meta.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise ValueError(f"cannot resume: {meta} is not valid JSON") from None
+        if isinstance(data, dict):
+            found = {k: data[k] for k in IDENTITY if k in data}
+            if "model_spec" not in found and "model" in data:
+                found["model_spec"] = {"model": data["model"], "variant": None}
+            return found
+    return {}
+
+
+def _describe(field: str, value: Any) -> str:
+    if field == "model_spec" and isinstance(value, dict):
+        extra = {k: v for k, v in value.items() if k not in ("model", "variant")}
+        text = str(value.get("model"))
+        text += f" variant {value['variant']}" if value.get("variant") else ""
+        return text + (" " + ", ".join(f"{k}={v}" for k, v in extra.items()) if extra else "")
+    if field == "hyperparameters" and isinstance(value, dict):
+        return "{...}"
+    return json.dumps(value)
+
+
+def _check_same_run(out: Path, ckpt: Path, identity: dict[str, Any]) -> None:
+    """Refuse to resume when any setting that defines the run differs from the recorded one."""
+    recorded = _recorded_identity(out, ckpt)
+    if not recorded:
+        raise ValueError(f"cannot resume {out}: it records neither its model nor its seed")
+    diffs = []
+    for key, words in IDENTITY.items():
+        if key not in recorded:
+            continue
+        if recorded[key] != identity[key]:
+            if key == "hyperparameters":
+                old, new = recorded[key], identity[key]
+                keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+                diffs.append(f"{words} {', '.join(keys)} differ")
+            else:
+                diffs.append(f"{words} {_describe(key, recorded[key])}, not {_describe(key, identity[key])}")
+    if diffs:
+        raise ResumeError(
+            f"cannot resume {out}: it was trained with other settings ({'; '.join(diffs)}); "
+            "resume with the same ones or train into a new folder"
+        )
 
 
 def train(
@@ -318,28 +469,24 @@ def train(
     eval_episodes = _check_int("eval_episodes", eval_episodes, 1)
     cfg = get_preset(preset)
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out} exists and is not a folder")
     ckpts = _checkpoints(out)
     if resume and not ckpts:
-        raise ValueError(f"nothing to resume: no checkpoint in {out / 'checkpoints'}")
-    if not resume and (out / "policy.json").exists():
-        raise ValueError(f"{out} already holds a trained policy; use resume=True or a new folder")
-    if resume and (out / "policy.json").exists():
-        recorded = json.loads((out / "policy.json").read_text())
-        same = recorded.get("hyperparameters") == json.loads(json.dumps(cfg.to_dict()))
-        if not same or bool(recorded.get("truncate")) != bool(truncate):
-            raise ValueError(
-                f"{out} was trained with other settings (preset {recorded.get('preset')!r}, "
-                f"truncate={recorded.get('truncate')}); resume with the same ones or use a new folder"
-            )
+        raise ResumeError(f"nothing to resume: no checkpoint in {out / 'checkpoints'}")
+    if not resume and ((out / "policy.json").exists() or ckpts):
+        raise ResumeError(
+            f"{out} already holds a training run; continue it with resume=True or use a new folder",
+            f"{out} already holds a training run; continue it with --resume or use a new folder",
+        )
+    identity = run_identity(spec, cfg, seed, truncate, eval_episodes)
+    if resume:
+        _check_same_run(out, ckpts[-1], identity)
     eval_every = _check_int("eval_every", eval_every, 1) if eval_every is not None else None
     eval_every = eval_every or max(cfg.rollout_size, steps // 40)
     meta = {
-        "preset": cfg.name,
-        "hyperparameters": cfg.to_dict(),
-        "seed": seed,
+        **identity,
         "target_steps": steps,
-        "truncate": bool(truncate),
-        "eval_episodes": eval_episodes,
         "eval_stream": HELD_OUT_STREAM,
         "command": command
         or f"pdgc train {spec.key} --steps {steps} --seed {seed} --out {out} --preset {cfg.name}"
@@ -353,6 +500,7 @@ def train(
         ppo = _build(spec, cfg, seed, truncate, str(out / "tb") if _has_tensorboard() else None)
         rows: list[dict[str, Any]] = []
         run = {"spec": spec, "seed": seed, "out": out, "meta": meta, "eval_every": eval_every}
+        run["identity"] = identity
         run.update(eval_episodes=eval_episodes, best=-math.inf, best_steps=0, last_eval=0, wall_before=0.0)
         if resume:
             state = _load_checkpoint(ppo, ckpts[-1])
@@ -380,11 +528,12 @@ def train(
 
 
 def _finish_metadata(out: Path, total: int, rows: list[dict[str, Any]]) -> None:
-    path = out / "policy.json"
-    meta = json.loads(path.read_text())
+    """Record the total steps in policy.json (rewritten with its weights, all or nothing)."""
+    paths = read_manifest(out, ["policy.json", WEIGHTS])
+    meta = read_json(paths["policy.json"])
     meta["total_steps"] = total
     meta["train_wall_s"] = float(rows[-1]["wall_s"]) if rows else None
-    atomic_write(path, lambda p: p.write_text(json.dumps(meta, indent=2)))
+    write_folder(out, {WEIGHTS: paths[WEIGHTS].read_bytes(), "policy.json": json.dumps(meta, indent=2)})
 
 
 def _has_tensorboard() -> bool:
