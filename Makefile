@@ -1,15 +1,27 @@
 # Two commands do all the set-up on a fresh machine:
-#   make          regenerate every figure and table (PROFILE=paper; PROFILE=quick is faster)
-#   make test     lint, format check and the test suite (what CI runs)
+#   make          regenerate every figure and table (PROFILE=paper; PROFILE=quick is faster),
+#                 then the paper when TeX is installed
+#   make test     lint, format check and the test suite (what CI runs; as root it installs
+#                 TeX Live, poppler and Chromium from Debian first)
+# More: make paper, make book, make book-student, make book-check, make lab.
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 PROFILE ?= paper
 SEED ?= 0
 
-.PHONY: all reproduce test lint bench venv clean
+.PHONY: all reproduce test lint bench venv clean paper paper-check book book-student book-check lab \
+	tex-tools browser-tools
+
+# Debian packages: TeX Live for the paper, poppler for its checks, Chromium for the book's
+APT_NEED := scripts/apt-need.sh
+TEX_NEED := latexmk=latexmk pdflatex=texlive-latex-base pdftotext=poppler-utils \
+	-- texlive-latex-recommended texlive-fonts-recommended
+BROWSER_NEED := chromium=chromium
 
 all: reproduce
+	@if command -v latexmk >/dev/null 2>&1; then $(MAKE) --no-print-directory paper; \
+	else echo "paper skipped: no TeX Live (make paper installs it as root)"; fi
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -30,8 +42,35 @@ lint: venv
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-test: lint
+test: lint tex-tools browser-tools
 	$(BIN)/python -m pytest
+
+tex-tools:
+	@$(APT_NEED) "make paper" $(TEX_NEED)
+
+browser-tools:
+	@$(APT_NEED) "the book's browser test" $(BROWSER_NEED)
+
+# the manuscript from figures/ and paper/generated/results.tex (written by the notebooks)
+paper: venv tex-tools
+	$(BIN)/python -m pdgc_core.paper build
+
+paper-check: venv
+	$(BIN)/python -m pdgc_core.paper check
+
+# the course book from the executed notebooks in build/notebooks (make reproduce first)
+book: venv
+	$(BIN)/python -m pdgc_core.book build
+
+book-student: venv
+	$(BIN)/python -m pdgc_core.book build --student
+
+# headless Chromium opens every chapter; screenshots in build/book-screenshots/
+book-check: venv browser-tools
+	$(BIN)/python -m pdgc_core.book check
+
+lab: venv
+	$(BIN)/jupyter lab notebooks/
 
 bench: venv
 	$(BIN)/pdgc bench

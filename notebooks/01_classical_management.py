@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     notebook_metadata_filter: -jupytext.text_representation.jupytext_version,-jupytext.text_representation.format_version
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -116,3 +117,65 @@ for label, policy in policies.items():
 # 3. Under CEsc the catch varies a lot from year to year. Compute the standard deviation of
 #    the yearly catch under both rules from `trajectories`; why might a fishing industry
 #    prefer CMort even when it catches less?
+
+# %% [markdown] tags=["solution"]
+# ### Solution 1: no noise
+#
+# Without noise there are no bad years, so a constant rate never pushes the stock over the
+# tipping point by surprise. We tune both rules on the noiseless Model 1 with the same grid
+# and episodes as above.
+
+# %% tags=["solution"]
+calm = make_model("model1", sigma=0)
+calm_cmort = tune(calm, "cmort", grid=prof.grid, episodes=prof.tune_episodes, seed=seed)
+calm_cesc = tune(calm, "cesc", grid=prof.grid, episodes=prof.tune_episodes, seed=seed)
+for label, res in (("CMort", calm_cmort), ("CEsc", calm_cesc)):
+    print(f"sigma = 0, {label:5s}: best {res.best}  mean reward {res.best_row.mean_reward:.3f}")
+ratio = calm_cmort.best_row.mean_reward / calm_cesc.best_row.mean_reward
+print(f"CMort earns {ratio:.0%} of CEsc without noise")
+
+# %% [markdown] tags=["solution"]
+# With $\sigma = 0$ the tuned CMort rate is no longer tiny, and on the study's 101-point
+# grid CMort comes within about a tenth of CEsc: in a deterministic world a constant rate that holds the stock near
+# the escapement level is almost the escapement rule once the stock has settled. The
+# remaining gap is the transient from the start state, where CEsc fishes the surplus at
+# once. In the noisy model the gap is far larger: it is the price of not reacting to bad
+# years. (The smoke profile's six-point grid is too coarse to find a safe non-zero rate.)
+
+# %% [markdown] tags=["solution"]
+# ### Solution 2: too many fish or too few?
+
+# %% tags=["solution"]
+from pdgc_core import CEsc
+
+best_e = cesc_tuning.best[0]
+for factor in (0.8, 1.0, 1.2):
+    ep = simulate(spec, CEsc([factor * best_e]), prof.eval_episodes, seed).episodes
+    print(
+        f"E = {factor:.1f} x {best_e:.3f}: mean reward {ep['reward'].mean():.3f}  "
+        f"survival {ep['survived'].mean():.0%}"
+    )
+
+# %% [markdown] tags=["solution"]
+# Leaving too few fish (0.8 E) costs more on Model 1: the stock then sits closer to the
+# unstable fixed point, and a run of bad years tips it into the collapsed state, which ends
+# the episode with a penalty. Leaving too many (1.2 E) only gives up some catch. (With the
+# smoke profile's tiny grid the tuned E is rough and the numbers are noisy; the asymmetry is
+# clearest at the `quick` or `paper` profile.)
+
+# %% [markdown] tags=["solution"]
+# ### Solution 3: how steady is the catch?
+
+# %% tags=["solution"]
+for label, traj in trajectories.items():
+    per_episode = traj.groupby("episode")["harvest"]
+    print(
+        f"{label:6s} yearly catch: mean {traj['harvest'].mean():.4f}  "
+        f"standard deviation {per_episode.std().mean():.4f} (mean over episodes)"
+    )
+
+# %% [markdown] tags=["solution"]
+# Under CEsc the yearly catch is the whole surplus above $E$, so it follows the weather: many
+# years with no catch at all, then large ones. Under CMort the catch is a fixed share of a
+# slowly moving stock and varies far less. Boats, crews and processing plants need a steady
+# supply, so an industry can rationally prefer the smaller but steadier catch of CMort.

@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     notebook_metadata_filter: -jupytext.text_representation.jupytext_version,-jupytext.text_representation.format_version
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -37,6 +38,7 @@ import numpy as np
 from IPython.display import display
 
 from pdgc_core import make_model, model1_fixed_points, plotting
+from pdgc_core.macros import record_macros
 from pdgc_core.paths import output_dir
 from pdgc_core.profiles import get_profile
 from pdgc_core.tables import model_table, unharvested_trajectories
@@ -105,6 +107,17 @@ counts = stable.groupby("beta_h").size()
 two = counts[counts == 2].index
 print(f"{two.min():.3f} to {two.max():.3f}" if len(two) else "none on this grid")
 
+# %% tags=["paper"]
+# numbers for the manuscript (paper/generated/results.tex)
+if len(two):
+    record_macros(
+        {"TwoStableLow": (two.min(), "{:.3f}"), "TwoStableHigh": (two.max(), "{:.3f}")},
+        source="02_models",
+        figures_dir=figs,
+        profile=prof.name,
+        seed=seed,
+    )
+
 # %% [markdown]
 # ## The models left alone
 #
@@ -131,3 +144,60 @@ plotting.save_figure(fig, "fig_unharvested_trajectories", figs)
 #    disappears. How far is the study's 0.25 from it?
 # 3. Set `D=1` in Model 3, so that the predator has no preference. What changes in the
 #    unfished trajectories of $X$ and $Y$?
+
+# %% [markdown] tags=["solution"]
+# ### Solution 1: more predation
+#
+# With $\beta H = 0.27$ the healthy state is very close to disappearing. We simulate the
+# unfished stock (mortality zero) and count the episodes that reach a near-extinction
+# within 200 years.
+
+# %% tags=["solution"]
+from pdgc_core import CMort, simulate
+
+n_runs = max(prof.eval_episodes, 20)
+for beta in (0.25, 0.27):
+    unfished = simulate(make_model("model1", beta=beta), CMort([0.0]), n_runs, seed).episodes
+    print(
+        f"beta*H = {beta}: {1 - unfished['survived'].mean():.0%} of {n_runs} unfished episodes collapse, "
+        f"mean length {unfished['length'].mean():.0f} years"
+    )
+
+# %% [markdown] tags=["solution"]
+# At the study's value almost no unfished episode collapses; at 0.27 the noise regularly
+# carries the stock past the unstable point and a large share of episodes end early. A
+# small change in one parameter turns a safe stock into a fragile one: this is what a
+# tipping point means in practice.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 2: where the healthy state disappears
+
+# %% tags=["solution"]
+healthy = stable[stable["X"] > 0.2].groupby("beta_h")["X"].max()
+edge = healthy.index.max()
+print(f"the healthy stable state exists up to beta*H = {edge:.3f} on this grid")
+print(f"the study's 0.25 is {edge - 0.25:.3f} below it ({(edge - 0.25) / 0.25:.0%} of its value)")
+
+# %% [markdown] tags=["solution"]
+# The healthy branch ends at the saddle-node bifurcation, a little above 0.26 (the smoke
+# profile's coarse grid of $\beta H$ values rounds it). The study sits only a few per cent of
+# the parameter below the edge, which is why over-fishing or noise can tip Model 1.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 3: a predator without preference
+
+# %% tags=["solution"]
+steps = prof.trajectory_steps
+for d in (1.1, 1.0):
+    m3 = make_model("model3", D=d, max_steps=steps)
+    traj = simulate(m3, CMort([0.0, 0.0]), 3, seed, trajectories=True).trajectories
+    late = traj[traj["t"] >= steps // 2]
+    print(
+        f"D = {d}: mean X {late['X'].mean():.3f}  mean Y {late['Y'].mean():.3f}  mean Z {late['Z'].mean():.3f}"
+    )
+
+# %% [markdown] tags=["solution"]
+# With $D = 1.1$ the predator eats relatively more $Y$, so $Y$ settles lower than $X$. With
+# $D = 1$ the two prey have the same equations (same growth, same competition, same
+# predation), so apart from the noise they follow the same path and their long-run means
+# agree; the predator also gains a little less food, since $b(X + DY)$ is smaller.

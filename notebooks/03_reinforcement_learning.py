@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     notebook_metadata_filter: -jupytext.text_representation.jupytext_version,-jupytext.text_representation.format_version
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -151,3 +152,67 @@ else:
 # 2. Change the discount factor (presets in `pdgc_core.rl.presets`) to 0.9. What horizon
 #    does the agent now plan for, and how does its evaluation reward change?
 # 3. Why do we evaluate on seeds the agent never trained on? What could go wrong otherwise?
+
+# %% [markdown] tags=["solution"]
+# ### Solution 1: a small agent of your own
+#
+# A short training run (a few seconds at the `smoke` profile, about a minute otherwise) in a
+# temporary folder; its progress file holds the same learning curve as the pretrained
+# agents'.
+
+# %% tags=["solution"]
+import tempfile
+
+from pdgc_core import rl
+
+small_steps = 8_192 if prof.name == "smoke" else 50_000
+with tempfile.TemporaryDirectory() as tmp:
+    mine = rl.train("model3", small_steps, seed, f"{tmp}/my_run", eval_episodes=prof.eval_episodes)
+    print(
+        f"trained {mine.steps:,} steps in {mine.seconds:.0f} s; best held-out reward "
+        f"{mine.best_eval_reward:.2f} at {mine.best_steps:,} steps"
+    )
+    display(mine.curve.tail())
+if "model3" in curves:
+    print("the pretrained Model 3 agent's last evaluation rows:")
+    display(curves["model3"].tail(3))
+
+# %% [markdown] tags=["solution"]
+# After a few thousand steps the agent has seen only a handful of rollouts: its reward is
+# far below the pretrained agent's, which trained for 1.2 million steps. Learning curves of
+# PPO rise in steps, and a short run says little about where a long one ends.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 2: a shorter horizon
+#
+# With $\gamma = 0.9$ the weight of a reward $k$ years ahead is $0.9^k$; the effective
+# horizon $1/(1 - \gamma)$ drops from 100 years to 10.
+
+# %% tags=["solution"]
+for gamma in (0.99, 0.9):
+    print(
+        f"gamma = {gamma}: horizon about {1 / (1 - gamma):.0f} years; a reward 20 years ahead counts {gamma**20:.2f}"
+    )
+short = rl.get_preset("default", gamma=0.9)
+with tempfile.TemporaryDirectory() as tmp:
+    myopic = rl.train(
+        "model3", small_steps, seed, f"{tmp}/gamma09", preset=short, eval_episodes=prof.eval_episodes
+    )
+print(
+    f"gamma 0.9: best held-out reward {myopic.best_eval_reward:.2f} (gamma 0.99: {mine.best_eval_reward:.2f})"
+)
+
+# %% [markdown] tags=["solution"]
+# A myopic agent values this year's catch far above the stock's future, so it tends to fish
+# harder and to accept a collapse twenty years on; its undiscounted episode reward is
+# usually lower once training is long enough for the difference to show (the tiny budgets
+# here are dominated by noise).
+
+# %% [markdown] tags=["solution"]
+# ### Solution 3: why held-out seeds?
+#
+# The noise of an episode is fixed by its seed. An agent scored on the episodes it trained
+# on could be rewarded for having memorised their particular weather (fish hard in year 37
+# because that year is always good), which says nothing about the next, unseen year. Scoring
+# on seeds it never met measures how the policy does on the model, not on a sample of it;
+# the same reason motivates the test set in supervised learning.

@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     notebook_metadata_filter: -jupytext.text_representation.jupytext_version,-jupytext.text_representation.format_version
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -47,6 +48,7 @@ runs_dir = None
 from IPython.display import display
 
 from pdgc_core import near_optimal, plotting
+from pdgc_core.macros import macro_name, record_macros
 from pdgc_core.paths import output_dir
 from pdgc_core.profiles import get_profile
 from pdgc_core.tuned import TUNED_FILE, save_tuned, tune_all, tuned_summary
@@ -122,6 +124,21 @@ plotting.save_table(table, "table_tuned_policies", figs, caption="Tuned CMort an
 save_tuned(results, figs / TUNED_FILE, prof.name, seed)
 display(table)
 
+# %% tags=["paper"]
+# numbers for the manuscript (paper/generated/results.tex)
+numbers = {
+    "TuneEpisodes": (prof.tune_episodes, "{:d}"),
+    "RidgePoints": (len(ridge), "{:d}"),
+    "RidgeGridPoints": (len(m4.table), "{:d}"),
+    "RidgeEXlow": (ridge["E_X"].min(), "{:.2f}"),
+    "RidgeEXhigh": (ridge["E_X"].max(), "{:.2f}"),
+    "RidgeEYlow": (ridge["E_Y"].min(), "{:.2f}"),
+    "RidgeEYhigh": (ridge["E_Y"].max(), "{:.2f}"),
+}
+for row in table.itertuples():
+    numbers[macro_name("M", row.model[-1], row.strategy, "tuned")] = (row.values, "{}")
+record_macros(numbers, source="04_methods", figures_dir=figs, profile=prof.name, seed=seed)
+
 # %% [markdown]
 # ## Exercises
 #
@@ -130,3 +147,57 @@ display(table)
 #    US fisheries on Model 2. Does it beat CMort and CEsc?
 # 3. How many episodes per grid point are needed before the best point stops changing?
 #    Try `episodes=20, 50, 100` on Model 3 CMort.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 1: another seed on the ridge
+
+# %% tags=["solution"]
+from pdgc_core import tune
+
+other = tune("model4", "cesc", grid=prof.grid, episodes=prof.tune_episodes, seed=seed + 1)
+on_ridge = ((ridge["E_X"] == other.best[0]) & (ridge["E_Y"] == other.best[1])).any()
+print(f"seed {seed}: best {m4.best}; seed {seed + 1}: best {other.best}")
+print(f"the new optimum {'lies' if on_ridge else 'does not lie'} on the first seed's ridge")
+
+# %% [markdown] tags=["solution"]
+# Usually the optimum moves, and moves along the ridge: with other episodes a neighbouring
+# point of the band scores a little higher. The rewards of ridge points differ by less than
+# their standard error, so "the" optimal escapement of Model 4 is not well defined; what is
+# well defined is the band.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 2: the precautionary rule on Model 2
+
+# %% tags=["solution"]
+cautious = tune("model2", "precautionary", grid=prof.grid, episodes=prof.tune_episodes, seed=seed)
+print(
+    f"precautionary: {dict(zip(cautious.params, cautious.best, strict=False))}  mean reward {cautious.best_row.mean_reward:.3f}"
+)
+for strategy in ("cmort", "cesc"):
+    res = results["model2"][strategy]
+    print(f"{strategy:13s}: {res.best}  mean reward {res.best_row.mean_reward:.3f}")
+
+# %% [markdown] tags=["solution"]
+# The hockey stick contains both classical rules as limits (a very low lower bound and a
+# flat top is CMort; a ramp that jumps to a high mortality right at the lower bound is close
+# to CEsc), so on a grid fine enough it can only tie or win. On Model 2 the gain is small:
+# every strategy earns about the same there. On coarse grids it can even lose, because its
+# three parameters share the grid's resolution.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 3: how many episodes per grid point?
+
+# %% tags=["solution"]
+counts = (2, 4, 8) if prof.name == "smoke" else (20, 50, 100)
+for n in counts:
+    res = tune("model3", "cmort", grid=prof.grid, episodes=n, seed=seed)
+    print(
+        f"{n:4d} episodes per point: best {res.best}  mean reward {res.best_row.mean_reward:.2f} +- {res.best_row.se_reward:.2f}"
+    )
+
+# %% [markdown] tags=["solution"]
+# With few episodes the winner is often a point that was lucky with its episodes, and its
+# reported reward is biased upwards (the maximum of noisy means). As the count grows the
+# best point settles and its standard error shrinks like $1/\sqrt{n}$; on Model 3 CMort the
+# optimum stops moving by about 50 episodes, while its standard error still tells how many
+# neighbours are statistically tied.

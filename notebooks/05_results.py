@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     notebook_metadata_filter: -jupytext.text_representation.jupytext_version,-jupytext.text_representation.format_version
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -47,6 +48,7 @@ import numpy as np
 import pandas as pd
 
 from pdgc_core import evaluate, make_model, plotting, simulate
+from pdgc_core.macros import record_macros, record_results
 from pdgc_core.paths import output_dir
 from pdgc_core.profiles import MODEL_KEYS, get_profile
 from pdgc_core.results import RESULT_COLUMNS, cmort_tradeoff, ranking_lines, results_for_print, results_table
@@ -271,6 +273,23 @@ plotting.save_table(
 )
 results_for_print(table)
 
+# %% tags=["paper"]
+# numbers for the manuscript (paper/generated/results.tex)
+record_results(table, source="05_results", figures_dir=figs, profile=prof.name, seed=seed)
+numbers = {
+    "RunProfile": (prof.name, "{}"),
+    "RunSeed": (seed, "{:d}"),
+    "EvalEpisodes": (prof.eval_episodes, "{:d}"),
+    "HistogramEpisodes": (prof.histogram_episodes, "{:d}"),
+}
+for row in tradeoff.itertuples():
+    pct = round(100 * row.fraction)
+    name = {80: "Eighty", 90: "Ninety", 95: "NinetyFive", 100: "Hundred"}.get(pct)
+    if name:
+        numbers[f"Tradeoff{name}reward"] = (row.mean_reward, "{:.2f}")
+        numbers[f"Tradeoff{name}survival"] = (100 * row.survival, "{:.0f}")
+record_macros(numbers, source="05_results", figures_dir=figs, profile=prof.name, seed=seed)
+
 # %% [markdown]
 # ## Exercises
 #
@@ -280,3 +299,103 @@ results_for_print(table)
 #    the tuned and pretrained policies of Model 3. Which strategy is most robust?
 # 3. From the PPO+GP projections, estimate the escapement of $X$ when $Z$ is low and when
 #    $Z$ is high. Write down a two-parameter rule that mimics this and tune it.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 1: the study's reading
+#
+# The results table already holds both readings for every strategy (`mean_reward`, the
+# honest one, and `mean_study_reward`), computed on the same episodes. We rank by each.
+
+# %% tags=["solution"]
+for name, part in table.groupby("Model", sort=False):
+    honest = " > ".join(part.sort_values("mean_reward", ascending=False)["policy"])
+    study_order = " > ".join(part.sort_values("mean_study_reward", ascending=False)["policy"])
+    note = "" if honest == study_order else "   <- the ranking changes"
+    print(f"{name}: honest {honest}   study reading {study_order}{note}")
+gain = (table["mean_study_reward"] - table["mean_reward"]).groupby(table["policy"]).mean()
+print("mean gain from the study's reading, by strategy:", gain.round(2).to_dict())
+
+# %% [markdown] tags=["solution"]
+# The study's reading drops the last step of every episode. For an episode that survives to
+# year 200 that is one year's catch, a small amount. For an episode that ends in a
+# near-extinction it is the penalty, $-100/(t+1)$, which can be large. Strategies that crash
+# often gain the most from the study's reading: CEsc on Models 3 and 4 above all, whose
+# survival is lowest. Where rankings change, they change in CEsc's favour.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 2: a fluctuating carrying capacity
+
+# %% tags=["solution"]
+kfluc = make_model("model3", "KFLUC")
+robust = evaluate(kfluc, policies["model3"], prof.eval_episodes, seed)
+compare = robust.summary.set_index("policy")[["mean_reward", "survival"]].rename(
+    columns={"mean_reward": "KFLUC reward", "survival": "KFLUC survival"}
+)
+compare["Model 3 reward"] = evaluations["model3"].summary.set_index("policy")["mean_reward"]
+compare["change"] = compare["KFLUC reward"] - compare["Model 3 reward"]
+compare.round(2)
+
+# %% [markdown] tags=["solution"]
+# Every policy here was tuned or trained on the stationary Model 3 and is now run, unchanged,
+# on a world whose carrying capacity of $X$ oscillates by 10 %. The most robust strategy is the
+# one whose reward changes least (column `change`); a policy that reacts to the state
+# (PPO, PPO+GP, and to a lesser degree CEsc) can follow the oscillation, CMort cannot.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 3: an escapement that watches the predator
+
+# %% tags=["solution"]
+from dataclasses import dataclass
+
+from IPython.display import display
+
+
+@dataclass(frozen=True)
+class PredatorAwareEscapement:
+    """CEsc on X and Y, with the escapement of X switching at a predator level z_star."""
+
+    e_low: float  # escapement of X when Z < z_star
+    e_high: float  # escapement of X when Z >= z_star
+    z_star: float
+    e_y: float
+    label: str = "Z-aware CEsc"
+
+    def __call__(self, pop):
+        pop = np.asarray(pop, dtype=float)
+        e_x = np.where(pop[..., 2] < self.z_star, self.e_low, self.e_high)
+        esc = np.stack([e_x, np.full_like(e_x, self.e_y)], axis=-1)
+        stock = pop[..., :2]
+        return np.where(stock > esc, 1.0 - esc / np.maximum(stock, 1e-12), 0.0)
+
+
+if "PPO+GP" in policies["model4"]:
+    x_axis = gp_values[gp_values["axis"] == "X"]
+    z_star = float(x_axis["Z"].median())
+
+    def threshold(rows):
+        fished = rows[rows["M_X"] > 0.01]
+        return float(fished["X"].min()) if len(fished) else float("nan")
+
+    low_z = threshold(x_axis[x_axis["Z"] < z_star])
+    high_z = threshold(x_axis[x_axis["Z"] >= z_star])
+    print(f"PPO+GP starts fishing X at X = {low_z:.2f} when Z < {z_star:.2f}, at X = {high_z:.2f} otherwise")
+    e_y = float(tuned["model4"]["cesc"][1])
+    levels = np.linspace(0.2, 0.7, prof.grid or 11)
+    scores = []
+    for e_low in levels:
+        for e_high in levels:
+            rule = PredatorAwareEscapement(e_low, e_high, z_star, e_y)
+            ep = simulate(m4_spec, rule, prof.tune_episodes, seed).episodes
+            scores.append((ep["reward"].mean(), e_low, e_high))
+    best_score, e_low, e_high = max(scores)
+    best_rule = PredatorAwareEscapement(e_low, e_high, z_star, e_y)
+    check = evaluate(m4_spec, {"Z-aware CEsc": best_rule, **policies["model4"]}, prof.eval_episodes, seed)
+    print(f"tuned: E_X = {e_low:.2f} below Z = {z_star:.2f}, {e_high:.2f} above; E_Y = {e_y:.2f}")
+    display(check.summary[["policy", "mean_reward", "ci_low", "ci_high", "survival"]].round(2))
+
+# %% [markdown] tags=["solution"]
+# If the learned policy leaves more $X$ when the predator is scarce, the tuned rule does the
+# same ($E_X$ higher below $z^*$): leaving prey is how a manager feeds a predator that is at
+# risk. Two extra numbers close part of the gap between CEsc and PPO+GP; the rest comes from
+# what this rule still ignores (the cross-dependence between the fisheries and the smooth
+# shape of the learned thresholds).

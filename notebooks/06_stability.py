@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     notebook_metadata_filter: -jupytext.text_representation.jupytext_version,-jupytext.text_representation.format_version
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -42,6 +43,7 @@ runs_dir = None
 from IPython.display import display
 
 from pdgc_core import plotting
+from pdgc_core.macros import record_macros
 from pdgc_core.paths import output_dir
 from pdgc_core.profiles import get_profile
 from pdgc_core.rl.orchestrate import rl_status
@@ -99,6 +101,23 @@ if not missing:
     plotting.save_figure(fig, "fig_model4_stability", figs)
     display(summary.round(2))
 
+# %% tags=["paper"]
+# numbers for the manuscript (paper/generated/results.tex): the weakest and the strongest
+# perturbation, whatever the profile's list of strengths
+if not missing:
+    numbers = {
+        "StabSets": (prof.stab_sets, "{:d}"),
+        "StabStrengths": (len(prof.stab_sigmas), "{:d}"),
+        "StabTrainSteps": (prof.stab_train_steps, "{:,d}"),
+    }
+    for end, row in (("Low", summary.iloc[0]), ("High", summary.iloc[-1])):
+        numbers[f"StabSigma{end}"] = (100 * row["sigma_param"], "{:.0f}")
+        for label, tag in (("PPO", "PPO"), ("PPO+GP", "PPOGP")):
+            numbers[f"Stab{tag}mean{end}"] = (row[f"{label}_mean"], "{:.2f}")
+            sd = row[f"{label}_sd"]
+            numbers[f"Stab{tag}sd{end}"] = (sd, "{:.2f}") if sd == sd else ("n/a", "{}")
+    record_macros(numbers, source="06_stability", figures_dir=figs, profile=prof.name, seed=seed)
+
 # %% [markdown]
 # **What the figure shows.** A marker above the dotted line means that, on average over
 # the perturbed ecosystems, the learned policy harvested more (net of penalties) than the
@@ -118,3 +137,91 @@ if not missing:
 #    DRL advantage over CMort survive as well?
 # 3. The perturbation keeps each factor $1 + g_P$ positive by redrawing. At which strength
 #    does that redraw start to matter, and how would you change the design instead?
+
+# %% [markdown] tags=["solution"]
+# ### Solution 1: which parameters matter?
+#
+# With as many parameters (ten) as the profile has parameter sets, a joint regression is
+# underdetermined at the small profiles; we report the least-squares fit when there are
+# enough sets, and otherwise the slope of `diff_PPO` on each parameter alone.
+
+# %% tags=["solution"]
+import math
+
+import numpy as np
+import pandas as pd
+
+if not missing:
+    names = [c for c in table.columns if c.startswith("param_")]
+    X = table[names].to_numpy()
+    y = table["diff_PPO"].to_numpy()
+    rel = X / X.mean(axis=0) - 1  # relative perturbation of each parameter
+    if len(table) > len(names) + 1:
+        coef, *_ = np.linalg.lstsq(np.column_stack([np.ones(len(y)), rel]), y, rcond=None)
+        effects = dict(zip(names, coef[1:], strict=False))
+        print("joint least-squares fit (reward difference per unit relative change):")
+    else:
+        effects = {}
+        for name, col in zip(names, rel.T, strict=False):
+            spread = np.var(col)
+            effects[name] = np.cov(col, y, bias=True)[0, 1] / spread if spread > 0 else 0.0
+        print(f"only {len(table)} sets: one-parameter slopes (indicative at best):")
+    for name, value in sorted(effects.items(), key=lambda kv: -abs(kv[1])):
+        print(f"  {name.removeprefix('param_'):5s} {value:+8.2f}")
+
+# %% [markdown] tags=["solution"]
+# A larger death rate $d_Z$ makes the predator more fragile. Near-extinctions of $Z$ are where
+# the classical rules lose most (notebook 5), and a learned policy that watches $Z$ can ease
+# off when $Z$ runs low, so we expect a **positive** coefficient for $d_Z$: the advantage of
+# DRL grows as the predator becomes harder to keep alive. With few sets the signs are not
+# reliable; the `paper` profile, or more sets, is needed before reading them.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 2: against CMort
+#
+# The PPO rewards in `table` were measured on the episodes of seed `set_seed + 1`, where
+# `set_seed` is fixed by the strength's index and the set's number (see
+# `pdgc_core.stability`). We rebuild each perturbed model, tune CMort on it and score it on
+# the same episodes, so the difference is paired as for CEsc.
+
+# %% tags=["solution"]
+from pdgc_core import evaluate, make_model, tune
+
+if not missing:
+    rows = []
+    for row in table.itertuples(index=False):
+        i = prof.stab_sigmas.index(row.sigma_param)
+        set_seed = int(seed * 1_000_003 + i * 1000 + row.set)
+        params = {n.removeprefix("param_"): getattr(row, n) for n in names}
+        model = make_model("model4", **params)
+        cmort = tune(model, "cmort", grid=prof.stab_grid, episodes=prof.tune_episodes, seed=set_seed).policy()
+        score = evaluate(model, {"CMort": cmort}, prof.eval_episodes, seed=set_seed + 1).summary
+        rows.append(
+            {"sigma_param": row.sigma_param, "diff_PPO_CMort": row.PPO - score["mean_reward"].iloc[0]}
+        )
+    versus = pd.DataFrame(rows).groupby("sigma_param")["diff_PPO_CMort"].agg(["mean", "std", "size"])
+    display(versus.round(2))
+
+# %% [markdown] tags=["solution"]
+# CMort is the stronger classical rule on Model 4 (notebook 5), so the DRL advantage over it
+# is smaller than over CEsc; where the mean difference stays above zero across strengths the
+# conclusion survives the comparison with the better baseline too.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 3: when does the redraw matter?
+#
+# A factor $1 + g_P$ is at or below zero when $g_P \le -1$, with probability
+# $\Phi(-1/\sigma_{\mathrm{param}})$.
+
+# %% tags=["solution"]
+for sigma in (0.04, 0.12, 0.20, 0.33, 0.5):
+    p = 0.5 * math.erfc(1 / (sigma * math.sqrt(2)))
+    per_set = 1 - (1 - p) ** 10
+    print(f"sigma {sigma:4.2f}: P(factor <= 0) = {p:.1e} per parameter, {per_set:.1e} per set of ten")
+
+# %% [markdown] tags=["solution"]
+# Up to the study's largest strength, 20 %, a redraw happens about three times in ten million
+# draws: it never matters. It starts to matter around $\sigma_{\mathrm{param}} \approx 1/3$,
+# where a few sets in a thousand need one, and at 50 % the redrawn distribution is visibly
+# truncated. A design without the issue multiplies by a log-normal factor,
+# $P \mapsto e^{g_P - \sigma^2/2} P$, positive by construction and with mean one.
