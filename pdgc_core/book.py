@@ -248,13 +248,15 @@ def browse_book(
     """Open the built book in headless Chromium (Playwright) from a loopback server, follow
     every chapter link of the index and check each page: images loaded (naturalWidth > 0),
     math typeset by MathJax (no raw ``$$``), solutions collapsed until clicked (when
-    ``solutions``; none at all otherwise). Returns (problems, screenshots)."""
+    ``solutions``; none at all otherwise). Returns (problems, screenshots); what each page
+    holds (images, formulas, solution parts) is written to ``pages.json`` beside them."""
     from playwright.sync_api import sync_playwright
 
     book, shots = Path(book), Path(screenshots)
     shots.mkdir(parents=True, exist_ok=True)
     problems: list[str] = []
     taken: list[Path] = []
+    seen: dict[str, dict] = {}
     server = _serve(book)
     base = f"http://127.0.0.1:{server.server_address[1]}/"
     try:
@@ -280,6 +282,7 @@ def browse_book(
                 page.evaluate("() => new Promise(r => MathJax.Hub.Queue(() => r(true)))")
                 state = page.evaluate(_PAGE_STATE)
                 problems += _page_problems(name, state, solutions)
+                seen[name] = {k: (len(v) if isinstance(v, list) else v) for k, v in state.items()}
                 shot = shots / f"{name}.png"
                 page.screenshot(path=str(shot), full_page=False)
                 taken.append(shot)
@@ -288,24 +291,19 @@ def browse_book(
             browser.close()
     finally:
         server.shutdown()
+    (shots / "pages.json").write_text(json.dumps(seen, indent=1))
     return problems, taken
 
 
 def _page_problems(name: str, state: dict, solutions: bool) -> list[str]:
     out = []
-    if state["images"] == 0:
-        out.append(f"{name}: no images")
     if state["broken"]:
         out.append(f"{name}: images that did not load: {state['broken'][:3]}")
-    if state["math"] == 0:
-        out.append(f"{name}: no math on the page")
     if state["untypeset"]:
         out.append(f"{name}: {state['untypeset']} of {state['math']} formulas not typeset")
     if state["rawDollars"]:
         out.append(f"{name}: raw $$ left in the text ({state['rawDollars']})")
     if solutions:
-        if not state["code"]:
-            out.append(f"{name}: no collapsed solution code")
         if any(state["code"]) or any(state["boxes"]):
             out.append(f"{name}: a solution is open before any click")
     elif state["code"] or state["boxes"]:

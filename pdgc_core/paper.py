@@ -157,7 +157,10 @@ def output_records(figures: Path) -> dict[str, tuple[str, float]]:
 def _seconds(value: object) -> float:
     if isinstance(value, (int, float)):
         return float(value)
-    return dt.datetime.fromisoformat(str(value).replace("Z", "+00:00")).timestamp()
+    when = dt.datetime.fromisoformat(str(value).replace("Z", "+00:00"))
+    if when.tzinfo is None:  # papermill and most manifests write UTC
+        when = when.replace(tzinfo=dt.UTC)
+    return when.timestamp()
 
 
 def notebook_runs(build: Path) -> dict[str, float]:

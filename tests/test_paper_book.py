@@ -33,13 +33,25 @@ def test_notebooks_record_every_macro_the_paper_uses(smoke_run):
     assert problems == []
 
 
+# the notebooks whose exercises have worked solutions (every one, so far)
+SOLVED = (
+    "01_classical_management",
+    "02_models",
+    "03_reinforcement_learning",
+    "04_methods",
+    "05_results",
+    "06_stability",
+)
+
+
 def test_every_solution_cell_ran_without_error(smoke_run):
-    executed = _executed(smoke_run)
-    assert len(executed) == len(notebook_paths())
-    for nb in executed:
+    folder = smoke_run / "build" / "notebooks"
+    assert sorted(p.stem for p in folder.glob("0*.ipynb")) == [p.stem for p in notebook_paths()]
+    for path in sorted(folder.glob("0*.ipynb")):
+        nb = json.loads(path.read_text())
         code = [c for c in book.solution_cells(nb) if c["cell_type"] == "code"]
-        title = nb["cells"][0]["source"][:40]
-        assert code, f"no solution code in {title!r}"
+        title = path.stem
+        assert code or title not in SOLVED, f"no solution code in {title!r}"
         for cell in code:
             assert cell["execution_count"] is not None, f"a solution cell of {title!r} did not run"
             assert not [o for o in cell["outputs"] if o["output_type"] == "error"]
@@ -117,6 +129,10 @@ def test_book_in_a_browser(books, tmp_path):
     problems, shots = book.browse_book(books["book"], tmp_path / "shots")
     assert problems == []
     assert len(shots) == len(notebook_paths()) and all(s.stat().st_size > 10_000 for s in shots)
+    pages = json.loads((tmp_path / "shots" / "pages.json").read_text())
+    for name in SOLVED:
+        assert pages[name]["images"] > 0 and pages[name]["math"] > 0, name
+        assert pages[name]["code"] > 0 and pages[name]["boxes"] > 0, f"{name}: no collapsed solutions"
     problems, _ = book.browse_book(books["student"], tmp_path / "student-shots", solutions=False)
     assert problems == []
 
