@@ -132,7 +132,7 @@ def _index(chapters: Sequence[tuple[str, str]], student: bool) -> str:
         "## Chapters",
         "",
     ]
-    lines += [f"{i}. [{title}]({stem}.ipynb)" for i, (stem, title) in enumerate(chapters, 1)]
+    lines += [f"- [{title}]({stem}.ipynb)" for stem, title in chapters]
     lines += ["", "```{toctree}", ":hidden:", ":maxdepth: 1", "", *[stem for stem, _ in chapters], "```", ""]
     return "\n".join(lines)
 
