@@ -154,6 +154,34 @@ def output_records(figures: Path) -> dict[str, tuple[str, float]]:
     return records
 
 
+def _manifest_files(figures: Path) -> dict[str, dict]:
+    path = figures / "manifest.json"
+    if not path.exists():
+        return {}
+    data = json.loads(path.read_text())
+    files = data.get("files", {}) if isinstance(data, dict) else {}
+    return {k: v for k, v in files.items() if isinstance(v, dict) and "profile" in v and "seed" in v}
+
+
+def _run_of(entry: dict) -> tuple[object, object]:
+    return entry.get("profile"), entry.get("seed")
+
+
+def _changed_since_manifest(figures: Path) -> set[str]:
+    """Files whose content no longer matches the manifest's checksum (when the manifest
+    and its reader, ``pdgc_core.manifest``, are there)."""
+    if not (figures / "manifest.json").exists():
+        return set()
+    try:
+        from .manifest import stale_files
+    except ImportError:
+        return set()
+    try:
+        return set(stale_files(figures))
+    except ValueError:  # not a manifest of that format
+        return set()
+
+
 def _seconds(value: object) -> float:
     if isinstance(value, (int, float)):
         return float(value)
@@ -206,7 +234,10 @@ def check_sources(
                 f"{label} is older than the last run of {notebook} "
                 f"({_clock(when)} < {_clock(start)}): that run did not write it"
             )
+    for name in sorted(set(wanted) & _changed_since_manifest(figures)):
+        problems.append(f"{name} changed since its run recorded it in manifest.json: rerun its notebook")
     kinds = {(m.get("profile"), m.get("seed")) for n, m in macros.items() if n in used.macros}
+    kinds |= {_run_of(e) for n, e in _manifest_files(figures).items() if n in wanted}
     if len(kinds) > 1:
         problems.append(
             f"the text's numbers come from different runs (profile, seed): {sorted(kinds, key=str)}"

@@ -107,7 +107,9 @@ def _setup(tmp_path):
     figures = tmp_path / "figures"
     tex = tmp_path / "paper.tex"
     tex.write_text(TEXT)
-    macros.record_macro("MthreePPOreward", 1.0, source="05_results", figures_dir=figures, profile="smoke")
+    macros.record_macro(
+        "MthreePPOreward", 1.0, source="05_results", figures_dir=figures, profile="smoke", seed=0
+    )
     return figures, macros.generated_dir(figures), tex
 
 
@@ -136,7 +138,10 @@ def test_check_reports_outputs_older_than_their_notebook_run(tmp_path):
     # table_b comes from notebook 05 (manifest); 05 ran again after it was written
     old = time.time() - 3600
     os.utime(figures / "table_b.tex", (old, old))
-    manifest = {"files": {"table_b.tex": {"notebook": "05_results", "time": old}}}
+    manifest = {
+        "format": "pdgc-manifest-1",
+        "files": {"table_b.tex": {"notebook": "05_results", "time": old, "profile": "smoke", "seed": 0}},
+    }
     (figures / "manifest.json").write_text(json.dumps(manifest))
     executed = tmp_path / "build" / "notebooks" / "05_results.ipynb"
     executed.parent.mkdir(parents=True)
@@ -144,3 +149,16 @@ def test_check_reports_outputs_older_than_their_notebook_run(tmp_path):
     executed.write_text(json.dumps({"cells": [], "metadata": {"papermill": {"start_time": start}}}))
     problems = paper.check_sources(figures, generated, tmp_path / "build", tex, slack_s=60)
     assert len(problems) == 1 and "table_b.tex is older than the last run of 05_results" in problems[0]
+
+
+def test_check_reports_numbers_and_outputs_from_different_runs(tmp_path):
+    figures, generated, tex = _setup(tmp_path)
+    tex.write_text(TEXT.replace(r"\Missing", ""))
+    for name in ("fig_a.pdf", "table_b.tex"):
+        (figures / name).write_text("x")
+    entry = {"notebook": "05_results", "time": time.time(), "profile": "paper", "seed": 0}
+    (figures / "manifest.json").write_text(
+        json.dumps({"format": "pdgc-manifest-1", "files": {"table_b.tex": entry}})
+    )
+    problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
+    assert len(problems) == 1 and "different runs" in problems[0]
