@@ -47,12 +47,13 @@ runs_dir = None
 # %%
 import time
 
+import pandas as pd
 from IPython.display import display
 
 from pdgc_core import evaluate, plotting
 from pdgc_core.paths import output_dir
 from pdgc_core.profiles import MODEL_KEYS, get_profile
-from pdgc_core.rl.orchestrate import RLUnavailable, ensure_agent, learning_curve, rl_status
+from pdgc_core.rl.orchestrate import RLUnavailable, rl_status
 from pdgc_core.tables import mdp_table
 from pdgc_core.tuned import classical_policies, tuned_policies
 
@@ -91,6 +92,12 @@ display(mdp)
 # `paper` profile the agents are trained here for the study's budgets (0.4 M steps for
 # Model 1, 1.2 M for Models 2-4, during which episodes end only at a near-extinction);
 # under the other profiles the pretrained agents shipped with pdgc are loaded.
+#
+# A trained agent is the outcome of one run of a noisy optimisation: another training seed
+# (other initial weights, other exploration noise, other training episodes) gives another
+# agent. The study's claim is about the method, so every model gets one agent per training
+# seed (five: 0-4), trained as independent tasks (in parallel, resumable), and each is
+# smoothed into its PPO+GP policy right away.
 
 # %%
 reason = rl_status()
@@ -98,15 +105,19 @@ agents = {}
 if reason:
     print(f"PPO is not available here: {reason}. The learning curves cannot be drawn.")
 else:
-    for key in MODEL_KEYS:
-        t0 = time.perf_counter()
-        try:
-            agents[key] = ensure_agent(key, prof, seed, runs_dir)
-        except RLUnavailable as err:
-            print(f"{key}: {err}")
-            continue
-        action = "trained" if prof.train else "found"
-        print(f"{key}: agent {action} in {agents[key]} ({time.perf_counter() - t0:.0f} s)")
+    from pdgc_core.rl import seed_runs
+
+    t0 = time.perf_counter()
+    try:
+        report = seed_runs.prepare_seeds(prof, MODEL_KEYS, runs=runs_dir)
+        for key in MODEL_KEYS:
+            agents[key] = seed_runs.seed_policies(key, prof, runs=runs_dir)["PPO"]
+    except (RLUnavailable, FileNotFoundError) as err:
+        print(f"The agents are not available: {err}")
+    action = f"trained ({report})" if prof.train and agents else "found"
+    print(
+        f"agents {action}, {time.perf_counter() - t0:.0f} s: { ({k: sorted(v) for k, v in agents.items()}) }"
+    )
 
 # %% [markdown]
 # ## Learning curves
@@ -120,11 +131,15 @@ else:
 
 # %%
 curves = {}
-for key in agents:
+for key, by_seed in agents.items():
     try:
-        curves[key] = learning_curve(key, prof, runs_dir, seed)
-    except RLUnavailable as err:
-        print(err)
+        parts = []
+        for s in by_seed:
+            folder = seed_runs.agent_folder(key, prof, s, runs_dir)
+            parts.append(pd.read_csv(folder / "progress.csv").assign(seed=s))
+        curves[key] = pd.concat(parts, ignore_index=True)
+    except FileNotFoundError as err:
+        print(f"{key}: no learning curve ({err})")
 if curves:
     tuned = tuned_policies(prof, seed, figs, models=list(curves))
     references = {}
@@ -143,7 +158,10 @@ else:
 # levels off; where it ends relative to the tuned CEsc line is the subject of the Results
 # notebook (the agent kept is the one with the best evaluation reward seen during
 # training). The training rewards wander much more: long episodes make their totals large
-# and noisy.
+# and noisy. The seeds differ most in the middle of training on Models 3 and 4: some pass
+# through a phase of fishing too hard (training episodes get shorter, evaluation survival
+# drops) and recover later, so at the end of the budget they are still a few units behind
+# and their curves are still rising.
 #
 # ## Exercises
 #

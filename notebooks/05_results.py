@@ -51,7 +51,7 @@ from pdgc_core import evaluate, make_model, plotting, simulate
 from pdgc_core.macros import record_macros, record_results
 from pdgc_core.paths import output_dir
 from pdgc_core.profiles import MODEL_KEYS, get_profile
-from pdgc_core.results import RESULT_COLUMNS, cmort_tradeoff, ranking_lines, results_for_print, results_table
+from pdgc_core.results import cmort_tradeoff, ranking_lines, results_table
 from pdgc_core.rl.orchestrate import RLUnavailable, gp_scatter, rl_policies, rl_status
 from pdgc_core.rl.projections import policy_on_grid, policy_projections
 from pdgc_core.tuned import classical_policies, tuned_policies
@@ -69,24 +69,40 @@ tuned = tuned_policies(prof, seed, figs)
 # (trained here if missing), with the GP fitted here.
 
 # %%
-policies, missing = {}, {}
+policies, missing, by_seed, shown_seed = {}, {}, {}, {}
 reason = rl_status()
+if not reason:
+    from pdgc_core.rl import seed_runs
+
+    try:
+        seed_runs.prepare_seeds(prof, MODEL_KEYS, runs=runs_dir)  # nothing to do after notebook 3
+    except RLUnavailable as err:
+        reason = str(err)
 for key in MODEL_KEYS:
     policies[key] = classical_policies(key, tuned[key])
     if reason:
         missing[key] = reason
         continue
     try:
-        learned, _ = rl_policies(key, prof, seed, runs_dir)
-    except RLUnavailable as err:
+        by_seed[key] = seed_runs.seed_policies(key, prof, runs=runs_dir)
+        shown_seed[key] = seed_runs.default_agent_seed(key, prof, runs=runs_dir)
+        learned, _ = rl_policies(key, prof, shown_seed[key], runs_dir)
+    except (RLUnavailable, FileNotFoundError) as err:
         missing[key] = str(err)
         continue
     policies[key].update(learned)
 for key, why in missing.items():
     print(f"{key}: PPO and PPO+GP are not available ({why}); only CEsc and CMort are shown.")
 print({key: list(p) for key, p in policies.items()})
+print("training seeds:", {key: sorted(v["PPO"]) for key, v in by_seed.items()})
+print("seed shown in the single-agent figures (median held-out score):", shown_seed)
 
 # %% [markdown]
+# Each learned strategy exists once per training seed. The single-agent figures below show
+# the agent of the *median* seed (by its honest reward on held-out episodes, never the
+# evaluation episodes), a typical run of the method rather than its luckiest; the section
+# "Across training seeds" then scores every seed.
+#
 # ## Reward distributions
 #
 # One figure per model: every dot is one episode, the violin its distribution, the black
@@ -106,6 +122,54 @@ table = results_table(evaluations)
 print("\n".join(ranking_lines(table)))
 
 # %% [markdown]
+# ## Across training seeds
+#
+# Every seed's PPO and PPO+GP policy is scored on the same episodes as the classical rules.
+# Per strategy we give the mean, standard deviation, median and interquartile mean (IQM,
+# the mean of the middle half) of the per-seed mean rewards, with 95 % intervals from a
+# bootstrap that resamples the seeds and the episodes, and the probability of improvement:
+# the chance that the mean reward of a seed drawn at random beats the classical rule (ties
+# count one half; `pdgc_core.aggregate`). The figure shows each seed's mean reward as a point
+# and the across-seed mean with its interval as a bar.
+
+# %%
+from pdgc_core import aggregate
+
+seed_results = {}
+for key in MODEL_KEYS:
+    fixed = {k: policies[key][k] for k in ("CEsc", "CMort")}
+    seed_results[key] = aggregate.evaluate_seeds(key, fixed, by_seed.get(key, {}), prof.eval_episodes, seed)
+seed_rows = aggregate.seed_table(seed_results)
+improvement = aggregate.improvement_table(seed_results)
+if by_seed:
+    fig = plotting.plot_seed_means(
+        aggregate.stacked(seed_results, "per_seed"),
+        aggregate.stacked(seed_results, "across"),
+        title=f"Mean reward of each training seed and across seeds ({prof.eval_episodes} common episodes)",
+    )
+    plotting.save_figure(fig, "fig_seed_means_models_strategies", figs)
+    plotting.save_table(
+        improvement[["Model", "policy", "over", "probability", "ci_low", "ci_high"]].rename(
+            columns={"policy": "Strategy", "over": "Over", "probability": "P(improvement)"}
+        ),
+        "table_probability_of_improvement",
+        figs,
+        caption="Probability that a training seed's mean reward beats the classical rule (95\\% CI).",
+    )
+print("\n".join(aggregate.seed_dependence_lines(seed_results)))
+
+# %% [markdown]
+# **How much does the conclusion depend on the seed?** The lines above give, per model, the
+# range of the learned strategies' per-seed means, the worst seed against tuned CMort and
+# the probability of improvement over each classical rule. With the shipped agents (five
+# seeds, `benchmarks/rl_quality.py --seeds 0-4` on 1000 episodes) the ranking does not
+# depend on the seed on Models 3 and 4: every seed of PPO and PPO+GP beats both classical
+# rules (probability of improvement 1), but how far ahead it is does: the per-seed means
+# span several reward units, about as much as the gap between the typical and the best
+# seed, so a single run can overstate the method's margin by a few percent. On Models 1
+# and 2 the seeds scatter around the better classical rule (CEsc on Model 1, a tie on
+# Model 2), and the probability of improvement there is a coin toss rather than a win.
+#
 # **Reading the figures.** The lines above rank the strategies of each model by mean reward,
 # with 95 % intervals: where two intervals overlap, the data do not separate the strategies.
 # On Model 1, CEsc is the benchmark: it is close to optimal for a single species, and CMort
@@ -259,19 +323,23 @@ else:
 # ## Summary: all models and strategies
 #
 # Each cell shows the mean reward normalised by the best strategy of that model (so 1 is the
-# best) and the survival fraction; its colour encodes both at once (see the key).
+# best) and the survival fraction; its colour encodes both at once (see the key). For the
+# learned strategies both are means over the training seeds.
 
 # %%
-fig = plotting.plot_summary(table)
+fig = plotting.plot_summary(aggregate.summary_table(seed_results))
 plotting.save_figure(fig, "fig_summary_models_strategies", figs)
-columns = list(RESULT_COLUMNS) + ["normalised_reward"]
 plotting.save_table(
-    table[columns].rename(columns=RESULT_COLUMNS),
+    seed_rows[list(aggregate.SEED_TABLE_COLUMNS)].rename(columns=aggregate.SEED_TABLE_COLUMNS),
     "table_results",
     figs,
-    caption=f"Results over {prof.eval_episodes} common episodes per strategy (honest reward, 95\\% bootstrap CI).",
+    caption=(
+        f"Results over {prof.eval_episodes} common episodes per strategy (honest reward, 95\\% bootstrap "
+        "CI): one row per training seed, and for the learned strategies the across-seed row (all: "
+        "mean of the per-seed means, CI over seeds and episodes)."
+    ),
 )
-results_for_print(table)
+seed_rows.drop(columns="model").round(3)
 
 # %% tags=["paper"]
 # numbers for the manuscript (paper/generated/results.tex)

@@ -34,9 +34,14 @@ __all__ = [
     "across_seeds",
     "bootstrap_replicates",
     "evaluate_seeds",
+    "improvement_table",
     "iqm",
     "parse_seeds",
     "probability_of_improvement",
+    "seed_dependence_lines",
+    "seed_table",
+    "stacked",
+    "summary_table",
 ]
 
 STATISTICS = ("mean", "median", "iqm")
@@ -222,3 +227,128 @@ def evaluate_seeds(
     extra["worst_survival"] = grouped["survival"].min()
     across = across.join(extra, on="policy")
     return SeedEvaluation(per_seed, across, improvement, pd.concat(episodes, ignore_index=True))
+
+
+def _model_name(key: str) -> str:
+    return make_model(key).name
+
+
+def seed_table(results: Mapping[str, SeedEvaluation]) -> pd.DataFrame:
+    """Per model and strategy: one row per training seed (classical rules: their one tuned
+    run), then the across-seed row (``seed`` = ``"all"``) with mean, sd, median, IQM and the
+    interval of the mean over seeds and episodes; honest scoring columns beside."""
+    rows = []
+    for key, res in results.items():
+        across = res.across.set_index("policy")
+        for policy, part in res.per_seed.groupby("policy", sort=False):
+            a = across.loc[policy]
+            for r in part.itertuples():
+                seed = "tuned" if pd.isna(r.train_seed) else str(int(r.train_seed))
+                rows.append(
+                    {
+                        "model": key,
+                        "Model": _model_name(key),
+                        "policy": policy,
+                        "seed": seed,
+                        "mean_reward": r.mean_reward,
+                        "ci_low": r.ci_low,
+                        "ci_high": r.ci_high,
+                        "mean_harvest": r.mean_harvest,
+                        "mean_penalty": r.mean_penalty,
+                        "mean_length": r.mean_length,
+                        "survival": r.survival,
+                        "mean_study_reward": r.mean_study_reward,
+                    }
+                )
+            if a["runs"] > 1:
+                rows.append(
+                    {
+                        "model": key,
+                        "Model": _model_name(key),
+                        "policy": policy,
+                        "seed": "all",
+                        "mean_reward": a["mean"],
+                        "ci_low": a["mean_ci_low"],
+                        "ci_high": a["mean_ci_high"],
+                        "sd_seeds": a["sd"],
+                        "median": a["median"],
+                        "iqm": a["iqm"],
+                        "worst": a["min"],
+                        "mean_harvest": a["mean_harvest"],
+                        "mean_penalty": a["mean_penalty"],
+                        "mean_length": a["mean_length"],
+                        "survival": a["survival"],
+                        "mean_study_reward": a["mean_study_reward"],
+                    }
+                )
+    return pd.DataFrame(rows, columns=list(SEED_TABLE_COLUMNS) + ["model"])[["model", *SEED_TABLE_COLUMNS]]
+
+
+def improvement_table(results: Mapping[str, SeedEvaluation]) -> pd.DataFrame:
+    """Probabilities of improvement of every model, with a ``Model`` column."""
+    return stacked(results, "improvement")
+
+
+def seed_dependence_lines(results: Mapping[str, SeedEvaluation], reference: str = "CMort") -> list[str]:
+    """One sentence per model and learned strategy: the spread of its per-seed means, its
+    across-seed mean with interval, its worst seed against ``reference`` and its probability
+    of improvement over each classical rule."""
+    lines = []
+    for key, res in results.items():
+        across = res.across.set_index("policy")
+        imp = res.improvement.set_index(["policy", "over"])
+        for policy in across.index[across["runs"] > 1]:
+            a = across.loc[policy]
+            ref = across.loc[reference, "mean"] if reference in across.index else float("nan")
+            probs = ", ".join(
+                f"P({policy} > {over}) = {r.probability:.2f} [{r.ci_low:.2f}, {r.ci_high:.2f}]"
+                for (p, over), r in imp.iterrows()
+                if p == policy
+            )
+            lines.append(
+                f"{_model_name(key)}, {policy}: {int(a['runs'])} seeds from {a['min']:.2f} to "
+                f"{a['max']:.2f} (sd {a['sd']:.2f}); mean {a['mean']:.2f} [{a['mean_ci_low']:.2f}, "
+                f"{a['mean_ci_high']:.2f}], IQM {a['iqm']:.2f}; worst seed {a['min'] / ref:.3f} x "
+                f"{reference}, mean {a['mean'] / ref:.3f} x {reference}; {probs}"
+            )
+    return lines
+
+
+def stacked(results: Mapping[str, SeedEvaluation], part: str = "across") -> pd.DataFrame:
+    """One of the tables (``per_seed``, ``across``, ``improvement``) of every model, stacked,
+    with ``model`` and ``Model`` columns first."""
+    frames = []
+    for key, res in results.items():
+        t = getattr(res, part).copy()
+        t.insert(0, "Model", _model_name(key))
+        t.insert(0, "model", key)
+        frames.append(t)
+    return pd.concat(frames, ignore_index=True)
+
+
+def summary_table(results: Mapping[str, SeedEvaluation]) -> pd.DataFrame:
+    """Per model and strategy the across-seed mean reward and survival, and the mean reward
+    normalised by the best strategy of that model (for the summary figure)."""
+    t = stacked(results, "across").rename(columns={"mean": "mean_reward"})
+    best = t.groupby("model")["mean_reward"].transform("max")
+    t["normalised_reward"] = np.where(best > 0, t["mean_reward"] / best, np.nan)
+    return t
+
+
+SEED_TABLE_COLUMNS = {
+    "Model": "Model",
+    "policy": "Strategy",
+    "seed": "Seed",
+    "mean_reward": "Mean reward",
+    "ci_low": "CI low",
+    "ci_high": "CI high",
+    "sd_seeds": "SD over seeds",
+    "median": "Median",
+    "iqm": "IQM",
+    "worst": "Worst seed",
+    "mean_harvest": "Harvest",
+    "mean_penalty": "Penalty",
+    "mean_length": "Length",
+    "survival": "Survival",
+    "mean_study_reward": "Study reading",
+}

@@ -198,28 +198,38 @@ def plot_learning_curves(
     """Learning curve of each model against environment steps. Top: mean reward of
     deterministic 200-year evaluation episodes (held-out seeds), with an optional dashed
     reference per model (e.g. tuned CEsc). Bottom: mean reward of recent training episodes,
-    which run without the 200-year limit and so are on another scale."""
+    which run without the 200-year limit and so are on another scale. A ``seed`` column
+    (several training seeds) gives one line per seed."""
     n = len(curves)
     fig, axes = plt.subplots(2, n, figsize=(3.8 * n, 6.0), constrained_layout=True, squeeze=False)
     for col, (key, curve) in enumerate(curves.items()):
         top, bottom = axes[0, col], axes[1, col]
-        ev = curve.dropna(subset=["eval_mean_reward"])
-        top.plot(
-            ev["steps"],
-            ev["eval_mean_reward"],
-            color=_colour("PPO"),
-            marker="o",
-            ms=3,
-            label="PPO evaluation",
-        )
+        runs = list(curve.groupby("seed")) if "seed" in curve else [(None, curve)]
+        many = len(runs) > 1
+        train = curve.iloc[:0]
+        for i, (_, part) in enumerate(runs):
+            ev = part.dropna(subset=["eval_mean_reward"])
+            label = "PPO evaluation" if i == 0 else None
+            if many and i == 0:
+                label = f"PPO evaluation, {len(runs)} seeds"
+            top.plot(
+                ev["steps"],
+                ev["eval_mean_reward"],
+                color=_colour("PPO"),
+                marker="o" if not many else None,
+                ms=3,
+                lw=1.5 if not many else 1.0,
+                alpha=1.0 if not many else 0.7,
+                label=label,
+            )
+            if "mean_episode_reward" in part:
+                ended = part.dropna(subset=["mean_episode_reward"])
+                bottom.plot(ended["steps"], ended["mean_episode_reward"], color="0.45", lw=1.0)
+                train = ended if train.empty else train
         if references and key in references:
             top.axhline(references[key], color=_colour("CEsc"), ls="--", lw=1, label="tuned CEsc")
         top.set(title=make_model(key).name, ylabel="evaluation reward (200 years)")
         top.legend(frameon=False, fontsize=8)
-        train = (
-            curve.dropna(subset=["mean_episode_reward"]) if "mean_episode_reward" in curve else curve.iloc[:0]
-        )
-        bottom.plot(train["steps"], train["mean_episode_reward"], color="0.45")
         bottom.set_xlim(top.get_xlim())
         if train.empty:
             msg = "no training episode has ended:\nwithout a time limit they end\nonly at a near-extinction"

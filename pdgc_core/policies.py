@@ -188,8 +188,8 @@ POLICY_KINDS: Mapping[str, PolicyKind] = MappingProxyType(
         "precautionary": PolicyKind(
             "precautionary:LOWER,UPPER,FMAX", _build_precautionary, "piecewise-linear control rule"
         ),
-        "ppo": PolicyKind("ppo:DIR|pretrained", "pdgc_core.rl.pretrained:build_ppo", "a trained PPO agent"),
-        "gp": PolicyKind("gp:DIR|pretrained", "pdgc_core.rl.pretrained:build_gp", "PPO smoothed by a GP"),
+        "ppo": PolicyKind("ppo:DIR|pretrained[@S]", "pdgc_core.rl.pretrained:build_ppo", "trained PPO agent"),
+        "gp": PolicyKind("gp:DIR|pretrained[@S]", "pdgc_core.rl.pretrained:build_gp", "PPO smoothed by a GP"),
     }
 )
 

@@ -3,7 +3,8 @@
 * ``smoke``: seconds per notebook (CI): tiny grids, few episodes, no training.
 * ``quick``: minutes in all: the study's grids, fewer episodes, pretrained policies.
 * ``paper``: the study's settings: full grids, 100 episodes everywhere, PPO trained for
-  the study's budgets (0.4 M steps for Model 1, 1.2 M for Models 2-4).
+  the study's budgets (0.4 M steps for Model 1, 1.2 M for Models 2-4), five training
+  seeds per model.
 """
 
 from __future__ import annotations
@@ -29,6 +30,10 @@ class Profile:
     train: bool  # train PPO here; False: load the pretrained policies
     train_steps: Mapping[str, int] = field(default_factory=dict)  # per model, when training
     rl_preset: str = "default"
+    # training seeds of PPO (and PPO+GP): trained here under a training profile, else the
+    # shipped seeds; results are reported across them
+    train_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    train_workers: int = 2  # processes training seeds in parallel
     gp_episodes: int = 100  # PPO-managed episodes that set the GP's popular windows
     histogram_episodes: int = 50  # episodes per strategy in the Model 4 histograms
     fixed_point_points: int = 401  # beta*H values in the Model 1 fixed-point diagram

@@ -86,9 +86,11 @@ EXPECTED_OUTPUTS: dict[str, dict[str, tuple[str, ...]]] = {
                 "fig_model4_ppo_policy_scatter",
                 "fig_model4_ppo_gp_managed_timeseries",
                 "fig_model1_ppo_and_ppo_gp_policies",
+                "fig_seed_means_models_strategies",
             )
             for e in FIG
-        ),
+        )
+        + tuple(f"table_probability_of_improvement.{e}" for e in TAB),
     },
     "06_stability": {
         "always": (),

@@ -136,3 +136,23 @@ def test_evaluate_seeds_on_common_episodes():
     assert across.loc["none", "mean"] == 0.0
     assert {"survival", "worst_survival", "mean_harvest"} <= set(res.across.columns)
     assert len(res.episodes) == 5 * 12
+
+
+def test_seed_tables_put_across_seed_rows_beside_per_seed_rows():
+    from pdgc_core.aggregate import seed_dependence_lines, seed_table, summary_table
+
+    low, high = CMort([0.02, 0.02]), CMort([0.06, 0.06])
+    res = {
+        "model3": evaluate_seeds(
+            "model3", {"CMort": low}, {"PPO": {0: high, 1: low, 2: high}}, n_episodes=10, n_boot=100
+        )
+    }
+    table = seed_table(res)
+    assert list(table["seed"]) == ["tuned", "0", "1", "2", "all"]
+    ppo = table[table["policy"] == "PPO"].set_index("seed")["mean_reward"]
+    assert ppo["all"] == pytest.approx(ppo[["0", "1", "2"]].mean())
+    assert table.set_index("seed").loc["all", "worst"] == pytest.approx(ppo[["0", "1", "2"]].min())
+    summary = summary_table(res).set_index("policy")
+    assert summary["normalised_reward"].max() == 1.0
+    (line,) = seed_dependence_lines(res)
+    assert line.startswith("Model 3, PPO: 3 seeds") and "P(PPO > CMort) = 0.83" in line  # 1 + 0.5 + 1
