@@ -94,3 +94,14 @@ def test_ship_pretrained_writes_the_index(tmp_path):
     assert written["default"] == median_seed(scores)
     assert not (dest / "model1" / "seed0" / "ppo" / "checkpoints").exists()
     assert (dest / "model1" / "seed0" / "gp" / "gp.json").is_file()
+
+
+def test_profiles_without_training_use_every_shipped_seed():
+    from pdgc_core.rl import seed_runs
+
+    by_seed = seed_runs.seed_policies("model1", "smoke")
+    assert sorted(by_seed["PPO"]) == sorted(by_seed["PPO+GP"]) == pretrained_seeds("model1")
+    assert seed_runs.default_agent_seed("model1", "smoke") == default_seed("model1")
+    assert seed_runs.prepare_seeds("smoke").ok  # nothing to train
+    folder = seed_runs.agent_folder("model1", "quick", pretrained_seeds("model1")[-1])
+    assert folder == pretrained_dir("model1", "ppo", pretrained_seeds("model1")[-1])
