@@ -48,8 +48,6 @@ RULE = (
     "the seed whose PPO agent has the median honest mean reward on {n} held-out episodes "
     "(episode seed {seed}, stream 2; the lower of the two middle ones for an even count)"
 )
-# left out of the shipped PPO folders: training state and TensorBoard logs
-NOT_SHIPPED = ("checkpoints", "tb")
 
 
 def _loader(kind: str) -> Callable[[Path], Policy]:
@@ -175,13 +173,14 @@ def ship_pretrained(
 ) -> dict[str, dict[str, Any]]:
     """Copy the agents trained under ``runs/seed<S>/<model>/{ppo,gp}`` into ``dest`` and
     write each model's ``seeds.json`` with the held-out scores and the default seed."""
+    from ..artifacts import write_folder
     from .gp import GPPolicy
-    from .policy import PPOPolicy
+    from .policy import META, WEIGHTS, PPOPolicy
 
     out = {}
+    seeds = sorted(int(s) for s in seeds)
     for model in models:
         spec = _base(model)
-        seeds = sorted(int(s) for s in seeds)
         ppo = {s: PPOPolicy.load(Path(runs) / f"seed{s}" / spec.key / "ppo") for s in seeds}
         scores = selection_scores(spec, ppo, n_episodes)
         target = Path(dest) / spec.key
@@ -189,8 +188,10 @@ def ship_pretrained(
             shutil.rmtree(target)
         for s in seeds:
             src, dst = Path(runs) / f"seed{s}" / spec.key, target / f"seed{s}"
-            shutil.copytree(src / "ppo", dst / "ppo", ignore=shutil.ignore_patterns(*NOT_SHIPPED))
-            # saved afresh without the scatter table (figures rebuild it from the GP's points)
+            # weights and metadata as one all-or-nothing folder, the learning curve beside it
+            write_folder(dst / "ppo", {n: (src / "ppo" / n).read_bytes() for n in (WEIGHTS, META)})
+            shutil.copy2(src / "ppo" / "progress.csv", dst / "ppo" / "progress.csv")
+            # saved afresh in the current format, without the scatter table
             GPPolicy.load(src / "gp").save(dst / "gp")
         index = {
             "model": spec.key,
