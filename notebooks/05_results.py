@@ -162,13 +162,15 @@ print("\n".join(aggregate.seed_dependence_lines(seed_results)))
 # **How much does the conclusion depend on the seed?** The lines above give, per model, the
 # range of the learned strategies' per-seed means, the worst seed against tuned CMort and
 # the probability of improvement over each classical rule. With the shipped agents (five
-# seeds, `benchmarks/rl_quality.py --seeds 0-4` on 1000 episodes) the ranking does not
-# depend on the seed on Models 3 and 4: every seed of PPO and PPO+GP beats both classical
-# rules (probability of improvement 1), but how far ahead it is does: the per-seed means
-# span several reward units, about as much as the gap between the typical and the best
-# seed, so a single run can overstate the method's margin by a few percent. On Models 1
-# and 2 the seeds scatter around the better classical rule (CEsc on Model 1, a tie on
-# Model 2), and the probability of improvement there is a coin toss rather than a win.
+# seeds, `benchmarks/rl_quality.py --seeds 0-4`, 1000 episodes) the *ranking* does not depend
+# on the seed on Models 3 and 4: every seed of PPO and PPO+GP beats both classical rules
+# (probability of improvement 1). The *margin* does: on Model 3 the per-seed means of PPO
+# run from 63.8 to 68.3 against CMort's 62.8, so one run can report a lead of 9 % (the best
+# seed) or of 1.5 % (the worst); across seeds it is 5.8 % [3.3, 8.1]. The two weakest seeds
+# fish X harder and Y more lightly than the others and lose about one episode in eight to a
+# near-extinction (survival 0.87 against 0.97). On Model 4 the lead is larger (17 % across
+# seeds, 14 % for the worst seed). On Model 1 no seed beats CEsc, the near-optimal rule for
+# one species: the learned policies come within 2-4 % of it whatever the seed.
 #
 # **Reading the figures.** The lines above rank the strategies of each model by mean reward,
 # with 95 % intervals: where two intervals overlap, the data do not separate the strategies.
