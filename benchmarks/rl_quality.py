@@ -25,6 +25,7 @@ from pathlib import Path
 import pandas as pd
 
 from pdgc_core.aggregate import SeedEvaluation, evaluate_seeds, parse_seeds
+from pdgc_core.cli_common import positive_int, seed_int, write_csv
 from pdgc_core.rl import GPPolicy, PPOPolicy, load_pretrained
 from pdgc_core.tuning import tune
 
@@ -95,8 +96,8 @@ def quality(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", default="0-4", help="training seeds, e.g. 0-4 or 0,2")
-    parser.add_argument("--episodes", type=int, default=1000)
-    parser.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
+    parser.add_argument("--episodes", type=positive_int, default=1000)
+    parser.add_argument("--seed", type=seed_int, default=0, help="seed of the evaluation episodes")
     parser.add_argument(
         "--runs", help="agents under DIR/seed<S>/<model>/{ppo,gp} instead of the shipped ones"
     )
@@ -119,7 +120,7 @@ def main() -> None:
     print(ratios.to_string(**fmt))
     if args.out:
         for name, table in (("per_seed", per_seed), ("across", across), ("improvement", improvement)):
-            table.to_csv(f"{args.out}_{name}.csv", index=False)
+            write_csv(table, f"{args.out}_{name}.csv")
 
 
 if __name__ == "__main__":

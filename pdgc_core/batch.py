@@ -14,8 +14,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .checks import check_int
 from .dynamics import step as dynamics_step
 from .models import STEP_LIMIT, ModelSpec, make_model
+from .streams import Stream
 
 __all__ = ["BatchStep", "FisheryBatch", "check_mortality", "episode_seeds", "rngs_from_seeds", "total_catch"]
 
@@ -28,22 +30,21 @@ class BatchStep(NamedTuple):
     truncated: np.ndarray  # (*batch_shape, E)
 
 
-def episode_seeds(seed: int, n: int, stream: int = 0) -> list[int]:
+def episode_seeds(seed: int, n: int, stream: int = Stream.EVALUATION) -> list[int]:
     """``n`` independent episode seeds derived from one ``seed``.
 
-    ``stream`` separates uses: 0 evaluation, 1 training, 2 held-out checks during training,
+    ``stream`` (:class:`~pdgc_core.streams.Stream`) separates uses: 0 evaluation, 1 training,
+    2 held-out checks during training,
     so that evaluation episodes are never the ones an agent trained on.
     """
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"number of episodes must be a positive integer, got {n!r}")
+    seed = check_int(seed, "seed")
+    n = check_int(n, "number of episodes", 1)
     if n > 1 << 26:  # above 64 M seeds (4 GiB as Python ints), check that they fit
         from .memory import check_fits
 
-        check_fits(int(n) * 64, f"{n} episode seeds")
-    ss = np.random.SeedSequence(int(seed), spawn_key=(int(stream),))
-    return [int(s) for s in ss.generate_state(int(n), dtype=np.uint64) >> np.uint64(1)]
+        check_fits(n * 64, f"{n} episode seeds")
+    ss = np.random.SeedSequence(seed, spawn_key=(int(stream),))
+    return [int(s) for s in ss.generate_state(n, dtype=np.uint64) >> np.uint64(1)]
 
 
 def rngs_from_seeds(seeds: Sequence[int]) -> list[np.random.Generator]:

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .checks import check_int
 from .files import atomic_write
 from .models import VARIANTS, ModelSpec, make_model
 
@@ -32,26 +33,28 @@ __all__ = [
 ]
 
 
-def _int_at_least(text: str, low: int, what: str) -> int:
+def _int_at_least(text: str, low: int, name: str) -> int:
+    """An argparse type: ``text`` as an integer of at least ``low`` (checked by :func:`check_int`)."""
     try:
-        value = int(text)
+        value: object = int(text)
     except ValueError:
-        value = low - 1
-    if value < low:
-        raise argparse.ArgumentTypeError(f"{what}, got {text!r}")
-    return value
+        value = text
+    try:
+        return check_int(value, name, low)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def positive_int(text: str) -> int:
-    return _int_at_least(text, 1, "expected a positive integer")
+    return _int_at_least(text, 1, "value")
 
 
 def seed_int(text: str) -> int:
-    return _int_at_least(text, 0, "seed must be a non-negative integer")
+    return _int_at_least(text, 0, "seed")
 
 
 def grid_int(text: str) -> int:
-    return _int_at_least(text, 2, "grid needs an integer of at least 2 points per axis")
+    return _int_at_least(text, 2, "grid (points per axis)")
 
 
 def _param_value(name: str, text: str) -> Any:

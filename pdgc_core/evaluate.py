@@ -9,10 +9,12 @@ import numpy as np
 import pandas as pd
 
 from .batch import episode_seeds
+from .checks import check_int
 from .memory import check_fits, simulate_bytes
 from .models import ModelSpec, make_model
 from .policies import Policy
 from .simulate import simulate
+from .streams import Stream
 
 __all__ = ["Evaluation", "bootstrap_ci", "evaluate"]
 
@@ -42,7 +44,7 @@ def _bootstrap_means(columns: Sequence[np.ndarray], n_boot: int, seed: int) -> n
     blocks continue one stream, and a single block is the whole matrix.
     """
     n = len(columns[0])
-    boot = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(99,)))
+    boot = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(Stream.BOOTSTRAP,)))
     rows = max(1, BOOT_CHUNK // n)
     data = [np.asarray(c, dtype=float) for c in columns]
     means = np.empty((len(data), n_boot))
@@ -110,8 +112,7 @@ def evaluate(
     """
     if counting not in COUNTINGS:
         raise ValueError(f"counting must be one of {', '.join(COUNTINGS)}, got {counting!r}")
-    if isinstance(n_boot, bool) or not isinstance(n_boot, (int, np.integer)) or n_boot < 1:
-        raise ValueError(f"n_boot (bootstrap resamples) must be a positive integer, got {n_boot!r}")
+    n_boot = check_int(n_boot, "n_boot (bootstrap resamples)", 1)
     if not isinstance(level, (int, float)) or not 0 < level < 1:
         raise ValueError(f"level must be a number between 0 and 1, got {level!r}")
     spec = make_model(model)
@@ -119,9 +120,7 @@ def evaluate(
     if not named:
         raise ValueError("evaluate needs at least one policy")
     episode_seeds(seed, 1)  # checks seed; then the size, before anything large is made
-    n = n_episodes
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"number of episodes must be a positive integer, got {n!r}")
+    n = check_int(n_episodes, "number of episodes", 1)
     need = simulate_bytes(spec, int(n), chunk=SIMULATE_CHUNK, policies=len(named))
     check_fits(need, f"{n} episodes for {len(named)} polic{'y' if len(named) == 1 else 'ies'}")
     seeds = episode_seeds(seed, n_episodes)

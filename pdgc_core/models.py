@@ -49,6 +49,8 @@ from typing import Any
 
 import numpy as np
 
+from .checks import check_int
+
 __all__ = [
     "MODELS",
     "VARIANTS",
@@ -297,6 +299,10 @@ def make_model(
     ``"additive"`` (the paper's text). Any dynamic parameter (``beta=0.28``) or episode
     setting (``x0``, ``init_sd``, ``threshold``, ``penalty``, ``max_steps``) is overridable
     by name; bad names and values raise :class:`ValueError` naming the parameter.
+
+    This is the door for model names: a public function that accepts ``str | ModelSpec``
+    calls it once and passes the :class:`ModelSpec` inward (``make_model(spec)`` with no
+    changes returns ``spec`` itself); internal functions take a ``ModelSpec`` only.
     """
     if isinstance(model, ModelSpec):
         if variant is None and noise == "multiplicative" and not overrides:
@@ -359,7 +365,6 @@ def _episode_settings(base: ModelSpec, overrides: Mapping[str, Any]) -> dict[str
             out[name] = _check_number(name, overrides[name])
     if "max_steps" in overrides:
         m = overrides["max_steps"]
-        if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
-            raise ValueError(f"parameter 'max_steps' must be a positive integer, got {m!r}")
+        check_int(m, "parameter 'max_steps'", 1)
         out["max_steps"] = int(m)
     return out

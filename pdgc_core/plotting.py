@@ -22,6 +22,7 @@ from matplotlib.lines import Line2D
 
 from .files import atomic_write
 from .models import ModelSpec, make_model
+from .outputs import check_output
 from .tuning import TuningResult
 
 __all__ = [
@@ -62,7 +63,9 @@ def _colour(label: str, i: int = 0) -> str:
 
 
 def save_figure(fig: Figure, name: str, figures_dir: str | os.PathLike[str], *, verbose: bool = True) -> None:
-    """Write ``name.png`` and ``name.pdf`` to ``figures_dir``."""
+    """Write ``name.png`` and ``name.pdf`` to ``figures_dir``; ``name`` must be a figure of
+    :data:`pdgc_core.outputs.OUTPUTS`."""
+    check_output(name, "figure")
     folder = Path(figures_dir)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -89,16 +92,27 @@ def save_table(
     verbose: bool = True,
 ) -> None:
     """Write ``name.csv`` and ``name.tex`` (booktabs, our caption) to ``figures_dir``;
-    cell text is LaTeX-escaped unless ``escape=False`` (cells already written in LaTeX)."""
+    cell text is LaTeX-escaped unless ``escape=False`` (cells already written in LaTeX);
+    ``name`` must be a table of :data:`pdgc_core.outputs.OUTPUTS`."""
+    check_output(name, "table")
     folder = Path(figures_dir)
     folder.mkdir(parents=True, exist_ok=True)
     csv, tex = folder / f"{name}.csv", folder / f"{name}.tex"
     atomic_write(csv, lambda p: table.to_csv(p, index=False))
-    shown = table.copy()
-    for col in shown.columns:
-        if pd.api.types.is_float_dtype(shown[col]):
-            shown[col] = shown[col].map(lambda v: "" if pd.isna(v) else float_format.format(v))
-    latex = shown.to_latex(index=False, escape=escape, caption=caption or None, label=f"tab:{name}")
+    # pandas right-aligns numbers; float columns stay left-aligned, as they always were here
+    numeric = set(table.select_dtypes(include=["number", "bool"]).columns)
+    align = "".join(
+        "r" if c in numeric and not pd.api.types.is_float_dtype(table[c]) else "l" for c in table.columns
+    )
+    latex = table.to_latex(
+        index=False,
+        escape=escape,
+        caption=caption or None,
+        label=f"tab:{name}",
+        float_format=float_format.format,
+        na_rep="",
+        column_format=align,
+    )
     atomic_write(tex, lambda p: p.write_text(latex))
     _report([csv, tex], verbose)
 

@@ -3,7 +3,9 @@
 The notebooks are jupytext percent-format ``.py`` files in ``notebooks/``; each is read
 into memory, executed with the parameters ``profile``, ``seed``, ``figures_dir`` and
 ``runs_dir`` and saved with its outputs to ``<build>/notebooks/``. :data:`EXPECTED_OUTPUTS`
-lists the files each notebook must write; the tests, the CI and the README use it.
+(from :data:`pdgc_core.outputs.OUTPUTS`) lists the files each notebook must write; each
+notebook's files are then entered into ``manifest.json`` beside them
+(:mod:`pdgc_core.manifest`). Kernels talk to papermill over IPC (local sockets), not TCP.
 """
 
 from __future__ import annotations
@@ -16,7 +18,11 @@ import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+from .checks import check_int
 from .cli_common import seed_int
+from .files import atomic_write
+from .manifest import git_commit, record_outputs
+from .outputs import expected_outputs, files_of
 from .paths import output_dir, repo_root
 from .profiles import PROFILES, get_profile
 
@@ -29,84 +35,13 @@ __all__ = [
     "setup_reproduce",
 ]
 
-FIG, TAB = ("png", "pdf"), ("csv", "tex")
-
 # notebook -> {"always": files it always writes, "rl": files that need the RL part}
-EXPECTED_OUTPUTS: dict[str, dict[str, tuple[str, ...]]] = {
-    "01_classical_management": {
-        "always": tuple(f"fig_model1_cmort_cesc_policies_and_trajectories.{e}" for e in FIG),
-        "rl": (),
-    },
-    "02_models": {
-        "always": tuple(
-            f"{n}.{e}"
-            for n, ext in (
-                ("table_models", TAB),
-                ("fig_model1_fixed_points_vs_predation", FIG),
-                ("fig_unharvested_trajectories", FIG),
-            )
-            for e in ext
-        ),
-        "rl": (),
-    },
-    "03_reinforcement_learning": {
-        "always": tuple(f"table_mdp.{e}" for e in TAB),
-        "rl": tuple(f"fig_ppo_learning_curves.{e}" for e in FIG),
-    },
-    "04_methods": {
-        "always": tuple(
-            f"{n}.{e}"
-            for n, ext in (
-                ("fig_tuning_cmort_cesc_all_models", FIG),
-                ("fig_model4_cesc_tuning_ridge", FIG),
-                ("table_tuned_policies", TAB),
-            )
-            for e in ext
-        )
-        + ("tuned_policies.json",),
-        "rl": (),
-    },
-    "05_results": {
-        "always": tuple(
-            f"{n}.{e}"
-            for n, ext in (
-                *((f"fig_model{i}_reward_distributions", FIG) for i in range(1, 5)),
-                ("fig_model4_episode_length_reward_histograms", FIG),
-                ("fig_model4_cmort_tradeoff", FIG),
-                ("table_model4_cmort_tradeoff", TAB),
-                ("fig_summary_models_strategies", FIG),
-                ("table_results", TAB),
-            )
-            for e in ext
-        ),
-        "rl": tuple(
-            f"{n}.{e}"
-            for n in (
-                "fig_model4_ppo_gp_policy_projections",
-                "fig_model4_ppo_policy_scatter",
-                "fig_model4_ppo_gp_managed_timeseries",
-                "fig_model1_ppo_and_ppo_gp_policies",
-                "fig_seed_means_models_strategies",
-            )
-            for e in FIG
-        )
-        + tuple(f"table_probability_of_improvement.{e}" for e in TAB),
-    },
-    "06_stability": {
-        "always": (),
-        "rl": tuple(
-            f"{n}.{e}" for n, ext in (("fig_model4_stability", FIG), ("table_stability", TAB)) for e in ext
-        ),
-    },
-}
+EXPECTED_OUTPUTS: dict[str, dict[str, tuple[str, ...]]] = expected_outputs()
 
 
 def expected_files(notebook: str, rl: bool = True) -> list[str]:
     """Files ``notebook`` must write to the figures folder (with ``rl``: those needing PPO too)."""
-    if notebook not in EXPECTED_OUTPUTS:
-        raise ValueError(f"unknown notebook {notebook!r}; choose one of {', '.join(EXPECTED_OUTPUTS)}")
-    entry = EXPECTED_OUTPUTS[notebook]
-    return list(entry["always"]) + (list(entry["rl"]) if rl else [])
+    return files_of(notebook, rl)
 
 
 def notebook_dir() -> Path:
@@ -143,6 +78,7 @@ def run_notebook(
     """Execute one jupytext notebook with papermill; returns the executed ``.ipynb``."""
     import jupytext
     import papermill as pm
+    from traitlets.config import Config
 
     nb = jupytext.read(path)
     nb.metadata["kernelspec"] = {"name": kernel_name, "display_name": "Python 3", "language": "python"}
@@ -161,6 +97,9 @@ def run_notebook(
         cwd=str(path.parent),
         progress_bar=False,
         log_output=False,
+        # local sockets instead of TCP: nothing listens on the network, and the kernel does
+        # not warn about unencrypted TCP at every start
+        config=Config({"KernelManager": {"transport": "ipc"}}),
     )
     return target
 
@@ -177,8 +116,7 @@ def reproduce(
     """Run the notebooks in order; returns seconds per notebook. Stops at the first failure
     (the executed notebook, with its error, is still saved in the build folder)."""
     prof = get_profile(profile)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    seed = check_int(seed, "seed")
     paths = notebook_paths(only)
     build = Path(build).resolve()
     figures = output_dir(figures_dir).resolve()
@@ -186,10 +124,12 @@ def reproduce(
     echo(f"pdgc reproduce: profile {prof.name} ({prof.description}), seed {seed}")
     echo(f"  notebooks -> {build / 'notebooks'}   figures and tables -> {figures}")
     times: dict[str, float] = {}
+    commit = git_commit(repo_root())
     start = time.perf_counter()
     for i, path in enumerate(paths, 1):
         echo(f"[{i}/{len(paths)}] {path.stem} ...", flush=True)
         t0 = time.perf_counter()
+        since = time.time() - 1.0  # file times may be rounded down
         try:
             run_notebook(
                 path, build / "notebooks", profile=prof.name, seed=seed, figures_dir=figures, runs_dir=runs
@@ -201,6 +141,9 @@ def reproduce(
                 f"see {build / 'notebooks' / (path.stem + '.ipynb')}"
             ) from err
         times[path.stem] = time.perf_counter() - t0
+        record_outputs(
+            figures, path.stem, files_of(path.stem), profile=prof.name, seed=seed, commit=commit, since=since
+        )
         echo(f"    done in {_clock(times[path.stem])}", flush=True)
     total = time.perf_counter() - start
     echo(f"all {len(paths)} notebooks done in {_clock(total)}")
@@ -210,9 +153,7 @@ def reproduce(
 
 def _write_timings(path: Path, times: dict[str, float], total: float, profile: str, seed: int) -> None:
     data = {"profile": profile, "seed": seed, "total_s": round(total, 1), "notebooks_s": times}
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    tmp.replace(path)
+    atomic_write(path, lambda p: p.write_text(json.dumps(data, indent=2)))
 
 
 def _clock(seconds: float) -> str:

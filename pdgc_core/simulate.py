@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from .batch import FisheryBatch, episode_seeds, rngs_from_seeds, total_catch
+from .checks import check_int
 from .memory import check_fits, simulate_bytes
 from .models import ModelSpec, make_model
 
@@ -45,15 +46,19 @@ class Rollout:
 
 
 def rollout(
-    model: ModelSpec,
+    spec: ModelSpec,
     policy: PolicyFn,
     seeds: Sequence[int],
     *,
     batch_shape: tuple[int, ...] = (),
     record: bool = False,
 ) -> Rollout:
-    """Run ``policy`` on one episode per seed (replicated over ``batch_shape``) to the end."""
-    spec = make_model(model)
+    """Run ``policy`` on one episode per seed (replicated over ``batch_shape``) to the end.
+
+    The engine under :func:`simulate`, tuning and training: it takes the resolved
+    :class:`ModelSpec` (public functions resolve a name once with ``make_model``)."""
+    if not isinstance(spec, ModelSpec):
+        raise TypeError(f"rollout needs a ModelSpec (resolve names with make_model), got {spec!r}")
     batch = FisheryBatch(spec, len(seeds), batch_shape=batch_shape)
     batch.reset(rngs_from_seeds(seeds))
     shape = batch.batch_shape + (batch.n_episodes,)
@@ -120,8 +125,7 @@ def simulate(
     episodes finished after each chunk.
     """
     spec = make_model(model)
-    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
-        raise ValueError(f"chunk (episodes per batch) must be a positive integer, got {chunk!r}")
+    chunk = check_int(chunk, "chunk (episodes per batch)", 1)
     if seeds is not None:
         if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence | np.ndarray):
             raise TypeError(f"seeds must be a sequence of integers, got {type(seeds).__name__}")
@@ -159,9 +163,7 @@ def _seed(value: object) -> int:
 
 
 def _count(n: object) -> int:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"number of episodes must be a positive integer, got {n!r}")
-    return int(n)
+    return check_int(n, "number of episodes", 1)
 
 
 def episode_table(r: Rollout, seeds: Sequence[int], first: int = 0) -> pd.DataFrame:

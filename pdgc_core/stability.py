@@ -17,8 +17,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .checks import check_int
 from .evaluate import evaluate
 from .models import ModelSpec, make_model
+from .streams import STABILITY_EVAL_OFFSET, STABILITY_SEED_STRIDE, STABILITY_SIGMA_STRIDE, Stream
 from .tuning import tune
 
 __all__ = ["DYNAMIC_PARAMS", "perturb", "stability_analysis", "summarise"]
@@ -64,7 +66,9 @@ def _one_set(
         result = train(model, steps=train_steps, seed=set_seed, out_dir=Path(tmp) / "ppo", preset=preset)
         ppo = result.policy
         gp, _ = fit_gp(model, ppo, seed=set_seed, n_axis=gp_axis, n_window=gp_window)
-    ev = evaluate(model, {"CEsc": cesc, "PPO": ppo, "PPO+GP": gp}, eval_episodes, seed=set_seed + 1)
+    ev = evaluate(
+        model, {"CEsc": cesc, "PPO": ppo, "PPO+GP": gp}, eval_episodes, seed=set_seed + STABILITY_EVAL_OFFSET
+    )
     means = ev.summary.set_index("policy")["mean_reward"]
     return {
         "CEsc": means["CEsc"],
@@ -98,14 +102,15 @@ def stability_analysis(
     sets over processes with joblib (the ``distributed`` extra).
     """
     spec = make_model(model)
-    if n_sets < 1:
-        raise ValueError(f"n_sets must be >= 1, got {n_sets}")
+    n_sets = check_int(n_sets, "n_sets", 1)
     jobs = []
     for i, sigma in enumerate(sigmas):
-        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(7, i)))
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(Stream.PERTURBATION, i)))
         for j in range(n_sets):
             params = perturb(spec, float(sigma), rng)
-            jobs.append((float(sigma), j, params, int(seed * 1_000_003 + i * 1000 + j)))
+            jobs.append(
+                (float(sigma), j, params, int(seed * STABILITY_SEED_STRIDE + i * STABILITY_SIGMA_STRIDE + j))
+            )
     kw = dict(
         train_steps=train_steps,
         eval_episodes=eval_episodes,

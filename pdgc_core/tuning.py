@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from .batch import episode_seeds
+from .checks import check_int
 from .memory import check_fits, tune_bytes
 from .models import ModelSpec, make_model
 from .policies import CEsc, CMort, Policy, Precautionary
@@ -25,11 +26,12 @@ LABELS = {"cmort": "CMort", "cesc": "CEsc", "precautionary": "Precautionary"}
 
 @dataclass
 class TuningResult:
-    model: str
+    model: str  # the model's key
     strategy: str
     table: pd.DataFrame  # one row per grid point: parameters, mean/sd/se reward, survival, ...
     params: list[str]
     seconds: float
+    spec: ModelSpec | None = None  # the model tuned on, with its variant and overrides
 
     @property
     def best_row(self) -> pd.Series:
@@ -40,8 +42,8 @@ class TuningResult:
         return [float(self.best_row[p]) for p in self.params]
 
     def policy(self, spec: str | ModelSpec | None = None) -> Policy:
-        """The tuned policy (the best grid point)."""
-        spec = make_model(spec or self.model)
+        """The tuned policy (the best grid point), for the model tuned on unless ``spec``."""
+        spec = make_model(spec or self.spec or self.model)
         return _policies(self.strategy, np.asarray([self.best]), spec, single=True)
 
 
@@ -51,8 +53,8 @@ def grid_points(spec: ModelSpec, strategy: str, n: int | None = None) -> tuple[l
     on [0, 0.5], ``n`` (default 11) points per axis, the same rule for every fishery."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}")
-    if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2):
-        raise ValueError(f"grid must be an integer >= 2 (points per axis), got {n!r}")
+    if n is not None:
+        n = check_int(n, "grid (points per axis)", 2)
     k = spec.n_harvested
     names = spec.harvested_names
     if strategy == "precautionary":
@@ -103,18 +105,10 @@ def tune(
     spec = make_model(model)
     names, points = grid_points(spec, strategy, grid)
     episode_seeds(seed, 1)  # checks seed; the size is checked before anything large is made
-    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"number of episodes must be a positive integer, got {episodes!r}")
-    if (
-        isinstance(chunk_episodes, bool)
-        or not isinstance(chunk_episodes, (int, np.integer))
-        or chunk_episodes < 1
-    ):
-        raise ValueError(f"chunk_episodes must be a positive integer, got {chunk_episodes!r}")
-    if n_jobs is not None and (
-        isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) or n_jobs < 1
-    ):
-        raise ValueError(f"n_jobs must be a positive integer, got {n_jobs!r}")
+    episodes = check_int(episodes, "number of episodes", 1)
+    chunk_episodes = check_int(chunk_episodes, "chunk_episodes", 1)
+    if n_jobs is not None:
+        n_jobs = check_int(n_jobs, "n_jobs", 1)
     per_chunk = max(1, chunk_episodes // episodes)
     n_jobs = n_jobs or min(2, os.cpu_count() or 1)
     need = tune_bytes(spec, episodes, min(per_chunk, len(points)), min(n_jobs, len(points)))
@@ -139,7 +133,7 @@ def tune(
     with ThreadPoolExecutor(max_workers=n_jobs) as pool:
         tables = list(pool.map(score, chunks))
     seconds = time.perf_counter() - start
-    return TuningResult(spec.key, strategy, pd.concat(tables, ignore_index=True), names, seconds)
+    return TuningResult(spec.key, strategy, pd.concat(tables, ignore_index=True), names, seconds, spec)
 
 
 def near_optimal(result: TuningResult, n_se: float = 1.0) -> pd.DataFrame:

@@ -186,3 +186,21 @@ def test_bench_quick_json(capsys, monkeypatch):
     assert data["simulator"]["speedup_per_core"] > 1
     assert data["grids"]["points"] == 21 * 21 and data["grids"]["total_seconds"] > 0
     assert "Grid tuning" in bench.format_report(data)
+
+
+def test_preset_fields_are_train_flags():
+    from pdgc_core.rl.commands import preset_from_args
+    from pdgc_core.rl.presets import FLAG_FIELDS, get_preset
+
+    assert all(f.metadata.get("help") for f in FLAG_FIELDS)
+    argv = ["train", "model1", "--steps", "10", "--out", "x", "--preset", "paper"]
+    flags = ["--n-envs", "8", "--learning-rate", "3e-4", "--no-normalize-obs", "--net-arch", "32,16"]
+    args = cli.build_parser("train").parse_args(
+        [*argv, *flags, "--target-kl", "none", "--clip-range-vf", "0.1"]
+    )
+    preset = preset_from_args(args)
+    paper = get_preset("paper")
+    assert (preset.n_envs, preset.learning_rate, preset.net_arch) == (8, 3e-4, (32, 16))
+    assert not preset.normalize_obs and preset.target_kl is None and preset.clip_range_vf == 0.1
+    assert preset.n_steps == paper.n_steps and preset.gamma == paper.gamma  # the rest: the preset's
+    assert preset_from_args(cli.build_parser("train").parse_args(argv)) == paper

@@ -140,3 +140,15 @@ def test_an_rl_policy_without_torch_names_the_extra():
     )
     assert proc.returncode == 0, proc.stderr
     assert "pdgc[rl]" in proc.stdout and "torch" in proc.stdout
+
+
+def test_training_without_torch_is_one_line_naming_the_extra(tmp_path):
+    proc = _run(
+        "import sys\n"
+        "sys.modules['torch'] = None  # as if torch were not installed\n"
+        "from pdgc_core.cli import main\n"
+        f"sys.exit(main(['train', 'model1', '--steps', '10', '--out', {str(tmp_path / 'a')!r}]))\n"
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith("pdgc: error:") and proc.stderr.count("\n") == 1
+    assert "pdgc[rl]" in proc.stderr

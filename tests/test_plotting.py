@@ -23,33 +23,45 @@ def _close_figures():
 def test_save_figure_writes_png_and_pdf_and_no_temp_files(tmp_path):
     fig, ax = plt.subplots()
     ax.plot([0, 1], [0, 1])
-    plotting.save_figure(fig, "fig_line", tmp_path, verbose=False)
-    assert (tmp_path / "fig_line.png").read_bytes()[:4] == b"\x89PNG"
-    assert (tmp_path / "fig_line.pdf").read_bytes()[:4] == b"%PDF"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig_line.pdf", "fig_line.png"]
+    plotting.save_figure(fig, "fig_unharvested_trajectories", tmp_path, verbose=False)
+    assert (tmp_path / "fig_unharvested_trajectories.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "fig_unharvested_trajectories.pdf").read_bytes()[:4] == b"%PDF"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "fig_unharvested_trajectories.pdf",
+        "fig_unharvested_trajectories.png",
+    ]
 
 
 def test_save_figure_leaves_the_old_file_when_writing_fails(tmp_path, monkeypatch):
     fig, _ = plt.subplots()
-    plotting.save_figure(fig, "fig_a", tmp_path, verbose=False)
-    before = (tmp_path / "fig_a.png").read_bytes()
+    plotting.save_figure(fig, "fig_unharvested_trajectories", tmp_path, verbose=False)
+    before = (tmp_path / "fig_unharvested_trajectories.png").read_bytes()
 
     def broken(*args, **kwargs):
         raise OSError("disk full")
 
     monkeypatch.setattr(fig, "savefig", broken)
     with pytest.raises(OSError):
-        plotting.save_figure(fig, "fig_a", tmp_path, verbose=False)
-    assert (tmp_path / "fig_a.png").read_bytes() == before
+        plotting.save_figure(fig, "fig_unharvested_trajectories", tmp_path, verbose=False)
+    assert (tmp_path / "fig_unharvested_trajectories.png").read_bytes() == before
     assert not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
 
 
 def test_save_table_writes_csv_and_booktabs_latex(tmp_path):
     table = pd.DataFrame({"Model": ["Model 1", "Model 2"], "reward": [1.23456, 19.0]})
-    plotting.save_table(table, "table_x", tmp_path, caption="A caption.", verbose=False)
-    assert pd.read_csv(tmp_path / "table_x.csv").equals(table)
-    tex = (tmp_path / "table_x.tex").read_text()
+    plotting.save_table(table, "table_models", tmp_path, caption="A caption.", verbose=False)
+    assert pd.read_csv(tmp_path / "table_models.csv").equals(table)
+    tex = (tmp_path / "table_models.tex").read_text()
     assert "\\toprule" in tex and "A caption." in tex and "1.235" in tex
+
+
+def test_only_registered_outputs_are_saved(tmp_path):
+    fig, _ = plt.subplots()
+    with pytest.raises(ValueError, match="not a registered output"):
+        plotting.save_figure(fig, "fig_nobody_knows", tmp_path, verbose=False)
+    with pytest.raises(ValueError, match="registered as a figure, not a table"):
+        plotting.save_table(pd.DataFrame({"a": [1]}), "fig_model4_stability", tmp_path, verbose=False)
+    assert not list(tmp_path.iterdir())
 
 
 def test_two_dimensional_colour_key_has_distinct_corners():

@@ -7,15 +7,24 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import shlex
 import sys
 from pathlib import Path
 from typing import Any
 
 from ..cli_common import add_model_arguments, model_from_args, positive_int, seed_int
-from .presets import PRESETS
+from .presets import ACTIVATIONS, FLAG_FIELDS, PRESETS, Preset, get_preset
 
-__all__ = ["cmd_smooth", "cmd_train", "seed_list", "setup_smooth", "setup_train"]
+__all__ = [
+    "add_preset_flags",
+    "cmd_smooth",
+    "cmd_train",
+    "preset_from_args",
+    "seed_list",
+    "setup_smooth",
+    "setup_train",
+]
 
 
 def _command_line() -> str:
@@ -47,6 +56,55 @@ def _run_seed_tasks(args: argparse.Namespace, tasks: list[Any], what: str) -> in
     return 0 if report.ok else 1
 
 
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _number_or_none(text: str) -> float | None:
+    return None if text.strip().lower() == "none" else _number(text)
+
+
+def _sizes(text: str) -> tuple[int, ...]:
+    return tuple(positive_int(v) for v in text.split(",") if v.strip())
+
+
+# the type of a preset field (its annotation) -> how its flag reads the text, its metavar
+_FLAG_TYPES = {
+    "int": (positive_int, "N"),
+    "float": (_number, "X"),
+    "float | None": (_number_or_none, "X|none"),
+    "tuple[int, ...]": (_sizes, "N,N"),
+    "str": (str, "NAME"),
+}
+
+
+def add_preset_flags(p: argparse.ArgumentParser) -> None:
+    """One flag per field of :class:`~pdgc_core.rl.presets.Preset` (``--n-envs 64``,
+    ``--normalize-obs``/``--no-normalize-obs``), each overriding the chosen preset."""
+    group = p.add_argument_group("hyperparameters (each overrides the one of --preset)")
+    for f in FLAG_FIELDS:
+        flag, text = "--" + f.name.replace("_", "-"), f.metadata["help"]
+        if f.type == "bool":
+            action = argparse.BooleanOptionalAction
+            group.add_argument(flag, action=action, default=argparse.SUPPRESS, help=text)
+            continue
+        kind, metavar = _FLAG_TYPES[str(f.type)]
+        extra = {"choices": list(ACTIVATIONS)} if f.name == "activation" else {"metavar": metavar}
+        group.add_argument(flag, type=kind, default=argparse.SUPPRESS, help=text, **extra)
+
+
+def preset_from_args(args: argparse.Namespace) -> Preset:
+    """The preset named by ``--preset`` with the hyperparameter flags given applied."""
+    overrides = {f.name: getattr(args, f.name) for f in FLAG_FIELDS if hasattr(args, f.name)}
+    return get_preset(args.preset, **overrides)
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from .train import train
 
@@ -56,7 +114,9 @@ def cmd_train(args: argparse.Namespace) -> int:
 
         if args.resume:
             raise ValueError("--seeds resumes each unfinished seed by itself; drop --resume")
-        options = {"preset": args.preset, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
+        preset = preset_from_args(args)
+        chosen = args.preset if preset == get_preset(args.preset) else preset.to_dict()  # JSON for the runner
+        options = {"preset": chosen, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
         tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
         line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
         return _run_seed_tasks(args, tasks, line)
@@ -65,7 +125,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         args.steps,
         args.seed,
         args.out,
-        args.preset,
+        preset_from_args(args),
         resume=args.resume,
         truncate=args.truncate,
         progress=not args.quiet and sys.stderr.isatty(),
@@ -127,6 +187,7 @@ def setup_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")
     p.add_argument("--eval-episodes", type=positive_int, default=500, metavar="N")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_preset_flags(p)
     p.set_defaults(func=cmd_train)
 
 

@@ -42,6 +42,7 @@ from ..artifacts import read_manifest, require, write_folder
 from ..batch import episode_seeds
 from ..models import ModelSpec, make_model
 from ..simulate import Policy, simulate
+from ..streams import Stream
 from .policy import read_metadata, spec_from_metadata
 
 __all__ = ["GP_FORMAT", "GP_FORMATS", "GPPolicy", "fit_gp", "grids", "popular_window", "study_kernel"]
@@ -57,7 +58,7 @@ GP_FORMATS = ("pdgc-gp-1", GP_FORMAT)  # -1: no alpha stored, loading refits
 RESTARTS = 3
 RESTART_MAX_POINTS = 1000
 COVERAGE = 0.7
-WINDOW_STREAM = 2
+WINDOW_STREAM = Stream.WINDOWS
 
 
 def study_kernel() -> Kernel:

@@ -22,6 +22,7 @@ from torch import nn
 
 from ..artifacts import read_json, read_manifest, require, write_folder
 from ..models import ModelSpec, make_model
+from .presets import ACTIVATIONS, activation_class
 from .vecenv import action_to_mortality
 
 __all__ = [
@@ -37,7 +38,6 @@ __all__ = [
 FORMAT = "pdgc-ppo-1"
 WEIGHTS = "policy.pt"
 META = "policy.json"
-ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
 
 
 def sha256(path: Path) -> str:
@@ -121,7 +121,7 @@ def _actor(state: dict[str, torch.Tensor], activation: str) -> nn.Sequential:
         w = state[f"mlp_extractor.policy_net.{i}.weight"]
         lin = nn.Linear(w.shape[1], w.shape[0])
         lin.load_state_dict({"weight": w, "bias": state[f"mlp_extractor.policy_net.{i}.bias"]})
-        layers += [lin, ACTIVATIONS[activation]()]
+        layers += [lin, activation_class(activation)()]
         i += 2
     w = state["action_net.weight"]
     head = nn.Linear(w.shape[1], w.shape[0])

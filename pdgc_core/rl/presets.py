@@ -64,40 +64,64 @@ remedies: 1.69 (tuned CEsc: 1.67). Model 3 at 600 k steps: all remedies 69.1 (lo
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
-__all__ = ["PRESETS", "Preset", "get_preset"]
+__all__ = ["ACTIVATIONS", "FLAG_FIELDS", "PRESETS", "Preset", "activation_class", "get_preset"]
+
+# activation name -> the torch.nn class (by name: torch is imported only when one is built)
+ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU"}
+
+
+def activation_class(name: str) -> Any:
+    """The ``torch.nn`` module class of activation ``name`` (one of :data:`ACTIVATIONS`)."""
+    if name not in ACTIVATIONS:
+        raise ValueError(f"unknown activation {name!r}; known: {', '.join(ACTIVATIONS)}")
+    from torch import nn
+
+    return getattr(nn, ACTIVATIONS[name])
+
+
+def _field(default: Any, help: str) -> Any:
+    """A preset field with its help text (shown by ``pdgc train --help``)."""
+    return field(default=default, metadata={"help": help})
 
 
 @dataclass(frozen=True)
 class Preset:
-    """Everything PPO is configured with, apart from the model and the seed."""
+    """Everything PPO is configured with, apart from the model and the seed. Every field
+    but ``name`` and ``description`` is also a ``pdgc train`` flag (``n_envs`` ->
+    ``--n-envs``), documented here where it is declared."""
 
     name: str
-    n_envs: int = 64
-    n_steps: int = 64  # per environment and rollout
-    batch_size: int = 256
-    n_epochs: int = 10
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    clip_range_vf: float | None = None
-    ent_coef: float = 0.0
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    target_kl: float | None = None
-    log_std_init: float = 0.0
-    # initial mean mortality: the action head's bias starts at 2 M - 1 (SB3 starts at M = 0.5)
-    init_mortality: float | None = None
-    # divide rewards by a running estimate of the return's spread (SB3 VecNormalize)
-    normalize_reward: bool = False
-    # standardise observations by running mean and variance (SB3 VecNormalize); the
-    # statistics are saved with the policy and applied by PPOPolicy
-    normalize_obs: bool = False
-    net_arch: tuple[int, ...] = (64, 64)
-    activation: str = "tanh"
+    n_envs: int = _field(64, "environments stepped together")
+    n_steps: int = _field(64, "steps per environment and rollout")
+    batch_size: int = _field(256, "minibatch size of the PPO update")
+    n_epochs: int = _field(10, "passes over each rollout")
+    learning_rate: float = _field(3e-4, "Adam learning rate")
+    gamma: float = _field(0.99, "discount factor")
+    gae_lambda: float = _field(0.95, "GAE lambda")
+    clip_range: float = _field(0.2, "PPO's clip of the probability ratio")
+    clip_range_vf: float | None = _field(None, "clip of the value change (none: off)")
+    ent_coef: float = _field(0.0, "entropy bonus weight")
+    vf_coef: float = _field(0.5, "value-loss weight")
+    max_grad_norm: float = _field(0.5, "gradient-norm clip")
+    target_kl: float | None = _field(None, "stop an update past this KL divergence (none: off)")
+    log_std_init: float = _field(0.0, "initial log standard deviation of the action noise")
+    init_mortality: float | None = _field(
+        None, "initial mean mortality: the action head's bias starts at 2 M - 1 (none: SB3's M = 0.5)"
+    )
+    normalize_reward: bool = _field(
+        False, "divide rewards by a running estimate of the return's spread (SB3 VecNormalize)"
+    )
+    normalize_obs: bool = _field(
+        False,
+        "standardise observations by running mean and variance (SB3 VecNormalize); the "
+        "statistics are saved with the policy and applied by PPOPolicy",
+    )
+    net_arch: tuple[int, ...] = _field((64, 64), "hidden layer sizes of the policy and value networks")
+    activation: str = _field("tanh", f"activation of the hidden layers: {', '.join(ACTIVATIONS)}")
     description: str = ""
 
     @property
@@ -106,9 +130,7 @@ class Preset:
 
     def ppo_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for ``stable_baselines3.PPO``."""
-        from torch import nn
-
-        act = {"tanh": nn.Tanh, "relu": nn.ReLU}[self.activation]
+        act = activation_class(self.activation)
         return {
             "n_steps": self.n_steps,
             "batch_size": self.batch_size,
@@ -168,9 +190,15 @@ DEFAULT = Preset(
 
 PRESETS: dict[str, Preset] = {p.name: p for p in (DEFAULT, PAPER)}
 
+# the fields that are also ``pdgc train`` flags
+FLAG_FIELDS = tuple(f for f in fields(Preset) if f.name not in ("name", "description"))
 
-def get_preset(name: str | Preset, **overrides: Any) -> Preset:
-    """A preset by name, with optional field overrides (``get_preset("default", n_envs=8)``)."""
+
+def get_preset(name: str | Preset | Mapping[str, Any], **overrides: Any) -> Preset:
+    """A preset by name, with optional field overrides (``get_preset("default", n_envs=8)``);
+    also a :class:`Preset` itself or its :meth:`Preset.to_dict` (as the task runner passes it)."""
+    if isinstance(name, Mapping):
+        name = Preset(**{**name, "net_arch": tuple(name.get("net_arch", Preset.net_arch))})
     if isinstance(name, Preset):
         preset = name
     elif name in PRESETS:

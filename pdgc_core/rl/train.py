@@ -37,16 +37,19 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from ..artifacts import read_json, read_manifest, require, write_folder
 from ..batch import episode_seeds
+from ..checks import check_int
 from ..files import atomic_write
 from ..models import ModelSpec, make_model
+from ..progress import progress_bar
 from ..simulate import rollout
+from ..streams import Stream
 from .policy import WEIGHTS, PPOPolicy, check_weights, save_policy
 from .presets import Preset, get_preset
 from .vecenv import FisheryVecEnv
 
 __all__ = ["HELD_OUT_STREAM", "ResumeError", "TrainResult", "evaluate_held_out", "run_identity", "train"]
 
-HELD_OUT_STREAM = 2
+HELD_OUT_STREAM = Stream.HELD_OUT
 CURVE_COLUMNS = [
     "steps",
     "mean_episode_reward",
@@ -81,12 +84,6 @@ def evaluate_held_out(spec: ModelSpec, policy: Any, seed: int, n_episodes: int) 
         "eval_survival": float(r.survived.mean()),
         "eval_mean_length": float(r.length.mean()),
     }
-
-
-def _check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 def _build(spec: ModelSpec, preset: Preset, seed: int, truncate: bool, tb: str | None) -> PPO:
@@ -293,8 +290,7 @@ class _Trainer(BaseCallback):
         self.t0 = time.perf_counter()
 
     def _on_step(self) -> bool:
-        if self.bar is not None:
-            self.bar.update(self.training_env.num_envs)
+        self.bar.update(self.training_env.num_envs)
         return True
 
     def _on_rollout_start(self) -> None:
@@ -337,14 +333,6 @@ class _Trainer(BaseCallback):
         extra["run"] = run["identity"]
         extra["wall_s"] = self.rows[-1]["wall_s"]
         _save_checkpoint(model, run["out"], extra)
-
-
-def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
-    if not enabled:
-        return None
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, initial=initial, desc="PPO steps", unit="step", unit_scale=True)
 
 
 class ResumeError(ValueError):
@@ -464,9 +452,9 @@ def train(
     extra SB3 callback (tests use it to interrupt a run).
     """
     spec = make_model(model)
-    steps = _check_int("steps", steps, 1)
-    seed = _check_int("seed", seed, 0)
-    eval_episodes = _check_int("eval_episodes", eval_episodes, 1)
+    steps = check_int(steps, "steps", 1)
+    seed = check_int(seed, "seed")
+    eval_episodes = check_int(eval_episodes, "eval_episodes", 1)
     cfg = get_preset(preset)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -482,7 +470,7 @@ def train(
     identity = run_identity(spec, cfg, seed, truncate, eval_episodes)
     if resume:
         _check_same_run(out, ckpts[-1], identity)
-    eval_every = _check_int("eval_every", eval_every, 1) if eval_every is not None else None
+    eval_every = check_int(eval_every, "eval_every", 1) if eval_every is not None else None
     eval_every = eval_every or max(cfg.rollout_size, steps // 40)
     meta = {
         **identity,
@@ -508,7 +496,7 @@ def train(
             run["wall_before"] = state.get("wall_s", 0.0)
             rows = [r for r in _read_curve(out) if int(float(r["steps"])) <= ppo.num_timesteps]
         done = int(ppo.num_timesteps)
-        bar = _progress_bar(steps, done, progress)
+        bar = progress_bar(steps, "PPO steps", enabled=progress, unit="step", unit_scale=True, initial=done)
         trainer = _Trainer(run, rows, bar)
         try:
             if done < steps:
@@ -517,8 +505,7 @@ def train(
             if trainer.last_eval < ppo.num_timesteps or not rows:
                 trainer.checkpoint()
         finally:
-            if bar is not None:
-                bar.close()
+            bar.close()
     finally:
         torch.set_num_threads(old_threads)
     seconds = time.perf_counter() - t0

@@ -38,11 +38,13 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from ..batch import FisheryBatch, episode_seeds, rngs_from_seeds
+from ..checks import check_int
 from ..models import ModelSpec, make_model
+from ..streams import Stream
 
 __all__ = ["TRAINING_STREAM", "FisheryVecEnv", "action_to_mortality"]
 
-TRAINING_STREAM = 1
+TRAINING_STREAM = Stream.TRAINING
 # The linear map of gymnasium's RescaleAction from [-1, 1] onto [0, 1], in float32 as there.
 _GRADIENT = np.float32(2.0)
 _INTERCEPT = np.float32(-1.0)
@@ -89,8 +91,7 @@ class FisheryVecEnv(VecEnv):
         seed: int = 0,
         truncate: bool = False,
     ) -> None:
-        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
-            raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
+        n_envs = check_int(n_envs, "n_envs", 1)
         self.spec_model = make_model(model)
         self.truncate = bool(truncate)
         self.batch = FisheryBatch(self.spec_model, int(n_envs), truncate=self.truncate)

@@ -1,0 +1,86 @@
+"""The one list of outputs: notebooks, docs and the runner agree with it; the manifest."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import time
+from pathlib import Path
+
+import pytest
+
+from pdgc_core import manifest, outputs
+from pdgc_core.reproduce import EXPECTED_OUTPUTS, notebook_paths
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_docs_show_the_current_list():
+    docs = (ROOT / "docs" / "notebooks.md").read_text()
+    assert outputs.docs_table() in docs, (
+        "docs/notebooks.md is out of date; run "
+        "python -c \"from pdgc_core.outputs import update_docs; update_docs('docs/notebooks.md')\""
+    )
+
+
+def test_every_name_a_notebook_saves_is_registered_to_that_notebook():
+    for path in notebook_paths():
+        text = path.read_text()
+        for name in re.findall(r"\"((?:fig|table)_[A-Za-z0-9_]+)\"", text):
+            assert outputs.get_output(name).notebook == path.stem, name
+        templates = re.findall(r"f\"((?:fig|table)_[A-Za-z0-9_{}]+)\"", text)
+        for template in templates:  # e.g. f"fig_{key}_reward_distributions"
+            pattern = re.compile(re.sub(r"\{\w+\}", r"\\w+", template) + "$")
+            assert any(pattern.match(o.name) and o.notebook == path.stem for o in outputs.OUTPUTS), template
+
+
+def test_names_are_unique_and_the_runner_list_is_derived():
+    names = [o.name for o in outputs.OUTPUTS]
+    assert len(names) == len(set(names))
+    assert set(EXPECTED_OUTPUTS) == set(outputs.NOTEBOOKS)
+    every = {f for entry in EXPECTED_OUTPUTS.values() for part in entry.values() for f in part}
+    assert every == {f for o in outputs.OUTPUTS for f in o.files}
+    assert "fig_model4_stability.png" in EXPECTED_OUTPUTS["06_stability"]["rl"]
+    with pytest.raises(ValueError, match="not a registered output"):
+        outputs.get_output("fig_nothing")
+
+
+def test_manifest_records_what_a_notebook_wrote_and_sees_later_changes(tmp_path):
+    since = time.time() - 1
+    (tmp_path / "table_mdp.csv").write_text("a\n1\n")
+    (tmp_path / "table_mdp.tex").write_text("x")
+    old = tmp_path / "fig_ppo_learning_curves.png"
+    old.write_text("old")
+    os.utime(old, (since - 100, since - 100))  # from an earlier run: not this notebook's work
+    entered = manifest.record_outputs(
+        tmp_path,
+        "03_reinforcement_learning",
+        outputs.files_of("03_reinforcement_learning"),
+        profile="smoke",
+        seed=3,
+        commit="abc",
+        since=since,
+    )
+    assert entered == ["table_mdp.csv", "table_mdp.tex"]
+    entry = manifest.read_manifest(tmp_path)["files"]["table_mdp.csv"]
+    assert (entry["notebook"], entry["profile"], entry["seed"], entry["commit"]) == (
+        "03_reinforcement_learning",
+        "smoke",
+        3,
+        "abc",
+    )
+    assert manifest.stale_files(tmp_path) == ["fig_ppo_learning_curves.png"]
+    (tmp_path / "table_mdp.tex").write_text("changed by hand")
+    assert set(manifest.stale_files(tmp_path)) == {"fig_ppo_learning_curves.png", "table_mdp.tex"}
+
+
+def test_readme_results_name_the_profile_that_made_them():
+    path = ROOT / "figures" / manifest.MANIFEST
+    if not path.is_file():
+        pytest.skip("no manifest in figures/ (written by 'pdgc reproduce')")
+    entry = json.loads(path.read_text())["files"].get("table_results.csv")
+    if entry is None:
+        pytest.skip("table_results.csv is not in the manifest")
+    readme = (ROOT / "README.md").read_text()
+    assert f"## Results ({entry['profile']} profile, seed {entry['seed']}," in readme
