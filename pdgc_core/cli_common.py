@@ -7,14 +7,13 @@ import json
 import math
 import os
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from .checks import check_int
-from .files import atomic_write
+from .files import atomic_write, check_output_file
 from .models import VARIANTS, ModelSpec, make_model
 
 __all__ = [
@@ -128,13 +127,11 @@ def print_json(data: Any) -> None:
     print(json.dumps(data, indent=2, default=native))
 
 
-def check_writable(path: str | os.PathLike[str] | None) -> None:
-    """Fail early, before long work, when ``path``'s folder does not exist."""
-    if path is None:
-        return
-    folder = Path(path).resolve().parent
-    if not folder.is_dir():
-        raise FileNotFoundError(f"folder {str(folder)!r} does not exist (for output {str(path)!r})")
+def check_writable(path: str | os.PathLike[str] | None, option: str = "--out") -> None:
+    """Fail early, before long work, when ``path`` cannot be written (a folder, a device,
+    a missing or read-only folder); the message names ``path`` as the user gave it."""
+    if path is not None:
+        check_output_file(path, option)
 
 
 def write_csv(table: pd.DataFrame, path: str | os.PathLike[str]) -> None:

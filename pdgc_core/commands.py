@@ -121,7 +121,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     spec = model_from_args(args)
     policy = parse_policy(args.policy, spec)
     check_writable(args.out)
-    check_writable(args.trajectories)
+    check_writable(args.trajectories, "--trajectories")
     with progress_bar(args.episodes, "simulate", enabled=not args.quiet, unit="ep") as bar:
         result = simulate(
             spec,
@@ -220,6 +220,10 @@ def evaluation_rows(
 def cmd_evaluate(args: argparse.Namespace) -> int:
     spec = model_from_args(args)
     check_writable(args.out)
+    twice = sorted({t for t in args.policy if args.policy.count(t) > 1})
+    if twice:
+        # each --policy is one row labelled by its text: a repeat would silently merge two rows
+        raise ValueError(f"--policy {' and '.join(twice)} given more than once; each policy is one row")
     policies = {text: parse_policy(text, spec) for text in args.policy}
     summaries, episodes = [], []
     # one policy at a time for the progress bar; the seeds and the bootstrap resamples depend
@@ -288,7 +292,7 @@ def setup_simulate(p: argparse.ArgumentParser) -> None:
 
 def setup_tune(p: argparse.ArgumentParser) -> None:
     add_model_arguments(p)
-    p.add_argument("--strategy", required=True, choices=STRATEGIES)
+    p.add_argument("--strategy", required=True, choices=STRATEGIES, help="the harvest rule to tune")
     p.add_argument("--grid", type=grid_int, metavar="N", help="points per axis (default: the study's grid)")
     add_episode_arguments(p, "episodes per grid point")
     p.add_argument("--jobs", type=positive_int, metavar="N", help="threads (default: up to 2)")

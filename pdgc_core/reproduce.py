@@ -58,7 +58,8 @@ def notebook_paths(only: Iterable[str] | None = None, folder: Path | None = None
         return paths
     chosen = []
     for name in only:
-        hits = [p for p in paths if p.stem == name or p.stem.startswith(f"{name}_") or name in p.stem]
+        # exact: the whole name, its number (05) or the name after the number (results)
+        hits = [p for p in paths if name in (p.stem, p.stem[:2], p.stem[3:])]
         if not hits:
             raise ValueError(f"no notebook matches {name!r}; notebooks: {', '.join(p.stem for p in paths)}")
         chosen.extend(h for h in hits if h not in chosen)

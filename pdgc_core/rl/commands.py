@@ -105,10 +105,25 @@ def preset_from_args(args: argparse.Namespace) -> Preset:
     return get_preset(args.preset, **overrides)
 
 
+def _announce_rounding(args: argparse.Namespace) -> None:
+    """PPO learns in whole rollouts: say what ``--steps`` becomes when it is not a multiple."""
+    rollout = preset_from_args(args).rollout_size
+    if args.steps % rollout and not args.quiet:
+        total = -(-args.steps // rollout) * rollout
+        print(
+            f"note: PPO learns in whole rollouts of {rollout} steps (preset {args.preset}); "
+            f"--steps {args.steps} trains {total} steps",
+            file=sys.stderr,
+        )
+
+
 def cmd_train(args: argparse.Namespace) -> int:
-    from .train import train
+    from ..files import check_output_folder
+    from .train import ResumeError, train
 
     spec = model_from_args(args)
+    check_output_folder(args.out, "--out")
+    _announce_rounding(args)
     if args.seeds is not None:
         from .seeds import train_tasks
 
@@ -120,19 +135,22 @@ def cmd_train(args: argparse.Namespace) -> int:
         tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
         line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
         return _run_seed_tasks(args, tasks, line)
-    result = train(
-        spec,
-        args.steps,
-        args.seed,
-        args.out,
-        preset_from_args(args),
-        resume=args.resume,
-        truncate=args.truncate,
-        progress=not args.quiet and sys.stderr.isatty(),
-        eval_every=args.eval_every,
-        eval_episodes=args.eval_episodes,
-        command=_command_line(),
-    )
+    try:
+        result = train(
+            spec,
+            args.steps,
+            args.seed,
+            args.out,
+            preset_from_args(args),
+            resume=args.resume,
+            truncate=args.truncate,
+            progress=not args.quiet and sys.stderr.isatty(),
+            eval_every=args.eval_every,
+            eval_episodes=args.eval_episodes,
+            command=_command_line(),
+        )
+    except ResumeError as err:
+        raise ValueError(err.cli) from None
     print(
         f"{spec.name}: {result.steps} steps in {result.seconds:.0f} s; best held-out honest reward "
         f"{result.best_eval_reward:.3f} at {result.best_steps} steps; policy in {result.out_dir}"
@@ -140,18 +158,32 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_new_gp_folder(out: Path) -> None:
+    """Like ``train``: refuse a folder that already holds a saved policy, before any work."""
+    from ..files import check_output_folder
+
+    check_output_folder(out, "--out")
+    if any((out / name).exists() for name in ("gp.json", "gp.npz", "manifest.json")):
+        raise ValueError(f"--out {out} already holds a saved GP policy; choose a new folder")
+
+
 def cmd_smooth(args: argparse.Namespace) -> int:
-    from .gp import fit_gp
+    from ..progress import progress_bar
+    from .gp import FIT_PHASES, fit_gp
     from .policy import PPOPolicy
 
     spec = model_from_args(args)
+    out = Path(args.out)
     if args.seeds is not None:
         from .seeds import smooth_tasks
 
         tasks = smooth_tasks(spec, args.seeds, args.ppo, args.out, episodes=args.episodes)
         return _run_seed_tasks(args, tasks, "seed {seed}: PPO+GP policy in {out}")
-    gp, scatter = fit_gp(spec, PPOPolicy.load(args.ppo), seed=args.seed, n_episodes=args.episodes)
-    gp.save(args.out, scatter=scatter, command=_command_line())
+    _check_new_gp_folder(out)
+    ppo = PPOPolicy.load(args.ppo)
+    with progress_bar(len(FIT_PHASES), "smooth", enabled=not args.quiet, ticking=True) as bar:
+        gp, scatter = fit_gp(spec, ppo, seed=args.seed, n_episodes=args.episodes, progress=bar.update)
+    gp.save(out, scatter=scatter, command=_command_line())
     print(f"{spec.name}: GP fitted on {len(scatter)} grid points; policy in {args.out}")
     return 0
 
@@ -185,7 +217,10 @@ def setup_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in DIR")
     p.add_argument("--truncate", action="store_true", help="cut training episodes at 200 steps")
     p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")
-    p.add_argument("--eval-episodes", type=positive_int, default=500, metavar="N")
+    p.add_argument(
+        "--eval-episodes", type=positive_int, default=500, metavar="N",
+        help="held-out episodes per score (default 500)",
+    )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_preset_flags(p)
     p.set_defaults(func=cmd_train)
@@ -194,9 +229,14 @@ def setup_train(p: argparse.ArgumentParser) -> None:
 def setup_smooth(p: argparse.ArgumentParser) -> None:
     add_model_arguments(p)
     p.add_argument("--ppo", required=True, metavar="DIR", help="a policy folder written by 'pdgc train'")
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument(
+        "--out", required=True, metavar="DIR", help="new folder for the GP policy (not overwritten)"
+    )
     seeds_help = "smooth DIR/seed<S> into OUT/seed<S> for each seed S (windows from episodes of seed S)"
     _add_seed_options(p, "seed of the episodes for windows", seeds_help)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--episodes", type=positive_int, default=100, metavar="N")
+    p.add_argument(
+        "--episodes", type=positive_int, default=100, metavar="N",
+        help="PPO episodes that fix the popular windows (default 100)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_smooth)

@@ -29,6 +29,7 @@ import json
 import math
 import warnings
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +60,8 @@ RESTARTS = 3
 RESTART_MAX_POINTS = 1000
 COVERAGE = 0.7
 WINDOW_STREAM = Stream.WINDOWS
+# what fit_gp reports to its ``progress`` callback, one unit each
+FIT_PHASES = ("PPO episodes for the windows", "PPO actions on the grids", "GP fit")
 
 
 def study_kernel() -> Kernel:
@@ -305,19 +308,24 @@ def fit_gp(
     *,
     n_axis: int = 51,
     n_window: int = 5,
+    progress: Callable[[int], object] | None = None,
 ) -> tuple[GPPolicy, pd.DataFrame]:
     """Smooth ``ppo_policy`` as in App. C; returns the GP policy and the scatter table.
 
     ``n_axis`` x ``n_window`` x ``n_window`` are the sizes of each grid (the study's 51 x 5 x 5);
     smaller grids fit much faster (the cost grows with the cube of the number of points).
+    ``progress`` is called with 1 after each of :data:`FIT_PHASES`.
     """
+    tick = progress or (lambda n: None)
     spec = make_model(model)
     seeds = episode_seeds(seed, n_episodes, stream=WINDOW_STREAM)
     traj = simulate(spec, ppo_policy, seeds=seeds, trajectories=True).trajectories
     assert traj is not None
     windows = {s: popular_window(traj[s].to_numpy()) for s in spec.species}
+    tick(1)
     points, names = grids(spec, windows, n_axis=n_axis, n_window=n_window)
     actions = np.asarray(ppo_policy(points), dtype=float)
+    tick(1)
     gp = GPPolicy.fit(
         spec,
         points,
@@ -330,6 +338,7 @@ def fit_gp(
         coverage=COVERAGE,
         source=getattr(ppo_policy, "metadata", {}).get("command"),
     )
+    tick(1)
     scatter = pd.DataFrame(points, columns=list(spec.species))
     scatter.insert(0, "grid", names)
     smooth = gp(points)
