@@ -59,9 +59,13 @@ def simulate_bytes(
     return need
 
 
-def tune_bytes(spec: ModelSpec, episodes: int, points_per_chunk: int, n_jobs: int) -> int:
-    """Memory of ``tune``: ``n_jobs`` chunks of ``points_per_chunk`` grid points in flight."""
-    return episodes * SEED_BYTES + n_jobs * _batch_bytes(spec, episodes, points_per_chunk)
+def tune_bytes(
+    spec: ModelSpec, episodes: int, points_per_chunk: int, n_jobs: int, block: int | None = None
+) -> int:
+    """Memory of ``tune``: ``n_jobs`` chunks of ``points_per_chunk`` grid points in flight,
+    each stepping at most ``block`` episodes at once."""
+    at_once = min(episodes, block or episodes)
+    return episodes * SEED_BYTES + n_jobs * _batch_bytes(spec, at_once, points_per_chunk)
 
 
 def check_fits(need: int, what: str) -> None:

@@ -111,20 +111,26 @@ def tune(
         n_jobs = check_int(n_jobs, "n_jobs", 1)
     per_chunk = max(1, chunk_episodes // episodes)
     n_jobs = n_jobs or min(2, os.cpu_count() or 1)
-    need = tune_bytes(spec, episodes, min(per_chunk, len(points)), min(n_jobs, len(points)))
+    need = tune_bytes(spec, episodes, min(per_chunk, len(points)), min(n_jobs, len(points)), chunk_episodes)
     check_fits(need, f"{episodes} episodes per grid point")
     seeds = episode_seeds(seed, episodes)
     chunks = [points[i : i + per_chunk] for i in range(0, len(points), per_chunk)]
 
     def score(chunk: np.ndarray) -> pd.DataFrame:
-        r = rollout(spec, _policies(strategy, chunk, spec), seeds, batch_shape=(len(chunk),))
+        policy = _policies(strategy, chunk, spec)
+        if episodes <= chunk_episodes:
+            r = rollout(spec, policy, seeds, batch_shape=(len(chunk),))
+            mean, sd = r.reward.mean(axis=1), r.reward.std(axis=1, ddof=1) if episodes > 1 else 0.0
+            survival, harvest, length = r.survived.mean(axis=1), r.harvest.mean(axis=1), r.length.mean(axis=1)
+        else:  # many episodes: stream them in blocks, combining means and squared deviations
+            mean, sd, survival, harvest, length = _streamed(spec, policy, seeds, len(chunk), chunk_episodes)
         table = pd.DataFrame(chunk, columns=names)
-        table["mean_reward"] = r.reward.mean(axis=1)
-        table["sd_reward"] = r.reward.std(axis=1, ddof=1) if episodes > 1 else 0.0
+        table["mean_reward"] = mean
+        table["sd_reward"] = sd
         table["se_reward"] = table["sd_reward"] / np.sqrt(episodes)
-        table["survival"] = r.survived.mean(axis=1)
-        table["mean_harvest"] = r.harvest.mean(axis=1)
-        table["mean_length"] = r.length.mean(axis=1)
+        table["survival"] = survival
+        table["mean_harvest"] = harvest
+        table["mean_length"] = length
         if progress is not None:
             progress(len(chunk))
         return table
@@ -134,6 +140,28 @@ def tune(
         tables = list(pool.map(score, chunks))
     seconds = time.perf_counter() - start
     return TuningResult(spec.key, strategy, pd.concat(tables, ignore_index=True), names, seconds, spec)
+
+
+def _streamed(
+    spec: ModelSpec, policy: Policy, seeds: list[int], points: int, block: int
+) -> tuple[np.ndarray, ...]:
+    """Mean and sd of the reward, survival, harvest and length over ``seeds`` in blocks of
+    ``block`` episodes (Chan's pairwise update of the squared deviations)."""
+    n, mean, m2 = 0, np.zeros(points), np.zeros(points)
+    survived, harvest, length = np.zeros(points), np.zeros(points), np.zeros(points)
+    for start in range(0, len(seeds), block):
+        r = rollout(spec, policy, seeds[start : start + block], batch_shape=(points,))
+        k = r.reward.shape[1]
+        b_mean = r.reward.mean(axis=1)
+        b_m2 = ((r.reward - b_mean[:, None]) ** 2).sum(axis=1)
+        delta = b_mean - mean
+        mean = mean + delta * k / (n + k)
+        m2 = m2 + b_m2 + delta**2 * n * k / (n + k)
+        n += k
+        survived += r.survived.sum(axis=1)
+        harvest += r.harvest.sum(axis=1)
+        length += r.length.sum(axis=1)
+    return mean, np.sqrt(m2 / (n - 1)), survived / n, harvest / n, length / n
 
 
 def near_optimal(result: TuningResult, n_se: float = 1.0) -> pd.DataFrame:

@@ -85,7 +85,7 @@ def test_parse_policy_still_builds_what_evaluate_takes():
 )
 def test_sizes_that_cannot_fit_are_refused_with_the_memory_needed(capsys, argv, needle):
     err = cli_error(capsys, *argv)
-    assert needle in err and "TiB of memory" in err and "available" in err
+    assert needle in err and "iB of memory" in err and "available" in err
 
 
 def test_memory_check_uses_what_the_system_has(monkeypatch):
@@ -121,3 +121,10 @@ def test_memory_check_uses_what_the_system_has(monkeypatch):
 def test_api_misuse_gets_a_clear_error(call, error, needle):
     with pytest.raises(error, match=needle):
         call()
+
+
+def test_tune_streams_many_episodes_in_blocks():
+    whole = tune("model1", "cmort", grid=4, episodes=12, seed=3).table
+    blocks = tune("model1", "cmort", grid=4, episodes=12, seed=3, chunk_episodes=5).table  # 5 + 5 + 2
+    cols = ["mean_reward", "sd_reward", "se_reward", "survival", "mean_harvest", "mean_length"]
+    np.testing.assert_allclose(blocks[cols].to_numpy(), whole[cols].to_numpy(), rtol=1e-12, atol=1e-12)
