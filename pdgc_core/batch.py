@@ -136,6 +136,15 @@ class FisheryBatch:
         """Population / bound as float32, inside [0, 1] (the agent's view)."""
         return np.clip(self.pop / self.spec.obs_bound, 0.0, 1.0).astype(np.float32)
 
+    def observe(self, time_feature: bool = False) -> np.ndarray:
+        """:attr:`observation`, with ``time_feature`` the step ``min(t / max_steps, 1)`` appended."""
+        obs = self.observation
+        if not time_feature:
+            return obs
+        clock = np.minimum(self.t / self.spec.max_steps, 1.0).astype(np.float32)
+        clock = np.broadcast_to(clock[:, None], obs.shape[:-1] + (1,))
+        return np.concatenate([obs, clock], axis=-1)
+
     def _noise_now(self) -> np.ndarray:
         offset = self.t - self._block_start
         for i in np.flatnonzero(offset >= self._block):  # long episodes: next block

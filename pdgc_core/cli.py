@@ -56,6 +56,10 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
             "fit the Gaussian-process smoothing (PPO+GP) of a PPO policy",
             "pdgc_core.rl.commands:setup_smooth",
         ),
+        "optimal": Command(
+            "the optimal policy by stochastic dynamic programming (saved as npz + JSON)",
+            "pdgc_core.optimal.commands:setup_optimal",
+        ),
         "reproduce": Command(
             "run every notebook headless and regenerate the figures and tables",
             "pdgc_core.reproduce:setup_reproduce",

@@ -27,7 +27,8 @@ class FisheryEnv(gym.Env):
     **State**: populations of X (Model 1) or X, Y, Z (Models 2-4) in natural units,
     unharvested around 0.5 to 1.
 
-    **Observation**: ``Box(0, 1, (n_species,), float32)``, population / 4.
+    **Observation**: ``Box(0, 1, (n_species,), float32)``, population / 4; with
+    ``time_feature=True`` one more entry, the step ``min(t/200, 1)`` (``n_species + 1`` values).
 
     **Action**: ``Box(0, 1, (n_harvested,), float32)``, the fishing mortality M per
     harvested species (X; X and Y in Models 3-4). Finite values outside [0, 1] are clipped;
@@ -49,7 +50,7 @@ class FisheryEnv(gym.Env):
     ``penalty``, ``population`` (natural units, after the step) and ``t``.
 
     **Arguments**: ``model`` (``"model1"`` ... ``"model4"``), ``variant`` (e.g. ``"KFLUC"``),
-    ``noise`` (``"multiplicative"`` or ``"additive"``), ``truncate``, and any model
+    ``noise`` (``"multiplicative"`` or ``"additive"``), ``truncate``, ``time_feature``, and any model
     parameter by name (``beta=0.28``).
     """
 
@@ -62,12 +63,15 @@ class FisheryEnv(gym.Env):
         *,
         noise: str = "multiplicative",
         truncate: bool = True,
+        time_feature: bool = False,
         **params: Any,
     ) -> None:
         self.spec_model = make_model(model, variant, noise=noise, **params)
         self._batch = FisheryBatch(self.spec_model, 1, truncate=truncate)
+        self.time_feature = bool(time_feature)
         n, k = self.spec_model.n_species, self.spec_model.n_harvested
-        self.observation_space = spaces.Box(0.0, 1.0, shape=(n,), dtype=np.float32)
+        n_obs = n + int(self.time_feature)
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(n_obs,), dtype=np.float32)
         self.action_space = spaces.Box(0.0, 1.0, shape=(k,), dtype=np.float32)
         self._started = False
 
@@ -82,7 +86,7 @@ class FisheryEnv(gym.Env):
         super().reset(seed=seed)
         self._batch.reset([self.np_random])
         self._started = True
-        return self._batch.observation[0], {"population": self.population, "t": 0}
+        return self._batch.observe(self.time_feature)[0], {"population": self.population, "t": 0}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._started:
@@ -107,7 +111,8 @@ class FisheryEnv(gym.Env):
             "population": self.population,
             "t": int(self._batch.t[0]),
         }
-        return self._batch.observation[0], float(out.reward[0]), terminated, truncated, info
+        obs = self._batch.observe(self.time_feature)[0]
+        return obs, float(out.reward[0]), terminated, truncated, info
 
 
 def make_env(model: str = "model1", *, symmetric: bool = False, **kwargs: Any) -> gym.Env:

@@ -45,6 +45,7 @@ NOTEBOOKS: Mapping[str, str] = MappingProxyType(
         "04_methods": "Sec. 4",
         "05_results": "Sec. 5, Apps. A-B",
         "06_stability": "Sec. 4 (stability analysis), Sec. 5.2",
+        "07_optimal": "beyond the study: the optimum by dynamic programming",
     }
 )
 
@@ -216,6 +217,27 @@ OUTPUTS: tuple[Output, ...] = (
         "the numbers of the stability figure",
         "Fig. 10 (fig:stability)",
         needs_rl=True,
+    ),
+    Output(
+        "table_optimal_gap",
+        "table",
+        "07_optimal",
+        "every strategy against the optimal (DP) policy: reward with interval, fraction of the optimum",
+    ),
+    Output(
+        "fig_optimal_gap", "figure", "07_optimal", "each strategy's mean reward as a fraction of the optimum"
+    ),
+    Output(
+        "fig_optimal_escapement_vs_time",
+        "figure",
+        "07_optimal",
+        "the optimal escapement against time (Models 1, 3, 4) beside CEsc",
+    ),
+    Output(
+        "fig_model34_optimal_escapement_vs_z",
+        "figure",
+        "07_optimal",
+        "the optimal escapement of X and Y against the predator Z (Models 3, 4) beside CEsc",
     ),
 )
 

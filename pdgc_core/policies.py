@@ -179,7 +179,7 @@ class PolicyKind:
 # builder as "module:attr", imported on first use, so that torch loads only when such a
 # policy is asked for. To add a kind: write ``build(args: str, spec: ModelSpec) -> Policy``
 # (raise ValueError with a one-line message on bad ARGS) in its own module and add one
-# row here, e.g. ``"optimal": PolicyKind("optimal:pretrained|DIR", "pdgc_core.optimal:build_policy",
+# row here, e.g. ``"optimal": PolicyKind("optimal:pretrained|DIR", "pdgc_core.optimal.policy:build_optimal",
 # "...")``; nothing registers itself anywhere else.
 POLICY_KINDS: Mapping[str, PolicyKind] = MappingProxyType(
     {
@@ -190,6 +190,14 @@ POLICY_KINDS: Mapping[str, PolicyKind] = MappingProxyType(
         ),
         "ppo": PolicyKind("ppo:DIR|pretrained[@S]", "pdgc_core.rl.pretrained:build_ppo", "trained PPO agent"),
         "gp": PolicyKind("gp:DIR|pretrained[@S]", "pdgc_core.rl.pretrained:build_gp", "PPO smoothed by a GP"),
+        "ppo-t": PolicyKind(
+            "ppo-t:DIR|pretrained", "pdgc_core.rl.pretrained:build_ppo_t", "PPO that also sees the step t/200"
+        ),
+        "optimal": PolicyKind(
+            "optimal:DIR|pretrained",
+            "pdgc_core.optimal.policy:load_optimal",
+            "the optimal policy by dynamic programming (pdgc optimal)",
+        ),
     }
 )
 
@@ -197,7 +205,8 @@ POLICY_KINDS: Mapping[str, PolicyKind] = MappingProxyType(
 def parse_policy(spec_text: str, model: str | ModelSpec) -> Policy:
     """Build a policy from text ``KIND:ARGS``, one of :data:`POLICY_KINDS`: ``cmort:0.26,0.26``,
     ``cmort:0.26,0.26@0.8`` (80 %), ``cesc:0.38,0.52``, ``precautionary:LOWER,UPPER,FMAX``,
-    ``ppo:DIR``, ``ppo:pretrained``, ``gp:DIR``, ``gp:pretrained``."""
+    ``ppo:DIR``, ``ppo:pretrained``, ``gp:DIR``, ``gp:pretrained``, ``ppo-t:pretrained``
+    (time-aware PPO), ``optimal:DIR`` (a ``pdgc optimal`` folder), ``optimal:pretrained``."""
     spec = make_model(model)
     kind, sep, args = str(spec_text).partition(":")
     kind = kind.strip().lower()

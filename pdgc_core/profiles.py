@@ -48,6 +48,13 @@ class Profile:
     stab_gp_axis: int = 21
     stab_gp_window: int = 3
     stab_grid: int | None = None
+    # the optimal policy (notebook 7): DP grid points per axis (Model 1; Models 2-4 X, Y, Z),
+    # Gauss-Hermite nodes per shock for Models 2-4 (None: the defaults of pdgc_core.optimal),
+    # and the evaluation episodes of the comparison with the optimum
+    dp_grid1: int | None = None
+    dp_grid3: tuple[int, int, int] | None = None
+    dp_nodes3: int | None = None
+    optimal_episodes: int = 1000
 
     def grid_label(self) -> str:
         return "study grid" if self.grid is None else f"{self.grid} points per axis"
@@ -74,6 +81,10 @@ PROFILES: dict[str, Profile] = {
         stab_gp_axis=11,
         stab_gp_window=3,
         stab_grid=6,
+        dp_grid1=201,
+        dp_grid3=(10, 10, 10),
+        dp_nodes3=2,
+        optimal_episodes=8,
     ),
     "quick": Profile(
         name="quick",
@@ -83,6 +94,7 @@ PROFILES: dict[str, Profile] = {
         grid=None,
         train=False,
         gp_episodes=50,
+        dp_grid3=(31, 31, 41),
     ),
     "paper": Profile(
         name="paper",

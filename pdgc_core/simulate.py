@@ -14,7 +14,7 @@ from .checks import check_int
 from .memory import check_fits, simulate_bytes
 from .models import ModelSpec, make_model
 
-__all__ = ["Policy", "Rollout", "SimulationResult", "rollout", "simulate"]
+__all__ = ["Policy", "Rollout", "SimulationResult", "is_time_aware", "rollout", "simulate"]
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]
 
@@ -22,7 +22,11 @@ PolicyFn = Callable[[np.ndarray], np.ndarray]
 @runtime_checkable
 class Policy(Protocol):
     """What every strategy is: a vectorised map from populations ``(..., n_species)`` to
-    mortalities ``(..., n_harvested)``, with a ``label`` for tables and figures."""
+    mortalities ``(..., n_harvested)``, with a ``label`` for tables and figures.
+
+    A policy whose decisions depend on time sets ``time_aware = True`` and is called as
+    ``policy(pop, t)`` instead, ``t`` the 0-based step of each episode (see
+    :func:`is_time_aware`); every other policy is called with the populations only."""
 
     label: str
 
@@ -43,6 +47,12 @@ class Rollout:
     survived: np.ndarray  # reached the step limit without a near-extinction
     study_reward: np.ndarray  # the study's reading: total before the final step
     trajectory: dict[str, np.ndarray] | None = None  # (steps, episodes) arrays
+
+
+def is_time_aware(policy: object) -> bool:
+    """A policy that sets ``time_aware = True`` is called as ``policy(pop, t)``, ``t`` the
+    0-based step of each episode (shape ``(E,)``); every other policy as ``policy(pop)``."""
+    return getattr(policy, "time_aware", False) is True
 
 
 def rollout(
@@ -67,9 +77,10 @@ def rollout(
     reward, harvest, penalty, last = (np.zeros(shape) for _ in range(4))
     length = np.zeros(shape, dtype=np.int64)
     frames: list[tuple[np.ndarray, ...]] = []
+    timed = is_time_aware(policy)
     for _ in range(spec.max_steps):
         before = batch.pop
-        action = policy(before)
+        action = policy(before, batch.t.copy()) if timed else policy(before)
         out = batch.step(action)
         # the catch itself, not reward - penalty (that differs by rounding at a penalty)
         step_harvest = total_catch(out.catch)

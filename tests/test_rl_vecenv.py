@@ -18,11 +18,14 @@ def test_single_env_passes_sb3_check(model):
     check_env(make_env(model, symmetric=True), warn=True)
 
 
-@pytest.mark.parametrize(("model", "truncate"), [("model1", False), ("model4", True), ("model2", False)])
-def test_vecenv_matches_gymnasium_envs(model, truncate):
+@pytest.mark.parametrize(
+    ("model", "truncate", "clock"),
+    [("model1", False, False), ("model4", True, False), ("model2", False, False), ("model4", True, True)],
+)
+def test_vecenv_matches_gymnasium_envs(model, truncate, clock):
     n = 4
-    vec = FisheryVecEnv(model, n, seed=7, truncate=truncate)
-    envs = [make_env(model, symmetric=True, truncate=truncate) for _ in range(n)]
+    vec = FisheryVecEnv(model, n, seed=7, truncate=truncate, time_feature=clock)
+    envs = [make_env(model, symmetric=True, truncate=truncate, time_feature=clock) for _ in range(n)]
     started = [0] * n
 
     def next_seed(i):
@@ -47,7 +50,10 @@ def test_vecenv_matches_gymnasium_envs(model, truncate):
             o, r, term, trunc, info = env.step(actions[i])
             assert np.float32(r) == rewards[i]
             assert (term or trunc) == dones[i]
-            assert infos[i]["TimeLimit.truncated"] == (trunc and not term)
+            # with the clock in view the step limit is the task's end, not a truncation
+            assert infos[i]["TimeLimit.truncated"] == (trunc and not term and not clock)
+            if clock:
+                assert o[-1] == np.float32(min(info["t"] / 200, 1.0))
             assert infos[i]["harvest"] == info["harvest"]
             assert infos[i]["penalty"] == info["penalty"]
             if dones[i]:

@@ -2,7 +2,7 @@
 
 Nothing heavy is imported with the package: each name below is loaded from its module on
 first use (``from pdgc_core.rl import train`` imports torch and stable-baselines3 then).
-The policy kinds ``ppo:`` and ``gp:`` are rows of :data:`pdgc_core.policies.POLICY_KINDS`.
+The policy kinds ``ppo:``, ``gp:`` and ``ppo-t:`` are rows of :data:`pdgc_core.policies.POLICY_KINDS`.
 """
 
 from __future__ import annotations

@@ -132,6 +132,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         preset = preset_from_args(args)
         chosen = args.preset if preset == get_preset(args.preset) else preset.to_dict()  # JSON for the runner
         options = {"preset": chosen, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
+        options["time_feature"] = args.time_feature
         tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
         line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
         return _run_seed_tasks(args, tasks, line)
@@ -144,6 +145,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             preset_from_args(args),
             resume=args.resume,
             truncate=args.truncate,
+            time_feature=args.time_feature,
             progress=not args.quiet and sys.stderr.isatty(),
             eval_every=args.eval_every,
             eval_episodes=args.eval_episodes,
@@ -216,6 +218,9 @@ def setup_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", choices=list(PRESETS), default="default", help="hyperparameters")
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in DIR")
     p.add_argument("--truncate", action="store_true", help="cut training episodes at 200 steps")
+    p.add_argument(
+        "--time-feature", action="store_true", help="show the agent the step t/200 too (a time-aware agent)"
+    )
     p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")
     p.add_argument(
         "--eval-episodes", type=positive_int, default=500, metavar="N",

@@ -135,10 +135,13 @@ class PPOPolicy:
 
     ``obs = clip(pop / 4, 0, 1)`` as float32, ``a`` = the actor's mean action clipped to
     [-1, 1], ``M = (a + 1) / 2``: exactly what SB3's ``predict(deterministic=True)`` does
-    through :class:`~pdgc_core.rl.vecenv.FisheryVecEnv`.
+    through :class:`~pdgc_core.rl.vecenv.FisheryVecEnv`. A policy trained with the time
+    feature (``metadata["time_feature"]``) is time-aware: it is called as ``policy(pop, t)``
+    and sees ``min(t/200, 1)`` after the populations.
     """
 
     label = "PPO"
+    time_aware = False
 
     def __init__(
         self,
@@ -156,13 +159,17 @@ class PPOPolicy:
             self.net = _actor(state_dict, activation)
         except (KeyError, RuntimeError) as err:
             raise ValueError(f"weights do not hold an SB3 actor-critic policy: {err}") from None
-        n_in, n_out = self.net[0].in_features, self.net[-1].out_features
-        if (n_in, n_out) != (self.spec.n_species, self.spec.n_harvested):
-            raise ValueError(
-                f"policy maps {n_in} populations to {n_out} mortalities; {self.spec.name} needs "
-                f"{self.spec.n_species} -> {self.spec.n_harvested}"
-            )
         self.metadata = dict(metadata or {})
+        self.time_aware = bool(self.metadata.get("time_feature", False))
+        if self.time_aware:
+            self.label = "PPO (time-aware)"
+        n_in, n_out = self.net[0].in_features, self.net[-1].out_features
+        n_obs = self.spec.n_species + int(self.time_aware)
+        if (n_in, n_out) != (n_obs, self.spec.n_harvested):
+            raise ValueError(
+                f"policy maps {n_in} inputs to {n_out} mortalities; {self.spec.name} needs "
+                f"{n_obs} -> {self.spec.n_harvested}" + (" (populations and time)" if self.time_aware else "")
+            )
         self.obs_norm = obs_norm
         if obs_norm is not None:
             self._mean = np.asarray(obs_norm["mean"], dtype=float)
@@ -170,11 +177,17 @@ class PPOPolicy:
             if self._mean.shape != (n_in,) or self._scale.shape != (n_in,):
                 raise ValueError(f"observation normalisation needs {n_in} means and variances")
 
-    def __call__(self, pop: np.ndarray) -> np.ndarray:
+    def __call__(self, pop: np.ndarray, t: np.ndarray | int | None = None) -> np.ndarray:
         pop = np.asarray(pop, dtype=float)
         if pop.shape[-1:] != (self.spec.n_species,):
             raise ValueError(f"populations have shape {pop.shape}; last axis must be {self.spec.n_species}")
         obs = np.clip(pop.reshape(-1, pop.shape[-1]) / self.spec.obs_bound, 0.0, 1.0).astype(np.float32)
+        if self.time_aware:
+            if t is None:
+                raise ValueError("this PPO policy sees the time: call it as policy(pop, t)")
+            steps = np.broadcast_to(np.asarray(t, dtype=float), pop.shape[:-1]).reshape(-1, 1)
+            clock = np.minimum(steps / self.spec.max_steps, 1.0).astype(np.float32)
+            obs = np.concatenate([obs, clock], axis=1)
         if self.obs_norm is not None:  # as SB3's VecNormalize: float64 arithmetic, then float32
             clip = float(self.obs_norm["clip"])
             obs = np.clip((obs - self._mean) / self._scale, -clip, clip).astype(np.float32)

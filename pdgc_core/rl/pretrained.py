@@ -10,6 +10,10 @@ whose PPO agent has the median honest mean reward on :data:`SELECTION_EPISODES` 
 episodes (seed stream 2, the same episodes for every seed; never the evaluation episodes),
 so that the default is a typical run of the method, not its luckiest. ``ppo:pretrained@3``
 picks seed 3. Finding a folder needs no torch; loading a policy imports it.
+
+Beside them, ``pdgc_core/pretrained/<model>/ppo-t/`` holds one time-aware PPO agent (trained
+with the time feature, seed 0; ``ppo-t:pretrained``), and ``model1/optimal/`` the optimal
+Model 1 policy of ``pdgc optimal`` (``optimal:pretrained``).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ __all__ = [
     "SELECTION_EPISODES",
     "build_gp",
     "build_ppo",
+    "build_ppo_t",
     "default_seed",
     "load_pretrained",
     "median_seed",
@@ -40,7 +45,8 @@ __all__ = [
 ]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent.parent / "pretrained"
-KINDS = ("ppo", "gp")
+KINDS = ("ppo", "gp", "ppo-t")
+SINGLE_SEED = {"ppo-t": 0}  # kinds shipped for one training seed, in <model>/<kind>/
 SEEDS_FILE = "seeds.json"
 SELECTION_EPISODES = 1000
 SELECTION_SEED = 0  # episode seed of the held-out selection episodes (stream 2)
@@ -51,7 +57,7 @@ RULE = (
 
 
 def _loader(kind: str) -> Callable[[Path], Policy]:
-    if kind == "ppo":
+    if kind in ("ppo", "ppo-t"):  # ppo-t: trained with the time feature, a time-aware policy
         from .policy import PPOPolicy
 
         return PPOPolicy.load
@@ -115,6 +121,10 @@ def pretrained_dir(model: str | ModelSpec, kind: str = "ppo", seed: int | None =
     spec = _base(model)
     if kind not in KINDS:
         raise ValueError(f"unknown pretrained kind {kind!r}; choose one of {', '.join(KINDS)}")
+    if kind in SINGLE_SEED:
+        if seed is not None and int(seed) != SINGLE_SEED[kind]:
+            raise ValueError(f"the pretrained {kind} agent of {spec.name} is seed {SINGLE_SEED[kind]} only")
+        return PRETRAINED_DIR / spec.key / kind
     if seed is None:
         seed = default_seed(spec)
     elif int(seed) not in pretrained_seeds(spec):
@@ -124,7 +134,8 @@ def pretrained_dir(model: str | ModelSpec, kind: str = "ppo", seed: int | None =
 
 
 def load_pretrained(model: str | ModelSpec, kind: str = "ppo", seed: int | None = None) -> Policy:
-    """The shipped PPO (``kind="ppo"``) or PPO+GP (``kind="gp"``) policy of ``model``."""
+    """The shipped PPO (``kind="ppo"``), PPO+GP (``kind="gp"``) or time-aware PPO
+    (``kind="ppo-t"``) policy of ``model``."""
     spec = make_model(model)
     folder = pretrained_dir(spec, kind, seed)
     if not folder.is_dir():
@@ -162,6 +173,7 @@ def _builder(kind: str) -> Callable[[str, ModelSpec], Policy]:
 
 build_ppo = _builder("ppo")
 build_gp = _builder("gp")
+build_ppo_t = _builder("ppo-t")
 
 
 def ship_pretrained(
@@ -184,8 +196,8 @@ def ship_pretrained(
         ppo = {s: PPOPolicy.load(Path(runs) / f"seed{s}" / spec.key / "ppo") for s in seeds}
         scores = selection_scores(spec, ppo, n_episodes)
         target = Path(dest) / spec.key
-        if target.exists():
-            shutil.rmtree(target)
+        for old in target.glob("seed*"):  # other shipped kinds (ppo-t, optimal) stay
+            shutil.rmtree(old)
         for s in seeds:
             src, dst = Path(runs) / f"seed{s}" / spec.key, target / f"seed{s}"
             # weights and metadata as one all-or-nothing folder, the learning curve beside it

@@ -59,6 +59,7 @@ def train_seed(
     eval_every: int | None = None,
     eval_episodes: int = 500,
     command: str | None = None,
+    time_feature: bool = False,
 ) -> dict[str, Any]:
     """Train (or finish training) seed ``seed`` into ``out``; returns a JSON row."""
     from .train import train
@@ -78,6 +79,7 @@ def train_seed(
         preset,
         resume=resume,
         truncate=truncate,
+        time_feature=time_feature,
         eval_every=eval_every,
         eval_episodes=eval_episodes,
         command=command,

@@ -86,8 +86,10 @@ def evaluate_held_out(spec: ModelSpec, policy: Any, seed: int, n_episodes: int) 
     }
 
 
-def _build(spec: ModelSpec, preset: Preset, seed: int, truncate: bool, tb: str | None) -> PPO:
-    env: VecEnv = FisheryVecEnv(spec, preset.n_envs, seed=seed, truncate=truncate)
+def _build(
+    spec: ModelSpec, preset: Preset, seed: int, truncate: bool, tb: str | None, time_feature: bool = False
+) -> PPO:
+    env: VecEnv = FisheryVecEnv(spec, preset.n_envs, seed=seed, truncate=truncate, time_feature=time_feature)
     if preset.normalize_reward or preset.normalize_obs:
         env = VecNormalize(
             env, norm_obs=preset.normalize_obs, norm_reward=preset.normalize_reward, gamma=preset.gamma
@@ -117,7 +119,8 @@ def _obs_norm(model: PPO) -> dict[str, Any] | None:
 
 
 def _live_policy(model: PPO, spec: ModelSpec) -> PPOPolicy:
-    return PPOPolicy(model.policy.state_dict(), spec, obs_norm=_obs_norm(model))
+    meta = {"time_feature": _fisher_env(model).time_feature}
+    return PPOPolicy(model.policy.state_dict(), spec, obs_norm=_obs_norm(model), metadata=meta)
 
 
 def _fisher_env(model: PPO) -> FisheryVecEnv:
@@ -352,11 +355,12 @@ IDENTITY = {
     "hyperparameters": "preset hyperparameters",
     "truncate": "truncation",
     "eval_episodes": "held-out episodes",
+    "time_feature": "time feature",
 }
 
 
 def run_identity(
-    spec: ModelSpec, cfg: Preset, seed: int, truncate: bool, eval_episodes: int
+    spec: ModelSpec, cfg: Preset, seed: int, truncate: bool, eval_episodes: int, time_feature: bool = False
 ) -> dict[str, Any]:
     """The settings that define a training run, as JSON values (compared on resume)."""
     ident = {
@@ -366,6 +370,7 @@ def run_identity(
         "hyperparameters": cfg.to_dict(),
         "truncate": bool(truncate),
         "eval_episodes": int(eval_episodes),
+        "time_feature": bool(time_feature),
     }
     return json.loads(json.dumps(ident))
 
@@ -437,6 +442,7 @@ def train(
     *,
     resume: bool = False,
     truncate: bool = False,
+    time_feature: bool = False,
     progress: bool = False,
     eval_every: int | None = None,
     eval_episodes: int = 500,
@@ -448,8 +454,10 @@ def train(
 
     ``eval_every`` defaults to about 1/40 of ``steps`` (at least one rollout). With
     ``resume=True`` training continues from the newest checkpoint in ``out_dir`` until ``steps``
-    in total; the preset and truncation must be the ones recorded there. ``callback`` is an
-    extra SB3 callback (tests use it to interrupt a run).
+    in total; the preset, truncation and time feature must be the ones recorded there.
+    ``time_feature=True`` shows the agent ``min(t/200, 1)`` besides the populations (a
+    time-aware policy, see :mod:`pdgc_core.rl.vecenv`). ``callback`` is an extra SB3
+    callback (tests use it to interrupt a run).
     """
     spec = make_model(model)
     steps = check_int(steps, "steps", 1)
@@ -467,7 +475,7 @@ def train(
             f"{out} already holds a training run; continue it with resume=True or use a new folder",
             f"{out} already holds a training run; continue it with --resume or use a new folder",
         )
-    identity = run_identity(spec, cfg, seed, truncate, eval_episodes)
+    identity = run_identity(spec, cfg, seed, truncate, eval_episodes, time_feature)
     if resume:
         _check_same_run(out, ckpts[-1], identity)
     eval_every = check_int(eval_every, "eval_every", 1) if eval_every is not None else None
@@ -478,14 +486,16 @@ def train(
         "eval_stream": HELD_OUT_STREAM,
         "command": command
         or f"pdgc train {spec.key} --steps {steps} --seed {seed} --out {out} --preset {cfg.name}"
-        + (" --truncate" if truncate else ""),
+        + (" --truncate" if truncate else "")
+        + (" --time-feature" if time_feature else ""),
     }
     out.mkdir(parents=True, exist_ok=True)
     old_threads = torch.get_num_threads()
     torch.set_num_threads(n_threads)
     t0 = time.perf_counter()
     try:
-        ppo = _build(spec, cfg, seed, truncate, str(out / "tb") if _has_tensorboard() else None)
+        tb = str(out / "tb") if _has_tensorboard() else None
+        ppo = _build(spec, cfg, seed, truncate, tb, time_feature)
         rows: list[dict[str, Any]] = []
         run = {"spec": spec, "seed": seed, "out": out, "meta": meta, "eval_every": eval_every}
         run["identity"] = identity

@@ -25,6 +25,13 @@ then match the evaluated task (r_X falls from 1 to 1/2 over the episode), and th
 reported as a truncation, so PPO bootstraps the value of the last state instead of
 treating it as terminal. The time is still unobserved, so the same population is worth
 less late in the episode than early; the policy averages over the two.
+
+Time-aware agents
+-----------------
+``time_feature=True`` appends the step ``min(t/200, 1)`` to the observation (as
+``FisheryEnv(time_feature=True)``). The horizon is then part of what the agent sees, so
+with ``truncate=True`` the cut at 200 steps is the true end of the finite-horizon task:
+it is not reported as ``TimeLimit.truncated`` and PPO does not bootstrap past it.
 """
 
 from __future__ import annotations
@@ -90,13 +97,15 @@ class FisheryVecEnv(VecEnv):
         *,
         seed: int = 0,
         truncate: bool = False,
+        time_feature: bool = False,
     ) -> None:
         n_envs = check_int(n_envs, "n_envs", 1)
         self.spec_model = make_model(model)
         self.truncate = bool(truncate)
+        self.time_feature = bool(time_feature)
         self.batch = FisheryBatch(self.spec_model, int(n_envs), truncate=self.truncate)
         n, k = self.spec_model.n_species, self.spec_model.n_harvested
-        obs_space = spaces.Box(0.0, 1.0, shape=(n,), dtype=np.float32)
+        obs_space = spaces.Box(0.0, 1.0, shape=(n + int(self.time_feature),), dtype=np.float32)
         act_space = spaces.Box(-1.0, 1.0, shape=(k,), dtype=np.float32)
         self._views = [_EnvView(self, i) for i in range(int(n_envs))]
         super().__init__(int(n_envs), obs_space, act_space)
@@ -158,7 +167,7 @@ class FisheryVecEnv(VecEnv):
         self._lengths[:] = 0
         self._reset_seeds()
         self._reset_options()
-        return self.batch.observation
+        return self.batch.observe(self.time_feature)
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
@@ -172,12 +181,13 @@ class FisheryVecEnv(VecEnv):
             raise ValueError(f"actions have shape {self._actions.shape}; expected ({self.num_envs}, {k})")
         self._actions = None
         out = self.batch.step(action_to_mortality(actions))
-        obs = self.batch.observation
+        obs = self.batch.observe(self.time_feature)
         dones = out.terminated | out.truncated
         rewards = out.reward.astype(np.float32)
         self._returns += out.reward
         self._lengths += 1
         harvest = out.catch.sum(axis=-1)
+        cut = out.truncated & ~out.terminated & (not self.time_feature)
         infos: list[dict[str, Any]] = []
         for i in range(self.num_envs):
             info = {
@@ -186,7 +196,7 @@ class FisheryVecEnv(VecEnv):
                 "penalty": float(out.penalty[i]),
                 "population": self.batch.pop[i].copy(),
                 "t": int(self.batch.t[i]),
-                "TimeLimit.truncated": bool(out.truncated[i] and not out.terminated[i]),
+                "TimeLimit.truncated": bool(cut[i]),
             }
             if dones[i]:
                 info["terminal_observation"] = obs[i].copy()
@@ -201,7 +211,7 @@ class FisheryVecEnv(VecEnv):
             self._start(finished)
             self._returns[finished] = 0.0
             self._lengths[finished] = 0
-            obs = self.batch.observation
+            obs = self.batch.observe(self.time_feature)
         return obs, rewards, dones, infos
 
     def close(self) -> None:

@@ -1,0 +1,303 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 7. How far from optimal?
+#
+# **The question.** Notebooks 4 and 5 ranked the strategies against each other: the tuned
+# constant rules (CMort, CEsc), PPO and its Gaussian-process smoothing. A ranking says
+# which is better, not how good any of them is. Here we compute the best any policy can
+# do on the task the evaluator scores, and measure every strategy as a fraction of it.
+#
+# **The task, exactly.** An episode is at most $T = 200$ years. In year $t$ (0-based) the
+# manager sees the populations $s_t$, harvests, and is paid the catch; then the species
+# grow with noise; if any species is at or below 0.05 the episode ends with an extra
+# $-100/(t+1)$. Nothing is discounted. So the optimum is a **finite-horizon** problem, and
+# the best decision may depend on $t$ as well as on $s_t$: the penalty shrinks with $t$,
+# and in Model 4 the growth rate $r_X(t)$ drifts down.
+#
+# **The Bellman recursion.** Write $u \le s$ for the levels left after harvest (the
+# *post-decision state*; the catch is $\sum (s - u)$ over the harvested species). With
+# $V_T = 0$ and going backwards in $t$,
+# $$ W_t(u) = p_t(u)\,\Big(-\frac{100}{t+1}\Big) + \mathbb E\big[ V_{t+1}(S') ;\ S' \text{ survives} \big],
+#    \qquad S' = g_t(u, \xi), $$
+# $$ V_t(s) = \max_{u \le s} \Big[ \textstyle\sum (s - u) + W_t(u) \Big]. $$
+# $g_t$ is one year of growth with the shocks $\xi$ (the same function the simulator
+# steps, with the parameters of year $t$), $p_t(u)$ the probability of a near-extinction.
+#
+# **How it is computed** (`pdgc_core.optimal`):
+#
+# * Each species' update is linear in its own Gaussian shock, so $p_t(u)$ is exact (normal
+#   tail probabilities); the expectation over the surviving shocks is a product
+#   Gauss-Hermite rule.
+# * $s$ and $u$ live on the same grid, so the maximum over $u \le s$ is a running maximum
+#   of $W_t(u) - \sum u$: along X in Models 1 and 2, a 2-D prefix maximum over (X, Y) in
+#   Models 3 and 4. No inner optimiser, no local optima.
+# * Between grid points values are interpolated linearly. The grids are finer near the
+#   0.05 threshold and over the states that managed episodes visit; the predator's axis is
+#   spaced in proportion to its level, because the noise is multiplicative.
+# * The policy is greedy in $W_t$: at $(s, t)$ it picks the best grid level below $s$ (or no
+#   harvest) and returns $M = 1 - u/s$. It is a time-aware `Policy`: the simulator calls it
+#   as `policy(pop, t)`.
+#
+# Two numbers check a solve: the DP's own value $V_0$ at the start states, and the mean
+# reward of its policy on simulated episodes. The grid converges when refining it no
+# longer moves them; the closing note of issue 10 in the repository lists the refinement
+# runs.
+
+# %% tags=["parameters"]
+profile = "quick"
+seed = 0
+figures_dir = None
+runs_dir = None
+
+# %%
+import time
+
+import numpy as np
+import pandas as pd
+from IPython.display import display
+
+from pdgc_core import plotting
+from pdgc_core.evaluate import evaluate
+from pdgc_core.models import make_model
+from pdgc_core.optimal import OptimalPolicy
+from pdgc_core.optimal.plots import plot_gap, plot_shape_vs_time, plot_shape_vs_z
+from pdgc_core.optimal.report import gap_table, shape_vs_time, shape_vs_z, solve_cached
+from pdgc_core.optimal.validate import start_value
+from pdgc_core.paths import output_dir
+from pdgc_core.paths import runs_dir as runs_folder
+from pdgc_core.profiles import get_profile
+from pdgc_core.rl.orchestrate import RLUnavailable, rl_policies, rl_status
+from pdgc_core.simulate import simulate
+from pdgc_core.tuned import classical_policies, tuned_policies
+
+prof = get_profile(profile)
+figs = output_dir(figures_dir)
+runs = runs_folder(runs_dir)
+n_eval = prof.optimal_episodes
+print(
+    f"profile {prof.name}: Model 1 grid {prof.dp_grid1 or 'default'}, Models 2-4 grid "
+    f"{prof.dp_grid3 or 'default'}, {n_eval} evaluation episodes per strategy"
+)
+
+# %% [markdown]
+# ## Solving the four models
+#
+# Each solve runs 200 backward steps; the policy is cached under the runs folder, so a
+# second run of this notebook loads it.
+
+# %%
+optimal, dp_value = {}, {}
+for key in ("model1", "model2", "model3", "model4"):
+    grid = (prof.dp_grid1,) if key == "model1" and prof.dp_grid1 else None
+    nodes = None
+    if key != "model1":
+        grid, nodes = prof.dp_grid3, prof.dp_nodes3
+    t0 = time.perf_counter()
+    optimal[key] = solve_cached(key, grid, nodes, runs)
+    sol = optimal[key].solution
+    dp_value[key] = start_value(sol, n_eval, seed)
+    print(
+        f"{make_model(key).name}: grid {'x'.join(map(str, sol.grid_shape))}, {sol.nodes} nodes, "
+        f"{sol.nbytes / 1e6:.0f} MB, ready in {time.perf_counter() - t0:.1f} s "
+        f"(solve {sol.seconds:.1f} s); DP value {dp_value[key]:.3f}"
+    )
+
+# %% [markdown]
+# ## Every strategy against the optimum
+#
+# All strategies play the same episodes (common random numbers) and are scored honestly:
+# harvest plus penalties. "Fraction of optimum" divides by the optimal policy's simulated
+# mean on those episodes. "PPO (time-aware)" is PPO trained with the step $t/200$ added to
+# what it sees (`ppo-t:pretrained`).
+
+# %%
+tuned = tuned_policies(prof, seed, figs)
+reason = rl_status()
+evaluations = {}
+for key in optimal:
+    policies = {OptimalPolicy.label: optimal[key], **classical_policies(key, tuned[key])}
+    if reason is None:
+        try:
+            learned, _ = rl_policies(key, prof, seed, runs_dir)
+            policies.update(learned)
+            from pdgc_core.rl import load_pretrained
+
+            policies["PPO (time-aware)"] = load_pretrained(key, "ppo-t")
+        except (RLUnavailable, FileNotFoundError) as err:
+            print(f"{key}: without the learned strategies ({err})")
+    evaluations[key] = evaluate(key, policies, n_eval, seed)
+if reason is not None:
+    print(f"Learned strategies left out: {reason}")
+order = [OptimalPolicy.label, "CEsc", "CMort", "PPO", "PPO+GP", "PPO (time-aware)"]
+table = gap_table(evaluations, dp_value)
+table["_o"] = table["policy"].map(order.index)
+table = table.sort_values(["model", "_o"]).drop(columns="_o").reset_index(drop=True)
+plotting.save_table(
+    table[
+        [
+            "Model",
+            "policy",
+            "mean_reward",
+            "ci_low",
+            "ci_high",
+            "mean_harvest",
+            "mean_penalty",
+            "survival",
+            "fraction_of_optimum",
+            "dp_value",
+        ]
+    ],
+    "table_optimal_gap",
+    figs,
+    caption=f"Honest mean reward on {n_eval} common episodes (95 % bootstrap intervals), harvest, "
+    "penalty, survival, "
+    "and the mean as a fraction of the optimal (DP) policy's; dp_value is the DP's own expectation.",
+)
+display(table.round(3))
+
+# %%
+fig = plot_gap(table, order)
+plotting.save_figure(fig, "fig_optimal_gap", figs)
+
+# %% [markdown]
+# **Reading the table.** The optimal row carries two numbers: the simulated mean of its
+# policy and the DP's value. They differ by the sampling error of the simulation plus the
+# discretisation error of the grid (linear interpolation of a curved value function loses
+# a little at every one of the 200 steps, so the DP value sits slightly below the truth on
+# coarse grids). At the default grids the two agree within the simulation's 95 % interval
+# on Models 1, 3 and 4, and refining the grid moves the simulated value by less than 0.1 %.
+#
+# ## How much of the gap does seeing the clock close?
+#
+# The gap closed by the time-aware agent is
+# $(\mu_{\text{PPO-t}} - \mu_{\text{PPO}}) / (\mu_{\text{opt}} - \mu_{\text{PPO}})$.
+
+# %%
+if "PPO (time-aware)" in set(table["policy"]):
+    wide = table.pivot(index="Model", columns="policy", values="mean_reward")
+    closed = (wide["PPO (time-aware)"] - wide["PPO"]) / (wide[OptimalPolicy.label] - wide["PPO"])
+    display(closed.rename("gap closed").round(2).to_frame())
+
+# %% [markdown]
+# **What we measured.** Seeing the clock is not enough by itself. At the default training
+# budget (1.2 M steps, one seed) the shipped time-aware agent gains nothing on Model 1 and
+# falls *behind* plain PPO on Models 2-4 (a negative "gap closed"): it learns to fish harder
+# as the penalty shrinks, but too early and too hard, and many of its episodes collapse
+# well before step 200. The optimum shows what the clock is worth when it is used well; a
+# learner needs more than the extra input to find that.
+
+# %% [markdown]
+# ## The shape of the optimal policy
+#
+# **Against time.** From a well-stocked state, the optimal policy fishes down to an
+# *escapement* level, as CEsc does, but the level moves with $t$.
+
+# %%
+rich = {"model1": (1.0,), "model3": (0.9, 0.9, 0.3), "model4": (0.9, 0.9, 0.3)}
+shapes_t = {make_model(k).name: shape_vs_time(optimal[k], s) for k, s in rich.items()}
+cesc = {make_model(k).name: tuned[k]["cesc"] for k in rich}
+fig = plot_shape_vs_time(shapes_t, cesc)
+plotting.save_figure(fig, "fig_optimal_escapement_vs_time", figs)
+
+# %% [markdown]
+# **Against the predator.** In Models 3 and 4 the best escapement of each prey depends on
+# how many predators there are; CEsc holds it fixed.
+
+# %%
+z = np.linspace(0.06, 1.0, 60)
+xy = (0.9, 0.9)
+shapes_z = {make_model(k).name: shape_vs_z(optimal[k], xy, z, (0, 100, 190)) for k in ("model3", "model4")}
+fig = plot_shape_vs_z(shapes_z, cesc, xy)
+plotting.save_figure(fig, "fig_model34_optimal_escapement_vs_z", figs)
+
+# %% [markdown]
+# **Where the optimum depends on time, and why.**
+#
+# * *The last years.* The stock left at the horizon is worth nothing to this task, and a
+#   collapse in the last step costs only $100/200 = 0.5$. In the final step the optimal
+#   policy fishes down to the lowest level from which the stock still stays above 0.05
+#   after one more year of growth: a last large catch with no penalty. The cell below
+#   measures how much of each model's gap is that final catch. No constant rule can do
+#   this, and a policy that cannot see $t$ cannot know when to.
+# * *The penalty's decline.* Early on a collapse costs up to 100, far more than a year's
+#   catch; later it costs little. The optimal Model 1 escapement starts above CEsc's and
+#   drifts down through the episode: the policy buys safety while it is expensive to lose
+#   the stock and takes more risk when it is cheap.
+# * *Model 4's drift.* As $r_X(t)$ falls from 1 to 1/2, X regrows more slowly, and the
+#   optimal escapement of X falls with it (in Model 3, the same equations with a constant
+#   $r_X$, the escapements stay flat until the end game).
+# * *The predator.* Against $Z$, the optimal escapement of both prey falls steeply: when
+#   predators are many, fish that are left behind are largely eaten, so the policy catches
+#   them first; when predators are few it leaves more. CEsc holds one level for all $Z$.
+#
+# The steps in the curves are the grid: the policy picks post-harvest levels among grid
+# points.
+
+# %%
+last = {}
+for key in optimal:
+    names = [OptimalPolicy.label, "CEsc"]
+    pols = {
+        n: p for n, p in zip(names, (optimal[key], classical_policies(key, tuned[key])["CEsc"]), strict=True)
+    }
+    for name, pol in pols.items():
+        tr = simulate(key, pol, n_eval, seed, trajectories=True).trajectories
+        last[(make_model(key).name, name)] = tr.loc[tr["t"] == tr["t"].max(), "harvest"].sum() / n_eval
+final = pd.Series(last).unstack()
+final["optimal minus CEsc, all steps"] = table.pivot(
+    index="Model", columns="policy", values="mean_reward"
+).pipe(lambda w: w[OptimalPolicy.label] - w["CEsc"])
+display(
+    final.rename(
+        columns=lambda c: f"final-step catch, {c}" if c in (OptimalPolicy.label, "CEsc") else c
+    ).round(3)
+)
+
+# ## Exercises
+#
+# 1. Check the DP value against simulation yourself on Model 1: solve on a 201-point grid
+#    and a 801-point grid and compare $V_0$ with the simulated mean of each policy.
+# 2. The terminal sell-off: from how many steps before the end does the optimal Model 1
+#    escapement start to fall? Explain the number from the penalty and the catch.
+# 3. Take the penalty away: build Model 1 with `penalty=0`. What does the optimal policy do
+#    in the last step now, and how much is the optimum worth without the penalty?
+
+# %% tags=["solution"]
+# Solution 1: the two values agree within the sampling error, and refining the grid moves
+# V_0 by less than the interval's width.
+from pdgc_core.optimal import solve
+
+for n in (201, 801):
+    sol = solve("model1", (n,))
+    sim = simulate("model1", OptimalPolicy(sol), n_eval, seed).episodes["reward"]
+    half = 1.96 * sim.std(ddof=1) / np.sqrt(len(sim)) if len(sim) > 1 else np.nan
+    print(f"{n} points: V_0 = {start_value(sol, n_eval, seed):.3f}, simulated {sim.mean():.3f} +- {half:.3f}")
+
+# %% tags=["solution"]
+# Solution 2: the escapement drifts down slowly (the penalty's decline), then drops in the
+# last steps: fish left then regrow for too few years to pay for themselves, and in the
+# very last step only the level that survives one more year of growth is kept.
+m1 = shapes_t["Model 1"]
+plateau = m1["E_X"].iloc[50:150].median()
+first_drop = int(m1.loc[(m1["E_X"] < 0.95 * plateau) & (m1["t"] > 100), "t"].min())
+print(f"plateau escapement {plateau:.3f}; falls below 95 % of it from step {first_drop} on")
+
+# %% tags=["solution"]
+# Solution 3: without a penalty nothing stops the final sell-off short of the threshold: the
+# last step catches everything (M = 1), and the optimum is worth more, since the policy no
+# longer pays for safety earlier either.
+free = OptimalPolicy(solve(make_model("model1", penalty=0.0), (prof.dp_grid1 or 801,)))
+print(f"V_0 without penalty: {start_value(free.solution, n_eval, seed):.3f} (with: {dp_value['model1']:.3f})")
+print("last-step mortality from X = 1:", free(np.array([[1.0]]), 199)[0, 0].round(3))
+print("last-step mortality with the penalty:", optimal["model1"](np.array([[1.0]]), 199)[0, 0].round(3))

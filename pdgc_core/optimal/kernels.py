@@ -1,0 +1,274 @@
+"""numba kernels of the dynamic programme: one backward step, and the greedy decision.
+
+States live on a tensor grid (one sorted axis per species); values between grid points are
+multilinear interpolations, and beyond the ends the end values are kept. The transition
+is :func:`pdgc_core.dynamics.growth_parts`, the function the simulation kernel calls.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ..dynamics import growth_parts
+
+SQRT2 = math.sqrt(2.0)
+
+
+@numba.njit(cache=True, inline="always")
+def locate(grid, v):
+    """Cell ``i`` and weight ``w`` with ``v ~ (1 - w) grid[i] + w grid[i + 1]`` (clamped)."""
+    n = grid.shape[0]
+    if v <= grid[0]:
+        return 0, 0.0
+    if v >= grid[n - 1]:
+        return n - 2, 1.0
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if grid[mid] <= v:
+            lo = mid
+        else:
+            hi = mid
+    return lo, (v - grid[lo]) / (grid[lo + 1] - grid[lo])
+
+
+@numba.njit(cache=True, inline="always")
+def interp1(grid, f, v):
+    i, w = locate(grid, v)
+    return (1.0 - w) * f[i] + w * f[i + 1]
+
+
+@numba.njit(cache=True, inline="always")
+def interp3(gx, gy, gz, f, x, y, z):
+    i, wx = locate(gx, x)
+    j, wy = locate(gy, y)
+    k, wz = locate(gz, z)
+    c00 = (1.0 - wz) * f[i, j, k] + wz * f[i, j, k + 1]
+    c01 = (1.0 - wz) * f[i, j + 1, k] + wz * f[i, j + 1, k + 1]
+    c10 = (1.0 - wz) * f[i + 1, j, k] + wz * f[i + 1, j, k + 1]
+    c11 = (1.0 - wz) * f[i + 1, j + 1, k] + wz * f[i + 1, j + 1, k + 1]
+    c0 = (1.0 - wy) * c00 + wy * c01
+    c1 = (1.0 - wy) * c10 + wy * c11
+    return (1.0 - wx) * c0 + wx * c1
+
+
+@numba.njit(cache=True, inline="always")
+def below(det, scale, threshold):
+    """P(max(det + scale xi, 0) <= threshold), xi standard normal."""
+    if scale <= 0.0:
+        return 1.0 if det <= threshold else 0.0
+    return 0.5 * math.erfc(-(threshold - det) / (scale * SQRT2))
+
+
+@numba.njit(cache=True, parallel=True)
+def backward_1d(g, v_next, prm, flags, t, threshold, pen, nodes, weights, w_out):
+    """Post-decision values ``w_out[i]`` of Model 1 at ``a = g[i]`` for step ``t``.
+
+    ``w = p pen + (1 - p) E[V_next(X') | X' > threshold]``: the near-extinction probability
+    ``p`` is exact, the conditional mean comes from Gauss-Hermite nodes above the threshold.
+    """
+    for i in numba.prange(g.shape[0]):
+        dx, _, _, sx, _, _ = growth_parts(g[i], 0.0, 0.0, prm, flags, t)
+        p = below(dx, sx, threshold)
+        acc = 0.0
+        wsum = 0.0
+        for q in range(nodes.shape[0]):
+            x1 = max(dx + sx * nodes[q], 0.0)
+            if x1 > threshold:
+                acc += weights[q] * interp1(g, v_next, x1)
+                wsum += weights[q]
+        cont = (1.0 - p) * acc / wsum if wsum > 0.0 else 0.0
+        w_out[i] = p * pen + cont
+
+
+@numba.njit(cache=True, parallel=True)
+def backward_3d(gx, gy, gz, v_next, prm, flags, t, threshold, checked, pen, nodes, weights, w_out):
+    """Post-decision values ``w_out[i, j, k]`` at ``(gx[i], gy[j], gz[k])`` for step ``t``.
+
+    As :func:`backward_1d` with a product Gauss-Hermite rule over the three independent
+    shocks; ``p = 1 - prod(1 - p_s)`` over the checked species.
+    """
+    nx, ny, nz = gx.shape[0], gy.shape[0], gz.shape[0]
+    nq = nodes.shape[0]
+    for flat in numba.prange(nx * ny):
+        i = flat // ny
+        j = flat % ny
+        ok = np.empty((3, nq), dtype=np.bool_)
+        cell = np.empty((3, nq), dtype=np.int64)
+        frac = np.empty((3, nq))
+        for k in range(nz):
+            dx, dy, dz, sx, sy, sz = growth_parts(gx[i], gy[j], gz[k], prm, flags, t)
+            survive = 1.0
+            if checked[0]:
+                survive *= 1.0 - below(dx, sx, threshold)
+            if checked[1]:
+                survive *= 1.0 - below(dy, sy, threshold)
+            if checked[2]:
+                survive *= 1.0 - below(dz, sz, threshold)
+            # each shock moves one species: locate its nodes once (not once per node triple)
+            for q in range(nq):
+                x1 = max(dx + sx * nodes[q], 0.0)
+                y1 = max(dy + sy * nodes[q], 0.0)
+                z1 = max(dz + sz * nodes[q], 0.0)
+                ok[0, q] = not (checked[0] and x1 <= threshold)
+                ok[1, q] = not (checked[1] and y1 <= threshold)
+                ok[2, q] = not (checked[2] and z1 <= threshold)
+                cell[0, q], frac[0, q] = locate(gx, x1)
+                cell[1, q], frac[1, q] = locate(gy, y1)
+                cell[2, q], frac[2, q] = locate(gz, z1)
+            acc = 0.0
+            wsum = 0.0
+            for qx in range(nq):
+                if not ok[0, qx]:
+                    continue
+                a, wa = cell[0, qx], frac[0, qx]
+                for qy in range(nq):
+                    if not ok[1, qy]:
+                        continue
+                    bb, wb = cell[1, qy], frac[1, qy]
+                    wxy = weights[qx] * weights[qy]
+                    for qz in range(nq):
+                        if not ok[2, qz]:
+                            continue
+                        c, wc = cell[2, qz], frac[2, qz]
+                        c00 = (1.0 - wc) * v_next[a, bb, c] + wc * v_next[a, bb, c + 1]
+                        c01 = (1.0 - wc) * v_next[a, bb + 1, c] + wc * v_next[a, bb + 1, c + 1]
+                        c10 = (1.0 - wc) * v_next[a + 1, bb, c] + wc * v_next[a + 1, bb, c + 1]
+                        c11 = (1.0 - wc) * v_next[a + 1, bb + 1, c] + wc * v_next[a + 1, bb + 1, c + 1]
+                        f = (1.0 - wa) * ((1.0 - wb) * c00 + wb * c01) + wa * ((1.0 - wb) * c10 + wb * c11)
+                        w = wxy * weights[qz]
+                        acc += w * f
+                        wsum += w
+            cont = survive * acc / wsum if wsum > 0.0 else 0.0
+            w_out[i, j, k] = (1.0 - survive) * pen + cont
+
+
+@numba.njit(cache=True)
+def harvest_max_1d(g, w, v_out):
+    """``v(g_i) = g_i + max_{i' <= i} (w_i' - g_i')``: the best post-harvest level below."""
+    best = -np.inf
+    for i in range(g.shape[0]):
+        best = max(best, w[i] - g[i])
+        v_out[i] = g[i] + best
+
+
+@numba.njit(cache=True, parallel=True)
+def harvest_max_3d(gx, gy, w, two, v_out):
+    """Pre-harvest values from post-harvest ones by a running maximum (no inner optimiser).
+
+    ``two``: X and Y harvested, a 2-D prefix maximum over ``(a <= x, b <= y)``; otherwise
+    X only, a running maximum along X.
+    """
+    nx, ny, nz = w.shape
+    for k in numba.prange(nz):
+        if two:
+            col = np.empty(ny)
+            for i in range(nx):
+                run = -np.inf
+                for j in range(ny):
+                    g = w[i, j, k] - gx[i] - gy[j]
+                    if i > 0:
+                        col[j] = max(col[j], g)
+                    else:
+                        col[j] = g
+                    run = max(run, col[j])
+                    v_out[i, j, k] = gx[i] + gy[j] + run
+        else:
+            for j in range(ny):
+                best = -np.inf
+                for i in range(nx):
+                    best = max(best, w[i, j, k] - gx[i])
+                    v_out[i, j, k] = gx[i] + best
+
+
+@numba.njit(cache=True)
+def decide_1d(g, w, x):
+    """Best post-harvest level ``a <= x`` for Model 1: grid points below ``x``, or ``x`` itself."""
+    best_a = x
+    best = interp1(g, w, x)
+    for i in range(g.shape[0]):
+        if g[i] >= x:
+            break
+        v = (x - g[i]) + w[i]
+        if v > best:
+            best, best_a = v, g[i]
+    return best_a
+
+
+@numba.njit(cache=True)
+def decide_3d(gx, gy, gz, w, x, y, z, two):
+    """Best post-harvest ``(a, b)``: ``a`` a grid point below ``x`` or ``x``; ``b`` likewise.
+
+    ``w`` is interpolated in Z (and in X, Y where the candidate is off the grid). Without
+    ``two`` only X is harvested and ``b = y``.
+    """
+    k, wz = locate(gz, z)
+    nx = gx.shape[0]
+    ny = gy.shape[0]
+    best_a, best_b = x, y
+    best = interp3(gx, gy, gz, w, x, y, z)
+    if two:
+        iy, wy = locate(gy, y)
+        for i in range(nx):
+            if gx[i] >= x:
+                break
+            for j in range(ny):
+                if gy[j] >= y:
+                    break
+                v = (x - gx[i]) + (y - gy[j]) + (1.0 - wz) * w[i, j, k] + wz * w[i, j, k + 1]
+                if v > best:
+                    best, best_a, best_b = v, gx[i], gy[j]
+            # b = y (no harvest of Y): interpolate along Y
+            c0 = (1.0 - wz) * w[i, iy, k] + wz * w[i, iy, k + 1]
+            c1 = (1.0 - wz) * w[i, iy + 1, k] + wz * w[i, iy + 1, k + 1]
+            v = (x - gx[i]) + (1.0 - wy) * c0 + wy * c1
+            if v > best:
+                best, best_a, best_b = v, gx[i], y
+        ix, wx = locate(gx, x)
+        for j in range(ny):  # a = x (no harvest of X)
+            if gy[j] >= y:
+                break
+            c0 = (1.0 - wz) * w[ix, j, k] + wz * w[ix, j, k + 1]
+            c1 = (1.0 - wz) * w[ix + 1, j, k] + wz * w[ix + 1, j, k + 1]
+            v = (y - gy[j]) + (1.0 - wx) * c0 + wx * c1
+            if v > best:
+                best, best_a, best_b = v, x, gy[j]
+    else:
+        iy, wy = locate(gy, y)
+        for i in range(nx):
+            if gx[i] >= x:
+                break
+            c0 = (1.0 - wz) * w[i, iy, k] + wz * w[i, iy, k + 1]
+            c1 = (1.0 - wz) * w[i, iy + 1, k] + wz * w[i, iy + 1, k + 1]
+            v = (x - gx[i]) + (1.0 - wy) * c0 + wy * c1
+            if v > best:
+                best, best_a = v, gx[i]
+    return best_a, best_b
+
+
+@numba.njit(cache=True, parallel=True)
+def policy_1d(g, w_all, t, x, out):
+    """Mortality for each episode ``e`` at step ``t[e]`` (Model 1)."""
+    last = w_all.shape[0] - 1
+    for e in numba.prange(x.shape[0]):
+        xe = x[e]
+        if xe <= 0.0:
+            out[e] = 0.0
+            continue
+        a = decide_1d(g, w_all[min(t[e], last)], xe)
+        out[e] = max(1.0 - a / xe, 0.0)
+
+
+@numba.njit(cache=True, parallel=True)
+def policy_3d(gx, gy, gz, w_all, t, pop, two, out):
+    """Mortalities ``out[e, :]`` at step ``t[e]`` (Models 2-4)."""
+    last = w_all.shape[0] - 1
+    for e in numba.prange(pop.shape[0]):
+        x, y, z = pop[e, 0], pop[e, 1], pop[e, 2]
+        a, b = decide_3d(gx, gy, gz, w_all[min(t[e], last)], x, y, z, two)
+        out[e, 0] = max(1.0 - a / x, 0.0) if x > 0.0 else 0.0
+        if two:
+            out[e, 1] = max(1.0 - b / y, 0.0) if y > 0.0 else 0.0

@@ -1,0 +1,199 @@
+"""The optimal policy of a fishery model by backward induction (stochastic dynamic programming).
+
+The MDP is the one the evaluator scores: at most ``T = 200`` steps, undiscounted reward,
+harvest first, then growth with noise, then the near-extinction check with its penalty
+``-100/(t+1)``. Write ``s`` for the populations before harvest at step ``t`` and ``u <= s``
+for the levels left after harvest (the post-decision state; the catch is ``s - u`` summed
+over harvested species). The Bellman recursion, from ``V_T = 0`` backwards:
+
+    W_t(u) = P_t(u) (-100/(t+1)) + E[ V_{t+1}(S') ; S' survives ],   S' = growth_t(u, xi)
+    V_t(s) = max_{u <= s} [ sum(s - u) + W_t(u) ]
+
+``P_t(u)`` (some checked species at or below 0.05 after growth) is exact: each species'
+update is linear in its own Gaussian shock. The expectation over surviving shocks uses a
+product Gauss-Hermite rule. On a grid that holds both ``s`` and ``u``, the maximum is a
+running maximum of ``W_t(u) - sum(u)`` (2-D prefix maximum when X and Y are harvested):
+no inner optimiser. ``growth_t`` is :func:`pdgc_core.dynamics.growth_parts` with the
+parameters of step ``t`` (Model 4's ``r_X(t)`` exactly).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from ..dynamics import flags_of, param_table
+from ..models import ModelSpec, make_model
+from .kernels import backward_1d, backward_3d, harvest_max_1d, harvest_max_3d, interp1, interp3
+
+__all__ = ["DEFAULT_GRID", "MAX_THREADS", "Solution", "gauss_hermite", "make_axis", "make_grids", "solve"]
+
+MAX_THREADS = 2
+# points per species axis: Model 1 one axis; Models 2-4 X, Y, Z
+DEFAULT_GRID = {"model1": (801,), "three_species": (41, 41, 61)}
+DEFAULT_NODES = {"model1": 24, "three_species": 3}
+# (upper end, visited window, scale floor) per species in natural units. Windows: the 0.1 %
+# to 99.9 % quantiles of the states that episodes managed by a first, coarse DP policy visit,
+# widened (Models 3-4: X, Y in 0.23-0.96, Z in 0.07-0.81); beyond the upper end values are
+# held. The noise is multiplicative, so a species' spread after a year is proportional to
+# its level: above the floor the spacing grows in proportion to the level (log-like). The
+# last entry is the extra density near the threshold (none for Z: the log-like spacing
+# already resolves it).
+AXES = {
+    "model1": ((1.4, (0.3, 1.1), 0.3, 5.0),),
+    "three_species": (
+        (1.3, (0.15, 1.0), 0.3, 5.0),
+        (1.3, (0.15, 1.0), 0.3, 5.0),
+        (1.8, (0.04, 0.95), 0.06, 0.0),
+    ),
+}
+
+
+def gauss_hermite(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` nodes and weights (summing to 1) of the standard normal expectation."""
+    if n < 1:
+        raise ValueError(f"quadrature needs at least one node, got {n}")
+    x, w = np.polynomial.hermite_e.hermegauss(n)
+    return x, w / w.sum()
+
+
+def make_axis(
+    n: int,
+    upper: float,
+    window: tuple[float, float],
+    threshold: float,
+    floor: float = 0.0,
+    near: float = 5.0,
+) -> np.ndarray:
+    """``n`` points on ``[0, upper]``, denser near ``threshold``, over ``window`` and at low levels.
+
+    The density is 1, plus 3 over the window, plus ``near`` within [threshold - 0.04,
+    threshold + 0.08], divided by ``max(v, floor) / floor`` above ``floor`` (``floor = 0``: no scaling),
+    so that spacing grows with the level ``v`` there. ``threshold`` is a grid point.
+    """
+    if n < 8:
+        raise ValueError(f"a grid axis needs at least 8 points, got {n}")
+    fine = np.linspace(0.0, upper, 20_001)
+    dens = np.ones_like(fine)
+    dens[(fine >= window[0]) & (fine <= window[1])] += 3.0
+    dens[(fine >= threshold - 0.04) & (fine <= threshold + 0.08)] += near
+    if floor > 0:
+        dens /= np.maximum(fine, floor) / floor
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(fine))])
+    pts = np.interp(np.linspace(0.0, cdf[-1], n), cdf, fine)
+    pts[np.argmin(np.abs(pts - threshold))] = threshold  # the threshold itself is a node
+    return pts
+
+
+def make_grids(spec: ModelSpec, sizes: Sequence[int] | None = None) -> list[np.ndarray]:
+    """One axis per species for ``spec`` (:data:`DEFAULT_GRID` sizes unless given)."""
+    key = "model1" if spec.growth == "may" else "three_species"
+    sizes = tuple(sizes) if sizes is not None else DEFAULT_GRID[key]
+    if len(sizes) != spec.n_species:
+        raise ValueError(f"{spec.name} needs {spec.n_species} grid size(s), one a species; got {len(sizes)}")
+    axes = zip(sizes, AXES[key], strict=True)
+    return [make_axis(int(n), up, win, spec.threshold, fl, near) for n, (up, win, fl, near) in axes]
+
+
+@dataclass
+class Solution:
+    """Post-decision values ``w[t]`` on the grids (what the policy maximises over) and ``V_0``."""
+
+    spec: ModelSpec
+    grids: list[np.ndarray]
+    w: np.ndarray  # (T, *grid shape) float32
+    v0: np.ndarray  # (*grid shape) float64: value before harvest at step 0
+    nodes: int
+    seconds: float
+
+    def value(self, pop: np.ndarray) -> np.ndarray:
+        """``V_0`` interpolated at start states ``pop`` (..., n_species)."""
+        pop = np.asarray(pop, dtype=float)
+        flat = pop.reshape(-1, pop.shape[-1])
+        if len(self.grids) == 1:
+            out = np.array([interp1(self.grids[0], self.v0, v) for v in flat[:, 0]])
+        else:
+            gx, gy, gz = self.grids
+            out = np.array([interp3(gx, gy, gz, self.v0, *row) for row in flat])
+        return out.reshape(pop.shape[:-1])
+
+    @property
+    def grid_shape(self) -> tuple[int, ...]:
+        return tuple(g.size for g in self.grids)
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.w.nbytes + self.v0.nbytes)
+
+
+def _check_spec(spec: ModelSpec) -> None:
+    if spec.growth == "may" and spec.n_harvested != 1:
+        raise ValueError("Model 1 has one harvested species")
+    if spec.growth != "may" and spec.harvested not in ((0,), (0, 1)):
+        raise ValueError(f"the DP handles harvests of X or of X and Y, not {spec.harvested_names}")
+
+
+def solve(
+    model: str | ModelSpec,
+    grid: Sequence[int] | None = None,
+    nodes: int | None = None,
+    *,
+    threads: int = MAX_THREADS,
+    progress: Callable[[int], None] | None = None,
+) -> Solution:
+    """Backward induction over ``spec.max_steps`` steps; see the module docstring.
+
+    ``grid``: points per species axis; ``nodes``: Gauss-Hermite nodes per shock;
+    ``threads``: numba threads (at most :data:`MAX_THREADS`); ``progress(1)`` after each step.
+    """
+    spec = make_model(model)
+    _check_spec(spec)
+    key = "model1" if spec.growth == "may" else "three_species"
+    nodes = DEFAULT_NODES[key] if nodes is None else int(nodes)
+    xi, wq = gauss_hermite(nodes)
+    grids = make_grids(spec, grid)
+    shape = tuple(g.size for g in grids)
+    n_steps = spec.max_steps
+    flags = flags_of(spec)
+    checked = np.array([i in spec.checked for i in range(spec.n_species)] + [False] * (3 - spec.n_species))
+    old = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(int(threads), MAX_THREADS, numba.config.NUMBA_NUM_THREADS)))
+    t0 = time.perf_counter()
+    try:
+        w_all = np.empty((n_steps, *shape), dtype=np.float32)
+        v = np.zeros(shape)
+        w = np.empty(shape)
+        for t in range(n_steps - 1, -1, -1):
+            prm = param_table(spec, t)[0]
+            pen = -spec.penalty / (t + 1.0)
+            thr = float(spec.threshold)
+            if len(grids) == 1:
+                backward_1d(grids[0], v, prm, flags, float(t), thr, pen, xi, wq, w)
+                harvest_max_1d(grids[0], w, v)
+            else:
+                gx, gy, gz = grids
+                backward_3d(gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, xi, wq, w)
+                harvest_max_3d(gx, gy, w, spec.n_harvested == 2, v)
+            w_all[t] = w
+            if progress is not None:
+                progress(1)
+    finally:
+        numba.set_num_threads(old)
+    seconds = time.perf_counter() - t0
+    if not np.all(np.isfinite(v)):
+        raise RuntimeError("the dynamic programme produced non-finite values")
+    return Solution(spec, grids, w_all, v.copy(), nodes, seconds)
+
+
+def grid_text(sizes: Sequence[int]) -> str:
+    return "x".join(str(int(n)) for n in sizes)
+
+
+def memory_mb(shape: Sequence[int], n_steps: int) -> float:
+    """Memory of the stored post-decision values (float32) in MB."""
+    return 4.0 * n_steps * math.prod(shape) / 1e6
