@@ -41,6 +41,7 @@ SOLVED = (
     "04_methods",
     "05_results",
     "06_stability",
+    "07_optimal",
 )
 
 
