@@ -166,8 +166,9 @@ class PPOPolicy:
         n_in, n_out = self.net[0].in_features, self.net[-1].out_features
         n_obs = self.spec.n_species + int(self.time_aware)
         if (n_in, n_out) != (n_obs, self.spec.n_harvested):
+            what = "inputs" if self.time_aware else "populations"
             raise ValueError(
-                f"policy maps {n_in} inputs to {n_out} mortalities; {self.spec.name} needs "
+                f"policy maps {n_in} {what} to {n_out} mortalities; {self.spec.name} needs "
                 f"{n_obs} -> {self.spec.n_harvested}" + (" (populations and time)" if self.time_aware else "")
             )
         self.obs_norm = obs_norm
