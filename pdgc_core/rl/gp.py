@@ -5,10 +5,11 @@
 2. Sample the PPO policy on three grids: G_X (51 values of X on [0, 1] times 5 of Y and 5
    of Z inside their windows), G_Y and G_Z likewise; Model 1 uses 101 values of X on [0, 1].
    Populations are in natural units.
-3. Fit sklearn's ``GaussianProcessRegressor`` with kernel ``1.0 * RBF(10) + WhiteKernel(0.1)``
-   to those actions, hyperparameters optimised by sklearn from that start (and, on the
-   small Model 1 grid, from :data:`RESTARTS` random starts): one GP per harvested
-   species, so that each mortality gets its own length scale and noise level.
+3. Fit a GP with kernel ``1.0 * RBF(10) + WhiteKernel(0.1)`` (sklearn's
+   ``GaussianProcessRegressor``) to those actions, hyperparameters chosen by marginal
+   likelihood from that start and :data:`RESTARTS` random starts (the search in
+   :mod:`pdgc_core.rl.gpfit`, seconds instead of minutes): one GP per harvested species,
+   so that each mortality gets its own length scale and noise level.
 4. ``GPPolicy`` predicts with one batched call per GP for all episodes and clips to [0, 1].
 
 Saved without pickles, all or nothing (:func:`pdgc_core.artifacts.write_folder`, with a
@@ -27,7 +28,6 @@ from __future__ import annotations
 import io
 import json
 import math
-import warnings
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -35,7 +35,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteKernel
 
@@ -44,20 +43,19 @@ from ..batch import episode_seeds
 from ..models import ModelSpec, make_model
 from ..simulate import Policy, simulate
 from ..streams import Stream
+from .gpfit import fit_theta, predictor_weights
 from .policy import read_metadata, spec_from_metadata
 
 __all__ = ["GP_FORMAT", "GP_FORMATS", "GPPolicy", "fit_gp", "grids", "popular_window", "study_kernel"]
 
 GP_FORMAT = "pdgc-gp-2"
 GP_FORMATS = ("pdgc-gp-1", GP_FORMAT)  # -1: no alpha stored, loading refits
-# Random restarts of the hyperparameter search on small grids. From the study's starting
-# point alone (length scale 10, noise 0.1) L-BFGS stopped at a nearly flat fit on Model 1
-# (log marginal likelihood 182 against 375 at the optimum that restarts find; the flat fit
-# fished below the tipping point). On the 3 x 1275-point grids of Models 2-4 one search
-# takes ~85 s on two cores and already reaches a short length scale (~0.17 on Model 3),
-# so restarts are only spent where they are cheap.
+# Random restarts of the hyperparameter search. From the study's starting point alone
+# (length scale 10, noise 0.1) L-BFGS stopped at a nearly flat fit on Model 1 (log marginal
+# likelihood 182 against 375 at the optimum that restarts find; the flat fit fished below
+# the tipping point). With the Kronecker search (gpfit) a start costs milliseconds on the
+# 3 x 1275-point grids too, so every fit uses them.
 RESTARTS = 3
-RESTART_MAX_POINTS = 1000
 COVERAGE = 0.7
 WINDOW_STREAM = Stream.WINDOWS
 # what fit_gp reports to its ``progress`` callback, one unit each
@@ -169,21 +167,33 @@ class GPPolicy:
         *,
         seed: int = 0,
         restarts: int | None = None,
+        groups: np.ndarray | None = None,
         **metadata: Any,
     ) -> GPPolicy:
-        """Fit one GP per column of ``targets``: hyperparameters optimised from the study's
-        kernel, plus ``restarts`` optimisations from random starts (seeded by ``seed``;
-        default :data:`RESTARTS` for grids up to :data:`RESTART_MAX_POINTS` points, else 0)."""
+        """Fit one GP per column of ``targets``: hyperparameters that maximise the marginal
+        likelihood from the study's kernel and ``restarts`` random starts (seeded by ``seed``;
+        default :data:`RESTARTS`), found by :func:`pdgc_core.rl.gpfit.fit_theta`; ``groups``
+        names the grid of each point (the fast search on the grids' Kronecker structure)."""
         if restarts is None:
-            restarts = RESTARTS if len(inputs) <= RESTART_MAX_POINTS else 0
-        thetas = []
-        with warnings.catch_warnings():
-            # PPO actions are noise-free, so the noise level often settles at its lower bound
-            warnings.simplefilter("ignore", ConvergenceWarning)
-            for j in range(targets.shape[1]):
-                gpr = _regressor(study_kernel(), seed, restarts).fit(inputs, targets[:, j])
-                thetas.append(gpr.kernel_.theta)
-        return cls(spec, inputs, targets, thetas, metadata={**metadata, "restarts": restarts})
+            restarts = RESTARTS
+        inputs = np.asarray(inputs, dtype=float)
+        targets = np.asarray(targets, dtype=float)
+        if targets.ndim != 2 or len(targets) != len(inputs):
+            raise ValueError(f"GP targets must be (points, harvested); got {targets.shape}")
+        thetas = [
+            fit_theta(inputs, targets[:, j], groups, restarts=restarts, seed=seed)
+            for j in range(targets.shape[1])
+        ]
+        # the predictor's weights as sklearn's fit computes them (one Cholesky factor each)
+        alphas = np.stack(
+            [
+                predictor_weights(study_kernel().clone_with_theta(t), inputs, targets[:, j])
+                for j, t in enumerate(thetas)
+            ],
+            axis=1,
+        )
+        meta = {**metadata, "restarts": restarts}
+        return cls(spec, inputs, targets, thetas, metadata=meta, alphas=alphas)
 
     def __call__(self, pop: np.ndarray) -> np.ndarray:
         pop = np.asarray(pop, dtype=float)
@@ -331,6 +341,7 @@ def fit_gp(
         points,
         actions,
         seed=seed,
+        groups=names,
         windows=windows,
         window_seed=seed,
         window_episodes=n_episodes,
