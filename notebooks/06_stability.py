@@ -30,8 +30,11 @@
 #
 # **Cost.** Each parameter set is a full study in miniature: a tuning grid, a training run
 # and a GP fit. The paper drew 100 sets per strength (500 trainings); the profiles here
-# draw far fewer (see below), so read the spread as indicative. `pdgc_core.stability`
-# runs the full design when given the time (and `n_jobs` spreads it over processes).
+# draw fewer (see below), so read their spread as indicative. Every set is one task of
+# `pdgc stability`, which runs on all cores here or on a Ray cluster, writes each
+# finished set at once and resumes where it stopped; the README's section "Running the
+# full stability analysis on a cluster" gives the command for the study's full design.
+# When that result is in `figures/`, it is shown at the end of this notebook.
 
 # %% tags=["parameters"]
 profile = "quick"
@@ -40,14 +43,17 @@ figures_dir = None
 runs_dir = None
 
 # %%
-from IPython.display import display
+from pathlib import Path
+
+import pandas as pd
+from IPython.display import Image, display
 
 from pdgc_core import plotting
 from pdgc_core.macros import record_macros
-from pdgc_core.paths import output_dir
+from pdgc_core.paths import output_dir, repo_root
 from pdgc_core.profiles import get_profile
 from pdgc_core.rl.orchestrate import rl_status
-from pdgc_core.stability import stability_analysis, summarise
+from pdgc_core.stability import profile_sweep, summarise
 
 prof = get_profile(profile)
 figs = output_dir(figures_dir)
@@ -65,20 +71,12 @@ if missing:
 #
 # Each row of the table below is one perturbed Model 4: the mean reward of the tuned CEsc
 # rule, of PPO and of PPO+GP on the same evaluation episodes, and the two differences.
+# The rows are kept under the runs folder, so an interrupted run continues where it
+# stopped.
 
 # %%
 if not missing:
-    table = stability_analysis(
-        "model4",
-        sigmas=prof.stab_sigmas,
-        n_sets=prof.stab_sets,
-        seed=seed,
-        train_steps=prof.stab_train_steps,
-        eval_episodes=prof.eval_episodes,
-        tune_grid=prof.stab_grid,
-        gp_axis=prof.stab_gp_axis,
-        gp_window=prof.stab_gp_window,
-    )
+    table = profile_sweep(prof, seed=seed, runs=runs_dir)
     summary = summarise(table)
     plotting.save_table(
         summary,
@@ -87,7 +85,9 @@ if not missing:
         caption="Mean and standard deviation over perturbed parameter sets of the reward "
         "difference DRL - CEsc on Model 4.",
     )
-    display(table[["sigma_param", "set", "CEsc", "PPO", "PPO+GP", "diff_PPO", "diff_PPO+GP"]].round(2))
+    cols = ["sigma_param", "set", "CEsc", "PPO", "PPO+GP", "diff_PPO", "diff_PPO+GP", "seconds"]
+    display(table[cols].round(2))
+    print(f"{len(table)} sets, {table['seconds'].mean():.0f} s per set on average")
 
 # %% [markdown]
 # ## The advantage against the perturbation strength
@@ -126,8 +126,38 @@ if not missing:
 # others harsh (every strategy collapses), and the gap varies with them. With few sets per
 # strength and a training budget far below the study's, a single poor training run can
 # pull a marker down; the `paper` profile uses more sets and longer training, and
-# `pdgc_core.stability.stability_analysis` runs the study's full design.
+# `pdgc stability` runs the study's full design (next section).
 #
+# ## The study's full design
+#
+# The study drew 100 parameter sets at each of five strengths and trained PPO for the
+# paper's budget on every one of them. That run is too long for a notebook; it is made
+# once with `pdgc stability` (README: "Running the full stability analysis on a
+# cluster") and its summary is committed as `figures/table_stability_full.csv` with its
+# figure. When those files exist they are shown here beside the profile's own run.
+
+# %%
+full_dirs = [figs, repo_root() / "figures"]
+full = next(
+    (d / "table_stability_full.csv" for d in full_dirs if (d / "table_stability_full.csv").exists()), None
+)
+if full is None:
+    print("No full-design result yet (figures/table_stability_full.csv).")
+else:
+    full_summary = pd.read_csv(full)
+    print(f"Full design ({full}): {int(full_summary['sets'].sum())} sets in all")
+    display(full_summary.round(2))
+    picture = Path(full).with_name("fig_model4_stability_full.png")
+    if picture.exists():
+        display(Image(filename=str(picture)))
+    if not missing:
+        both = summary.merge(full_summary, on="sigma_param", how="outer", suffixes=(" (profile)", " (full)"))
+        keep = ["sigma_param"] + [
+            c for c in both.columns if c.startswith(("sets", "PPO_mean", "PPO+GP_mean"))
+        ]
+        display(both[keep].round(2))
+
+# %% [markdown]
 # ## Exercises
 #
 # 1. Which parameters matter most? Fit a linear regression of `diff_PPO` on the perturbed

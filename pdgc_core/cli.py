@@ -64,6 +64,10 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
             "run every notebook headless and regenerate the figures and tables",
             "pdgc_core.reproduce:setup_reproduce",
         ),
+        "stability": Command(
+            "stability analysis (Sec. 4): perturbed Model 4, CEsc vs PPO vs PPO+GP, local or on Ray",
+            "pdgc_core.stability_cli:setup_stability",
+        ),
     }
 )
 

@@ -154,12 +154,13 @@ def _message(err: BaseException) -> str:
 
 
 def load_rows(out_dir: str | os.PathLike[str]) -> list[dict]:
-    """Every finished row in ``out_dir`` (``<key>.json`` files), ordered by key."""
+    """Every finished row in ``out_dir`` (``<key>.json`` files), ordered by key; files
+    whose name is no task key (starting with ``_`` or ``.``) are left out."""
     folder = Path(out_dir)
     rows = []
     for path in sorted(folder.glob("*.json")):
-        if path.name.startswith("."):
-            continue
+        if not _KEY.match(path.stem):
+            continue  # not a task's row (e.g. a file of settings named _sweep.json)
         try:
             row = json.loads(path.read_text())
         except ValueError:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["STABILITY_EVAL_OFFSET", "STABILITY_SEED_STRIDE", "STABILITY_SIGMA_STRIDE", "Stream"]
+__all__ = ["Stream"]
 
 
 class Stream(IntEnum):
@@ -18,12 +18,6 @@ class Stream(IntEnum):
     TRAINING = 1  # training episodes (FisheryVecEnv)
     HELD_OUT = 2  # held-out scores during training
     WINDOWS = 2  # the GP's popular windows (PPO-managed episodes): held-out, never scored
-    PERTURBATION = 7  # stability: parameter sets, spawn key (7, index of the strength)
+    PERTURBATION = 7  # stability: spawn key (7, strength in millionths, set) of one set's seeds
+    STABILITY_BOOTSTRAP = 98  # stability: paired resamples of the DRL - CEsc differences
     BOOTSTRAP = 99  # bootstrap resamples of an evaluation
-
-
-# stability: the seed of set j at strength i is seed * STRIDE + i * SIGMA_STRIDE + j; its
-# evaluation episodes use that seed + EVAL_OFFSET (its tuning and training use the seed)
-STABILITY_SEED_STRIDE = 1_000_003
-STABILITY_SIGMA_STRIDE = 1000
-STABILITY_EVAL_OFFSET = 1
