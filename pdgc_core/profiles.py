@@ -107,10 +107,12 @@ PROFILES: dict[str, Profile] = {
             {"model1": 400_000, "model2": 1_200_000, "model3": 1_200_000, "model4": 1_200_000}
         ),
         gp_episodes=100,
-        # the study: 100 sets x 1.2 M steps x 51-point GP grids, 500 trainings in all (days
-        # here); three sets per strength at the Model 1 budget keep it near half an hour
+        # the study: 100 sets x 1.2 M steps x 51-point GP grids, 500 trainings in all (about
+        # 5 h on two idle cores with pdgc stability, minutes on a cluster); here 8 sets per
+        # strength at the Model 1 budget, one task per core: about 45 CPU-s per set measured,
+        # so 40 sets ~ 15-20 min on two cores and all notebooks stay within 30 min
         stab_sigmas=(0.04, 0.08, 0.12, 0.16, 0.20),
-        stab_sets=3,
+        stab_sets=8,
         stab_train_steps=400_000,
         stab_gp_axis=31,
         stab_gp_window=5,
