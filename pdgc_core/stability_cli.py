@@ -102,14 +102,22 @@ def setup_stability(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sets", type=positive_int, metavar="N", help="parameter sets per strength")
     p.add_argument("--train-steps", type=positive_int, default=1_200_000, metavar="S", help="PPO steps")
     p.add_argument("--out", metavar="DIR", help="one <strength>_<set>.json row per finished task (resumable)")
-    p.add_argument("--backend", choices=BACKENDS, default="local")
+    p.add_argument("--backend", choices=BACKENDS, default="local", help="local processes or Ray")
     p.add_argument("--address", metavar="ADDR", help="Ray cluster to join (auto, or host:port)")
     p.add_argument("--workers", type=positive_int, metavar="K", help="local processes (default: all cores)")
     p.add_argument("--model", default="model4", help=argparse.SUPPRESS)
     p.add_argument("--seed", type=seed_int, default=0, metavar="S", help="the sweep's seed")
-    p.add_argument("--eval-episodes", type=positive_int, default=100, metavar="N")
+    p.add_argument(
+        "--eval-episodes",
+        type=positive_int,
+        default=100,
+        metavar="N",
+        help="evaluation episodes per task",
+    )
     p.add_argument("--tune-grid", type=grid_int, metavar="N", help="CEsc grid points per axis (default: 51)")
-    p.add_argument("--tune-episodes", type=positive_int, default=100, metavar="N")
+    p.add_argument(
+        "--tune-episodes", type=positive_int, default=100, metavar="N", help="episodes per CEsc grid point"
+    )
     p.add_argument("--preset", default="default", help="PPO hyperparameters")
     p.add_argument("--gp-axis", type=positive_int, default=51, metavar="N", help="GP axis points")
     p.add_argument("--gp-window", type=positive_int, default=5, metavar="N", help="GP window points")
