@@ -31,16 +31,21 @@ def summarise_folder(folder: str | Path, figures: str | Path | None = None, name
     out = Path(figures) if figures else Path(folder)
     suffix = f"_{name}" if name else ""
     sets = f"{int(summary['sets'].min())}-{int(summary['sets'].max())}"
-    plotting.save_table(
-        summary,
-        f"table_stability{suffix}",
-        out,
-        caption=f"Reward difference DRL - CEsc on perturbed Model 4: mean and standard deviation over "
-        f"{sets} parameter sets per strength.",
-        verbose=False,
+    caption = (
+        f"Reward difference DRL - CEsc on perturbed Model 4: mean and standard deviation over "
+        f"{sets} parameter sets per strength."
     )
+    # not the notebooks' registered outputs (pdgc_core.outputs): any folder, any name
+    name = f"table_stability{suffix}"
+    latex = summary.to_latex(
+        index=False, escape=True, caption=caption, label=f"tab:{name}", float_format="{:.3f}".format
+    )
+    atomic_write(out / f"{name}.csv", lambda p: summary.to_csv(p, index=False))
+    atomic_write(out / f"{name}.tex", lambda p: p.write_text(latex))
     fig = plotting.plot_stability(summary)
-    plotting.save_figure(fig, f"fig_model4_stability{suffix}", out, verbose=False)
+    for ext in ("png", "pdf"):
+        target = out / f"fig_model4_stability{suffix}.{ext}"
+        atomic_write(target, lambda p, ext=ext: fig.savefig(p, format=ext, bbox_inches="tight"))
     atomic_write(out / f"stability_rows{suffix}.csv", lambda p: table.to_csv(p, index=False))
     return summary
 
