@@ -274,9 +274,14 @@ display(
 # 3. Take the penalty away: build Model 1 with `penalty=0`. What does the optimal policy do
 #    in the last step now, and how much is the optimum worth without the penalty?
 
+# %% [markdown] tags=["solution"]
+# ### Solution 1: the DP value against simulation
+#
+# We solve Model 1 on a coarse and a fine grid and simulate each policy on the common
+# evaluation episodes. The two values agree within the sampling error, and refining the
+# grid moves $V_0$ by less than the interval's width.
+
 # %% tags=["solution"]
-# Solution 1: the two values agree within the sampling error, and refining the grid moves
-# V_0 by less than the interval's width.
 from pdgc_core.optimal import solve
 
 for n in (201, 801):
@@ -285,19 +290,27 @@ for n in (201, 801):
     half = 1.96 * sim.std(ddof=1) / np.sqrt(len(sim)) if len(sim) > 1 else np.nan
     print(f"{n} points: V_0 = {start_value(sol, n_eval, seed):.3f}, simulated {sim.mean():.3f} +- {half:.3f}")
 
+# %% [markdown] tags=["solution"]
+# ### Solution 2: the terminal sell-off
+#
+# The escapement drifts down slowly as the penalty $-100/(t+1)$ shrinks, then drops in the
+# last steps: fish left in the water then regrow for too few years to pay for themselves,
+# and in the very last step only the level that survives one more year of growth is kept.
+
 # %% tags=["solution"]
-# Solution 2: the escapement drifts down slowly (the penalty's decline), then drops in the
-# last steps: fish left then regrow for too few years to pay for themselves, and in the
-# very last step only the level that survives one more year of growth is kept.
 m1 = shapes_t["Model 1"]
 plateau = m1["E_X"].iloc[50:150].median()
 first_drop = int(m1.loc[(m1["E_X"] < 0.95 * plateau) & (m1["t"] > 100), "t"].min())
 print(f"plateau escapement {plateau:.3f}; falls below 95 % of it from step {first_drop} on")
 
+# %% [markdown] tags=["solution"]
+# ### Solution 3: no penalty
+#
+# Without a penalty nothing stops the final sell-off short of the threshold: the last step
+# catches everything ($M = 1$), and the optimum is worth more, since the policy no longer
+# pays for safety earlier either.
+
 # %% tags=["solution"]
-# Solution 3: without a penalty nothing stops the final sell-off short of the threshold: the
-# last step catches everything (M = 1), and the optimum is worth more, since the policy no
-# longer pays for safety earlier either.
 free = OptimalPolicy(solve(make_model("model1", penalty=0.0), (prof.dp_grid1 or 801,)))
 print(f"V_0 without penalty: {start_value(free.solution, n_eval, seed):.3f} (with: {dp_value['model1']:.3f})")
 print("last-step mortality from X = 1:", free(np.array([[1.0]]), 199)[0, 0].round(3))
