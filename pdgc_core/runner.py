@@ -21,14 +21,13 @@ where it ran.
 
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import re
 import socket
 import time
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -36,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from .files import atomic_write
+from .lazy import resolve
 
 __all__ = ["BACKENDS", "RunReport", "Task", "host", "load_rows", "run_tasks"]
 
@@ -77,11 +77,6 @@ class RunReport:
 # --- in the worker -------------------------------------------------------------------------
 
 
-def _resolve(fn: str) -> Callable[..., Any]:
-    module, _, name = fn.partition(":")
-    return getattr(importlib.import_module(module), name)
-
-
 def _limit_threads(threads: int) -> Any:
     """Cap BLAS/OpenMP pools (threadpoolctl, which scikit-learn brings) and torch."""
     try:
@@ -101,7 +96,7 @@ def _execute(fn: str, kwargs: dict, threads: int) -> dict:
     """Run one task in the worker; the row must be a JSON-serialisable dict."""
     limits = _limit_threads(threads)
     try:
-        row = _resolve(fn)(**kwargs)
+        row = resolve(fn, "a runner task")(**kwargs)
     finally:
         if limits is not None:
             limits.restore_original_limits()
