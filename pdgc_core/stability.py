@@ -203,8 +203,9 @@ def stability_tasks(
             TASK_FN,
             {"model": model, "sigma_param": s, "set": j, "seed": int(seed), **budgets},
         )
-        for s in sigmas
+        # Set-major order: a sweep stopped part-way has sets at every strength.
         for j in range(int(n_sets))
+        for s in sigmas
     ]
 
 
