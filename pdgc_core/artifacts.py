@@ -16,7 +16,8 @@ folder of a few files plus ``manifest.json``: the SHA-256 and size of every file
 :func:`read_manifest` returns the verified path of each file, or refuses with a message
 naming the file that is missing or changed. Folders without a manifest (written before
 manifests existed) are read as they are, with a schema check by the loader.
-:func:`require` is that schema check for the JSON parts.
+:func:`require` is that schema check for the JSON parts; :func:`read_metadata` and
+:func:`spec_from_metadata` read a saved policy's JSON and its model (no torch needed).
 """
 
 from __future__ import annotations
@@ -31,13 +32,16 @@ from pathlib import Path
 from typing import Any
 
 from .files import apply_umask
+from .models import ModelSpec, spec_from_dict
 
 __all__ = [
     "MANIFEST",
     "Content",
     "read_json",
     "read_manifest",
+    "read_metadata",
     "require",
+    "spec_from_metadata",
     "write_folder",
 ]
 
@@ -271,3 +275,42 @@ def _is(value: Any, kind: type) -> bool:
     if kind is int:
         return isinstance(value, int) and not isinstance(value, bool)
     return isinstance(value, kind)
+
+
+def read_metadata(
+    folder: str | os.PathLike[str],
+    kind: str | tuple[str, ...],
+    name: str,
+    path: Path | None = None,
+) -> dict[str, Any]:
+    """Read and check a policy's JSON metadata; clear errors for missing or foreign files."""
+    path = path or Path(folder) / name
+    if not path.is_file():
+        raise FileNotFoundError(f"no saved policy in {folder}: {name} is missing")
+    meta = read_json(path)
+    kinds = (kind,) if isinstance(kind, str) else kind
+    if meta.get("format") not in kinds:
+        raise ValueError(f"{path} is not a {' or '.join(kinds)} policy file (format {meta.get('format')!r})")
+    return meta
+
+
+def spec_from_metadata(meta: Mapping[str, Any], path: object, spec: ModelSpec | None = None) -> ModelSpec:
+    """The model a saved policy was made for, from its ``model_spec`` (or ``model``) field.
+
+    A caller that already holds the model passes it as ``spec``: the file must describe that
+    model, and no name is looked up again; without it the recorded name is resolved here."""
+    if "model_spec" in meta:
+        require(meta, {"model_spec": dict}, path)
+        require(meta["model_spec"], {"model": str}, f"{path} (model_spec)")
+        model = dict(meta["model_spec"])
+    else:
+        require(meta, {"model": str}, path)
+        model = {"model": meta["model"]}
+    if spec is not None:
+        if not spec.describes(model):
+            raise ValueError(f"{path} holds a policy for {model}, not for {spec.name} ({spec.to_dict()})")
+        return spec
+    try:
+        return spec_from_dict(model)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}: model_spec does not describe a model: {err}") from None

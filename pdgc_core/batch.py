@@ -16,7 +16,7 @@ import numpy as np
 
 from .checks import check_int
 from .dynamics import step as dynamics_step
-from .models import STEP_LIMIT, ModelSpec, make_model
+from .models import STEP_LIMIT, ModelSpec
 from .streams import Stream
 
 __all__ = ["BatchStep", "FisheryBatch", "check_mortality", "episode_seeds", "rngs_from_seeds", "total_catch"]
@@ -83,18 +83,22 @@ def total_catch(catch: np.ndarray) -> np.ndarray:
 
 
 class FisheryBatch:
-    """``n_episodes`` episodes of one model, optionally replicated over ``batch_shape``."""
+    """``n_episodes`` episodes of one model, optionally replicated over ``batch_shape``.
+
+    The engine under the public doors: it takes a resolved :class:`ModelSpec` only."""
 
     def __init__(
         self,
-        model: str | ModelSpec,
+        spec: ModelSpec,
         n_episodes: int,
         *,
         batch_shape: tuple[int, ...] = (),
         truncate: bool = True,
         block: int = STEP_LIMIT,
     ) -> None:
-        self.spec = make_model(model)
+        if not isinstance(spec, ModelSpec):
+            raise TypeError(f"FisheryBatch needs a ModelSpec (resolve names with make_model), got {spec!r}")
+        self.spec = spec
         self.n_episodes = int(n_episodes)
         self.batch_shape = tuple(batch_shape)
         self.truncate = truncate

@@ -13,7 +13,7 @@ from .checks import check_int
 from .memory import check_fits, simulate_bytes
 from .models import ModelSpec, make_model
 from .policies import Policy
-from .simulate import simulate
+from .simulate import simulate_seeds
 from .streams import Stream
 
 __all__ = ["Evaluation", "bootstrap_ci", "evaluate"]
@@ -126,7 +126,7 @@ def evaluate(
     seeds = episode_seeds(seed, n_episodes)
     tables = []
     for label, policy in named.items():
-        ep = simulate(spec, policy, seeds=seeds, chunk=SIMULATE_CHUNK).episodes
+        ep = simulate_seeds(spec, policy, seeds, chunk=SIMULATE_CHUNK).episodes
         ep.insert(0, "policy", label)
         ep["score"] = ep["reward"] if counting == "honest" else ep["study_reward"]
         tables.append(ep)

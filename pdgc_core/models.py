@@ -42,6 +42,7 @@ out of the near-extinction check.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -58,6 +59,7 @@ __all__ = [
     "Schedule",
     "list_models",
     "make_model",
+    "spec_from_dict",
 ]
 
 STEP_LIMIT = 200
@@ -178,8 +180,13 @@ class ModelSpec:
         return values
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-friendly description, enough to rebuild with :func:`make_model`."""
+        """JSON-friendly description, enough to rebuild with :func:`spec_from_dict`."""
         return {"model": self.key, "variant": self.variant, **dict(self.overrides)}
+
+    def describes(self, recorded: Mapping[str, Any]) -> bool:
+        """Whether ``recorded`` (a saved :meth:`to_dict`) describes this model, read as JSON."""
+        mine = json.loads(json.dumps(self.to_dict(), default=lambda v: v.tolist()))
+        return mine == {"variant": None, **recorded}
 
 
 def _model(key: str, name: str, **kw: Any) -> ModelSpec:
@@ -307,10 +314,15 @@ def make_model(
     if isinstance(model, ModelSpec):
         if variant is None and noise == "multiplicative" and not overrides:
             return model
+        # a change of a resolved model: rebuilt from its key, no name looked up
         merged = {**model.overrides, **overrides}
         noise = merged.pop("noise", noise if noise != "multiplicative" else model.noise)
-        return make_model(model.key, variant or model.variant, noise=noise, **merged)
-    base = MODELS[_resolve_key(model)]
+        return _build(MODELS[model.key], variant or model.variant, noise, merged)
+    return _build(MODELS[_resolve_key(model)], variant, noise, overrides)
+
+
+def _build(base: ModelSpec, variant: str | None, noise: str, overrides: Mapping[str, Any]) -> ModelSpec:
+    """``base`` (a row of :data:`MODELS`) with a variant, a noise form and overrides."""
     changes: dict[str, Any] = {}
     if variant is not None:
         vkey = str(variant).upper()
@@ -348,6 +360,12 @@ def make_model(
         **episode,
         **changes,
     )
+
+
+def spec_from_dict(described: Mapping[str, Any]) -> ModelSpec:
+    """The model that a :meth:`ModelSpec.to_dict` describes (a door: its name is looked up)."""
+    d = dict(described)
+    return make_model(d.pop("model"), d.pop("variant", None), **d)
 
 
 def _episode_settings(base: ModelSpec, overrides: Mapping[str, Any]) -> dict[str, Any]:

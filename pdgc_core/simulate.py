@@ -14,7 +14,7 @@ from .checks import check_int
 from .memory import check_fits, simulate_bytes
 from .models import ModelSpec, make_model
 
-__all__ = ["Policy", "Rollout", "SimulationResult", "is_time_aware", "rollout", "simulate"]
+__all__ = ["Policy", "Rollout", "SimulationResult", "is_time_aware", "rollout", "simulate", "simulate_seeds"]
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]
 
@@ -151,6 +151,20 @@ def simulate(
     check_fits(simulate_bytes(spec, n_episodes, chunk=int(chunk), trajectories=trajectories), what)
     if seeds is None:
         seeds = episode_seeds(seed, n_episodes)
+    return simulate_seeds(spec, policy, seeds, chunk=chunk, trajectories=trajectories, progress=progress)
+
+
+def simulate_seeds(
+    spec: ModelSpec,
+    policy: PolicyFn,
+    seeds: Sequence[int],
+    *,
+    chunk: int = 20_000,
+    trajectories: bool = False,
+    progress: Callable[[int], None] | None = None,
+) -> SimulationResult:
+    """The worker under :func:`simulate` (and :func:`~pdgc_core.evaluate.evaluate`): one
+    episode per checked seed, for a resolved :class:`ModelSpec`, in chunks of ``chunk``."""
     tables, trajs = [], []
     for start in range(0, len(seeds), chunk):
         part = seeds[start : start + chunk]

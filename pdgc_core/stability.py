@@ -118,10 +118,10 @@ def run_set(
     from .rl import fit_gp, train  # optional dependency: torch and stable-baselines3
 
     t0, cpu0 = time.perf_counter(), time.process_time()
-    base = make_model(model)
+    base = make_model(model)  # the task's door: its arguments carry the model's name
     rng, run_seed = set_seeds(sigma_param, set, seed)
     params = perturb(base, float(sigma_param), rng)
-    spec = make_model(base.key, base.variant, noise=base.noise, **params)
+    spec = make_model(base, **params)  # a change of the resolved model, no name looked up
     clock = {}
     tuned = tune(spec, "cesc", grid=tune_grid, episodes=tune_episodes, seed=run_seed, n_jobs=1)
     clock["tune"] = time.perf_counter() - t0
@@ -176,7 +176,7 @@ def run_set(
 
 
 def stability_tasks(
-    model: str = "model4",
+    model: str | ModelSpec = "model4",
     sigmas: Sequence[float] = STUDY_SIGMAS,
     n_sets: int = 100,
     seed: int = 0,
@@ -184,6 +184,22 @@ def stability_tasks(
 ) -> list[Task]:
     """One :class:`~pdgc_core.runner.Task` per (strength, set); ``budgets`` are the keyword
     arguments of :func:`run_set` (``train_steps``, ``eval_episodes``, ``gp_axis``, ...)."""
+    return _tasks(_sweep_model(model), sigmas, n_sets, seed, budgets)
+
+
+def _sweep_model(model: str | ModelSpec) -> ModelSpec:
+    """The sweep's door: tasks carry the model's name, so a base Model 1-4 only."""
+    spec = make_model(model)
+    if spec.variant is not None or spec.overrides:
+        raise ValueError(
+            f"the stability sweep perturbs the base Models 1-4 only, not {spec.name} with {spec.to_dict()}"
+        )
+    return spec
+
+
+def _tasks(
+    spec: ModelSpec, sigmas: Sequence[float], n_sets: int, seed: int, budgets: dict[str, Any]
+) -> list[Task]:
     if isinstance(n_sets, bool) or int(n_sets) != n_sets or n_sets < 1:
         raise ValueError(f"n_sets must be an integer >= 1, got {n_sets!r}")
     sigmas = [float(s) for s in sigmas]
@@ -196,12 +212,11 @@ def stability_tasks(
     if unknown:
         raise ValueError(f"unknown stability settings: {', '.join(sorted(unknown))}")
     _check_budgets(budgets)
-    make_model(model)
     return [
         Task(
             task_key(s, j),
             TASK_FN,
-            {"model": model, "sigma_param": s, "set": j, "seed": int(seed), **budgets},
+            {"model": spec.key, "sigma_param": s, "set": j, "seed": int(seed), **budgets},
         )
         # Set-major order: a sweep stopped part-way has sets at every strength.
         for j in range(int(n_sets))
@@ -231,7 +246,7 @@ def _check_budgets(budgets: dict[str, Any]) -> None:
 
 def stability_sweep(
     out_dir: str | os.PathLike[str],
-    model: str = "model4",
+    model: str | ModelSpec = "model4",
     sigmas: Sequence[float] = STUDY_SIGMAS,
     n_sets: int = 100,
     seed: int = 0,
@@ -247,9 +262,21 @@ def stability_sweep(
     The settings that change a row (model, seed, budgets) are recorded in ``_sweep.json``;
     resuming a folder with other settings is refused. More strengths or sets may be added.
     """
-    tasks = stability_tasks(model, sigmas, n_sets, seed, **budgets)
-    out = Path(out_dir)
-    settings = {"model": model, "seed": int(seed), **_defaults(), **budgets}
+    run = {"backend": backend, "workers": workers, "address": address, "progress": progress}
+    return _sweep(Path(out_dir), _sweep_model(model), sigmas, n_sets, seed, run, budgets)
+
+
+def _sweep(
+    out: Path,
+    spec: ModelSpec,
+    sigmas: Sequence[float],
+    n_sets: int,
+    seed: int,
+    run: dict[str, Any],
+    budgets: dict[str, Any],
+) -> RunReport:
+    tasks = _tasks(spec, sigmas, n_sets, seed, budgets)
+    settings = {"model": spec.key, "seed": int(seed), **_defaults(), **budgets}
     recorded = out / SWEEP_FILE
     if recorded.is_file():
         before = json.loads(recorded.read_text()).get("settings")
@@ -261,7 +288,7 @@ def stability_sweep(
     else:
         text = json.dumps({"task": TASK_FN, "settings": settings}, indent=2)
         atomic_write(recorded, lambda p: p.write_text(text + "\n"))
-    return run_tasks(tasks, out, backend=backend, workers=workers, address=address, progress=progress)
+    return run_tasks(tasks, out, **run)
 
 
 def _defaults() -> dict[str, Any]:
@@ -299,21 +326,11 @@ def stability_analysis(
 ) -> pd.DataFrame:
     """The sweep's table (one row per (strength, set)), run in ``out_dir`` (resumable) or
     in a temporary folder. Raises if any task failed."""
-    key = make_model(model).key
+    spec = _sweep_model(model)
+    run = {"backend": backend, "workers": workers, "address": address, "progress": progress}
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(out_dir) if out_dir is not None else Path(tmp)
-        report = stability_sweep(
-            folder,
-            key,
-            sigmas,
-            n_sets,
-            seed,
-            backend=backend,
-            workers=workers,
-            address=address,
-            progress=progress,
-            **budgets,
-        )
+        report = _sweep(folder, spec, sigmas, n_sets, seed, run, budgets)
         if report.failed:
             first = next(iter(report.failed.items()))
             raise RuntimeError(f"{len(report.failed)} stability task(s) failed, e.g. {first[0]}: {first[1]}")
@@ -361,8 +378,9 @@ def profile_sweep(
         "gp_window": prof.stab_gp_window,
     }
     kw = dict(out_dir=folder, workers=workers, progress=progress, **budgets)
+    spec = make_model("model4")
     try:
-        return stability_analysis("model4", prof.stab_sigmas, prof.stab_sets, seed, **kw)
+        return stability_analysis(spec, prof.stab_sigmas, prof.stab_sets, seed, **kw)
     except SweepMismatch:
         shutil.rmtree(folder)
-        return stability_analysis("model4", prof.stab_sigmas, prof.stab_sets, seed, **kw)
+        return stability_analysis(spec, prof.stab_sigmas, prof.stab_sets, seed, **kw)

@@ -10,6 +10,7 @@ pytest.importorskip("stable_baselines3")
 import torch
 
 from pdgc_core.batch import FisheryBatch, episode_seeds, rngs_from_seeds
+from pdgc_core.models import make_model
 from pdgc_core.policies import parse_policy
 from pdgc_core.rl import PPOPolicy, get_preset, train
 from pdgc_core.rl.train import _build
@@ -20,7 +21,7 @@ SMALL = get_preset("default", n_envs=16, n_steps=64, batch_size=256, n_epochs=2)
 
 
 def test_observe_appends_the_clock_only_when_asked():
-    batch = FisheryBatch("model3", 3)
+    batch = FisheryBatch(make_model("model3"), 3)
     batch.reset(rngs_from_seeds(episode_seeds(0, 3)))
     for _ in range(5):
         batch.step(np.zeros((3, 2)))

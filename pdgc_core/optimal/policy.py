@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from ..artifacts import read_json, read_manifest, require, write_folder
-from ..models import ModelSpec, make_model
+from ..artifacts import read_json, read_manifest, require, spec_from_metadata, write_folder
+from ..models import ModelSpec
 from .kernels import policy_1d, policy_3d
 from .solve import Solution
 
@@ -98,8 +98,9 @@ class OptimalPolicy:
         return Path(folder)
 
     @classmethod
-    def load(cls, folder: str | Path) -> OptimalPolicy:
-        """Load a folder written by :meth:`save` (``pdgc optimal``); checks format and checksums."""
+    def load(cls, folder: str | Path, spec: ModelSpec | None = None) -> OptimalPolicy:
+        """Load a folder written by :meth:`save` (``pdgc optimal``); checks format and checksums.
+        ``spec``, the model the caller holds, must be the recorded one (default: from the file)."""
         folder = Path(folder)
         if not folder.is_dir():
             raise FileNotFoundError(f"no optimal policy in {folder}: the folder is missing")
@@ -113,8 +114,7 @@ class OptimalPolicy:
         require(meta, {"model_spec": dict, "grid": list, "arrays_sha256": str}, folder / META)
         if hashlib.sha256(paths[ARRAYS].read_bytes()).hexdigest() != meta["arrays_sha256"]:
             raise ValueError(f"{folder / ARRAYS} does not match {folder / META} (checksum differs)")
-        model = dict(meta["model_spec"])
-        spec = make_model(model.pop("model"), model.pop("variant", None), **model)
+        spec = spec_from_metadata(meta, folder / META, spec)
         try:
             with np.load(paths[ARRAYS], allow_pickle=False) as data:
                 grids = [data[f"grid_{i}"] for i in range(spec.n_species)]

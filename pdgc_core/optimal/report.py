@@ -32,8 +32,9 @@ def solve_cached(
     if folder is not None and (folder / META).is_file():
         meta = json.loads((folder / META).read_text())
         same_grid = grid is None or meta.get("grid") == list(grid)
-        if same_grid and (nodes is None or meta.get("nodes") == nodes):
-            return OptimalPolicy.load(folder)
+        same_model = isinstance(meta.get("model_spec"), dict) and spec.describes(meta["model_spec"])
+        if same_model and same_grid and (nodes is None or meta.get("nodes") == nodes):
+            return OptimalPolicy.load(folder, spec)
     policy = OptimalPolicy(solve(spec, grid, nodes))
     if folder is not None:
         policy.save(folder, dp_value=start_value(policy.solution))

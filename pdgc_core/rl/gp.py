@@ -38,13 +38,12 @@ import pandas as pd
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteKernel
 
-from ..artifacts import read_manifest, require, write_folder
+from ..artifacts import read_manifest, read_metadata, require, spec_from_metadata, write_folder
 from ..batch import episode_seeds
 from ..models import ModelSpec, make_model
 from ..simulate import Policy, simulate
 from ..streams import Stream
 from .gpfit import fit_theta, predictor_weights
-from .policy import read_metadata, spec_from_metadata
 
 __all__ = ["GP_FORMAT", "GP_FORMATS", "GPPolicy", "fit_gp", "grids", "popular_window", "study_kernel"]
 
@@ -126,7 +125,7 @@ class GPPolicy:
         y_mean: np.ndarray | None = None,
         y_std: np.ndarray | None = None,
     ) -> None:
-        self.spec = make_model(spec)
+        self.spec = spec
         self.inputs = np.asarray(inputs, dtype=float)
         self.targets = np.asarray(targets, dtype=float)
         k, n = self.spec.n_harvested, self.spec.n_species
@@ -235,8 +234,9 @@ class GPPolicy:
         return Path(folder)
 
     @classmethod
-    def load(cls, folder: str | Path) -> GPPolicy:
-        """Read a saved GP policy (no pickles; the first format is refitted)."""
+    def load(cls, folder: str | Path, spec: ModelSpec | None = None) -> GPPolicy:
+        """Read a saved GP policy (no pickles; the first format is refitted); ``spec``, the
+        model the caller holds, must be the recorded one (default: resolved from the file)."""
         folder = Path(folder)
         if not folder.is_dir() or not (
             (folder / "gp.json").is_file() or (folder / "manifest.json").is_file()
@@ -246,7 +246,7 @@ class GPPolicy:
         meta = read_metadata(folder, GP_FORMATS, "gp.json", path=paths["gp.json"])
         where = folder / "gp.json"
         require(meta, {"thetas": list}, where)
-        spec = spec_from_metadata(meta, where)
+        spec = spec_from_metadata(meta, where, spec)
         k, n = spec.n_harvested, spec.n_species
         thetas = meta["thetas"]
         if len(thetas) != k or not all(

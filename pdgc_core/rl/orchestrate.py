@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..models import ModelSpec, make_model
 from ..paths import runs_dir
 from ..profiles import MODEL_KEYS, Profile, get_profile
 from ..simulate import Policy
@@ -51,7 +52,8 @@ def rl_ready(profile: str | Profile, models: Iterable[str] = MODEL_KEYS) -> bool
         return False
     if get_profile(profile).train:
         return True
-    return all(_has_files(pretrained_dir(m, k)) for m in models for k in ("ppo", "gp"))
+    specs = [make_model(m) for m in models]
+    return all(_has_files(pretrained_dir(spec, k)) for spec in specs for k in ("ppo", "gp"))
 
 
 def _has_files(folder: Path) -> bool:
@@ -59,31 +61,37 @@ def _has_files(folder: Path) -> bool:
 
 
 def agent_dir(
-    model: str, profile: str | Profile, runs: str | os.PathLike[str] | None = None, seed: int = 0
+    model: str | ModelSpec, profile: str | Profile, runs: str | os.PathLike[str] | None = None, seed: int = 0
 ) -> Path:
     """Folder of the PPO agent a profile uses: trained under runs/seed<S>/ or pretrained."""
-    prof = get_profile(profile)
-    return runs_dir(runs) / f"seed{seed}" / model / "ppo" if prof.train else pretrained_dir(model, "ppo")
+    return _agent_dir(make_model(model), get_profile(profile), runs, seed)
+
+
+def _agent_dir(spec: ModelSpec, prof: Profile, runs: str | os.PathLike[str] | None, seed: int) -> Path:
+    return runs_dir(runs) / f"seed{seed}" / spec.key / "ppo" if prof.train else pretrained_dir(spec, "ppo")
 
 
 def ensure_agent(
-    model: str, profile: str | Profile, seed: int = 0, runs: str | os.PathLike[str] | None = None
+    model: str | ModelSpec, profile: str | Profile, seed: int = 0, runs: str | os.PathLike[str] | None = None
 ) -> Path:
     """Folder of the profile's PPO agent for ``model``; under a training profile the agent
     is trained there first when missing. Raises :class:`RLUnavailable` with the reason."""
     reason = rl_status()
     if reason:
         raise RLUnavailable(reason)
-    prof = get_profile(profile)
-    folder = agent_dir(model, prof, runs, seed)
+    return _ensure_agent(make_model(model), get_profile(profile), seed, runs)
+
+
+def _ensure_agent(spec: ModelSpec, prof: Profile, seed: int, runs: str | os.PathLike[str] | None) -> Path:
+    folder = _agent_dir(spec, prof, runs, seed)
     if not prof.train:
         if not (folder / "policy.json").exists():
-            raise RLUnavailable(f"no pretrained PPO policy for {model} (looked in {folder})")
+            raise RLUnavailable(f"no pretrained PPO policy for {spec.key} (looked in {folder})")
         return folder
     from .presets import get_preset
     from .train import train
 
-    steps = prof.train_steps[model]
+    steps = prof.train_steps[spec.key]
     wanted = json.loads(json.dumps(get_preset(prof.rl_preset).to_dict()))
     if _recorded_preset(folder) not in (None, wanted):
         # trained with other hyperparameters (an older default): its agent, checkpoints and
@@ -92,7 +100,7 @@ def ensure_agent(
     if not _trained(folder, steps):
         # an interrupted run continues from its newest checkpoint
         resume = _has_files(folder / "checkpoints")
-        train(model, steps, seed, folder, preset=prof.rl_preset, resume=resume)
+        train(spec, steps, seed, folder, preset=prof.rl_preset, resume=resume)
     return folder
 
 
@@ -109,26 +117,29 @@ def _trained(folder: Path, steps: int) -> bool:
 
 
 def rl_policies(
-    model: str, profile: str | Profile, seed: int = 0, runs: str | os.PathLike[str] | None = None
+    model: str | ModelSpec, profile: str | Profile, seed: int = 0, runs: str | os.PathLike[str] | None = None
 ) -> tuple[dict[str, Policy], pd.DataFrame | None]:
     """PPO and PPO+GP policies of ``model`` and, when the GP was fitted here, its PPO
     scatter data. Training profiles use (or train) the agent under ``runs/<model>/ppo``
     and fit the GP beside it; the others load the pretrained policies."""
-    prof = get_profile(profile)
-    folder = ensure_agent(model, prof, seed, runs)
+    spec, prof = make_model(model), get_profile(profile)
+    reason = rl_status()
+    if reason:
+        raise RLUnavailable(reason)
+    folder = _ensure_agent(spec, prof, seed, runs)
     from .gp import GPPolicy, fit_gp
     from .policy import PPOPolicy
 
-    ppo = PPOPolicy.load(folder)
+    ppo = PPOPolicy.load(folder, spec)
     gp_dir = folder.parent / "gp"
     scatter = None
     if _has_files(gp_dir):
-        gp = GPPolicy.load(gp_dir)
+        gp = GPPolicy.load(gp_dir, spec)
     elif prof.train:
-        gp, scatter = fit_gp(model, ppo, seed=seed, n_episodes=prof.gp_episodes)
+        gp, scatter = fit_gp(spec, ppo, seed=seed, n_episodes=prof.gp_episodes)
         gp.save(gp_dir, scatter=scatter)
     else:
-        raise RLUnavailable(f"no pretrained PPO+GP policy for {model} (looked in {gp_dir})")
+        raise RLUnavailable(f"no pretrained PPO+GP policy for {spec.key} (looked in {gp_dir})")
     return {"PPO": ppo, "PPO+GP": gp}, scatter
 
 

@@ -20,8 +20,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..artifacts import read_json, read_manifest, require, write_folder
-from ..models import ModelSpec, make_model
+from ..artifacts import read_manifest, read_metadata, require, spec_from_metadata, write_folder
+from ..models import ModelSpec
 from .presets import ACTIVATIONS, activation_class
 from .vecenv import action_to_mortality
 
@@ -29,10 +29,8 @@ __all__ = [
     "FORMAT",
     "PPOPolicy",
     "check_weights",
-    "read_metadata",
     "save_policy",
     "sha256",
-    "spec_from_metadata",
 ]
 
 FORMAT = "pdgc-ppo-1"
@@ -42,35 +40,6 @@ META = "policy.json"
 
 def sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def read_metadata(
-    folder: str | Path, kind: str | tuple[str, ...] = FORMAT, name: str = META, path: Path | None = None
-) -> dict[str, Any]:
-    """Read and check a policy's JSON metadata; clear errors for missing or foreign files."""
-    path = path or Path(folder) / name
-    if not path.is_file():
-        raise FileNotFoundError(f"no saved policy in {folder}: {name} is missing")
-    meta = read_json(path)
-    kinds = (kind,) if isinstance(kind, str) else kind
-    if meta.get("format") not in kinds:
-        raise ValueError(f"{path} is not a {' or '.join(kinds)} policy file (format {meta.get('format')!r})")
-    return meta
-
-
-def spec_from_metadata(meta: dict[str, Any], path: Path) -> ModelSpec:
-    """The model a saved policy was made for, from its ``model_spec`` (or ``model``) field."""
-    if "model_spec" in meta:
-        require(meta, {"model_spec": dict}, path)
-        require(meta["model_spec"], {"model": str}, f"{path} (model_spec)")
-        model = dict(meta["model_spec"])
-    else:
-        require(meta, {"model": str}, path)
-        model = {"model": meta["model"]}
-    try:
-        return make_model(model.pop("model"), model.pop("variant", None), **model)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{path}: model_spec does not describe a model: {err}") from None
 
 
 def _check_obs_norm(obs_norm: Any, path: Path) -> None:
@@ -146,7 +115,7 @@ class PPOPolicy:
     def __init__(
         self,
         state_dict: dict[str, torch.Tensor],
-        model: str | ModelSpec,
+        spec: ModelSpec,
         *,
         activation: str = "tanh",
         metadata: dict[str, Any] | None = None,
@@ -154,7 +123,7 @@ class PPOPolicy:
     ) -> None:
         if activation not in ACTIVATIONS:
             raise ValueError(f"unknown activation {activation!r}; known: {', '.join(ACTIVATIONS)}")
-        self.spec = make_model(model)
+        self.spec = spec
         try:
             self.net = _actor(state_dict, activation)
         except (KeyError, RuntimeError) as err:
@@ -198,17 +167,18 @@ class PPOPolicy:
         return np.clip(m, 0.0, 1.0).reshape(pop.shape[:-1] + (self.spec.n_harvested,))
 
     @classmethod
-    def load(cls, folder: str | Path) -> PPOPolicy:
-        """Load a policy saved by :func:`pdgc_core.rl.train` (or :meth:`save`)."""
+    def load(cls, folder: str | Path, spec: ModelSpec | None = None) -> PPOPolicy:
+        """Load a policy saved by :func:`pdgc_core.rl.train` (or :meth:`save`); ``spec``, the
+        model the caller holds, must be the recorded one (default: resolved from the file)."""
         folder = Path(folder)
         if not folder.is_dir() or not ((folder / META).is_file() or (folder / "manifest.json").is_file()):
             raise FileNotFoundError(f"no saved policy in {folder}: {META} is missing")
         paths = read_manifest(folder, [META, WEIGHTS])
-        meta = read_metadata(folder, path=paths[META])
+        meta = read_metadata(folder, FORMAT, META, path=paths[META])
         weights = paths[WEIGHTS]
         if meta.get("weights_sha256") and sha256(weights) != meta["weights_sha256"]:
             raise ValueError(f"{weights} does not match {folder / META} (checksum differs)")
-        spec = spec_from_metadata(meta, folder / META)
+        spec = spec_from_metadata(meta, folder / META, spec)
         act = meta.get("activation", "tanh")
         if act not in ACTIVATIONS:
             raise ValueError(f"{folder / META}: field 'activation' should be one of {', '.join(ACTIVATIONS)}")

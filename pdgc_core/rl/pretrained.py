@@ -56,7 +56,8 @@ RULE = (
 )
 
 
-def _loader(kind: str) -> Callable[[Path], Policy]:
+def _loader(kind: str) -> Callable[..., Policy]:
+    """``load(folder, spec=None)`` of the ``kind`` policy class."""
     if kind in ("ppo", "ppo-t"):  # ppo-t: trained with the time feature, a time-aware policy
         from .policy import PPOPolicy
 
@@ -140,7 +141,7 @@ def load_pretrained(model: str | ModelSpec, kind: str = "ppo", seed: int | None 
     folder = pretrained_dir(spec, kind, seed)
     if not folder.is_dir():
         raise FileNotFoundError(f"no pretrained {kind} policy for {spec.name} in {folder}")
-    return _loader(kind)(folder)
+    return _loader(kind)(folder, spec)
 
 
 def _pretrained_arg(args: str, kind: str) -> int | None:
@@ -193,7 +194,7 @@ def ship_pretrained(
     seeds = sorted(int(s) for s in seeds)
     for model in models:
         spec = _base(model)
-        ppo = {s: PPOPolicy.load(Path(runs) / f"seed{s}" / spec.key / "ppo") for s in seeds}
+        ppo = {s: PPOPolicy.load(Path(runs) / f"seed{s}" / spec.key / "ppo", spec) for s in seeds}
         scores = selection_scores(spec, ppo, n_episodes)
         target = Path(dest) / spec.key
         for old in target.glob("seed*"):  # other shipped kinds (ppo-t, optimal) stay
@@ -204,7 +205,7 @@ def ship_pretrained(
             write_folder(dst / "ppo", {n: (src / "ppo" / n).read_bytes() for n in (WEIGHTS, META)})
             shutil.copy2(src / "ppo" / "progress.csv", dst / "ppo" / "progress.csv")
             # saved afresh in the current format, without the scatter table
-            GPPolicy.load(src / "gp").save(dst / "gp")
+            GPPolicy.load(src / "gp", spec).save(dst / "gp")
         index = {
             "model": spec.key,
             "rule": RULE.format(n=n_episodes, seed=SELECTION_SEED),

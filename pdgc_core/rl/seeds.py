@@ -14,7 +14,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from ..models import ModelSpec, make_model
+from ..models import ModelSpec, make_model, spec_from_dict
 
 __all__ = [
     "forget_unfinished",
@@ -38,10 +38,8 @@ def spec_kwargs(spec: ModelSpec) -> dict[str, Any]:
 
 
 def _spec(model: str | dict[str, Any] | ModelSpec) -> ModelSpec:
-    if isinstance(model, dict):
-        d = dict(model)
-        return make_model(d.pop("model"), d.pop("variant", None), **d)
-    return make_model(model)
+    """A task's door: its arguments carry the model as a name or a :func:`spec_kwargs` dict."""
+    return spec_from_dict(model) if isinstance(model, dict) else make_model(model)
 
 
 def _trained_steps(folder: Path) -> int:
@@ -104,7 +102,7 @@ def smooth_seed(
     row: dict[str, Any] = {"model": spec.key, "seed": int(seed), "out": str(folder)}
     if (folder / "gp.json").is_file():
         return {**row, "skipped": True}
-    gp, scatter = fit_gp(spec, PPOPolicy.load(ppo), seed=seed, n_episodes=episodes)
+    gp, scatter = fit_gp(spec, PPOPolicy.load(ppo, spec), seed=seed, n_episodes=episodes)
     gp.save(folder, scatter=scatter, **({"command": command} if command else {}))
     return {**row, "points": len(scatter), "skipped": False}
 

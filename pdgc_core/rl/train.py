@@ -70,10 +70,11 @@ class TrainResult:
     best_steps: int  # steps at which the kept policy was taken
     seconds: float  # wall time of this call
     curve: pd.DataFrame = field(repr=False)
+    spec: ModelSpec | None = field(default=None, repr=False)  # the model trained on
 
     @property
     def policy(self) -> PPOPolicy:
-        return PPOPolicy.load(self.out_dir)
+        return PPOPolicy.load(self.out_dir, self.spec)
 
 
 def evaluate_held_out(spec: ModelSpec, policy: Any, seed: int, n_episodes: int) -> dict[str, float]:
@@ -521,7 +522,7 @@ def train(
     seconds = time.perf_counter() - t0
     _finish_metadata(out, int(ppo.num_timesteps), rows)
     curve = pd.DataFrame(rows, columns=CURVE_COLUMNS).astype(float)
-    return TrainResult(out, int(ppo.num_timesteps), run["best"], run["best_steps"], seconds, curve)
+    return TrainResult(out, int(ppo.num_timesteps), run["best"], run["best_steps"], seconds, curve, spec)
 
 
 def _finish_metadata(out: Path, total: int, rows: list[dict[str, Any]]) -> None:
