@@ -1,7 +1,8 @@
 """The core ``pdgc`` commands: ``models``, ``simulate``, ``tune``, ``evaluate``, ``bench``.
 
 Each command is a ``setup_NAME(parser)`` that adds its arguments and sets ``func``, named
-in :data:`pdgc_core.cli.COMMANDS`, and a ``cmd_NAME(args) -> int`` that runs it.
+in :data:`pdgc_core.cli.COMMANDS`, and a ``cmd_NAME(args) -> int`` that runs it. The
+simulator (numba) is imported by the commands that run it, so ``pdgc models`` starts fast.
 """
 
 from __future__ import annotations
@@ -25,12 +26,8 @@ from .cli_common import (
     print_json,
     write_csv,
 )
-from .evaluate import COUNTINGS, evaluate
 from .models import VARIANTS, Schedule, list_models
-from .policies import parse_policy
 from .progress import progress_bar
-from .simulate import simulate
-from .tuning import LABELS, STRATEGIES, grid_points, tune
 
 __all__ = [
     "EVALUATE_KEYS",
@@ -118,6 +115,9 @@ def _summary_line(label: str, value: float, se: float | None = None) -> str:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from .policies import parse_policy
+    from .simulate import simulate
+
     spec = model_from_args(args)
     policy = parse_policy(args.policy, spec)
     check_writable(args.out)
@@ -165,6 +165,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 # --- tune ----------------------------------------------------------------------------------
 def cmd_tune(args: argparse.Namespace) -> int:
+    from .tuning import LABELS, grid_points, tune
+
     spec = model_from_args(args)
     check_writable(args.out)
     _, points = grid_points(spec, args.strategy, args.grid)
@@ -218,6 +220,9 @@ def evaluation_rows(
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    from .evaluate import evaluate
+    from .policies import parse_policy
+
     spec = model_from_args(args)
     check_writable(args.out)
     twice = sorted({t for t in args.policy if args.policy.count(t) > 1})
@@ -291,6 +296,8 @@ def setup_simulate(p: argparse.ArgumentParser) -> None:
 
 
 def setup_tune(p: argparse.ArgumentParser) -> None:
+    from .tuning import STRATEGIES
+
     add_model_arguments(p)
     p.add_argument("--strategy", required=True, choices=STRATEGIES, help="the harvest rule to tune")
     p.add_argument("--grid", type=grid_int, metavar="N", help="points per axis (default: the study's grid)")
@@ -302,6 +309,8 @@ def setup_tune(p: argparse.ArgumentParser) -> None:
 
 
 def setup_evaluate(p: argparse.ArgumentParser) -> None:
+    from .evaluate import COUNTINGS
+
     add_model_arguments(p)
     p.add_argument("--policy", required=True, action="append", metavar="SPEC", help="repeatable")
     add_episode_arguments(p, "episodes per policy (the same for all)")

@@ -142,6 +142,32 @@ def test_an_rl_policy_without_torch_names_the_extra():
     assert "pdgc[rl]" in proc.stdout and "torch" in proc.stdout
 
 
+def test_a_gp_policy_loads_without_torch():
+    proc = _run(
+        "import sys\n"
+        "import numpy as np\n"
+        "from pdgc_core import parse_policy\n"
+        "gp = parse_policy('gp:pretrained', 'model1')\n"
+        "m = gp(np.array([[0.2], [0.8]]))\n"
+        "assert m.shape == (2, 1) and np.all((m >= 0) & (m <= 1)), m\n"
+        "heavy = {'torch', 'stable_baselines3'} & set(sys.modules)\n"
+        "assert not heavy, heavy"
+    )
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_listing_the_models_loads_no_simulator():
+    proc = _run(
+        "import sys\n"
+        "from pdgc_core.cli import main\n"
+        "main(['models', '--json'])\n"
+        "heavy = {'numba', 'scipy'} & set(sys.modules)\n"
+        "assert not heavy, heavy"
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert '"models"' in proc.stdout
+
+
 def test_training_without_torch_is_one_line_naming_the_extra(tmp_path):
     proc = _run(
         "import sys\n"
