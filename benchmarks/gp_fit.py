@@ -1,7 +1,9 @@
 """GP smoothing: the old hyperparameter search (sklearn's optimiser) against the new one
 (:mod:`pdgc_core.rl.gpfit`), in one run, on the shipped PPO policies of Models 1-4.
 
-Usage: ``python benchmarks/gp_fit.py [--models model1 ...] [--episodes 1000] [--out FILE.json]``
+Usage: ``python benchmarks/gp_fit.py [--models model1 ...] [--episodes 1000] [--out FILE.json]``;
+``--new-only [--repeat K]`` times only the new fit (K times, the fastest and the median), for a
+quick reading on an idle machine.
 
 Per model, on the points and PPO actions the shipped PPO+GP was fitted to (the G_X, G_Y,
 G_Z grids of App. C, rebuilt here by ``fit_gp``'s own steps):
@@ -93,12 +95,42 @@ def one_model(model: str, episodes: int) -> dict:
     }
 
 
+def new_only(model: str, repeat: int) -> dict:
+    """Wall and CPU seconds of the new fit alone, ``repeat`` times on the shipped grids."""
+    shipped = load_pretrained(model, "gp")
+    ppo = load_pretrained(model, "ppo")
+    windows = {k: tuple(v) for k, v in shipped.metadata["windows"].items()}
+    points, names = grids(shipped.spec, windows)
+    actions = np.asarray(ppo(points), dtype=float)
+    seed = int(shipped.metadata.get("window_seed", 0))
+    runs = [
+        timed(lambda: GPPolicy.fit(shipped.spec, points, actions, seed=seed, groups=names))[1:]
+        for _ in range(repeat)
+    ]
+    walls = sorted(w for w, _ in runs)
+    return {
+        "model": model,
+        "points": len(points),
+        "new_s_min": round(walls[0], 2),
+        "new_s_median": round(float(np.median(walls)), 2),
+        "new_cpu_s_median": round(float(np.median([c for _, c in runs])), 2),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", nargs="+", default=MODELS)
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--out", help="write the results as JSON")
+    parser.add_argument("--new-only", action="store_true", help="time only the new fit")
+    parser.add_argument("--repeat", type=int, default=3, help="runs per model with --new-only")
     args = parser.parse_args()
+    if args.new_only:
+        for model in args.models:
+            row = new_only(model, args.repeat)
+            row["load_average"] = [round(x, 2) for x in os.getloadavg()]
+            print(json.dumps(row), flush=True)
+        return
     rows = []
     for model in args.models:
         row = one_model(model, args.episodes)

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, cholesky
 from scipy.optimize import minimize
 from scipy.spatial.distance import cdist
+from threadpoolctl import threadpool_limits
 
 __all__ = [
     "BOUNDS",
@@ -154,10 +155,13 @@ def _starts(y: np.ndarray, restarts: int, seed: int) -> list[np.ndarray]:
 
 def _search(fun, starts: list[np.ndarray], args: tuple) -> list[tuple[float, np.ndarray]]:
     found = []
-    for t0 in starts:
-        res = minimize(fun, t0, args=args, jac=True, method="L-BFGS-B", bounds=BOUNDS)
-        if np.isfinite(res.fun):
-            found.append((float(res.fun), np.asarray(res.x)))
+    # Hundreds of small eigen/Cholesky factorisations: a threaded BLAS only adds overhead
+    # here, and on a busy machine it made the search 6x slower (26 s against 4 s, Model 3).
+    with threadpool_limits(limits=1, user_api="blas"):
+        for t0 in starts:
+            res = minimize(fun, t0, args=args, jac=True, method="L-BFGS-B", bounds=BOUNDS)
+            if np.isfinite(res.fun):
+                found.append((float(res.fun), np.asarray(res.x)))
     if not found:
         raise ValueError("GP hyperparameter search failed from every start")
     return sorted(found, key=lambda fx: fx[0])
@@ -219,5 +223,8 @@ def predictor_weights(kernel: Any, inputs: np.ndarray, y: np.ndarray) -> np.ndar
     ``GaussianProcessRegressor.fit`` computes (``normalize_y=False``), step by step."""
     k = kernel(inputs)
     k[np.diag_indices_from(k)] += JITTER
-    factor = cholesky(k, lower=True, check_finite=False)
-    return cho_solve((factor, True), np.asarray(y, dtype=float), check_finite=False)
+    # one BLAS thread: on a shared machine a threaded factor of this size ran slower, and
+    # the weights then do not depend on the machine's thread count
+    with threadpool_limits(limits=1, user_api="blas"):
+        factor = cholesky(k, lower=True, check_finite=False)
+        return cho_solve((factor, True), np.asarray(y, dtype=float), check_finite=False)
