@@ -28,12 +28,13 @@ from pdgc_core.optimal.validate import start_value
 from pdgc_core.policies import CEsc, CMort
 from pdgc_core.simulate import simulate
 
-# (grid, nodes) per model; the last entry is the default solve
+# (grid, nodes) per model; the last entry is the default solve. Nodes 0: the exact expectation
+# (Models 2-4; benchmarks/optimal_nodes.py shows why not a node rule)
 REFINE = {
     "model1": [((401,), 24), ((1601,), 24), ((801,), 48), ((801,), 24)],
-    "model2": [((31, 31, 41), 3), ((41, 41, 61), 3)],
-    "model3": [((41, 41, 41), 3), ((41, 41, 81), 3), ((41, 41, 61), 5), ((41, 41, 61), 3)],
-    "model4": [((31, 31, 41), 3), ((41, 41, 61), 3)],
+    "model2": [((31, 31, 41), 0), ((41, 41, 61), 0)],
+    "model3": [((41, 41, 41), 0), ((41, 41, 81), 0), ((41, 41, 61), 0)],
+    "model4": [((31, 31, 41), 0), ((41, 41, 61), 0)],
 }
 
 

@@ -38,8 +38,14 @@
 # **How it is computed** (`pdgc_core.optimal`):
 #
 # * Each species' update is linear in its own Gaussian shock, so $p_t(u)$ is exact (normal
-#   tail probabilities); the expectation over the surviving shocks is a product
-#   Gauss-Hermite rule.
+#   tail probabilities). Model 1 takes the expectation over the surviving shocks with 24
+#   Gauss-Hermite nodes (doubling them moves $V_0$ by 0.0004 %). Models 2-4 take it exactly:
+#   the value between grid points is linear in each species, each shock moves one species,
+#   so the expectation is a product of one-dimensional Gaussian integrals of piecewise
+#   linear functions, each a sum of normal CDFs and densities. A node rule converges to
+#   the same numbers only slowly here (the interpolated value has a kink at every grid
+#   point, and the threshold cuts it off): with 3 nodes a shock it is off by up to 1 %,
+#   and doubling 16 nodes to 32 still moves $V_0$ by about 0.05 %.
 # * $s$ and $u$ live on the same grid, so the maximum over $u \le s$ is a running maximum
 #   of $W_t(u) - \sum u$: along X in Models 1 and 2, a 2-D prefix maximum over (X, Y) in
 #   Models 3 and 4. No inner optimiser, no local optima.
@@ -74,6 +80,7 @@ from pdgc_core.models import make_model
 from pdgc_core.optimal import OptimalPolicy
 from pdgc_core.optimal.plots import plot_gap, plot_shape_vs_time, plot_shape_vs_z
 from pdgc_core.optimal.report import gap_table, shape_vs_time, shape_vs_z, solve_cached
+from pdgc_core.optimal.solve import quadrature_text
 from pdgc_core.optimal.validate import start_value
 from pdgc_core.paths import output_dir
 from pdgc_core.paths import runs_dir as runs_folder
@@ -109,7 +116,7 @@ for key in ("model1", "model2", "model3", "model4"):
     sol = optimal[key].solution
     dp_value[key] = start_value(sol, n_eval, seed)
     print(
-        f"{make_model(key).name}: grid {'x'.join(map(str, sol.grid_shape))}, {sol.nodes} nodes, "
+        f"{make_model(key).name}: grid {'x'.join(map(str, sol.grid_shape))}, {quadrature_text(sol.nodes)}, "
         f"{sol.nbytes / 1e6:.0f} MB, ready in {time.perf_counter() - t0:.1f} s "
         f"(solve {sol.seconds:.1f} s); DP value {dp_value[key]:.3f}"
     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -11,7 +12,15 @@ from pdgc_core.cli import main
 from pdgc_core.dynamics import flags_of, growth_parts, param_table, step
 from pdgc_core.models import make_model
 from pdgc_core.optimal import OptimalPolicy, solve
-from pdgc_core.optimal.kernels import below
+from pdgc_core.optimal.kernels import (
+    SPAN,
+    axis_weights,
+    backward_3d,
+    backward_3d_product,
+    below,
+    exact_axis_weights,
+)
+from pdgc_core.optimal.solve import gauss_hermite, make_grids
 from pdgc_core.optimal.validate import start_states, start_value
 from pdgc_core.policies import CEsc, parse_policy
 from pdgc_core.simulate import rollout, simulate
@@ -59,6 +68,81 @@ def test_exact_extinction_probability_matches_the_kernel_by_sampling():
     ended = step(np.broadcast_to(post, (n, 3)), np.zeros((n, 2)), 0, spec, noise).terminated
     assert 0.05 < p < 0.95
     assert abs(ended.mean() - p) < 4 * np.sqrt(p * (1 - p) / n)
+
+
+@pytest.mark.parametrize(("model", "t", "nodes"), [("model2", 5, 4), ("model3", 0, 5), ("model4", 120, 3)])
+def test_factorised_expectation_equals_the_product_rule(model, t, nodes):
+    # the same nodes summed two ways: every node triple interpolated, or per-axis weights
+    spec = make_model(model)
+    grids = make_grids(spec, (9, 10, 11))
+    v_next = np.random.default_rng(1).uniform(-5, 30, tuple(g.size for g in grids))
+    prm = param_table(spec, t)[0]
+    checked = np.array([i in spec.checked for i in range(3)])
+    xi, wq = gauss_hermite(nodes)
+    out = [np.empty_like(v_next), np.empty_like(v_next)]
+    for kernel, w in zip((backward_3d, backward_3d_product), out, strict=True):
+        kernel(*grids, v_next, prm, flags_of(spec), float(t), 0.05, checked, -100 / (t + 1), xi, wq, w)
+    np.testing.assert_allclose(out[0], out[1], rtol=1e-12, atol=1e-11)
+
+
+def _axis(fn, *args):
+    idx, wt = np.zeros(400, dtype=np.int64), np.zeros(400)
+    m, mass = fn(*args, idx, wt)
+    full = np.zeros(args[0].size)
+    np.add.at(full, idx[:m], wt[:m])
+    return full, mass
+
+
+@pytest.mark.parametrize(
+    ("det", "scale", "check"), [(0.4, 0.04, True), (0.07, 0.01, True), (0.03, 0.05, False)]
+)
+def test_exact_axis_weights_are_the_gaussian_integral_of_the_interpolant(det, scale, check):
+    grid = make_grids(make_model("model3"), (30, 30, 30))[0]
+    full, mass = _axis(exact_axis_weights, grid, det, scale, check, 0.05)
+    # against a fine midpoint rule for E[hat_a(max(det + scale xi, 0)); survives, |xi| <= SPAN]
+    xi = np.linspace(-SPAN, SPAN, 400_001)
+    pdf = np.exp(-0.5 * xi**2) / np.sqrt(2 * np.pi) * (xi[1] - xi[0])
+    lv = np.maximum(det + scale * xi, 0.0)
+    keep = ~(check & (lv <= 0.05))
+    hats = np.array([np.interp(lv, grid, np.eye(grid.size)[a]) for a in range(grid.size)])
+    np.testing.assert_allclose(full, hats @ (pdf * keep), atol=2e-6)
+    # the mass kept is a normal probability, and within the grid interpolation is exact for
+    # the level itself: sum_a w_a grid_a is the truncated mean E[level; level > 0.05, ...]
+    za = max((0.05 - det) / scale, -SPAN) if check else -SPAN
+
+    def cdf(z):
+        return 0.5 * math.erfc(-z / math.sqrt(2))
+
+    def pdf1(z):
+        return math.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)
+
+    assert mass == pytest.approx(cdf(SPAN) - cdf(za), rel=1e-8)
+    if check:
+        mean = det * (cdf(SPAN) - cdf(za)) + scale * (pdf1(za) - pdf1(SPAN))
+        assert full @ grid == pytest.approx(mean, rel=1e-8)
+
+
+def test_gauss_hermite_weights_converge_to_the_exact_ones():
+    grid = make_grids(make_model("model3"), (30, 30, 30))[0]
+    exact, mass = _axis(exact_axis_weights, grid, 0.4, 0.04, True, 0.05)
+    exact /= mass  # conditional on survival, as the kernels use it
+    errors = []
+    for n in (3, 48, 192):  # slowly and not monotonically in n: the hats have kinks
+        xi, wq = gauss_hermite(n)
+        approx, kept = _axis(axis_weights, grid, 0.4, 0.04, xi, wq, True, 0.05)
+        errors.append(np.abs(approx / kept - exact).sum())
+    assert errors[2] < errors[1] < errors[0] and errors[2] < 0.01
+
+
+def test_node_rule_converges_to_the_exact_dp_value_on_a_tiny_case():
+    # 20 steps on a 10x10x12 grid: doubling 16 -> 32 nodes moves V_0 by < 0.1 %, and both
+    # approach the exact expectation (the default of Models 2-4)
+    spec = make_model("model3", max_steps=20)
+    starts = start_states(spec, 50, 0)
+    value = {n: solve(spec, (10, 10, 12), n).value(starts).mean() for n in (0, 4, 16, 32)}
+    assert abs(value[32] - value[16]) < 1e-3 * abs(value[32])
+    assert abs(value[32] - value[0]) < abs(value[4] - value[0])
+    assert abs(value[32] - value[0]) < 1e-3 * abs(value[0])
 
 
 def _may_yield(e):
@@ -190,3 +274,18 @@ def test_shipped_model1_optimum_loads_and_others_say_how_to_compute():
     assert policy.metadata["validation"]["episodes"] >= 1000
     with pytest.raises(FileNotFoundError, match="pdgc optimal model3"):
         parse_policy("optimal:pretrained", "model3")
+
+
+def test_cached_solve_is_redone_when_the_default_quadrature_differs(tmp_path, monkeypatch):
+    from pdgc_core.optimal import report
+
+    spec = make_model("model3", max_steps=5)
+    assert report.solve_cached(spec, (8, 8, 8), 2, tmp_path).solution.nodes == 2
+    again = report.solve_cached(spec, (8, 8, 8), None, tmp_path)  # default: exact expectation
+    assert again.solution.nodes == 0
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("solved again although the cache matches")
+
+    monkeypatch.setattr(report, "solve", no_solve)
+    assert report.solve_cached(spec, (8, 8, 8), 0, tmp_path).solution.nodes == 0

@@ -8,7 +8,7 @@ import shlex
 import sys
 from typing import Any
 
-from ..cli_common import add_model_arguments, model_from_args, positive_int, seed_int
+from ..cli_common import _int_at_least, add_model_arguments, model_from_args, positive_int, seed_int
 
 __all__ = ["cmd_optimal", "parse_grid", "setup_optimal"]
 
@@ -29,7 +29,7 @@ def cmd_optimal(args: argparse.Namespace) -> int:
     from ..evaluate import evaluate
     from ..progress import progress_bar
     from .policy import OptimalPolicy
-    from .solve import solve
+    from .solve import quadrature_text, solve
     from .validate import start_value
 
     spec = model_from_args(args)
@@ -66,7 +66,7 @@ def cmd_optimal(args: argparse.Namespace) -> int:
             else ""
         )
         print(
-            f"{spec.name}: grid {'x'.join(map(str, sol.grid_shape))}, {sol.nodes} nodes, "
+            f"{spec.name}: grid {'x'.join(map(str, sol.grid_shape))}, {quadrature_text(sol.nodes)}, "
             f"{sol.seconds:.1f} s, {result['memory_mb']} MB; DP value {result['dp_value']:.3f}{sim}; "
             f"policy in {args.out}"
         )
@@ -82,7 +82,12 @@ def setup_optimal(p: argparse.ArgumentParser) -> None:
         metavar="N[,N,N]",
         help="points per species axis (default: Model 1 801; Models 2-4 41,41,61)",
     )
-    p.add_argument("--nodes", type=positive_int, metavar="Q", help="Gauss-Hermite nodes per shock")
+    p.add_argument(
+        "--nodes",
+        type=lambda text: _int_at_least(text, 0, "nodes"),
+        metavar="Q",
+        help="Gauss-Hermite nodes per shock; 0: the exact expectation (default: Model 1 24; Models 2-4 0)",
+    )
     p.add_argument("--threads", type=positive_int, default=2, metavar="N", help="numba threads (at most 2)")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for optimal.npz and optimal.json")
     p.add_argument(

@@ -15,6 +15,10 @@ import numpy as np
 from ..dynamics import growth_parts
 
 SQRT2 = math.sqrt(2.0)
+INV_SQRT2PI = 1.0 / math.sqrt(2.0 * math.pi)
+# shocks beyond this many standard deviations are left out of the exact expectation: the work
+# a state grows with the cube of it, and 4 moved Model 3's V_0 by 0.013 % against 6 (41x41x61)
+SPAN = 4.0
 
 
 @numba.njit(cache=True, inline="always")
@@ -68,13 +72,20 @@ def backward_1d(g, v_next, prm, flags, t, threshold, pen, nodes, weights, w_out)
     """Post-decision values ``w_out[i]`` of Model 1 at ``a = g[i]`` for step ``t``.
 
     ``w = p pen + (1 - p) E[V_next(X') | X' > threshold]``: the near-extinction probability
-    ``p`` is exact, the conditional mean comes from Gauss-Hermite nodes above the threshold.
+    ``p`` is exact, the conditional mean comes from Gauss-Hermite nodes above the threshold
+    (no nodes: from :func:`exact_axis_weights`).
     """
     for i in numba.prange(g.shape[0]):
         dx, _, _, sx, _, _ = growth_parts(g[i], 0.0, 0.0, prm, flags, t)
         p = below(dx, sx, threshold)
         acc = 0.0
         wsum = 0.0
+        if nodes.shape[0] == 0:  # the exact expectation of the interpolant
+            idx = np.empty(g.shape[0] + 1, dtype=np.int64)
+            wt = np.empty(g.shape[0] + 1)
+            m, wsum = exact_axis_weights(g, dx, sx, True, threshold, idx, wt)
+            for r in range(m):
+                acc += wt[r] * v_next[idx[r]]
         for q in range(nodes.shape[0]):
             x1 = max(dx + sx * nodes[q], 0.0)
             if x1 > threshold:
@@ -84,12 +95,172 @@ def backward_1d(g, v_next, prm, flags, t, threshold, pen, nodes, weights, w_out)
         w_out[i] = p * pen + cont
 
 
+@numba.njit(cache=True, inline="always")
+def axis_weights(grid, det, scale, nodes, weights, check, threshold, idx, wt):
+    """One axis of the expectation: the quadrature weight that lands on each grid point.
+
+    Node ``q`` puts the species at ``max(det + scale nodes[q], 0)``; linear interpolation
+    splits its weight between the two grid points around it. Nodes at or below
+    ``threshold`` are left out where ``check``. Fills ``idx[:m]`` (ascending grid indices,
+    ``m <= 2 len(nodes)``) and ``wt[:m]``; returns ``m`` and the weight kept.
+    """
+    m = 0
+    mass = 0.0
+    for q in range(nodes.shape[0]):
+        v = max(det + scale * nodes[q], 0.0)
+        if check and v <= threshold:
+            continue
+        c, f = locate(grid, v)
+        wq = weights[q]
+        mass += wq
+        # scale >= 0 and the nodes ascend, so the cell c never decreases and the list
+        # always ends with (previous c, previous c + 1)
+        if m >= 2 and idx[m - 2] == c:
+            wt[m - 2] += wq * (1.0 - f)
+            wt[m - 1] += wq * f
+        elif m >= 1 and idx[m - 1] == c:
+            wt[m - 1] += wq * (1.0 - f)
+            idx[m] = c + 1
+            wt[m] = wq * f
+            m += 1
+        else:
+            idx[m] = c
+            wt[m] = wq * (1.0 - f)
+            idx[m + 1] = c + 1
+            wt[m + 1] = wq * f
+            m += 2
+    return m, mass
+
+
+@numba.njit(cache=True, inline="always")
+def _ncdf(z):
+    return 0.5 * math.erfc(-z / SQRT2)
+
+
+@numba.njit(cache=True, inline="always")
+def _npdf(z):
+    return math.exp(-0.5 * z * z) * INV_SQRT2PI
+
+
+@numba.njit(cache=True)
+def exact_axis_weights(grid, det, scale, check, threshold, idx, wt):
+    """As :func:`axis_weights` with the Gaussian integral done exactly, not by nodes.
+
+    The interpolant is linear in the shock on each grid cell, so each cell's share is a
+    difference of normal CDFs and densities; beyond the grid ends the end values hold.
+    Shocks beyond ``SPAN`` standard deviations are left out (6e-5 of the mass; the caller
+    divides by the mass kept), as are levels at or below ``threshold`` where ``check``. ``idx``/``wt`` need
+    ``len(grid)`` entries.
+    """
+    n = grid.shape[0]
+    if scale <= 0.0:
+        v = max(det, 0.0)
+        if check and v <= threshold:
+            return 0, 0.0
+        c, f = locate(grid, v)
+        idx[0], wt[0], idx[1], wt[1] = c, 1.0 - f, c + 1, f
+        return 2, 1.0
+    lo = det - SPAN * scale
+    if check:
+        lo = max(lo, threshold)
+    hi = det + SPAN * scale
+    if hi <= lo:
+        return 0, 0.0
+    first, _ = locate(grid, max(lo, grid[0]))
+    last, _ = locate(grid, min(hi, grid[n - 1]))
+    m = last - first + 2
+    for p in range(m):
+        idx[p] = first + p
+        wt[p] = 0.0
+    mass = 0.0
+    zlo = (lo - det) / scale
+    if lo < grid[0]:  # levels below the first point (a clamp to 0 included) count as it
+        pm = _ncdf((grid[0] - det) / scale) - _ncdf(zlo)
+        wt[0] += pm
+        mass += pm
+    for c in range(first, last + 1):
+        a = max(grid[c], lo)
+        b = min(grid[c + 1], hi)
+        if b <= a:
+            continue
+        za = (a - det) / scale
+        zb = (b - det) / scale
+        pm = _ncdf(zb) - _ncdf(za)
+        m1 = det * pm + scale * (_npdf(za) - _npdf(zb))  # E[level; level in (a, b)]
+        h = grid[c + 1] - grid[c]
+        wl = (grid[c + 1] * pm - m1) / h
+        wr = (m1 - grid[c] * pm) / h
+        wt[c - first] += wl
+        wt[c - first + 1] += wr
+        mass += wl + wr
+    if hi > grid[n - 1]:  # levels above the last point count as it
+        pm = _ncdf((hi - det) / scale) - _ncdf((max(lo, grid[n - 1]) - det) / scale)
+        wt[m - 1] += pm
+        mass += pm
+    return m, mass
+
+
 @numba.njit(cache=True, parallel=True)
 def backward_3d(gx, gy, gz, v_next, prm, flags, t, threshold, checked, pen, nodes, weights, w_out):
     """Post-decision values ``w_out[i, j, k]`` at ``(gx[i], gy[j], gz[k])`` for step ``t``.
 
     As :func:`backward_1d` with a product Gauss-Hermite rule over the three independent
-    shocks; ``p = 1 - prod(1 - p_s)`` over the checked species.
+    shocks; ``p = 1 - prod(1 - p_s)`` over the checked species. Each shock moves one
+    species only and the interpolation is multilinear, so the product rule's sum over node
+    triples factorises: per axis, the weight each grid point gets (:func:`axis_weights`),
+    then one contraction with ``v_next`` over the grid points touched. The work per state
+    is at most ``(2 nodes)**3`` and stops growing once the nodes are denser than the grid.
+    """
+    nx, ny, nz = gx.shape[0], gy.shape[0], gz.shape[0]
+    nq = nodes.shape[0]
+    for flat in numba.prange(nx * ny):
+        i = flat // ny
+        j = flat % ny
+        ix = np.empty(max(2 * nq, nx + 1), dtype=np.int64)
+        iy = np.empty(max(2 * nq, ny + 1), dtype=np.int64)
+        iz = np.empty(max(2 * nq, nz + 1), dtype=np.int64)
+        wx = np.empty(ix.shape[0])
+        wy = np.empty(iy.shape[0])
+        wz = np.empty(iz.shape[0])
+        for k in range(nz):
+            dx, dy, dz, sx, sy, sz = growth_parts(gx[i], gy[j], gz[k], prm, flags, t)
+            survive = 1.0
+            if checked[0]:
+                survive *= 1.0 - below(dx, sx, threshold)
+            if checked[1]:
+                survive *= 1.0 - below(dy, sy, threshold)
+            if checked[2]:
+                survive *= 1.0 - below(dz, sz, threshold)
+            if nq == 0:
+                mx, px = exact_axis_weights(gx, dx, sx, checked[0], threshold, ix, wx)
+                my, py = exact_axis_weights(gy, dy, sy, checked[1], threshold, iy, wy)
+                mz, pz = exact_axis_weights(gz, dz, sz, checked[2], threshold, iz, wz)
+            else:
+                mx, px = axis_weights(gx, dx, sx, nodes, weights, checked[0], threshold, ix, wx)
+                my, py = axis_weights(gy, dy, sy, nodes, weights, checked[1], threshold, iy, wy)
+                mz, pz = axis_weights(gz, dz, sz, nodes, weights, checked[2], threshold, iz, wz)
+            wsum = px * py * pz
+            acc = 0.0
+            if wsum > 0.0:
+                for p in range(mx):
+                    a = ix[p]
+                    sb = 0.0
+                    for r in range(my):
+                        b = iy[r]
+                        sc = 0.0
+                        for s in range(mz):
+                            sc += wz[s] * v_next[a, b, iz[s]]
+                        sb += wy[r] * sc
+                    acc += wx[p] * sb
+            cont = survive * acc / wsum if wsum > 0.0 else 0.0
+            w_out[i, j, k] = (1.0 - survive) * pen + cont
+
+
+@numba.njit(cache=True, parallel=True)
+def backward_3d_product(gx, gy, gz, v_next, prm, flags, t, threshold, checked, pen, nodes, weights, w_out):
+    """:func:`backward_3d` as the plain product rule: each of the ``nodes**3`` node triples
+    interpolated on its own. The reference :func:`backward_3d` is tested against; slower
+    from a few nodes per axis on.
     """
     nx, ny, nz = gx.shape[0], gy.shape[0], gz.shape[0]
     nq = nodes.shape[0]

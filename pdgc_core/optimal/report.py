@@ -13,7 +13,7 @@ import pandas as pd
 from ..evaluate import Evaluation
 from ..models import ModelSpec, make_model
 from .policy import META, OptimalPolicy
-from .solve import solve
+from .solve import default_nodes, make_grids, solve
 from .validate import start_value
 
 __all__ = ["escapement", "gap_table", "shape_vs_time", "shape_vs_z", "solve_cached"]
@@ -31,9 +31,11 @@ def solve_cached(
     folder = Path(runs) / "optimal" / spec.key if runs is not None else None
     if folder is not None and (folder / META).is_file():
         meta = json.loads((folder / META).read_text())
-        same_grid = grid is None or meta.get("grid") == list(grid)
+        # compare with the defaults resolved, so a solve cached under older defaults is redone
+        want_grid = [g.size for g in make_grids(spec, grid)]
+        want_nodes = default_nodes(spec) if nodes is None else nodes
         same_model = isinstance(meta.get("model_spec"), dict) and spec.describes(meta["model_spec"])
-        if same_model and same_grid and (nodes is None or meta.get("nodes") == nodes):
+        if same_model and meta.get("grid") == want_grid and meta.get("nodes") == want_nodes:
             return OptimalPolicy.load(folder, spec)
     policy = OptimalPolicy(solve(spec, grid, nodes))
     if folder is not None:

@@ -11,10 +11,14 @@ over harvested species). The Bellman recursion, from ``V_T = 0`` backwards:
 
 ``P_t(u)`` (some checked species at or below 0.05 after growth) is exact: each species'
 update is linear in its own Gaussian shock. The expectation over surviving shocks uses a
-product Gauss-Hermite rule. On a grid that holds both ``s`` and ``u``, the maximum is a
-running maximum of ``W_t(u) - sum(u)`` (2-D prefix maximum when X and Y are harvested):
-no inner optimiser. ``growth_t`` is :func:`pdgc_core.dynamics.growth_parts` with the
-parameters of step ``t`` (Model 4's ``r_X(t)`` exactly).
+product Gauss-Hermite rule, or (``nodes = 0``, the default of Models 2-4) is done exactly:
+between grid points the value is interpolated linearly, so on each grid cell the integrand
+is linear in the shock and its Gaussian integral is a difference of normal CDFs and
+densities. That is the limit of the node rule as the nodes grow. On a grid that holds both
+``s`` and ``u``, the maximum is a running maximum of ``W_t(u) - sum(u)`` (2-D prefix
+maximum when X and Y are harvested): no inner optimiser. ``growth_t`` is
+:func:`pdgc_core.dynamics.growth_parts` with the parameters of step ``t`` (Model 4's
+``r_X(t)`` exactly).
 """
 
 from __future__ import annotations
@@ -29,14 +33,34 @@ import numpy as np
 
 from ..dynamics import flags_of, param_table
 from ..models import ModelSpec, make_model
-from .kernels import backward_1d, backward_3d, harvest_max_1d, harvest_max_3d, interp1, interp3
+from .kernels import (
+    backward_1d,
+    backward_3d,
+    backward_3d_product,
+    harvest_max_1d,
+    harvest_max_3d,
+    interp1,
+    interp3,
+)
 
-__all__ = ["DEFAULT_GRID", "MAX_THREADS", "Solution", "gauss_hermite", "make_axis", "make_grids", "solve"]
+__all__ = [
+    "DEFAULT_GRID",
+    "DEFAULT_NODES",
+    "MAX_THREADS",
+    "Solution",
+    "default_nodes",
+    "gauss_hermite",
+    "make_axis",
+    "make_grids",
+    "solve",
+]
 
 MAX_THREADS = 2
 # points per species axis: Model 1 one axis; Models 2-4 X, Y, Z
 DEFAULT_GRID = {"model1": (801,), "three_species": (41, 41, 61)}
-DEFAULT_NODES = {"model1": 24, "three_species": 3}
+# Gauss-Hermite nodes per shock; 0: the exact Gaussian expectation of the interpolated value
+# (Models 2-4: the node rule converges to it only slowly, see benchmarks/optimal_nodes.py)
+DEFAULT_NODES = {"model1": 24, "three_species": 0}
 # (upper end, visited window, scale floor) per species in natural units. Windows: the 0.1 %
 # to 99.9 % quantiles of the states that episodes managed by a first, coarse DP policy visit,
 # widened (Models 3-4: X, Y in 0.23-0.96, Z in 0.07-0.81); beyond the upper end values are
@@ -52,6 +76,11 @@ AXES = {
         (1.8, (0.04, 0.95), 0.06, 0.0),
     ),
 }
+
+
+def default_nodes(spec: ModelSpec) -> int:
+    """The :data:`DEFAULT_NODES` entry of ``spec`` (0: exact expectation)."""
+    return DEFAULT_NODES["model1" if spec.growth == "may" else "three_species"]
 
 
 def gauss_hermite(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -131,6 +160,9 @@ class Solution:
         return int(self.w.nbytes + self.v0.nbytes)
 
 
+RULES = {"factorised": backward_3d, "product": backward_3d_product}
+
+
 def _check_spec(spec: ModelSpec) -> None:
     if spec.growth == "may" and spec.n_harvested != 1:
         raise ValueError("Model 1 has one harvested species")
@@ -145,17 +177,24 @@ def solve(
     *,
     threads: int = MAX_THREADS,
     progress: Callable[[int], None] | None = None,
+    rule: str = "factorised",
 ) -> Solution:
     """Backward induction over ``spec.max_steps`` steps; see the module docstring.
 
-    ``grid``: points per species axis; ``nodes``: Gauss-Hermite nodes per shock;
-    ``threads``: numba threads (at most :data:`MAX_THREADS`); ``progress(1)`` after each step.
+    ``grid``: points per species axis; ``nodes``: Gauss-Hermite nodes per shock (0: the
+    exact expectation of the interpolant; default :data:`DEFAULT_NODES`);
+    ``threads``: numba threads (at most :data:`MAX_THREADS`); ``progress(1)`` after each step;
+    ``rule``: how Models 2-4 sum the product rule, ``"factorised"`` (per-axis weights, one
+    contraction) or ``"product"`` (every node triple; the slower reference, same values).
     """
+    if rule not in RULES:
+        raise ValueError(f"rule must be one of {', '.join(RULES)}, got {rule!r}")
     spec = make_model(model)
     _check_spec(spec)
-    key = "model1" if spec.growth == "may" else "three_species"
-    nodes = DEFAULT_NODES[key] if nodes is None else int(nodes)
-    xi, wq = gauss_hermite(nodes)
+    nodes = default_nodes(spec) if nodes is None else int(nodes)
+    if nodes < 0:
+        raise ValueError(f"nodes must be 0 (exact expectation) or positive, got {nodes}")
+    xi, wq = gauss_hermite(nodes) if nodes else (np.empty(0), np.empty(0))
     grids = make_grids(spec, grid)
     shape = tuple(g.size for g in grids)
     n_steps = spec.max_steps
@@ -177,7 +216,7 @@ def solve(
                 harvest_max_1d(grids[0], w, v)
             else:
                 gx, gy, gz = grids
-                backward_3d(gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, xi, wq, w)
+                RULES[rule](gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, xi, wq, w)
                 harvest_max_3d(gx, gy, w, spec.n_harvested == 2, v)
             w_all[t] = w
             if progress is not None:
@@ -188,6 +227,11 @@ def solve(
     if not np.all(np.isfinite(v)):
         raise RuntimeError("the dynamic programme produced non-finite values")
     return Solution(spec, grids, w_all, v.copy(), nodes, seconds)
+
+
+def quadrature_text(nodes: int) -> str:
+    """``"exact expectation"`` for 0 nodes, else ``"Q Gauss-Hermite nodes"``."""
+    return "exact expectation" if nodes == 0 else f"{nodes} Gauss-Hermite nodes"
 
 
 def grid_text(sizes: Sequence[int]) -> str:
