@@ -6,7 +6,8 @@ Usage: ``python benchmarks/optimal_nodes.py [--models model2,model3,model4] [--g
 Solves each model on one state grid with each node count (nodes per shock axis) and
 prints ``V_0`` (the DP value averaged over the evaluation's 1000 start states, seed 0),
 the solve time, and for every ``n`` whose double ``2n`` was also solved the relative
-change ``|V_0(2n) - V_0(n)| / V_0(2n)``. The issue asks for < 0.1 %. Writes
+change ``|V_0(2n) - V_0(n)| / V_0(2n)``. The issue asks for < 0.1 %. Nodes 0 is the exact
+expectation (the default of Models 2-4), the limit of the node rule. Writes
 ``nodes.csv`` to ``--out``. Report ``uptime`` beside the times (two numba threads).
 """
 
@@ -51,7 +52,7 @@ def main() -> None:
             print(json.dumps(row), flush=True)
         for row in rows:
             half = row["nodes"] // 2
-            if row["model"] == model and row["nodes"] % 2 == 0 and half in values:
+            if row["model"] == model and row["nodes"] > 0 and row["nodes"] % 2 == 0 and half in values:
                 row["change_from_half_pct"] = 100 * abs(row["dp_value"] - values[half]) / abs(row["dp_value"])
     table = pd.DataFrame(rows)
     name = f"nodes_{args.grid.replace(',', 'x')}.csv"

@@ -42,10 +42,11 @@
 #   Gauss-Hermite nodes (doubling them moves $V_0$ by 0.0004 %). Models 2-4 take it exactly:
 #   the value between grid points is linear in each species, each shock moves one species,
 #   so the expectation is a product of one-dimensional Gaussian integrals of piecewise
-#   linear functions, each a sum of normal CDFs and densities. A node rule converges to
-#   the same numbers only slowly here (the interpolated value has a kink at every grid
-#   point, and the threshold cuts it off): with 3 nodes a shock it is off by up to 1 %,
-#   and doubling 16 nodes to 32 still moves $V_0$ by about 0.05 %.
+#   linear functions, each a sum of normal CDFs and densities (shocks beyond 4 standard
+#   deviations left out). A node rule converges to the same numbers only slowly here: the
+#   interpolated value has a kink at every grid point and the threshold cuts it off. On
+#   Model 3, 3 nodes a shock are 0.24 % off the exact value; doubling 16 nodes to 32 still
+#   moves $V_0$ by 0.04-0.09 %, and 32 nodes take 2.8 times as long as the exact sum.
 # * $s$ and $u$ live on the same grid, so the maximum over $u \le s$ is a running maximum
 #   of $W_t(u) - \sum u$: along X in Models 1 and 2, a 2-D prefix maximum over (X, Y) in
 #   Models 3 and 4. No inner optimiser, no local optima.
@@ -184,7 +185,12 @@ plotting.save_figure(fig, "fig_optimal_gap", figs)
 # discretisation error of the grid (linear interpolation of a curved value function loses
 # a little at every one of the 200 steps, so the DP value sits slightly below the truth on
 # coarse grids). At the default grids the two agree within the simulation's 95 % interval
-# on Models 1, 3 and 4, and refining the grid moves the simulated value by less than 0.1 %.
+# on Model 1. On Models 3 and 4 the DP value is 0.4 % and 0.7 % below the simulated mean,
+# a little more than the interval: that is the grid's share, now that the expectation is
+# exact. It sits in the predator's axis: on Model 3, 81 instead of 61 points for Z raise
+# the DP value by 0.22 % (the simulated mean by 0.07 %), 51 instead of 41 for X and Y move
+# neither by more than 0.01 %. On Model 2 the DP value is 0.8 % above the simulated mean;
+# the simulated mean is what the policy achieves.
 #
 # ## How much of the gap does seeing the clock close?
 #
