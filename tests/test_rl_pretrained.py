@@ -94,6 +94,13 @@ def test_ship_pretrained_writes_the_index(tmp_path):
     assert written["default"] == median_seed(scores)
     assert not (dest / "model1" / "seed0" / "ppo" / "checkpoints").exists()
     assert (dest / "model1" / "seed0" / "gp" / "gp.json").is_file()
+    # shipping again over it (fewer seeds) replaces the seeds, beside seeds.json and other kinds
+    (dest / "model1" / "ppo-t").mkdir()
+    seeds = pretrained_seeds("model1")[:2]
+    again = pretrained.ship_pretrained(runs, ["model1"], seeds, dest, n_episodes=50)
+    assert json.loads((dest / "model1" / "seeds.json").read_text()) == again["model1"]
+    assert sorted(p.name for p in (dest / "model1").glob("seed?")) == [f"seed{s}" for s in seeds]
+    assert (dest / "model1" / "ppo-t").is_dir()
 
 
 def test_profiles_without_training_use_every_shipped_seed():

@@ -198,7 +198,8 @@ def ship_pretrained(
         scores = selection_scores(spec, ppo, n_episodes)
         target = Path(dest) / spec.key
         for old in target.glob("seed*"):  # other shipped kinds (ppo-t, optimal) stay
-            shutil.rmtree(old)
+            if old.is_dir() and old.name.removeprefix("seed").isdigit():  # not seeds.json
+                shutil.rmtree(old)
         for s in seeds:
             src, dst = Path(runs) / f"seed{s}" / spec.key, target / f"seed{s}"
             # weights and metadata as one all-or-nothing folder, the learning curve beside it
