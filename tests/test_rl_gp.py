@@ -11,8 +11,9 @@ pytest.importorskip("stable_baselines3")
 
 from pdgc_core.models import make_model
 from pdgc_core.policies import parse_policy
+from pdgc_core.profiles import get_profile
 from pdgc_core.rl import GPPolicy, PPOPolicy, fit_gp, load_pretrained
-from pdgc_core.rl.gp import grids, popular_window
+from pdgc_core.rl.gp import SINGLE_POINTS, grids, popular_window
 
 MODELS = ["model1", "model2", "model3", "model4"]
 
@@ -59,7 +60,9 @@ def test_grids_follow_app_c():
     assert np.allclose(np.unique(gx[:, 1]), np.linspace(0.2, 0.4, 5))
     assert np.allclose(np.unique(gx[:, 2]), np.linspace(0.1, 0.2, 5))
     one, _ = grids(make_model("model1"), {})
-    assert np.array_equal(one[:, 0], np.linspace(0, 1, 101))
+    assert np.array_equal(one[:, 0], np.linspace(0, 1, SINGLE_POINTS))
+    study, _ = grids(make_model("model1"), {}, n_single=101)
+    assert np.array_equal(study[:, 0], np.linspace(0, 1, 101))
 
 
 def test_fit_gp_smooths_a_policy_and_tabulates_scatter(tmp_path):
@@ -69,9 +72,9 @@ def test_fit_gp_smooths_a_policy_and_tabulates_scatter(tmp_path):
         def __call__(self, pop):
             return np.clip(0.5 * pop[..., :1], 0, 1)
 
-    gp, scatter = fit_gp("model1", Ramp(), seed=0, n_episodes=20)
+    gp, scatter = fit_gp("model1", Ramp(), seed=0, n_episodes=20, n_single=41)
     assert list(scatter.columns) == ["grid", "X", "M_X", "M_X_gp"]
-    assert len(scatter) == 101
+    assert len(scatter) == 41
     assert np.max(np.abs(scatter["M_X_gp"] - scatter["M_X"])) < 1e-2
     lo, hi = gp.metadata["windows"]["X"]
     assert 0 < lo < hi < 1.5
@@ -102,7 +105,7 @@ def test_pretrained_policies_load_and_act(model):
         assert m.shape == (7, spec.n_harvested) and np.all((m >= 0) & (m <= 1))
     meta = load_pretrained(model, "ppo").metadata
     assert meta["preset"] == "default" and meta["command"].startswith(f"pdgc train {model}")
-    assert meta["target_steps"] == (400_000 if model == "model1" else 1_200_000)
+    assert meta["target_steps"] == get_profile("paper").train_steps[model]  # the profile's budget
 
 
 def test_policy_kinds_refuse_wrong_model_and_missing_folder(tmp_path):

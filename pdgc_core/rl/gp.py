@@ -3,8 +3,8 @@
 1. Run 100 PPO-managed episodes (held-out seed stream 2) and find each species' popular
    window: the narrowest interval holding at least 70 % of the values it takes.
 2. Sample the PPO policy on three grids: G_X (51 values of X on [0, 1] times 5 of Y and 5
-   of Z inside their windows), G_Y and G_Z likewise; Model 1 uses 101 values of X on [0, 1].
-   Populations are in natural units.
+   of Z inside their windows), G_Y and G_Z likewise; Model 1 uses :data:`SINGLE_POINTS`
+   values of X on [0, 1] (the study: 101). Populations are in natural units.
 3. Fit a GP with kernel ``1.0 * RBF(10) + WhiteKernel(0.1)`` (sklearn's
    ``GaussianProcessRegressor``) to those actions, hyperparameters chosen by marginal
    likelihood from that start and :data:`RESTARTS` random starts (the search in
@@ -45,7 +45,16 @@ from ..simulate import Policy, simulate
 from ..streams import Stream
 from .gpfit import fit_theta, predictor_weights
 
-__all__ = ["GP_FORMAT", "GP_FORMATS", "GPPolicy", "fit_gp", "grids", "popular_window", "study_kernel"]
+__all__ = [
+    "GP_FORMAT",
+    "GP_FORMATS",
+    "SINGLE_POINTS",
+    "GPPolicy",
+    "fit_gp",
+    "grids",
+    "popular_window",
+    "study_kernel",
+]
 
 GP_FORMAT = "pdgc-gp-2"
 GP_FORMATS = ("pdgc-gp-1", GP_FORMAT)  # -1: no alpha stored, loading refits
@@ -56,6 +65,15 @@ GP_FORMATS = ("pdgc-gp-1", GP_FORMAT)  # -1: no alpha stored, loading refits
 # 3 x 1275-point grids too, so every fit uses them.
 RESTARTS = 3
 COVERAGE = 0.7
+# Model 1's grid: 401 values of X on [0, 1] instead of the study's 101 (``n_single=101``).
+# Below its escapement the PPO policy is clipped at zero mortality, a kink that the RBF
+# smooths over: fitted on 101 points the smoother fished where PPO does not (X from 0.46 to
+# 0.53, mortality up to 0.01) and lost on average 0.033 of the shipped PPO agents' held-out
+# reward (5 seeds, 1000 episodes of stream 2, episode seed 99: PPO 1.610, PPO+GP 1.576);
+# fitted on 401 points it lost 0.017 (1.593), less on every seed, worst seed 1.538 -> 1.564.
+# Same kernel, start and marginal-likelihood search; the dense fit takes about 30-60 s
+# instead of a few.
+SINGLE_POINTS = 401
 WINDOW_STREAM = Stream.WINDOWS
 # what fit_gp reports to its ``progress`` callback, one unit each
 FIT_PHASES = ("PPO episodes for the windows", "PPO actions on the grids", "GP fit")
@@ -77,10 +95,17 @@ def popular_window(values: np.ndarray, coverage: float = COVERAGE) -> tuple[floa
     return float(v[i]), float(v[i + m - 1])
 
 
-def grids(spec: ModelSpec, windows: dict[str, tuple[float, float]], n_axis: int = 51, n_window: int = 5):
-    """Grid points ``(n, n_species)`` and the name of the grid each belongs to."""
+def grids(
+    spec: ModelSpec,
+    windows: dict[str, tuple[float, float]],
+    n_axis: int = 51,
+    n_window: int = 5,
+    n_single: int = SINGLE_POINTS,
+):
+    """Grid points ``(n, n_species)`` and the name of the grid each belongs to; a
+    one-species model gets ``n_single`` values of X on [0, 1]."""
     if spec.n_species == 1:
-        return np.linspace(0.0, 1.0, 101)[:, None], np.array(["G_X"] * 101)
+        return np.linspace(0.0, 1.0, n_single)[:, None], np.array(["G_X"] * n_single)
     pts, names = [], []
     for s, name in enumerate(spec.species):
         axes = [
@@ -318,12 +343,14 @@ def fit_gp(
     *,
     n_axis: int = 51,
     n_window: int = 5,
+    n_single: int = SINGLE_POINTS,
     progress: Callable[[int], object] | None = None,
 ) -> tuple[GPPolicy, pd.DataFrame]:
     """Smooth ``ppo_policy`` as in App. C; returns the GP policy and the scatter table.
 
     ``n_axis`` x ``n_window`` x ``n_window`` are the sizes of each grid (the study's 51 x 5 x 5);
     smaller grids fit much faster (the cost grows with the cube of the number of points).
+    ``n_single`` is the grid of a one-species model (:data:`SINGLE_POINTS`; the study's 101).
     ``progress`` is called with 1 after each of :data:`FIT_PHASES`.
     """
     tick = progress or (lambda n: None)
@@ -333,7 +360,7 @@ def fit_gp(
     assert traj is not None
     windows = {s: popular_window(traj[s].to_numpy()) for s in spec.species}
     tick(1)
-    points, names = grids(spec, windows, n_axis=n_axis, n_window=n_window)
+    points, names = grids(spec, windows, n_axis=n_axis, n_window=n_window, n_single=n_single)
     actions = np.asarray(ppo_policy(points), dtype=float)
     tick(1)
     gp = GPPolicy.fit(

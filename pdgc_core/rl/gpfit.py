@@ -15,7 +15,7 @@ start, a ladder of length scales and a few random starts; when two distinct opti
 Cholesky factor each) decides between them. The predictor is
 then built on all points with those hyperparameters (``GPPolicy``), exactly as sklearn
 would with ``optimizer=None``. Points without grid structure (or a small set such as
-Model 1's 101 points) use the exact dense likelihood, as sklearn does.
+Model 1's 401 points) use the exact dense likelihood, as sklearn does.
 """
 
 from __future__ import annotations
