@@ -3,8 +3,12 @@
 * ``smoke``: seconds per notebook (CI): tiny grids, few episodes, no training.
 * ``quick``: minutes in all: the study's grids, fewer episodes, pretrained policies.
 * ``paper``: the study's settings: full grids, 100 episodes everywhere, PPO trained for
-  the study's budgets (0.4 M steps for Model 1, 1.2 M for Models 2-4), five training
-  seeds per model.
+  the study's budgets (0.4 M steps for Model 1, 1.2 M for Models 3-4) and 2.4 M for
+  Model 2, five training seeds per model. Model 2 gets twice the study's budget because at
+  1.2 M steps its agents were still learning (the held-out score of the slowest seed rose
+  from 19.31 to 19.49 over the last 0.35 M steps; it fished less than tuned CMort) and two
+  of five seeds stayed at or under CMort; Model 1 keeps 0.4 M: trained on to 1.2 M its
+  held-out score did not improve (survival fell from 0.85 to 0.80; benchmarks/README.md).
 """
 
 from __future__ import annotations
@@ -104,7 +108,7 @@ PROFILES: dict[str, Profile] = {
         grid=None,
         train=True,
         train_steps=_frozen(
-            {"model1": 400_000, "model2": 1_200_000, "model3": 1_200_000, "model4": 1_200_000}
+            {"model1": 400_000, "model2": 2_400_000, "model3": 1_200_000, "model4": 1_200_000}
         ),
         gp_episodes=100,
         # the study: 100 sets x 1.2 M steps x 51-point GP grids, 500 trainings in all (about
