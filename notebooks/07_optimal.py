@@ -189,8 +189,9 @@ plotting.save_figure(fig, "fig_optimal_gap", figs)
 # a little more than the interval: that is the grid's share, now that the expectation is
 # exact. It sits in the predator's axis: on Model 3, 81 instead of 61 points for Z raise
 # the DP value by 0.22 % (the simulated mean by 0.07 %), 51 instead of 41 for X and Y move
-# neither by more than 0.01 %. On Model 2 the DP value is 0.8 % above the simulated mean;
-# the simulated mean is what the policy achieves.
+# neither by more than 0.01 %; on Model 4, 81 points raise it by 0.26 % (simulated +0.07 %).
+# On Model 2 the DP value is 0.8 % above the simulated mean, and 81 points for Z bring it
+# to 0.5 % above (simulated unchanged); the simulated mean is what the policy achieves.
 #
 # ## How much of the gap does seeing the clock close?
 #
