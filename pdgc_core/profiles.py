@@ -112,11 +112,11 @@ PROFILES: dict[str, Profile] = {
         ),
         gp_episodes=100,
         # the study: 100 sets x 1.2 M steps x 51-point GP grids, 500 trainings in all (about
-        # 2.5 h on two idle cores with pdgc stability, minutes on a cluster); here 20 sets per
+        # 2.5 h on two idle cores with pdgc stability, minutes on a cluster); here 16 sets per
         # strength at the Model 1 budget, one task per core: 8 sets took 5.4 min on two idle
-        # cores, so 100 tasks take about 14 min and all notebooks stay within 30 min
+        # cores, so 80 tasks take about 11 min and all notebooks stay within 30 min
         stab_sigmas=(0.04, 0.08, 0.12, 0.16, 0.20),
-        stab_sets=20,
+        stab_sets=16,
         stab_train_steps=400_000,
         stab_gp_axis=31,
         stab_gp_window=5,
