@@ -118,3 +118,27 @@ def test_rl_training_path_looks_the_name_up_once(lookups, tmp_path):
         PPOPolicy.load(folder / "ppo", make_model("model1", beta=0.3))
     with pytest.raises(ValueError, match="not for Model 2"):
         GPPolicy.load(folder / "gp", make_model("model2"))
+
+
+def test_a_gp_of_an_older_agent_or_other_grids_is_fitted_again(tmp_path):
+    """Training an agent on to a larger budget drops its GP; a GP on other grids is refitted."""
+    pytest.importorskip("stable_baselines3")
+    from pdgc_core.profiles import get_profile
+    from pdgc_core.rl import fit_gp
+    from pdgc_core.rl.gp import SINGLE_POINTS
+    from pdgc_core.rl.orchestrate import rl_policies
+
+    small = dataclasses.replace(
+        get_profile("smoke"), name="tiny", train=True, train_steps={"model1": 1024}, gp_episodes=4
+    )
+    learned, _ = rl_policies("model1", small, 0, tmp_path)
+    gp_dir = tmp_path / "seed0" / "model1" / "gp"
+    coarse, _ = fit_gp("model1", learned["PPO"], seed=0, n_episodes=4, n_single=41)
+    coarse.save(gp_dir)
+    again, scatter = rl_policies("model1", small, 0, tmp_path)
+    assert scatter is not None and len(again["PPO+GP"].inputs) == SINGLE_POINTS
+    steps = learned["PPO"].metadata["total_steps"] + 1  # one rollout more (steps round up to rollouts)
+    longer = dataclasses.replace(small, train_steps={"model1": steps})
+    trained_on, scatter = rl_policies("model1", longer, 0, tmp_path)
+    assert scatter is not None  # fitted again, to the agent trained on
+    assert trained_on["PPO"].metadata["total_steps"] >= steps

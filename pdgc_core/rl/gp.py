@@ -51,6 +51,7 @@ __all__ = [
     "SINGLE_POINTS",
     "GPPolicy",
     "fit_gp",
+    "grid_size",
     "grids",
     "popular_window",
     "study_kernel",
@@ -116,6 +117,13 @@ def grids(
         pts.append(mesh)
         names += [f"G_{name}"] * len(mesh)
     return np.concatenate(pts), np.array(names)
+
+
+def grid_size(spec: ModelSpec, n_axis: int = 51, n_window: int = 5, n_single: int = SINGLE_POINTS) -> int:
+    """Number of points of :func:`grids` for ``spec`` (windows do not change it)."""
+    if spec.n_species == 1:
+        return n_single
+    return spec.n_species * n_axis * n_window ** (spec.n_species - 1)
 
 
 def _regressor(kernel: Kernel, seed: int, restarts: int | None) -> GaussianProcessRegressor:

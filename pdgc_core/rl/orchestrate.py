@@ -26,6 +26,7 @@ __all__ = [
     "RLUnavailable",
     "agent_dir",
     "ensure_agent",
+    "gp_is_current",
     "gp_scatter",
     "learning_curve",
     "rl_policies",
@@ -98,7 +99,9 @@ def _ensure_agent(spec: ModelSpec, prof: Profile, seed: int, runs: str | os.Path
         # GP would be silently reused, so start this model afresh
         shutil.rmtree(folder.parent)
     if not _trained(folder, steps):
-        # an interrupted run continues from its newest checkpoint
+        # an interrupted run continues from its newest checkpoint (a finished one to a
+        # larger budget); a GP fitted to the agent before is stale
+        shutil.rmtree(folder.parent / "gp", ignore_errors=True)
         resume = _has_files(folder / "checkpoints")
         train(spec, steps, seed, folder, preset=prof.rl_preset, resume=resume)
     return folder
@@ -133,14 +136,22 @@ def rl_policies(
     ppo = PPOPolicy.load(folder, spec)
     gp_dir = folder.parent / "gp"
     scatter = None
-    if _has_files(gp_dir):
-        gp = GPPolicy.load(gp_dir, spec)
-    elif prof.train:
+    gp = GPPolicy.load(gp_dir, spec) if _has_files(gp_dir) else None
+    if gp is not None and prof.train and not gp_is_current(gp):
+        gp = None  # fitted on other grids (Model 1's had 101 points before): fit it again
+    if gp is None and prof.train:
         gp, scatter = fit_gp(spec, ppo, seed=seed, n_episodes=prof.gp_episodes)
         gp.save(gp_dir, scatter=scatter)
-    else:
+    elif gp is None:
         raise RLUnavailable(f"no pretrained PPO+GP policy for {spec.key} (looked in {gp_dir})")
     return {"PPO": ppo, "PPO+GP": gp}, scatter
+
+
+def gp_is_current(gp: Policy) -> bool:
+    """Whether a GP policy was fitted on the grids :func:`~pdgc_core.rl.gp.fit_gp` uses now."""
+    from .gp import grid_size
+
+    return len(gp.inputs) == grid_size(gp.spec)  # type: ignore[attr-defined]
 
 
 def learning_curve(

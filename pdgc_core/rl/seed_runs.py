@@ -65,17 +65,30 @@ def prepare_seeds(
             kwargs = {"model": model, "profile": prof.name, "seed": int(s), "runs": str(base)}
             tasks.append(Task(f"{model}-seed{s}", "pdgc_core.rl.seed_runs:prepare_task", kwargs))
     rows = base / "tasks" / prof.name
-    for task in tasks:  # an agent or GP deleted since: do it again
+    for task in tasks:  # an agent or GP deleted or out of date since: do it again
         kw = task.kwargs
-        gp = study.agent_dir(kw["model"], prof, base, kw["seed"]).parent / "gp"
+        agent = study.agent_dir(kw["model"], prof, base, kw["seed"])
         row = rows / f"{task.key}.json"
-        if row.is_file() and not (gp / "gp.json").is_file():
+        if row.is_file() and not _finished(study, agent, prof.train_steps[kw["model"]]):
             row.unlink()
     report = run_tasks(tasks, rows, workers=workers or prof.train_workers, progress=False)
     if not report.ok:
         failed = "; ".join(f"{k}: {v}" for k, v in report.failed.items())
         raise study.RLUnavailable(f"training failed for {failed}")
     return report
+
+
+def _finished(study: Any, agent: Path, steps: int) -> bool:
+    """Whether ``agent`` is trained to ``steps`` and its GP fitted on the current grids."""
+    from .gp import GPPolicy
+
+    gp = agent.parent / "gp"
+    if not study._trained(agent, steps) or not (gp / "gp.json").is_file():
+        return False
+    try:
+        return study.gp_is_current(GPPolicy.load(gp))
+    except (OSError, ValueError):
+        return False
 
 
 def agent_folder(
