@@ -604,7 +604,8 @@ def plot_stability(summary: pd.DataFrame, title: str = "") -> Figure:
             label=f"{label} - CEsc",
         )
     ax.axhline(0.0, color="grey", lw=1, ls=":")
-    n = int(summary["sets"].min())
+    lo, hi = int(summary["sets"].min()), int(summary["sets"].max())
+    n = f"{lo}" if lo == hi else f"{lo}-{hi}"
     ax.set(
         xlabel=r"perturbation strength $\sigma_{param}$",
         ylabel="mean reward difference to CEsc",

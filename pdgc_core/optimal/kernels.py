@@ -67,6 +67,19 @@ def below(det, scale, threshold):
     return 0.5 * math.erfc(-(threshold - det) / (scale * SQRT2))
 
 
+@numba.njit(cache=True, inline="always")
+def survival_3d(dx, dy, dz, sx, sy, sz, threshold, checked):
+    """Probability that no checked species ends at or below ``threshold`` (independent shocks)."""
+    p = 1.0
+    if checked[0]:
+        p *= 1.0 - below(dx, sx, threshold)
+    if checked[1]:
+        p *= 1.0 - below(dy, sy, threshold)
+    if checked[2]:
+        p *= 1.0 - below(dz, sz, threshold)
+    return p
+
+
 @numba.njit(cache=True, parallel=True)
 def backward_1d(g, v_next, prm, flags, t, threshold, pen, nodes, weights, w_out):
     """Post-decision values ``w_out[i]`` of Model 1 at ``a = g[i]`` for step ``t``.
@@ -224,13 +237,7 @@ def backward_3d(gx, gy, gz, v_next, prm, flags, t, threshold, checked, pen, node
         wz = np.empty(iz.shape[0])
         for k in range(nz):
             dx, dy, dz, sx, sy, sz = growth_parts(gx[i], gy[j], gz[k], prm, flags, t)
-            survive = 1.0
-            if checked[0]:
-                survive *= 1.0 - below(dx, sx, threshold)
-            if checked[1]:
-                survive *= 1.0 - below(dy, sy, threshold)
-            if checked[2]:
-                survive *= 1.0 - below(dz, sz, threshold)
+            survive = survival_3d(dx, dy, dz, sx, sy, sz, threshold, checked)
             if nq == 0:
                 mx, px = exact_axis_weights(gx, dx, sx, checked[0], threshold, ix, wx)
                 my, py = exact_axis_weights(gy, dy, sy, checked[1], threshold, iy, wy)
@@ -272,13 +279,7 @@ def backward_3d_product(gx, gy, gz, v_next, prm, flags, t, threshold, checked, p
         frac = np.empty((3, nq))
         for k in range(nz):
             dx, dy, dz, sx, sy, sz = growth_parts(gx[i], gy[j], gz[k], prm, flags, t)
-            survive = 1.0
-            if checked[0]:
-                survive *= 1.0 - below(dx, sx, threshold)
-            if checked[1]:
-                survive *= 1.0 - below(dy, sy, threshold)
-            if checked[2]:
-                survive *= 1.0 - below(dz, sz, threshold)
+            survive = survival_3d(dx, dy, dz, sx, sy, sz, threshold, checked)
             # each shock moves one species: locate its nodes once (not once per node triple)
             for q in range(nq):
                 x1 = max(dx + sx * nodes[q], 0.0)
