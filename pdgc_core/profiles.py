@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Any
 
 __all__ = ["PROFILES", "Profile", "get_profile"]
 
@@ -33,6 +34,8 @@ class Profile:
     grid: int | None  # points per axis for tuning; None: 101 (one fishery) / 51 x 51 (two)
     train: bool  # train PPO here; False: load the pretrained policies
     train_steps: Mapping[str, int] = field(default_factory=dict)  # per model, when training
+    # per model, preset fields that differ from rl_preset's (when training)
+    rl_overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     rl_preset: str = "default"
     # training seeds of PPO (and PPO+GP): trained here under a training profile, else the
     # shipped seeds; results are reported across them
@@ -64,7 +67,7 @@ class Profile:
         return "study grid" if self.grid is None else f"{self.grid} points per axis"
 
 
-def _frozen(d: dict[str, int]) -> Mapping[str, int]:
+def _frozen(d: dict[str, Any]) -> Mapping[str, Any]:
     return MappingProxyType(dict(d))
 
 
@@ -110,6 +113,9 @@ PROFILES: dict[str, Profile] = {
         train_steps=_frozen(
             {"model1": 400_000, "model2": 2_400_000, "model3": 1_200_000, "model4": 1_200_000}
         ),
+        # Model 2: with a constant learning rate one seed in five settled under CMort; a linear
+        # decay put all five above it (benchmarks/README.md)
+        rl_overrides=_frozen({"model2": _frozen({"lr_schedule": "linear"})}),
         gp_episodes=100,
         # the study: 100 sets x 1.2 M steps x 51-point GP grids, 500 trainings in all (about
         # 2.5 h on two idle cores with pdgc stability, minutes on a cluster); here 16 sets per

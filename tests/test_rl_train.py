@@ -187,3 +187,40 @@ def test_paper_preset_mirrors_the_study():
     assert kw["policy_kwargs"]["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
     with pytest.raises(ValueError, match="unknown preset field"):
         get_preset("default", nonsense=1)
+
+
+def test_linear_learning_rate_schedule():
+    import pickle
+
+    from pdgc_core.rl.presets import complete_hyperparameters
+
+    assert get_preset("default").ppo_kwargs()["learning_rate"] == 1e-3
+    schedule = get_preset("default", lr_schedule="linear").ppo_kwargs()["learning_rate"]
+    # SB3 passes the fraction of training left: full rate at the start, zero at the end
+    assert schedule(1.0) == pytest.approx(1e-3) and schedule(0.25) == pytest.approx(2.5e-4)
+    assert schedule(0.0) == 0.0
+    assert pickle.loads(pickle.dumps(schedule))(0.5) == pytest.approx(5e-4)  # checkpoints pickle it
+    with pytest.raises(ValueError, match="lr_schedule"):
+        get_preset("default", lr_schedule="cosine")
+    # an agent saved before the field existed still matches the preset it was trained with
+    old = get_preset("default").to_dict()
+    del old["lr_schedule"]
+    assert complete_hyperparameters(old) == json.loads(json.dumps(get_preset("default").to_dict()))
+    assert complete_hyperparameters(old) != json.loads(
+        json.dumps(get_preset("default", lr_schedule="linear").to_dict())
+    )
+
+
+def test_profile_preset_overrides_mark_older_agents_stale(tmp_path):
+    from pdgc_core.profiles import get_profile
+    from pdgc_core.rl.orchestrate import preset_is_current, profile_preset
+
+    prof = get_profile("paper")
+    assert profile_preset(prof, "model2").lr_schedule == "linear"
+    assert profile_preset(prof, "model3") == get_preset(prof.rl_preset)
+    recorded = get_preset("default").to_dict()
+    del recorded["lr_schedule"]  # saved before the field existed
+    (tmp_path / "policy.json").write_text(json.dumps({"hyperparameters": recorded}))
+    assert preset_is_current(tmp_path, profile_preset(prof, "model3"))
+    assert not preset_is_current(tmp_path, profile_preset(prof, "model2"))
+    assert preset_is_current(tmp_path / "none", profile_preset(prof, "model2"))  # nothing saved yet

@@ -13,6 +13,7 @@ import os
 import shutil
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -89,12 +90,11 @@ def _ensure_agent(spec: ModelSpec, prof: Profile, seed: int, runs: str | os.Path
         if not (folder / "policy.json").exists():
             raise RLUnavailable(f"no pretrained PPO policy for {spec.key} (looked in {folder})")
         return folder
-    from .presets import get_preset
     from .train import train
 
     steps = prof.train_steps[spec.key]
-    wanted = json.loads(json.dumps(get_preset(prof.rl_preset).to_dict()))
-    if _recorded_preset(folder) not in (None, wanted):
+    preset = profile_preset(prof, spec.key)
+    if not preset_is_current(folder, preset):
         # trained with other hyperparameters (an older default): its agent, checkpoints and
         # GP would be silently reused, so start this model afresh
         shutil.rmtree(folder.parent)
@@ -103,8 +103,27 @@ def _ensure_agent(spec: ModelSpec, prof: Profile, seed: int, runs: str | os.Path
         # larger budget); a GP fitted to the agent before is stale
         shutil.rmtree(folder.parent / "gp", ignore_errors=True)
         resume = _has_files(folder / "checkpoints")
-        train(spec, steps, seed, folder, preset=prof.rl_preset, resume=resume)
+        train(spec, steps, seed, folder, preset=preset, resume=resume)
     return folder
+
+
+def profile_preset(prof: Profile, model_key: str) -> Any:
+    """The PPO preset a training profile uses for one model: ``prof.rl_preset`` with the
+    model's entries of ``prof.rl_overrides`` (e.g. Model 2's learning-rate decay)."""
+    from .presets import get_preset
+
+    return get_preset(prof.rl_preset, **dict(prof.rl_overrides.get(model_key, {})))
+
+
+def preset_is_current(folder: Path, preset: Any) -> bool:
+    """Whether the agent in ``folder`` (if any) was trained with ``preset``'s hyperparameters;
+    fields added since it was saved count as their defaults."""
+    from .presets import complete_hyperparameters
+
+    recorded = _recorded_preset(folder)
+    if recorded is None:
+        return True
+    return complete_hyperparameters(recorded) == json.loads(json.dumps(preset.to_dict()))
 
 
 def _recorded_preset(folder: Path) -> dict | None:

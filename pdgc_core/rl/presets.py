@@ -65,11 +65,21 @@ cost the three-species models nothing.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from typing import Any
 
-__all__ = ["ACTIVATIONS", "FLAG_FIELDS", "PRESETS", "Preset", "activation_class", "get_preset"]
+__all__ = [
+    "ACTIVATIONS",
+    "FLAG_FIELDS",
+    "PRESETS",
+    "SCHEDULES",
+    "Preset",
+    "activation_class",
+    "complete_hyperparameters",
+    "get_preset",
+]
 
 # activation name -> the torch.nn class (by name: torch is imported only when one is built)
 ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU"}
@@ -82,6 +92,25 @@ def activation_class(name: str) -> Any:
     from torch import nn
 
     return getattr(nn, ACTIVATIONS[name])
+
+
+class _Linear:
+    """SB3 learning-rate schedule ``lr * progress_remaining`` (a class, so that it pickles)."""
+
+    def __init__(self, lr: float) -> None:
+        self.lr = lr
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.lr * progress_remaining
+
+
+SCHEDULES = ("constant", "linear")
+
+
+def _schedule(lr: float, kind: str) -> Any:
+    if kind not in SCHEDULES:
+        raise ValueError(f"unknown lr_schedule {kind!r}; choose one of {', '.join(SCHEDULES)}")
+    return _Linear(lr) if kind == "linear" else lr
 
 
 def _field(default: Any, help: str) -> Any:
@@ -101,6 +130,9 @@ class Preset:
     batch_size: int = _field(256, "minibatch size of the PPO update")
     n_epochs: int = _field(10, "passes over each rollout")
     learning_rate: float = _field(3e-4, "Adam learning rate")
+    lr_schedule: str = _field(
+        "constant", "learning-rate schedule: constant, or linear (decays to 0 at the last step)"
+    )
     gamma: float = _field(0.99, "discount factor")
     gae_lambda: float = _field(0.95, "GAE lambda")
     clip_range: float = _field(0.2, "PPO's clip of the probability ratio")
@@ -136,7 +168,7 @@ class Preset:
             "n_steps": self.n_steps,
             "batch_size": self.batch_size,
             "n_epochs": self.n_epochs,
-            "learning_rate": self.learning_rate,
+            "learning_rate": _schedule(self.learning_rate, self.lr_schedule),
             "gamma": self.gamma,
             "gae_lambda": self.gae_lambda,
             "clip_range": self.clip_range,
@@ -210,4 +242,15 @@ def get_preset(name: str | Preset | Mapping[str, Any], **overrides: Any) -> Pres
     bad = sorted(set(overrides) - known)
     if bad:
         raise ValueError(f"unknown preset field(s) {', '.join(bad)}; known: {', '.join(sorted(known))}")
-    return replace(preset, **overrides) if overrides else preset
+    preset = replace(preset, **overrides) if overrides else preset
+    if preset.lr_schedule not in SCHEDULES:
+        raise ValueError(f"unknown lr_schedule {preset.lr_schedule!r}; choose one of {', '.join(SCHEDULES)}")
+    return preset
+
+
+def complete_hyperparameters(recorded: Mapping[str, Any]) -> dict[str, Any]:
+    """Recorded hyperparameters (JSON) with the fields they predate filled in with their
+    defaults, so that adding a preset field does not make every saved agent look different."""
+    defaults = {f.name: f.default for f in fields(Preset) if f.default is not MISSING}
+    defaults["net_arch"] = list(defaults["net_arch"])
+    return json.loads(json.dumps({**defaults, **dict(recorded)}))

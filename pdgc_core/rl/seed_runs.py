@@ -69,7 +69,7 @@ def prepare_seeds(
         kw = task.kwargs
         agent = study.agent_dir(kw["model"], prof, base, kw["seed"])
         row = rows / f"{task.key}.json"
-        if row.is_file() and not _finished(study, agent, prof.train_steps[kw["model"]]):
+        if row.is_file() and not _finished(study, agent, prof, kw["model"]):
             row.unlink()
     report = run_tasks(tasks, rows, workers=workers or prof.train_workers, progress=False)
     if not report.ok:
@@ -78,12 +78,16 @@ def prepare_seeds(
     return report
 
 
-def _finished(study: Any, agent: Path, steps: int) -> bool:
-    """Whether ``agent`` is trained to ``steps`` and its GP fitted on the current grids."""
+def _finished(study: Any, agent: Path, prof: Profile, model: str) -> bool:
+    """Whether ``agent`` is trained to the profile's budget with its preset, and its GP
+    fitted on the current grids."""
     from .gp import GPPolicy
 
     gp = agent.parent / "gp"
+    steps = prof.train_steps[model]
     if not study._trained(agent, steps) or not (gp / "gp.json").is_file():
+        return False
+    if not study.preset_is_current(agent, study.profile_preset(prof, model)):
         return False
     try:
         return study.gp_is_current(GPPolicy.load(gp))

@@ -44,7 +44,7 @@ from ..progress import progress_bar
 from ..simulate import rollout
 from ..streams import Stream
 from .policy import WEIGHTS, PPOPolicy, check_weights, save_policy
-from .presets import Preset, get_preset
+from .presets import Preset, complete_hyperparameters, get_preset
 from .vecenv import FisheryVecEnv
 
 __all__ = ["HELD_OUT_STREAM", "ResumeError", "TrainResult", "evaluate_held_out", "run_identity", "train"]
@@ -420,6 +420,8 @@ def _check_same_run(out: Path, ckpt: Path, identity: dict[str, Any]) -> None:
     for key, words in IDENTITY.items():
         if key not in recorded:
             continue
+        if key == "hyperparameters" and complete_hyperparameters(recorded[key]) == identity[key]:
+            continue  # the same, apart from fields added since (at their defaults)
         if recorded[key] != identity[key]:
             if key == "hyperparameters":
                 old, new = recorded[key], identity[key]
