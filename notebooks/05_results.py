@@ -171,8 +171,9 @@ print("\n".join(aggregate.seed_dependence_lines(seed_results)))
 # near-extinction (survival 0.87 against 0.97). On Model 4 the lead is larger (17 % across
 # seeds, 14 % for the worst seed). On Model 1 no seed beats CEsc, the near-optimal rule for
 # one species: the learned policies come within 2-4 % of it whatever the seed. On Model 2 the
-# learned policies and CMort tie: four of five PPO seeds are just above CMort, one (seed 3)
-# 1.3 % below, so there any single run could be read either way.
+# learned policies and CMort nearly tie: every PPO seed is 0.7-1 % above CMort (the paper
+# profile trains Model 2 with a decaying learning rate; with a constant one, one seed in five
+# stayed 1 % under CMort, so a single run could have been read either way).
 #
 # **Reading the figures.** The lines above rank the strategies of each model by mean reward,
 # with 95 % intervals: where two intervals overlap, the data do not separate the strategies.

@@ -53,8 +53,9 @@ Held-out honest reward of the best evaluation (seed 0) of this preset: Model 1 1
 Model 4 52.5 at 1.2 M; a Model 3 training takes about 25 s instead of 160 s. On 1000 evaluation
 episodes (seed 0, honest; benchmarks/rl_quality.py) the shipped policies trained with it
 score PPO / PPO+GP: Model 1 1.596 / 1.588 (tuned CEsc 1.624; GP on 401 points), Model 2
-19.95 / 19.88 (CMort 19.82; trained for 2.4 M steps), Model 3 67.8 / 67.6 (CMort 62.8),
-Model 4 52.4 / 51.9 (CMort 43.7). The former default (64 environments x 64 steps,
+19.99 / 19.99 (CMort 19.82; trained for 2.4 M steps, learning rate decaying linearly),
+Model 3 67.8 / 67.6 (CMort 62.8), Model 4 52.4 / 51.9 (CMort 43.7). The former default
+(64 environments x 64 steps,
 minibatch 256, 10 passes, learning rate 3e-4, the same remedies) scored Model 1 1.63,
 Model 2 19.9, Model 3 70.6, Model 4 52.6. Earlier measurements that chose the remedies
 (with the former sizes): Model 1 at 200 k steps: plain -0.02; with the normalisations only
