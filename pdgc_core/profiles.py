@@ -118,7 +118,7 @@ PROFILES: dict[str, Profile] = {
         rl_overrides=_frozen({"model2": _frozen({"lr_schedule": "linear"})}),
         gp_episodes=100,
         # the study: 100 sets x 1.2 M steps x 51-point GP grids, 500 trainings in all (about
-        # 2.5 h on two idle cores with pdgc stability, minutes on a cluster); here 16 sets per
+        # 3 h on two idle cores with pdgc stability, minutes on a cluster); here 16 sets per
         # strength at the Model 1 budget, one task per core: 8 sets took 5.4 min on two idle
         # cores, so 80 tasks take about 11 min and all notebooks stay within 30 min
         stab_sigmas=(0.04, 0.08, 0.12, 0.16, 0.20),
