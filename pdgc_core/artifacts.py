@@ -31,6 +31,8 @@ from collections.abc import Callable, Collection, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .files import apply_umask
 from .models import ModelSpec, spec_from_dict
 
@@ -314,3 +316,12 @@ def spec_from_metadata(meta: Mapping[str, Any], path: object, spec: ModelSpec | 
         return spec_from_dict(model)
     except (TypeError, ValueError) as err:
         raise ValueError(f"{path}: model_spec does not describe a model: {err}") from None
+
+
+def jsonable(value: Any) -> Any:
+    """``json.dumps(default=...)`` hook for numpy scalars and arrays in saved metadata."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"cannot write {type(value).__name__} to JSON")

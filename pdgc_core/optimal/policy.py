@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..artifacts import read_json, read_manifest, require, spec_from_metadata, write_folder
+from ..artifacts import jsonable, read_json, read_manifest, require, spec_from_metadata, write_folder
 from ..models import ModelSpec
 from .kernels import policy_1d, policy_3d
 from .solve import Solution
@@ -93,7 +93,7 @@ class OptimalPolicy:
             **{**self.metadata, **metadata},
             "arrays_sha256": hashlib.sha256(data).hexdigest(),
         }
-        write_folder(folder, {ARRAYS: data, META: json.dumps(meta, indent=2, default=_jsonable)})
+        write_folder(folder, {ARRAYS: data, META: json.dumps(meta, indent=2, default=jsonable)})
         self.metadata = meta
         return Path(folder)
 
@@ -125,14 +125,6 @@ class OptimalPolicy:
             raise ValueError(f"{folder / ARRAYS}: values of shape {w.shape} do not fit the grids")
         sol = Solution(spec, grids, w, v0, int(meta.get("nodes", 0)), float(meta.get("solve_seconds", 0.0)))
         return cls(sol, meta)
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"cannot write {type(value).__name__} to JSON")
 
 
 def load_optimal(args: str, spec: ModelSpec) -> OptimalPolicy:

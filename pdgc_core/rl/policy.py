@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..artifacts import read_manifest, read_metadata, require, spec_from_metadata, write_folder
+from ..artifacts import jsonable, read_manifest, read_metadata, require, spec_from_metadata, write_folder
 from ..models import ModelSpec
 from .presets import ACTIVATIONS, activation_class
 from .vecenv import action_to_mortality
@@ -215,13 +215,5 @@ def save_policy(
         **metadata,
         "weights_sha256": hashlib.sha256(weights).hexdigest(),
     }
-    text = json.dumps(meta, indent=2, default=_jsonable)
+    text = json.dumps(meta, indent=2, default=jsonable)
     return write_folder(folder, {WEIGHTS: weights, META: text})
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"cannot write {type(value).__name__} to JSON")
