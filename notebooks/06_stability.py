@@ -43,9 +43,6 @@ figures_dir = None
 runs_dir = None
 
 # %%
-from pathlib import Path
-
-import pandas as pd
 from IPython.display import Image, display
 
 from pdgc_core import plotting
@@ -53,7 +50,8 @@ from pdgc_core.macros import record_macros
 from pdgc_core.paths import output_dir, repo_root
 from pdgc_core.profiles import get_profile
 from pdgc_core.rl.orchestrate import rl_status
-from pdgc_core.stability import profile_sweep, summarise
+from pdgc_core.stability import STUDY_SIGMAS, profile_sweep, summarise, summary_numbers, sweep_settings
+from pdgc_core.stability_cli import summarise_folder
 
 prof = get_profile(profile)
 figs = output_dir(figures_dir)
@@ -109,13 +107,8 @@ if not missing:
         "StabSets": (prof.stab_sets, "{:d}"),
         "StabStrengths": (len(prof.stab_sigmas), "{:d}"),
         "StabTrainSteps": (prof.stab_train_steps, "{:,d}"),
+        **summary_numbers(summary),
     }
-    for end, row in (("Low", summary.iloc[0]), ("High", summary.iloc[-1])):
-        numbers[f"StabSigma{end}"] = (100 * row["sigma_param"], "{:.0f}")
-        for label, tag in (("PPO", "PPO"), ("PPO+GP", "PPOGP")):
-            numbers[f"Stab{tag}mean{end}"] = (row[f"{label}_mean"], "{:.2f}")
-            sd = row[f"{label}_sd"]
-            numbers[f"Stab{tag}sd{end}"] = (sd, "{:.2f}") if sd == sd else ("n/a", "{}")
     record_macros(numbers, source="06_stability", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %% [markdown]
@@ -133,29 +126,46 @@ if not missing:
 # The study drew 100 parameter sets at each of five strengths and trained PPO for the
 # paper's budget on every one of them. That run is too long for a notebook; it is made
 # once with `pdgc stability` (README: "Running the full stability analysis on a
-# cluster") and its summary is committed as `figures/table_stability_full.csv` with its
-# figure. When those files exist they are shown here beside the profile's own run.
+# cluster") and its rows, one JSON file per (strength, set), are committed under
+# `figures/stability-full/`. This notebook summarises whatever rows are there (all 500
+# once the sweep has finished, fewer while it runs) into `table_stability_full` and its
+# figure, and puts them beside the profile's own run.
 
 # %%
-full_dirs = [figs, repo_root() / "figures"]
-full = next(
-    (d / "table_stability_full.csv" for d in full_dirs if (d / "table_stability_full.csv").exists()), None
+STUDY_TASKS = len(STUDY_SIGMAS) * 100  # the study's design: 5 strengths x 100 sets
+full_rows = next(
+    (d for d in (figs / "stability-full", repo_root() / "figures" / "stability-full") if d.is_dir()), None
 )
-if full is None:
-    print("No full-design result yet (figures/table_stability_full.csv).")
+if full_rows is None:
+    print("No full-design rows yet (figures/stability-full/).")
 else:
-    full_summary = pd.read_csv(full)
-    print(f"Full design ({full}): {int(full_summary['sets'].sum())} sets in all")
+    full_summary = summarise_folder(full_rows, figs, name="full")
+    full_steps = int(sweep_settings(full_rows)["train_steps"])
+    full_tasks = int(full_summary["sets"].sum())
+    print(
+        f"Full design ({full_rows}): {full_tasks} of the study's {STUDY_TASKS} tasks, "
+        f"PPO {full_steps:,} steps per set"
+    )
     display(full_summary.round(2))
-    picture = Path(full).with_name("fig_model4_stability_full.png")
-    if picture.exists():
-        display(Image(filename=str(picture)))
+    display(Image(filename=str(figs / "fig_model4_stability_full.png")))
     if not missing:
         both = summary.merge(full_summary, on="sigma_param", how="outer", suffixes=(" (profile)", " (full)"))
         keep = ["sigma_param"] + [
             c for c in both.columns if c.startswith(("sets", "PPO_mean", "PPO+GP_mean"))
         ]
         display(both[keep].round(2))
+
+# %% tags=["paper"]
+# numbers of the full design for the manuscript, recorded by this run from the committed rows
+if full_rows is not None:
+    full_numbers = {
+        "StabFullTasks": (full_tasks, "{:d}"),
+        "StabFullStudyTasks": (STUDY_TASKS, "{:d}"),
+        "StabFullSetsMin": (int(full_summary["sets"].min()), "{:d}"),
+        "StabFullTrainSteps": (full_steps, "{:,d}"),
+        **summary_numbers(full_summary, prefix="StabFull"),
+    }
+    record_macros(full_numbers, source="06_stability", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %% [markdown]
 # ## Exercises

@@ -46,6 +46,8 @@ __all__ = [
     "stability_sweep",
     "stability_tasks",
     "summarise",
+    "summary_numbers",
+    "sweep_settings",
     "task_key",
 ]
 
@@ -349,6 +351,34 @@ def summarise(table: pd.DataFrame) -> pd.DataFrame:
         out[f"{label}_mean"] = g[f"diff_{label}"].mean()
         out[f"{label}_sd"] = g[f"diff_{label}"].std()
     return out.reset_index()
+
+
+def summary_numbers(summary: pd.DataFrame, prefix: str = "Stab") -> dict[str, tuple[object, str]]:
+    """Manuscript numbers of a summary (``record_macros`` form): at the weakest and the
+    strongest strength, ``<prefix>Sigma{Low,High}`` in per cent and the mean and standard
+    deviation of DRL - CEsc, ``<prefix>{PPO,PPOGP}{mean,sd}{Low,High}``."""
+    if summary.empty:
+        raise ValueError("an empty stability summary has no numbers")
+    rows = summary.sort_values("sigma_param").to_dict("records")
+    numbers: dict[str, tuple[object, str]] = {}
+    for end, row in (("Low", rows[0]), ("High", rows[-1])):
+        numbers[f"{prefix}Sigma{end}"] = (100 * row["sigma_param"], "{:.0f}")
+        for label, tag in (("PPO", "PPO"), ("PPO+GP", "PPOGP")):
+            numbers[f"{prefix}{tag}mean{end}"] = (row[f"{label}_mean"], "{:.2f}")
+            sd = row[f"{label}_sd"]
+            numbers[f"{prefix}{tag}sd{end}"] = (sd, "{:.2f}") if sd == sd else ("n/a", "{}")
+    return numbers
+
+
+def sweep_settings(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
+    """The settings a sweep folder's rows were made with (its ``_sweep.json``)."""
+    path = Path(out_dir) / SWEEP_FILE
+    if not path.is_file():
+        raise ValueError(f"{out_dir} is not a stability sweep folder: it has no {SWEEP_FILE}")
+    settings = json.loads(path.read_text()).get("settings")
+    if not isinstance(settings, dict):
+        raise ValueError(f"{path} holds no settings")
+    return settings
 
 
 def profile_sweep(
