@@ -127,18 +127,27 @@ for key in ("model1", "model2", "model3", "model4"):
 #
 # All strategies play the same episodes (common random numbers) and are scored honestly:
 # harvest plus penalties. "Fraction of optimum" divides by the optimal policy's simulated
-# mean on those episodes. "PPO (time-aware)" is PPO trained with the step $t/200$ added to
-# what it sees (`ppo-t:pretrained`).
+# mean on those episodes. PPO and PPO+GP are each model's median training seed, the agent
+# notebook 5 shows. "PPO (time-aware)" is PPO trained with the step $t/200$ added to what
+# it sees (`ppo-t:pretrained`).
 
 # %%
 tuned = tuned_policies(prof, seed, figs)
 reason = rl_status()
-evaluations = {}
+if reason is None:
+    from pdgc_core.rl import seed_runs
+
+    try:
+        seed_runs.prepare_seeds(prof, list(optimal), runs=runs_dir)  # nothing to do after notebook 5
+    except RLUnavailable as err:
+        reason = str(err)
+evaluations, shown_seed = {}, {}
 for key in optimal:
     policies = {OptimalPolicy.label: optimal[key], **classical_policies(key, tuned[key])}
     if reason is None:
         try:
-            learned, _ = rl_policies(key, prof, seed, runs_dir)
+            shown_seed[key] = seed_runs.default_agent_seed(key, prof, runs=runs_dir)
+            learned, _ = rl_policies(key, prof, shown_seed[key], runs_dir)
             policies.update(learned)
             from pdgc_core.rl import load_pretrained
 
@@ -148,6 +157,8 @@ for key in optimal:
     evaluations[key] = evaluate(key, policies, n_eval, seed)
 if reason is not None:
     print(f"Learned strategies left out: {reason}")
+else:
+    print("PPO and PPO+GP: the agent of the median training seed, as in notebook 5:", shown_seed)
 order = [OptimalPolicy.label, "CEsc", "CMort", "PPO", "PPO+GP", "PPO (time-aware)"]
 table = gap_table(evaluations, dp_value)
 table["_o"] = table["policy"].map(order.index)
