@@ -50,7 +50,14 @@ from pdgc_core.macros import record_macros
 from pdgc_core.paths import output_dir, repo_root
 from pdgc_core.profiles import get_profile
 from pdgc_core.rl.orchestrate import rl_status
-from pdgc_core.stability import STUDY_SIGMAS, profile_sweep, summarise, summary_numbers, sweep_settings
+from pdgc_core.stability import (
+    STUDY_SIGMAS,
+    load_table,
+    profile_sweep,
+    summarise,
+    summary_numbers,
+    sweep_settings,
+)
 from pdgc_core.stability_cli import summarise_folder
 
 prof = get_profile(profile)
@@ -133,6 +140,7 @@ if not missing:
 
 # %%
 STUDY_TASKS = len(STUDY_SIGMAS) * 100  # the study's design: 5 strengths x 100 sets
+GP_LOSS = 10.0  # a loss of reward by smoothing worth a look (about a fifth of PPO's reward)
 full_rows = next(
     (d for d in (figs / "stability-full", repo_root() / "figures" / "stability-full") if d.is_dir()), None
 )
@@ -148,6 +156,17 @@ else:
     )
     display(full_summary.round(2))
     display(Image(filename=str(figs / "fig_model4_stability_full.png")))
+    # where smoothing hurts: sets on which PPO+GP falls far below the PPO it smooths
+    full_table = load_table(full_rows)
+    smoothing_loss = full_table["PPO+GP"] - full_table["PPO"]
+    gp_losses = full_table[smoothing_loss < -GP_LOSS]
+    print(
+        f"PPO+GP - PPO over the sets: median {smoothing_loss.median():.2f}; "
+        f"{len(gp_losses)} of {full_tasks} sets lose more than {GP_LOSS:g} by smoothing"
+    )
+    display(
+        gp_losses[["sigma_param", "set", "CEsc", "PPO", "PPO+GP", "PPO_survival", "PPO+GP_survival"]].round(2)
+    )
     if not missing:
         both = summary.merge(full_summary, on="sigma_param", how="outer", suffixes=(" (profile)", " (full)"))
         keep = ["sigma_param"] + [
@@ -163,9 +182,29 @@ if full_rows is not None:
         "StabFullStudyTasks": (STUDY_TASKS, "{:d}"),
         "StabFullSetsMin": (int(full_summary["sets"].min()), "{:d}"),
         "StabFullTrainSteps": (full_steps, "{:,d}"),
+        "StabFullGPLosses": (len(gp_losses), "{:d}"),
+        "StabFullGPLossThreshold": (GP_LOSS, "{:.0f}"),
+        "StabFullGPLossMedian": (smoothing_loss.median(), "{:.2f}"),
         **summary_numbers(full_summary, prefix="StabFull"),
     }
     record_macros(full_numbers, source="06_stability", figures_dir=figs, profile=prof.name, seed=seed)
+
+# %% [markdown]
+# **What the full design shows.** With the study's training budget the advantage of the
+# learned policies over a CEsc rule tuned for the same ecosystem is larger than in the
+# profile's shorter run, and it stays positive on average at every strength. Smoothing
+# usually costs little (the median loss of PPO+GP against PPO is a fraction of a unit), but
+# on a few sets it costs a great deal: the table of large losses lists them. The GP is
+# fitted on three lines of states through the populations PPO visits most; a perturbed
+# ecosystem can send the smoothed policy to states far from those lines, where the GP
+# extrapolates freely, fishes too hard and the episode collapses. That is where PPO+GP's
+# larger spread comes from. We looked at the worst set (strength 4 %, set 61: PPO 54.6,
+# PPO+GP -10.1, survival 5 %). There the fast hyperparameter search of `pdgc_core.rl.gpfit`
+# (the grids' block-diagonal likelihood) stops about 28 nats below the optimum that
+# scikit-learn's optimiser reaches from the same start; with scikit-learn's hyperparameters
+# PPO+GP scores 26.2 (survival 54 %), better but still far below PPO. So the recipe's
+# extrapolation off the grids is the main cause and the fast search adds to it; fitting the
+# GP also on states the smoothed policy visits would address the first.
 
 # %% [markdown]
 # ## Exercises
