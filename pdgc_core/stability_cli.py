@@ -30,7 +30,8 @@ def summarise_folder(folder: str | Path, figures: str | Path | None = None, name
     summary = summarise(table)
     out = Path(figures) if figures else Path(folder)
     suffix = f"_{name}" if name else ""
-    sets = f"{int(summary['sets'].min())}-{int(summary['sets'].max())}"
+    low, high = int(summary["sets"].min()), int(summary["sets"].max())
+    sets = f"{low}" if low == high else f"{low}-{high}"
     caption = (
         f"Reward difference DRL - CEsc on perturbed Model 4: mean and standard deviation over "
         f"{sets} parameter sets per strength."
