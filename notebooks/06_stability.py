@@ -58,7 +58,7 @@ from pdgc_core.stability import (
     summary_numbers,
     sweep_settings,
 )
-from pdgc_core.stability_cli import summarise_folder
+from pdgc_core.stability_cli import write_summary
 
 prof = get_profile(profile)
 figs = output_dir(figures_dir)
@@ -147,7 +147,8 @@ full_rows = next(
 if full_rows is None:
     print("No full-design rows yet (figures/stability-full/).")
 else:
-    full_summary = summarise_folder(full_rows, figs, name="full")
+    full_table = load_table(full_rows)
+    full_summary = write_summary(full_table, figs, name="full")
     full_steps = int(sweep_settings(full_rows)["train_steps"])
     full_tasks = int(full_summary["sets"].sum())
     print(
@@ -157,7 +158,6 @@ else:
     display(full_summary.round(2))
     display(Image(filename=str(figs / "fig_model4_stability_full.png")))
     # where smoothing hurts: sets on which PPO+GP falls far below the PPO it smooths
-    full_table = load_table(full_rows)
     smoothing_loss = full_table["PPO+GP"] - full_table["PPO"]
     gp_losses = full_table[smoothing_loss < -GP_LOSS]
     print(

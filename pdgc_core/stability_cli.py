@@ -15,20 +15,27 @@ from typing import Any
 from .cli_common import grid_int, positive_int, seed_int
 from .runner import BACKENDS
 
-__all__ = ["cmd_stability", "setup_stability", "summarise_folder"]
+__all__ = ["cmd_stability", "setup_stability", "summarise_folder", "write_summary"]
 
 
 def summarise_folder(folder: str | Path, figures: str | Path | None = None, name: str = "") -> Any:
-    """Table and figure of the finished rows in ``folder``: ``table_stability[_NAME]``,
-    ``fig_model4_stability[_NAME]`` and every row in ``stability_rows[_NAME].csv``, written
+    """Table and figure of the finished rows in ``folder``, written by :func:`write_summary`
     to ``figures`` (default: the folder itself)."""
+    from .stability import load_table
+
+    return write_summary(load_table(folder), Path(figures) if figures else Path(folder), name)
+
+
+def write_summary(table: Any, out: str | Path, name: str = "") -> Any:
+    """Summarise a sweep's rows into ``out``: ``table_stability[_NAME].{csv,tex}``,
+    ``fig_model4_stability[_NAME].{png,pdf}`` and every row in ``stability_rows[_NAME].csv``;
+    returns the summary."""
     from . import plotting
     from .files import atomic_write
-    from .stability import load_table, summarise
+    from .stability import summarise
 
-    table = load_table(folder)
     summary = summarise(table)
-    out = Path(figures) if figures else Path(folder)
+    out = Path(out)
     suffix = f"_{name}" if name else ""
     low, high = int(summary["sets"].min()), int(summary["sets"].max())
     sets = f"{low}" if low == high else f"{low}-{high}"
