@@ -54,22 +54,22 @@ browser-tools:
 # the manuscript from figures/ and paper/generated/results.tex (written by the notebooks)
 # (PAPER_FLAGS, e.g. "--figures /tmp/f --build /tmp/b --out /tmp/pdgc.pdf": another run's outputs)
 paper: venv tex-tools
-	$(BIN)/python -m pdgc_core.paper build $(PAPER_FLAGS)
+	$(BIN)/python -m pdgc_core.publish.paper build $(PAPER_FLAGS)
 
 paper-check: venv
-	$(BIN)/python -m pdgc_core.paper check $(PAPER_FLAGS)
+	$(BIN)/python -m pdgc_core.publish.paper check $(PAPER_FLAGS)
 
 # the course book from the executed notebooks in build/notebooks (make reproduce first)
 # (BOOK_FLAGS, e.g. "--notebooks /tmp/b/notebooks --out /tmp/book")
 book: venv
-	$(BIN)/python -m pdgc_core.book build $(BOOK_FLAGS)
+	$(BIN)/python -m pdgc_core.publish.book build $(BOOK_FLAGS)
 
 book-student: venv
-	$(BIN)/python -m pdgc_core.book build --student $(BOOK_FLAGS)
+	$(BIN)/python -m pdgc_core.publish.book build --student $(BOOK_FLAGS)
 
 # headless Chromium opens every chapter; screenshots in build/book-screenshots/
 book-check: venv browser-tools
-	$(BIN)/python -m pdgc_core.book check $(BOOK_FLAGS)
+	$(BIN)/python -m pdgc_core.publish.book check $(BOOK_FLAGS)
 
 lab: venv
 	$(BIN)/jupyter lab notebooks/

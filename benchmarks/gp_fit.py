@@ -31,9 +31,9 @@ import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 
-from pdgc_core.evaluate import evaluate
 from pdgc_core.rl import GPPolicy, load_pretrained
 from pdgc_core.rl.gp import grids, study_kernel
+from pdgc_core.strategies.evaluate import evaluate
 
 MODELS = ["model1", "model2", "model3", "model4"]
 

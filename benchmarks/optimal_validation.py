@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pdgc_core.evaluate import evaluate
+from pdgc_core.core.simulate import simulate
 from pdgc_core.optimal import OptimalPolicy, solve
-from pdgc_core.optimal.report import gap_table
 from pdgc_core.optimal.validate import start_value
-from pdgc_core.policies import CEsc, CMort
-from pdgc_core.simulate import simulate
+from pdgc_core.strategies.evaluate import evaluate
+from pdgc_core.strategies.policies import CEsc, CMort
+from pdgc_core.study.optimum import gap_table
 
 # (grid, nodes) per model; the last entry is the default solve. Nodes 0: the exact expectation
 # (Models 2-4; benchmarks/optimal_nodes.py shows why not a node rule)

@@ -4,7 +4,7 @@ Usage: ``python benchmarks/rl_quality.py [--seeds 0-4] [--episodes 1000] [--seed
 [--runs DIR] [--models model3,model4] [--out PREFIX]``
 
 For each model: tune CMort and CEsc on the study's grids (100 episodes, seed 0), then score
-the classical rules and every seed's PPO and PPO+GP with ``pdgc_core.aggregate.evaluate_seeds``
+the classical rules and every seed's PPO and PPO+GP with ``pdgc_core.study.across_seeds.evaluate_seeds``
 on the same episodes (evaluation seed stream 0, disjoint from PPO training, stream 1, and from
 its held-out checks, stream 2), honest reward. The agents are the shipped ones
 (``ppo:pretrained@S``), or with ``--runs DIR`` those under ``DIR/seed<S>/<model>/{ppo,gp}``
@@ -24,10 +24,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from pdgc_core.aggregate import SeedEvaluation, evaluate_seeds, parse_seeds
-from pdgc_core.cli_common import positive_int, seed_int, write_csv
+from pdgc_core.cli.common import positive_int, seed_int, write_csv
 from pdgc_core.rl import GPPolicy, PPOPolicy, load_pretrained
-from pdgc_core.tuning import tune
+from pdgc_core.strategies.tuning import tune
+from pdgc_core.study.across_seeds import SeedEvaluation, evaluate_seeds, parse_seeds
 
 MODELS = ["model1", "model2", "model3", "model4"]
 LEARNED = ("PPO", "PPO+GP")

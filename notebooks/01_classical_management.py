@@ -48,9 +48,10 @@ runs_dir = None
 
 # %%
 
-from pdgc_core import make_model, plotting, simulate, tune
-from pdgc_core.paths import output_dir
-from pdgc_core.profiles import get_profile
+from pdgc_core import make_model, simulate, tune
+from pdgc_core.publish import plotting
+from pdgc_core.study.profiles import get_profile
+from pdgc_core.utils.paths import output_dir
 
 prof = get_profile(profile)
 figs = output_dir(figures_dir)

@@ -50,12 +50,13 @@ import time
 import pandas as pd
 from IPython.display import display
 
-from pdgc_core import evaluate, plotting
-from pdgc_core.paths import output_dir
-from pdgc_core.profiles import MODEL_KEYS, get_profile
-from pdgc_core.rl.orchestrate import RLUnavailable, rl_status
-from pdgc_core.tables import mdp_table
-from pdgc_core.tuned import classical_policies, tuned_policies
+from pdgc_core import evaluate
+from pdgc_core.publish import plotting
+from pdgc_core.study.agents import RLUnavailable, rl_status
+from pdgc_core.study.classical import classical_policies, tuned_policies
+from pdgc_core.study.model_tables import mdp_table
+from pdgc_core.study.profiles import MODEL_KEYS, get_profile
+from pdgc_core.utils.paths import output_dir
 
 prof = get_profile(profile)
 figs = output_dir(figures_dir)
@@ -108,7 +109,7 @@ agents = {}
 if reason:
     print(f"PPO is not available here: {reason}. The learning curves cannot be drawn.")
 else:
-    from pdgc_core.rl import seed_runs
+    from pdgc_core.study import seed_agents as seed_runs
 
     t0 = time.perf_counter()
     try:

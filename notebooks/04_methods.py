@@ -47,11 +47,12 @@ runs_dir = None
 # %%
 from IPython.display import display
 
-from pdgc_core import near_optimal, plotting
-from pdgc_core.macros import macro_name, record_macros
-from pdgc_core.paths import output_dir
-from pdgc_core.profiles import get_profile
-from pdgc_core.tuned import TUNED_FILE, save_tuned, tune_all, tuned_summary
+from pdgc_core import near_optimal
+from pdgc_core.publish import plotting
+from pdgc_core.publish.macros import macro_name, record_macros
+from pdgc_core.study.classical import TUNED_FILE, save_tuned, tune_all, tuned_summary
+from pdgc_core.study.profiles import get_profile
+from pdgc_core.utils.paths import output_dir
 
 prof = get_profile(profile)
 figs = output_dir(figures_dir)

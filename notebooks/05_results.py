@@ -47,14 +47,15 @@ runs_dir = None
 import numpy as np
 import pandas as pd
 
-from pdgc_core import evaluate, make_model, plotting, simulate
-from pdgc_core.macros import record_macros, record_results
-from pdgc_core.paths import output_dir
-from pdgc_core.profiles import MODEL_KEYS, get_profile
-from pdgc_core.results import cmort_tradeoff, ranking_lines, results_table
-from pdgc_core.rl.orchestrate import RLUnavailable, gp_scatter, rl_policies, rl_status
+from pdgc_core import evaluate, make_model, simulate
+from pdgc_core.publish import plotting
+from pdgc_core.publish.macros import record_macros, record_results
 from pdgc_core.rl.projections import policy_on_grid, policy_projections
-from pdgc_core.tuned import classical_policies, tuned_policies
+from pdgc_core.study.agents import RLUnavailable, gp_scatter, rl_policies, rl_status
+from pdgc_core.study.classical import classical_policies, tuned_policies
+from pdgc_core.study.profiles import MODEL_KEYS, get_profile
+from pdgc_core.study.results import cmort_tradeoff, ranking_lines, results_table
+from pdgc_core.utils.paths import output_dir
 
 prof = get_profile(profile)
 figs = output_dir(figures_dir)
@@ -72,7 +73,7 @@ tuned = tuned_policies(prof, seed, figs)
 policies, missing, by_seed, shown_seed = {}, {}, {}, {}
 reason = rl_status()
 if not reason:
-    from pdgc_core.rl import seed_runs
+    from pdgc_core.study import seed_agents as seed_runs
 
     try:
         seed_runs.prepare_seeds(prof, MODEL_KEYS, runs=runs_dir)  # nothing to do after notebook 3
@@ -129,11 +130,11 @@ print("\n".join(ranking_lines(table)))
 # the mean of the middle half) of the per-seed mean rewards, with 95 % intervals from a
 # bootstrap that resamples the seeds and the episodes, and the probability of improvement:
 # the chance that the mean reward of a seed drawn at random beats the classical rule (ties
-# count one half; `pdgc_core.aggregate`). The figure shows each seed's mean reward as a point
+# count one half; `pdgc_core.study.across_seeds`). The figure shows each seed's mean reward as a point
 # and the across-seed mean with its interval as a bar.
 
 # %%
-from pdgc_core import aggregate
+from pdgc_core.study import across_seeds as aggregate
 
 seed_results = {}
 for key in MODEL_KEYS:

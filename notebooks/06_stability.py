@@ -45,12 +45,12 @@ runs_dir = None
 # %%
 from IPython.display import Image, display
 
-from pdgc_core import plotting
-from pdgc_core.macros import record_macros
-from pdgc_core.paths import output_dir, repo_root
-from pdgc_core.profiles import get_profile
-from pdgc_core.rl.orchestrate import rl_status
-from pdgc_core.stability import (
+from pdgc_core.publish import plotting
+from pdgc_core.publish.macros import record_macros
+from pdgc_core.publish.stability import write_summary
+from pdgc_core.study.agents import rl_status
+from pdgc_core.study.profiles import get_profile
+from pdgc_core.study.stability import (
     STUDY_SIGMAS,
     load_table,
     profile_sweep,
@@ -58,7 +58,7 @@ from pdgc_core.stability import (
     summary_numbers,
     sweep_settings,
 )
-from pdgc_core.stability_cli import write_summary
+from pdgc_core.utils.paths import output_dir, repo_root
 
 prof = get_profile(profile)
 figs = output_dir(figures_dir)
@@ -260,7 +260,7 @@ if not missing:
 #
 # The PPO rewards in `table` were measured on the episodes of seed `set_seed + 1`, where
 # `set_seed` is fixed by the strength's index and the set's number (see
-# `pdgc_core.stability`). We rebuild each perturbed model, tune CMort on it and score it on
+# `pdgc_core.study.stability`). We rebuild each perturbed model, tune CMort on it and score it on
 # the same episodes, so the difference is paired as for CEsc.
 
 # %% tags=["solution"]

@@ -75,20 +75,20 @@ import numpy as np
 import pandas as pd
 from IPython.display import display
 
-from pdgc_core import plotting
-from pdgc_core.evaluate import evaluate
-from pdgc_core.models import make_model
+from pdgc_core.core.models import make_model
+from pdgc_core.core.simulate import simulate
 from pdgc_core.optimal import OptimalPolicy
-from pdgc_core.optimal.plots import plot_gap, plot_shape_vs_time, plot_shape_vs_z
-from pdgc_core.optimal.report import gap_table, shape_vs_time, shape_vs_z, solve_cached
 from pdgc_core.optimal.solve import quadrature_text
 from pdgc_core.optimal.validate import start_value
-from pdgc_core.paths import output_dir
-from pdgc_core.paths import runs_dir as runs_folder
-from pdgc_core.profiles import get_profile
-from pdgc_core.rl.orchestrate import RLUnavailable, rl_policies, rl_status
-from pdgc_core.simulate import simulate
-from pdgc_core.tuned import classical_policies, tuned_policies
+from pdgc_core.publish import plotting
+from pdgc_core.publish.plotting.optimal import plot_gap, plot_shape_vs_time, plot_shape_vs_z
+from pdgc_core.strategies.evaluate import evaluate
+from pdgc_core.study.agents import RLUnavailable, rl_policies, rl_status
+from pdgc_core.study.classical import classical_policies, tuned_policies
+from pdgc_core.study.optimum import gap_table, shape_vs_time, shape_vs_z, solve_cached
+from pdgc_core.study.profiles import get_profile
+from pdgc_core.utils.paths import output_dir
+from pdgc_core.utils.paths import runs_dir as runs_folder
 
 prof = get_profile(profile)
 figs = output_dir(figures_dir)
@@ -135,7 +135,7 @@ for key in ("model1", "model2", "model3", "model4"):
 tuned = tuned_policies(prof, seed, figs)
 reason = rl_status()
 if reason is None:
-    from pdgc_core.rl import seed_runs
+    from pdgc_core.study import seed_agents as seed_runs
 
     try:
         seed_runs.prepare_seeds(prof, list(optimal), runs=runs_dir)  # nothing to do after notebook 5

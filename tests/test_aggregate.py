@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pdgc_core.aggregate import (
+from pdgc_core.strategies.policies import CMort
+from pdgc_core.study.across_seeds import (
     across_seeds,
     bootstrap_replicates,
     evaluate_seeds,
@@ -14,7 +15,6 @@ from pdgc_core.aggregate import (
     parse_seeds,
     probability_of_improvement,
 )
-from pdgc_core.policies import CMort
 
 
 def test_parse_seeds():
@@ -139,7 +139,7 @@ def test_evaluate_seeds_on_common_episodes():
 
 
 def test_seed_tables_put_across_seed_rows_beside_per_seed_rows():
-    from pdgc_core.aggregate import seed_dependence_lines, seed_table, summary_table
+    from pdgc_core.study.across_seeds import seed_dependence_lines, seed_table, summary_table
 
     low, high = CMort([0.02, 0.02]), CMort([0.06, 0.06])
     res = {

@@ -12,8 +12,8 @@ from collections.abc import Callable
 
 import pytest
 
-from pdgc_core import artifacts
-from pdgc_core.artifacts import MANIFEST, read_manifest, require, write_folder
+from pdgc_core.core import artifacts
+from pdgc_core.core.artifacts import MANIFEST, read_manifest, require, write_folder
 
 
 def test_write_folder_and_read_manifest_round_trip(tmp_path):
@@ -69,7 +69,7 @@ def test_saved_files_follow_the_umask(tmp_path):
     try:
         write_folder(tmp_path / "art", {"a": b"1"})
         write_folder(tmp_path / "art", {"a": b"2"})
-        from pdgc_core.files import atomic_write
+        from pdgc_core.utils.files import atomic_write
 
         atomic_write(tmp_path / "f.csv", lambda p: p.write_text("x"))
     finally:

@@ -9,7 +9,8 @@ import sys
 import pandas as pd
 import pytest
 
-from pdgc_core import VARIANTS, cli, commands
+from pdgc_core import VARIANTS, cli
+from pdgc_core.cli import core as commands
 
 TUNE_KEYS = ["model", "strategy", "best", "mean_reward", "survival", "seconds"]
 
@@ -179,7 +180,7 @@ def test_commands_come_from_the_table_and_load_only_when_chosen(monkeypatch, tmp
 
 
 def test_bench_quick_json(capsys, monkeypatch):
-    from pdgc_core import bench
+    from pdgc_core.study import speed as bench
 
     monkeypatch.setattr(bench, "_ppo_throughput", lambda quick: None)
     data = run_json(capsys, "bench", "--quick")
@@ -189,7 +190,7 @@ def test_bench_quick_json(capsys, monkeypatch):
 
 
 def test_preset_fields_are_train_flags():
-    from pdgc_core.rl.commands import preset_from_args
+    from pdgc_core.cli.rl import preset_from_args
     from pdgc_core.rl.presets import FLAG_FIELDS, get_preset
 
     assert all(f.metadata.get("help") for f in FLAG_FIELDS)

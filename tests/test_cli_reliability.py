@@ -156,7 +156,7 @@ def test_every_option_has_help():
 
 
 def test_reproduce_only_matches_exact_names():
-    from pdgc_core.reproduce import notebook_paths
+    from pdgc_core.publish.reproduce import notebook_paths
 
     assert [p.stem for p in notebook_paths(["05"])] == ["05_results"]
     assert [p.stem for p in notebook_paths(["results"])] == ["05_results"]

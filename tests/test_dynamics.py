@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from pdgc_core import CMort, make_model, model1_fixed_points, simulate
-from pdgc_core.dynamics import step
+from pdgc_core.core.dynamics import step
 
 
 def one(pop, m, t, spec, xi):

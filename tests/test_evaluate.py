@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from pdgc_core import CEsc, CMort, episode_seeds, evaluate, simulate
-from pdgc_core.evaluate import bootstrap_ci
+from pdgc_core.strategies.evaluate import bootstrap_ci
 
 CMORT = CMort([0.3, 0.3])
 SUMMARY = ["mean_reward", "ci_low", "ci_high", "mean_harvest", "mean_penalty", "mean_length", "survival"]

@@ -9,7 +9,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 
 pytest.importorskip("stable_baselines3")
 
-from pdgc_core.models import make_model
+from pdgc_core.core.models import make_model
 from pdgc_core.rl import gpfit
 from pdgc_core.rl.gp import GPPolicy, grids, study_kernel
 

@@ -23,10 +23,11 @@ def _is_type_checking(node: ast.AST) -> bool:
     return isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
 
 
-def imports_of(path: Path, modules: set[str]) -> set[str]:
+def imports_of(path: Path, modules: set[str], lazy: bool = True) -> set[str]:
     """Modules of the package that ``path`` imports anywhere: at the top, inside functions,
     through ``importlib.import_module("pdgc_core...")`` or a lazy ``"pdgc_core...:attr"``
-    reference (``if TYPE_CHECKING:`` blocks never run and are left out)."""
+    reference (``if TYPE_CHECKING:`` blocks never run and are left out; ``lazy=False`` leaves
+    out the lazy references too: the rows of a table, resolved on first use)."""
     name = module_name(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     tree = ast.parse(path.read_text())
@@ -44,7 +45,7 @@ def imports_of(path: Path, modules: set[str]) -> set[str]:
                 base = ".".join(anchor + ([node.module] if node.module else []))
             found.add(base)
             found.update(f"{base}.{a.name}" for a in node.names)  # "from . import x", x a module
-        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+        elif lazy and isinstance(node, ast.Constant) and isinstance(node.value, str):
             match = LAZY_REF.match(node.value)
             if match:
                 found.add(match.group(1))
@@ -58,10 +59,10 @@ def imports_of(path: Path, modules: set[str]) -> set[str]:
     return {m for m in found if m in modules and m != name}
 
 
-def import_graph() -> dict[str, set[str]]:
+def import_graph(lazy: bool = True) -> dict[str, set[str]]:
     files = sorted(PACKAGE.rglob("*.py"))
     modules = {module_name(p) for p in files}
-    return {module_name(p): imports_of(p, modules) for p in files}
+    return {module_name(p): imports_of(p, modules, lazy) for p in files}
 
 
 def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
@@ -88,9 +89,9 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_walk_sees_every_kind_of_import(tmp_path):
     graph = import_graph()
-    assert "pdgc_core.rl.pretrained" in graph["pdgc_core.policies"]  # a lazy "module:attr" row
-    assert "pdgc_core.rl.train" in graph["pdgc_core.rl.orchestrate"]  # a function-local import
-    assert "pdgc_core.commands" in graph["pdgc_core.cli"]
+    assert "pdgc_core.rl.pretrained" in graph["pdgc_core.strategies.policies"]  # a lazy "module:attr" row
+    assert "pdgc_core.rl.train" in graph["pdgc_core.study.agents"]  # a function-local import
+    assert "pdgc_core.cli.core" in graph["pdgc_core.cli"]
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
 
@@ -178,3 +179,54 @@ def test_training_without_torch_is_one_line_naming_the_extra(tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.startswith("pdgc: error:") and proc.stderr.count("\n") == 1
     assert "pdgc[rl]" in proc.stderr
+
+
+# The floors of the house, lowest first: a folder imports only from its own floor and below
+# (the rows of a lazy table, e.g. the policy kinds, may name a higher floor: they are resolved
+# on first use). ``rl`` and ``optimal`` share a floor and do not import each other.
+FLOORS = [{"utils"}, {"core"}, {"strategies"}, {"rl", "optimal"}, {"study"}, {"publish"}, {"cli"}]
+
+
+def folder_of(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and (PACKAGE / parts[1]).is_dir() else None
+
+
+def floor_of(folder: str) -> int:
+    return next(i for i, floor in enumerate(FLOORS) if folder in floor)
+
+
+def test_every_folder_has_a_floor_and_a_docstring_naming_what_it_may_import():
+    folders = sorted(p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file())
+    assert {f for floor in FLOORS for f in floor} == set(folders)
+    for folder in folders:
+        doc = ast.get_docstring(ast.parse((PACKAGE / folder / "__init__.py").read_text())) or ""
+        assert "import" in doc, f"pdgc_core/{folder}/__init__.py must say what it may import"
+
+
+def test_no_folder_imports_from_a_higher_floor_or_a_sibling():
+    wrong = []
+    for module, imported in import_graph(lazy=False).items():
+        here = folder_of(module)
+        if here is None:
+            continue  # the package's own __init__ and __main__ sit above every floor
+        for other in imported:
+            there = folder_of(other)
+            if there is None or there == here:
+                continue
+            if floor_of(there) >= floor_of(here):
+                wrong.append(f"{module} -> {other}")
+    assert not wrong, "imports against the floors: " + ", ".join(sorted(wrong))
+
+
+def test_no_folder_holds_more_than_a_dozen_modules():
+    for folder in PACKAGE.rglob("__init__.py"):
+        modules = [p for p in folder.parent.glob("*.py") if p.name != "__init__.py"]
+        assert len(modules) <= 12, f"{folder.parent.relative_to(PACKAGE.parent)}: {len(modules)} modules"
+
+
+def test_the_floor_rule_can_fail():
+    graph = import_graph(lazy=False)
+    assert "pdgc_core.core.models" in graph["pdgc_core.strategies.policies"]
+    assert floor_of("core") < floor_of("strategies") < floor_of("rl") == floor_of("optimal")
+    assert "pdgc_core.rl.pretrained" not in graph["pdgc_core.strategies.policies"]  # a lazy row only

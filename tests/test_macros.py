@@ -11,7 +11,7 @@ from concurrent.futures import ThreadPoolExecutor
 import pandas as pd
 import pytest
 
-from pdgc_core import macros, paper
+from pdgc_core.publish import macros, paper
 
 
 def _tex(folder) -> str:

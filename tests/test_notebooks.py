@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from pdgc_core.reproduce import EXPECTED_OUTPUTS, expected_files, notebook_paths, run_notebook
-from pdgc_core.rl.orchestrate import rl_ready
+from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS, expected_files, notebook_paths, run_notebook
+from pdgc_core.study.agents import rl_ready
 
 pytestmark = pytest.mark.slow  # still part of the default run (CI runs it)
 

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from pdgc_core.cli import main
-from pdgc_core.dynamics import flags_of, growth_parts, param_table, step
-from pdgc_core.models import make_model
+from pdgc_core.core.dynamics import flags_of, growth_parts, param_table, step
+from pdgc_core.core.models import make_model
+from pdgc_core.core.simulate import rollout, simulate
 from pdgc_core.optimal import OptimalPolicy, solve
 from pdgc_core.optimal.kernels import (
     SPAN,
@@ -22,8 +23,7 @@ from pdgc_core.optimal.kernels import (
 )
 from pdgc_core.optimal.solve import gauss_hermite, make_grids
 from pdgc_core.optimal.validate import start_states, start_value
-from pdgc_core.policies import CEsc, parse_policy
-from pdgc_core.simulate import rollout, simulate
+from pdgc_core.strategies.policies import CEsc, parse_policy
 
 
 def _dp_transition(spec, post, t, noise):
@@ -277,7 +277,7 @@ def test_shipped_model1_optimum_loads_and_others_say_how_to_compute():
 
 
 def test_cached_solve_is_redone_when_the_default_quadrature_differs(tmp_path, monkeypatch):
-    from pdgc_core.optimal import report
+    from pdgc_core.study import optimum as report
 
     spec = make_model("model3", max_steps=5)
     assert report.solve_cached(spec, (8, 8, 8), 2, tmp_path).solution.nodes == 2

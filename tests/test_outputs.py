@@ -10,8 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from pdgc_core import manifest, outputs
-from pdgc_core.reproduce import EXPECTED_OUTPUTS, notebook_paths
+from pdgc_core.publish import outputs
+from pdgc_core.publish import provenance as manifest
+from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS, notebook_paths
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -20,7 +21,7 @@ def test_docs_show_the_current_list():
     docs = (ROOT / "docs" / "notebooks.md").read_text()
     assert outputs.docs_table() in docs, (
         "docs/notebooks.md is out of date; run "
-        "python -c \"from pdgc_core.outputs import update_docs; update_docs('docs/notebooks.md')\""
+        "python -c \"from pdgc_core.publish.outputs import update_docs; update_docs('docs/notebooks.md')\""
     )
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import jupytext
 import pytest
 
-from pdgc_core import book, macros, paper
-from pdgc_core.reproduce import notebook_paths, reproduce
+from pdgc_core.publish import book, macros, paper
+from pdgc_core.publish.reproduce import notebook_paths, reproduce
 
 pytestmark = pytest.mark.slow
 

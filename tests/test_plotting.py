@@ -11,7 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pdgc_core import CEsc, CMort, model1_fixed_points, near_optimal, plotting, tune
+from pdgc_core import CEsc, CMort, model1_fixed_points, near_optimal, tune
+from pdgc_core.publish import plotting
 
 
 @pytest.fixture(autouse=True)

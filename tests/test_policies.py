@@ -110,7 +110,7 @@ def test_bad_policy_specs(text, message):
 
 
 def test_an_unknown_kind_lists_every_kind_before_any_is_loaded():
-    from pdgc_core.policies import POLICY_KINDS
+    from pdgc_core.strategies.policies import POLICY_KINDS
 
     with pytest.raises(ValueError) as info:
         parse_policy("nonsense:1", "model3")

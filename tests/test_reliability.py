@@ -55,7 +55,7 @@ def test_evaluate_refuses_bad_bootstrap_settings(kwargs, needle):
 
 
 def test_bootstrap_in_blocks_equals_one_matrix(monkeypatch):
-    ev_module = sys.modules["pdgc_core.evaluate"]  # the package's name 'evaluate' is the function
+    ev_module = sys.modules["pdgc_core.strategies.evaluate"]  # the package's name 'evaluate' is the function
     whole = evaluate("model1", {"a": CMort([0.1]), "b": CEsc([0.6])}, 30, seed=2).summary
     monkeypatch.setattr(ev_module, "BOOT_CHUNK", 30 * 7)  # 7 resamples per block
     blocks = evaluate("model1", {"a": CMort([0.1]), "b": CEsc([0.6])}, 30, seed=2).summary
@@ -89,7 +89,7 @@ def test_sizes_that_cannot_fit_are_refused_with_the_memory_needed(capsys, argv, 
 
 
 def test_memory_check_uses_what_the_system_has(monkeypatch):
-    from pdgc_core import memory
+    from pdgc_core.core import memory
 
     monkeypatch.setattr(memory, "available_bytes", lambda: 10 * 2**20)  # 10 MiB
     with pytest.raises(

@@ -10,13 +10,13 @@ import json
 import numpy as np
 import pytest
 
-from pdgc_core import models
-from pdgc_core.batch import FisheryBatch
-from pdgc_core.evaluate import evaluate
-from pdgc_core.models import make_model, spec_from_dict
-from pdgc_core.policies import CEsc, CMort
-from pdgc_core.simulate import rollout, simulate
-from pdgc_core.tuning import tune
+from pdgc_core.core import models
+from pdgc_core.core.batch import FisheryBatch
+from pdgc_core.core.models import make_model, spec_from_dict
+from pdgc_core.core.simulate import rollout, simulate
+from pdgc_core.strategies.evaluate import evaluate
+from pdgc_core.strategies.policies import CEsc, CMort
+from pdgc_core.strategies.tuning import tune
 
 
 @pytest.fixture
@@ -63,8 +63,8 @@ def test_the_engine_takes_a_model_spec_only():
 
 
 def test_the_sweep_resolves_once_and_each_task_once(lookups, monkeypatch, tmp_path):
-    from pdgc_core import stability
-    from pdgc_core.runner import RunReport
+    from pdgc_core.study import stability
+    from pdgc_core.utils.runner import RunReport
 
     sent = []
 
@@ -89,7 +89,7 @@ def test_the_sweep_resolves_once_and_each_task_once(lookups, monkeypatch, tmp_pa
 
 def test_a_stability_task_looks_its_model_up_once(lookups):
     pytest.importorskip("stable_baselines3")
-    from pdgc_core.stability import run_set
+    from pdgc_core.study.stability import run_set
 
     tiny = {"train_steps": 2048, "eval_episodes": 4, "tune_grid": 3, "tune_episodes": 2}
     row = run_set(model="model1", sigma_param=0.1, set=0, gp_axis=5, gp_window=1, **tiny)
@@ -99,9 +99,9 @@ def test_a_stability_task_looks_its_model_up_once(lookups):
 
 def test_rl_training_path_looks_the_name_up_once(lookups, tmp_path):
     pytest.importorskip("stable_baselines3")
-    from pdgc_core.profiles import get_profile
     from pdgc_core.rl import GPPolicy, PPOPolicy
-    from pdgc_core.rl.orchestrate import rl_policies
+    from pdgc_core.study.agents import rl_policies
+    from pdgc_core.study.profiles import get_profile
 
     prof = dataclasses.replace(
         get_profile("smoke"), name="tiny", train=True, train_steps={"model1": 1024}, gp_episodes=4
@@ -123,10 +123,10 @@ def test_rl_training_path_looks_the_name_up_once(lookups, tmp_path):
 def test_a_gp_of_an_older_agent_or_other_grids_is_fitted_again(tmp_path):
     """Training an agent on to a larger budget drops its GP; a GP on other grids is refitted."""
     pytest.importorskip("stable_baselines3")
-    from pdgc_core.profiles import get_profile
     from pdgc_core.rl import fit_gp
     from pdgc_core.rl.gp import SINGLE_POINTS
-    from pdgc_core.rl.orchestrate import rl_policies
+    from pdgc_core.study.agents import rl_policies
+    from pdgc_core.study.profiles import get_profile
 
     small = dataclasses.replace(
         get_profile("smoke"), name="tiny", train=True, train_steps={"model1": 1024}, gp_episodes=4

@@ -15,8 +15,8 @@ pytest.importorskip("stable_baselines3")
 import torch
 from test_artifacts import crash_everywhere  # pytest puts tests/ on the path
 
-from pdgc_core.artifacts import MANIFEST, write_folder
-from pdgc_core.models import make_model
+from pdgc_core.core.artifacts import MANIFEST, write_folder
+from pdgc_core.core.models import make_model
 from pdgc_core.rl import GPPolicy, PPOPolicy, get_preset
 from pdgc_core.rl.policy import save_policy
 from pdgc_core.rl.train import _build, _checkpoints, _read_checkpoint, _save_checkpoint, train

@@ -9,11 +9,11 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from pdgc_core.models import make_model
-from pdgc_core.policies import parse_policy
-from pdgc_core.profiles import get_profile
+from pdgc_core.core.models import make_model
 from pdgc_core.rl import GPPolicy, PPOPolicy, fit_gp, load_pretrained
 from pdgc_core.rl.gp import SINGLE_POINTS, grids, popular_window
+from pdgc_core.strategies.policies import parse_policy
+from pdgc_core.study.profiles import get_profile
 
 MODELS = ["model1", "model2", "model3", "model4"]
 

@@ -8,7 +8,6 @@ import json
 import numpy as np
 import pytest
 
-from pdgc_core.policies import parse_policy
 from pdgc_core.rl import pretrained
 from pdgc_core.rl.pretrained import (
     PRETRAINED_DIR,
@@ -19,6 +18,7 @@ from pdgc_core.rl.pretrained import (
     pretrained_seeds,
     selection_scores,
 )
+from pdgc_core.strategies.policies import parse_policy
 
 MODELS = ["model1", "model2", "model3", "model4"]
 
@@ -104,7 +104,7 @@ def test_ship_pretrained_writes_the_index(tmp_path):
 
 
 def test_profiles_without_training_use_every_shipped_seed():
-    from pdgc_core.rl import seed_runs
+    from pdgc_core.study import seed_agents as seed_runs
 
     by_seed = seed_runs.seed_policies("model1", "smoke")
     assert sorted(by_seed["PPO"]) == sorted(by_seed["PPO+GP"]) == pretrained_seeds("model1")

@@ -10,7 +10,7 @@ import pytest
 
 from pdgc_core.cli import main
 from pdgc_core.rl import GPPolicy, PPOPolicy
-from pdgc_core.rl.seeds import train_seed
+from pdgc_core.study.seed_tasks import train_seed
 
 pytestmark = pytest.mark.slow
 

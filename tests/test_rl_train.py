@@ -13,11 +13,11 @@ pytest.importorskip("stable_baselines3")
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
-from pdgc_core.evaluate import evaluate
-from pdgc_core.models import make_model
+from pdgc_core.core.models import make_model
 from pdgc_core.rl import PPOPolicy, get_preset, train
 from pdgc_core.rl.train import _build
 from pdgc_core.rl.vecenv import action_to_mortality
+from pdgc_core.strategies.evaluate import evaluate
 
 SMALL = get_preset("default", n_envs=16, n_steps=64, batch_size=256, n_epochs=4)  # 1024 steps/rollout
 
@@ -212,8 +212,8 @@ def test_linear_learning_rate_schedule():
 
 
 def test_profile_preset_overrides_mark_older_agents_stale(tmp_path):
-    from pdgc_core.profiles import get_profile
-    from pdgc_core.rl.orchestrate import preset_is_current, profile_preset
+    from pdgc_core.study.agents import preset_is_current, profile_preset
+    from pdgc_core.study.profiles import get_profile
 
     prof = get_profile("paper")
     assert profile_preset(prof, "model2").lr_schedule == "linear"

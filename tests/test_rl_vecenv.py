@@ -9,7 +9,7 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3.common.env_checker import check_env
 
-from pdgc_core.envs import make_env
+from pdgc_core.core.envs import make_env
 from pdgc_core.rl.vecenv import FisheryVecEnv
 
 
@@ -69,7 +69,7 @@ def test_vecenv_matches_gymnasium_envs(model, truncate, clock):
 
 
 def test_vecenv_seeding_is_reproducible_and_disjoint_from_evaluation():
-    from pdgc_core.batch import episode_seeds
+    from pdgc_core.core.batch import episode_seeds
 
     a, b = FisheryVecEnv("model3", 3, seed=5), FisheryVecEnv("model3", 3, seed=5)
     assert np.array_equal(a.reset(), b.reset())

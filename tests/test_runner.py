@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from pdgc_core.runner import Task, load_rows, run_tasks
+from pdgc_core.utils.runner import Task, load_rows, run_tasks
 
 HERE = Path(__file__).parent
 sys.path.insert(0, str(HERE))  # runner_tasks, for this process and the spawned workers
@@ -105,7 +105,7 @@ KILLED_SWEEP = textwrap.dedent(
     """
     import sys
     sys.path.insert(0, {here!r})
-    from pdgc_core.runner import Task, run_tasks
+    from pdgc_core.utils.runner import Task, run_tasks
     tasks = [Task(f"t{{i:02d}}", "runner_tasks:draw", {{"seed": 100 + i, "sleep": 0.5}}) for i in range(8)]
     if __name__ == "__main__":
         run_tasks(tasks, {out!r}, workers=2, progress=False)
@@ -141,7 +141,7 @@ def test_ray_cluster_rows_equal_local_rows(tmp_path):
         f"""
         import json, sys
         sys.path.insert(0, {str(HERE)!r})
-        from pdgc_core.runner import Task, run_tasks
+        from pdgc_core.utils.runner import Task, run_tasks
         tasks = [Task(f"t{{i:02d}}", "runner_tasks:draw", {{"seed": 100 + i}}) for i in range(4)]
         tasks.append(Task("bad", "runner_tasks:fail", {{"message": "no fish"}}))
         report = run_tasks(tasks, {str(tmp_path / "ray")!r}, backend="ray", address=ADDRESS, progress=False)

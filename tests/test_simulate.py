@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from pdgc_core import CEsc, CMort, episode_seeds, make_model, simulate
-from pdgc_core.simulate import EPISODE_COLUMNS
+from pdgc_core.core.simulate import EPISODE_COLUMNS
 
 
 @pytest.fixture(scope="module")

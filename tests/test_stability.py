@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from pdgc_core import make_model
-from pdgc_core.stability import (
+from pdgc_core.study.stability import (
     DYNAMIC_PARAMS,
     SWEEP_FILE,
     perturb,

@@ -11,8 +11,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from pdgc_core.cli import main
-from pdgc_core.runner import load_rows
-from pdgc_core.stability import (
+from pdgc_core.study.stability import (
     DYNAMIC_PARAMS,
     load_table,
     run_set,
@@ -21,6 +20,7 @@ from pdgc_core.stability import (
     stability_tasks,
     summarise,
 )
+from pdgc_core.utils.runner import load_rows
 
 HERE = Path(__file__).parent
 TINY = {
@@ -81,7 +81,7 @@ def test_ray_cluster_rows_equal_local_rows(local_sweep, tmp_path):
     out = tmp_path / "ray"
     run_on_cluster(
         f"""
-        from pdgc_core.stability import stability_sweep
+        from pdgc_core.study.stability import stability_sweep
         report = stability_sweep({str(out)!r}, sigmas={STRENGTHS!r}, n_sets=2, backend="ray",
                                  address=ADDRESS, progress=False, **{TINY!r})
         assert report.ok, report.failed

@@ -9,13 +9,13 @@ pytest.importorskip("stable_baselines3")
 
 import torch
 
-from pdgc_core.batch import FisheryBatch, episode_seeds, rngs_from_seeds
-from pdgc_core.models import make_model
-from pdgc_core.policies import parse_policy
+from pdgc_core.core.batch import FisheryBatch, episode_seeds, rngs_from_seeds
+from pdgc_core.core.models import make_model
+from pdgc_core.core.simulate import rollout
 from pdgc_core.rl import PPOPolicy, get_preset, train
 from pdgc_core.rl.train import _build
 from pdgc_core.rl.vecenv import action_to_mortality
-from pdgc_core.simulate import rollout
+from pdgc_core.strategies.policies import parse_policy
 
 SMALL = get_preset("default", n_envs=16, n_steps=64, batch_size=256, n_epochs=2)
 

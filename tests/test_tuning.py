@@ -8,8 +8,8 @@ import pytest
 from conftest import may_growth
 
 from pdgc_core import CEsc, CMort, episode_seeds, make_model, near_optimal, simulate, tune
-from pdgc_core.simulate import rollout
-from pdgc_core.tuning import _policies, grid_points
+from pdgc_core.core.simulate import rollout
+from pdgc_core.strategies.tuning import _policies, grid_points
 
 
 def test_study_grids():

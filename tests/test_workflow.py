@@ -8,14 +8,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pdgc_core import CEsc, make_model, tuned
-from pdgc_core.paths import output_dir
-from pdgc_core.profiles import PROFILES, get_profile
-from pdgc_core.reproduce import EXPECTED_OUTPUTS, expected_files, notebook_paths, reproduce
-from pdgc_core.results import cmort_tradeoff
-from pdgc_core.rl.orchestrate import agent_dir, ensure_agent
+from pdgc_core import CEsc, make_model
+from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS, expected_files, notebook_paths, reproduce
 from pdgc_core.rl.projections import policy_on_grid, projection_grid
-from pdgc_core.tables import mdp_table, model_table
+from pdgc_core.study import classical as tuned
+from pdgc_core.study.agents import agent_dir, ensure_agent
+from pdgc_core.study.model_tables import mdp_table, model_table
+from pdgc_core.study.profiles import PROFILES, get_profile
+from pdgc_core.study.results import cmort_tradeoff
+from pdgc_core.utils.paths import output_dir
 
 
 def test_profiles_grow_from_smoke_to_paper():

@@ -1,9 +1,13 @@
-"""The optimal policy of each model by stochastic dynamic programming (see :mod:`.solve`)."""
+"""The optimal policy of each model by stochastic dynamic programming (see :mod:`.solve`).
+
+May import: ``utils/``, ``core/``, ``strategies/``. Nothing of the study, publishing or
+the command line.
+"""
 
 from __future__ import annotations
 
-from .policy import OptimalPolicy, load_optimal
-from .solve import DEFAULT_GRID, DEFAULT_NODES, Solution, gauss_hermite, make_grids, solve
+from pdgc_core.optimal.policy import OptimalPolicy, load_optimal
+from pdgc_core.optimal.solve import DEFAULT_GRID, DEFAULT_NODES, Solution, gauss_hermite, make_grids, solve
 
 __all__ = [
     "DEFAULT_GRID",

@@ -2,7 +2,7 @@
 
 States live on a tensor grid (one sorted axis per species); values between grid points are
 multilinear interpolations, and beyond the ends the end values are kept. The transition
-is :func:`pdgc_core.dynamics.growth_parts`, the function the simulation kernel calls.
+is :func:`pdgc_core.core.dynamics.growth_parts`, the function the simulation kernel calls.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import math
 import numba
 import numpy as np
 
-from ..dynamics import growth_parts
+from pdgc_core.core.dynamics import growth_parts
 
 SQRT2 = math.sqrt(2.0)
 INV_SQRT2PI = 1.0 / math.sqrt(2.0 * math.pi)

@@ -4,7 +4,7 @@ A saved policy is a folder with ``optimal.npz`` (the grids, the post-decision va
 step as float32, ``V_0``), ``optimal.json`` (model, grid sizes, nodes, run time, the check
 by simulation, the command, and the SHA-256 of the npz so that a mismatched pair is
 refused) and ``manifest.json``, written all or nothing by
-:func:`pdgc_core.artifacts.write_folder`.
+:func:`pdgc_core.core.artifacts.write_folder`.
 """
 
 from __future__ import annotations
@@ -17,10 +17,17 @@ from typing import Any
 
 import numpy as np
 
-from ..artifacts import jsonable, read_json, read_manifest, require, spec_from_metadata, write_folder
-from ..models import ModelSpec
-from .kernels import policy_1d, policy_3d
-from .solve import Solution
+from pdgc_core.core.artifacts import (
+    jsonable,
+    read_json,
+    read_manifest,
+    require,
+    spec_from_metadata,
+    write_folder,
+)
+from pdgc_core.core.models import ModelSpec
+from pdgc_core.optimal.kernels import policy_1d, policy_3d
+from pdgc_core.optimal.solve import Solution
 
 __all__ = ["FORMAT", "OptimalPolicy", "load_optimal"]
 
@@ -74,7 +81,8 @@ class OptimalPolicy:
 
     # -- files -------------------------------------------------------------------------------
     def save(self, folder: str | Path, **metadata: Any) -> Path:
-        """Write the folder all or nothing, with a manifest (:func:`pdgc_core.artifacts.write_folder`)."""
+        """Write the folder all or nothing, with a manifest
+        (:func:`pdgc_core.core.artifacts.write_folder`)."""
         sol = self.solution
         buf = io.BytesIO()
         arrays = {f"grid_{i}": g for i, g in enumerate(sol.grids)}

@@ -17,7 +17,7 @@ is linear in the shock and its Gaussian integral is a difference of normal CDFs 
 densities. That is the limit of the node rule as the nodes grow. On a grid that holds both
 ``s`` and ``u``, the maximum is a running maximum of ``W_t(u) - sum(u)`` (2-D prefix
 maximum when X and Y are harvested): no inner optimiser. ``growth_t`` is
-:func:`pdgc_core.dynamics.growth_parts` with the parameters of step ``t`` (Model 4's
+:func:`pdgc_core.core.dynamics.growth_parts` with the parameters of step ``t`` (Model 4's
 ``r_X(t)`` exactly).
 """
 
@@ -31,9 +31,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from ..dynamics import flags_of, param_table
-from ..models import ModelSpec, make_model
-from .kernels import (
+from pdgc_core.core.dynamics import flags_of, param_table
+from pdgc_core.core.models import ModelSpec, make_model
+from pdgc_core.optimal.kernels import (
     backward_1d,
     backward_3d,
     backward_3d_product,

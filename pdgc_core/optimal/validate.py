@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..batch import FisheryBatch, episode_seeds, rngs_from_seeds
-from ..models import ModelSpec
-from .solve import Solution
+from pdgc_core.core.batch import FisheryBatch, episode_seeds, rngs_from_seeds
+from pdgc_core.core.models import ModelSpec
+from pdgc_core.optimal.solve import Solution
 
 __all__ = ["start_states", "start_value"]
 

@@ -2,12 +2,16 @@
 
 Nothing heavy is imported with the package: each name below is loaded from its module on
 first use (``from pdgc_core.rl import train`` imports torch and stable-baselines3 then).
-The policy kinds ``ppo:``, ``gp:`` and ``ppo-t:`` are rows of :data:`pdgc_core.policies.POLICY_KINDS`.
+The policy kinds ``ppo:``, ``gp:`` and ``ppo-t:`` are rows of
+:data:`pdgc_core.strategies.policies.POLICY_KINDS`.
+
+May import: ``utils/``, ``core/``, ``strategies/``. Nothing of the study, publishing or
+the command line.
 """
 
 from __future__ import annotations
 
-from ..lazy import lazy_package
+from pdgc_core.utils.lazy import lazy_package
 
 # name -> "module:attr"
 _EXPORTS = {

@@ -12,7 +12,7 @@
    so that each mortality gets its own length scale and noise level.
 4. ``GPPolicy`` predicts with one batched call per GP for all episodes and clips to [0, 1].
 
-Saved without pickles, all or nothing (:func:`pdgc_core.artifacts.write_folder`, with a
+Saved without pickles, all or nothing (:func:`pdgc_core.core.artifacts.write_folder`, with a
 manifest of checksums): ``gp.json`` (kernel hyperparameters, windows, metadata) and
 ``gp.npz`` (read with ``allow_pickle=False``): the training inputs and PPO actions and what
 prediction needs besides the kernel, the weights ``alpha = K^-1 y`` and the target
@@ -38,12 +38,12 @@ import pandas as pd
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteKernel
 
-from ..artifacts import read_manifest, read_metadata, require, spec_from_metadata, write_folder
-from ..batch import episode_seeds
-from ..models import ModelSpec, make_model
-from ..simulate import Policy, simulate
-from ..streams import Stream
-from .gpfit import fit_theta, predictor_weights
+from pdgc_core.core.artifacts import read_manifest, read_metadata, require, spec_from_metadata, write_folder
+from pdgc_core.core.batch import episode_seeds
+from pdgc_core.core.models import ModelSpec, make_model
+from pdgc_core.core.simulate import Policy, simulate
+from pdgc_core.core.streams import Stream
+from pdgc_core.rl.gpfit import fit_theta, predictor_weights
 
 __all__ = [
     "GP_FORMAT",

@@ -3,7 +3,7 @@
 A saved policy is a folder with ``policy.pt`` (a torch ``state_dict`` of the SB3 actor-critic,
 loaded with ``torch.load(weights_only=True)``), ``policy.json`` (metadata: model, preset,
 seed, steps, score, command) and ``manifest.json`` (checksums of both), written with
-:func:`pdgc_core.artifacts.write_folder` so that a folder never holds the weights of one
+:func:`pdgc_core.core.artifacts.write_folder` so that a folder never holds the weights of one
 save with the metadata of another. :class:`PPOPolicy` rebuilds only the actor from the
 weights; SB3 is not needed.
 """
@@ -20,10 +20,17 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..artifacts import jsonable, read_manifest, read_metadata, require, spec_from_metadata, write_folder
-from ..models import ModelSpec
-from .presets import ACTIVATIONS, activation_class
-from .vecenv import action_to_mortality
+from pdgc_core.core.artifacts import (
+    jsonable,
+    read_manifest,
+    read_metadata,
+    require,
+    spec_from_metadata,
+    write_folder,
+)
+from pdgc_core.core.models import ModelSpec
+from pdgc_core.rl.presets import ACTIVATIONS, activation_class
+from pdgc_core.rl.vecenv import action_to_mortality
 
 __all__ = [
     "FORMAT",

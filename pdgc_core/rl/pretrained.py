@@ -24,9 +24,9 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from ..files import atomic_write
-from ..models import ModelSpec, make_model
-from ..simulate import Policy
+from pdgc_core.core.models import ModelSpec, make_model
+from pdgc_core.core.simulate import Policy
+from pdgc_core.utils.files import atomic_write
 
 __all__ = [
     "KINDS",
@@ -59,10 +59,10 @@ RULE = (
 def _loader(kind: str) -> Callable[..., Policy]:
     """``load(folder, spec=None)`` of the ``kind`` policy class."""
     if kind in ("ppo", "ppo-t"):  # ppo-t: trained with the time feature, a time-aware policy
-        from .policy import PPOPolicy
+        from pdgc_core.rl.policy import PPOPolicy
 
         return PPOPolicy.load
-    from .gp import GPPolicy
+    from pdgc_core.rl.gp import GPPolicy
 
     return GPPolicy.load
 
@@ -80,7 +80,7 @@ def selection_scores(
     model: str | ModelSpec, policies: Mapping[int, Policy], n_episodes: int = SELECTION_EPISODES
 ) -> dict[int, float]:
     """Honest mean reward of each seed's policy on the same held-out episodes (stream 2)."""
-    from .train import evaluate_held_out
+    from pdgc_core.rl.train import evaluate_held_out
 
     spec = make_model(model)
     return {
@@ -155,7 +155,7 @@ def _pretrained_arg(args: str, kind: str) -> int | None:
 
 
 def _builder(kind: str) -> Callable[[str, ModelSpec], Policy]:
-    """Builder for the ``kind`` row of :data:`pdgc_core.policies.POLICY_KINDS`:
+    """Builder for the ``kind`` row of :data:`pdgc_core.strategies.policies.POLICY_KINDS`:
     ``kind:pretrained``, ``kind:pretrained@S`` or ``kind:DIR``."""
 
     def build(args: str, spec: ModelSpec) -> Policy:
@@ -186,9 +186,9 @@ def ship_pretrained(
 ) -> dict[str, dict[str, Any]]:
     """Copy the agents trained under ``runs/seed<S>/<model>/{ppo,gp}`` into ``dest`` and
     write each model's ``seeds.json`` with the held-out scores and the default seed."""
-    from ..artifacts import write_folder
-    from .gp import GPPolicy
-    from .policy import META, WEIGHTS, PPOPolicy
+    from pdgc_core.core.artifacts import write_folder
+    from pdgc_core.rl.gp import GPPolicy
+    from pdgc_core.rl.policy import META, WEIGHTS, PPOPolicy
 
     out = {}
     seeds = sorted(int(s) for s in seeds)

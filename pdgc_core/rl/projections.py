@@ -7,8 +7,8 @@ from collections.abc import Mapping
 import numpy as np
 import pandas as pd
 
-from ..models import ModelSpec
-from ..simulate import Policy, simulate
+from pdgc_core.core.models import ModelSpec
+from pdgc_core.core.simulate import Policy, simulate
 
 __all__ = ["policy_on_grid", "policy_projections", "projection_grid"]
 
@@ -17,7 +17,7 @@ def projection_grid(spec: ModelSpec, windows: Mapping[str, tuple[float, float]])
     """States along the paper's axes (the GP's grids G_X, G_Y, G_Z of App. C): one species
     on 51 points of [0, 1], the other two on 5 points of their popular window; column
     ``axis`` names the species that varies."""
-    from .gp import grids
+    from pdgc_core.rl.gp import grids
 
     points, names = grids(spec, dict(windows))
     frame = pd.DataFrame(points, columns=list(spec.species))
@@ -40,7 +40,7 @@ def policy_projections(
 ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, tuple[float, float]]]:
     """``policy`` and ``reference`` on the paper's projection grids, the popular windows
     taken from ``n_episodes`` episodes managed by ``policy``."""
-    from .gp import popular_window
+    from pdgc_core.rl.gp import popular_window
 
     traj = simulate(spec, policy, n_episodes, seed, trajectories=True).trajectories
     assert traj is not None

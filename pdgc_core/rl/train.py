@@ -35,17 +35,17 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from ..artifacts import read_json, read_manifest, require, write_folder
-from ..batch import episode_seeds
-from ..checks import check_int
-from ..files import atomic_write
-from ..models import ModelSpec, make_model
-from ..progress import progress_bar
-from ..simulate import rollout
-from ..streams import Stream
-from .policy import WEIGHTS, PPOPolicy, check_weights, save_policy
-from .presets import Preset, complete_hyperparameters, get_preset
-from .vecenv import FisheryVecEnv
+from pdgc_core.core.artifacts import read_json, read_manifest, require, write_folder
+from pdgc_core.core.batch import episode_seeds
+from pdgc_core.core.models import ModelSpec, make_model
+from pdgc_core.core.simulate import rollout
+from pdgc_core.core.streams import Stream
+from pdgc_core.rl.policy import WEIGHTS, PPOPolicy, check_weights, save_policy
+from pdgc_core.rl.presets import Preset, complete_hyperparameters, get_preset
+from pdgc_core.rl.vecenv import FisheryVecEnv
+from pdgc_core.utils.checks import check_int
+from pdgc_core.utils.files import atomic_write
+from pdgc_core.utils.progress import progress_bar
 
 __all__ = ["HELD_OUT_STREAM", "ResumeError", "TrainResult", "evaluate_held_out", "run_identity", "train"]
 

@@ -44,10 +44,10 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from ..batch import FisheryBatch, episode_seeds, rngs_from_seeds
-from ..checks import check_int
-from ..models import ModelSpec, make_model
-from ..streams import Stream
+from pdgc_core.core.batch import FisheryBatch, episode_seeds, rngs_from_seeds
+from pdgc_core.core.models import ModelSpec, make_model
+from pdgc_core.core.streams import Stream
+from pdgc_core.utils.checks import check_int
 
 __all__ = ["TRAINING_STREAM", "FisheryVecEnv", "action_to_mortality"]
 

@@ -1,0 +1,100 @@
+"""``pdgc optimal MODEL [--grid ...] --out DIR``: solve, check by simulation, save (a row of
+:data:`pdgc_core.cli.COMMANDS`; numba's kernels load only when the command runs)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from typing import Any
+
+from pdgc_core.cli.common import add_model_arguments, model_from_args, positive_int, seed_int
+from pdgc_core.utils.checks import int_at_least
+
+__all__ = ["cmd_optimal", "parse_grid", "setup_optimal"]
+
+
+def parse_grid(text: str) -> tuple[int, ...]:
+    """``"41,41,33"`` -> ``(41, 41, 33)``; each axis needs at least 8 points."""
+    try:
+        sizes = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"grid must be comma-separated integers, got {text!r}") from None
+    if not sizes or min(sizes) < 8:
+        raise argparse.ArgumentTypeError(f"every grid axis needs at least 8 points, got {text!r}")
+    return sizes
+
+
+def cmd_optimal(args: argparse.Namespace) -> int:
+    from pdgc_core.cli.common import check_writable, print_json
+    from pdgc_core.optimal.policy import OptimalPolicy
+    from pdgc_core.optimal.solve import quadrature_text, solve
+    from pdgc_core.optimal.validate import start_value
+    from pdgc_core.strategies.evaluate import evaluate
+    from pdgc_core.utils.progress import progress_bar
+
+    spec = model_from_args(args)
+    check_writable(args.out)
+    with progress_bar(spec.max_steps, f"{spec.name} DP steps", enabled=not args.quiet, unit="step") as bar:
+        sol = solve(spec, args.grid, args.nodes, threads=args.threads, progress=bar.update)
+    policy = OptimalPolicy(sol)
+    result: dict[str, Any] = {
+        "model": spec.key,
+        "grid": list(sol.grid_shape),
+        "nodes": sol.nodes,
+        "solve_seconds": round(sol.seconds, 2),
+        "memory_mb": round(sol.nbytes / 1e6, 1),
+        "dp_value": start_value(sol, args.episodes, args.seed),
+    }
+    if args.episodes:
+        row = evaluate(spec, {policy.label: policy}, args.episodes, args.seed).summary.iloc[0]
+        result.update(
+            episodes=args.episodes,
+            simulated_mean_reward=float(row["mean_reward"]),
+            ci_low=float(row["ci_low"]),
+            ci_high=float(row["ci_high"]),
+            survival=float(row["survival"]),
+        )
+    command = "pdgc " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    policy.save(args.out, command=command, validation=result)
+    if args.json:
+        print_json(result)
+    else:
+        sim = (
+            f"; simulated {result['simulated_mean_reward']:.3f} "
+            f"[{result['ci_low']:.3f}, {result['ci_high']:.3f}] on {args.episodes} episodes"
+            if args.episodes
+            else ""
+        )
+        print(
+            f"{spec.name}: grid {'x'.join(map(str, sol.grid_shape))}, {quadrature_text(sol.nodes)}, "
+            f"{sol.seconds:.1f} s, {result['memory_mb']} MB; DP value {result['dp_value']:.3f}{sim}; "
+            f"policy in {args.out}"
+        )
+    return 0
+
+
+def setup_optimal(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``pdgc optimal``."""
+    add_model_arguments(p)
+    p.add_argument(
+        "--grid",
+        type=parse_grid,
+        metavar="N[,N,N]",
+        help="points per species axis (default: Model 1 801; Models 2-4 41,41,61)",
+    )
+    p.add_argument(
+        "--nodes",
+        type=lambda text: int_at_least(text, 0, "nodes"),
+        metavar="Q",
+        help="Gauss-Hermite nodes per shock; 0: the exact expectation (default: Model 1 24; Models 2-4 0)",
+    )
+    p.add_argument("--threads", type=positive_int, default=2, metavar="N", help="numba threads (at most 2)")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for optimal.npz and optimal.json")
+    p.add_argument(
+        "--episodes", type=int, default=1000, metavar="N", help="episodes to check by simulation (0: none)"
+    )
+    p.add_argument("--seed", type=seed_int, default=0, metavar="S", help="seed of the check's episodes")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_optimal)

@@ -1,0 +1,39 @@
+"""``pdgc reproduce``: run every notebook headless (:func:`pdgc_core.publish.reproduce.reproduce`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from pdgc_core.publish.reproduce import reproduce
+from pdgc_core.study.profiles import PROFILES
+from pdgc_core.utils.checks import seed_int
+
+__all__ = ["setup_reproduce"]
+
+
+def _command(args: argparse.Namespace) -> int:
+    try:
+        reproduce(args.profile, args.seed, only=args.only, build=args.build, figures_dir=args.figures)
+    except RuntimeError as err:
+        print(f"pdgc: error: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def setup_reproduce(p: argparse.ArgumentParser) -> None:
+    """``pdgc reproduce``, a row of :data:`pdgc_core.cli.COMMANDS`."""
+    p.description = (
+        "Execute notebooks/*.py with papermill; executed notebooks go to BUILD/notebooks, "
+        "figures and tables to figures/ (or --figures / $PDGC_FIGURES)."
+    )
+    p.add_argument(
+        "--profile", default="paper", choices=list(PROFILES), help="amount of work (default: paper)"
+    )
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of every random stream (default: 0)")
+    p.add_argument(
+        "--only", nargs="+", metavar="NAME", help="run only these notebooks (name or number, e.g. 05)"
+    )
+    p.add_argument("--build", default="build", help="build folder (default: build)")
+    p.add_argument("--figures", default=None, help="figures folder (default: figures/ or $PDGC_FIGURES)")
+    p.set_defaults(func=_command)

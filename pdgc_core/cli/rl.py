@@ -1,0 +1,247 @@
+"""``pdgc train`` and ``pdgc smooth``, rows of :data:`pdgc_core.cli.COMMANDS`.
+
+Importing this module needs no torch (the presets are plain data); the commands import
+the training code when they run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shlex
+import sys
+from pathlib import Path
+from typing import Any
+
+from pdgc_core.cli.common import add_model_arguments, model_from_args, positive_int, seed_int
+from pdgc_core.rl.presets import ACTIVATIONS, FLAG_FIELDS, PRESETS, Preset, get_preset
+
+__all__ = [
+    "add_preset_flags",
+    "cmd_smooth",
+    "cmd_train",
+    "preset_from_args",
+    "seed_list",
+    "setup_smooth",
+    "setup_train",
+]
+
+
+def _command_line() -> str:
+    return "pdgc " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def _run_seed_tasks(args: argparse.Namespace, tasks: list[Any], what: str) -> int:
+    """Run per-seed tasks on the runner; one line per seed, one error line per failure."""
+    from pdgc_core.study.seed_tasks import forget_unfinished
+    from pdgc_core.utils.runner import run_tasks
+
+    rows_dir = Path(args.out) / "tasks"
+    forget_unfinished(tasks, rows_dir)
+    report = run_tasks(
+        tasks,
+        rows_dir,
+        backend=args.backend,
+        workers=args.workers,
+        address=args.address,
+        progress=not args.quiet and sys.stderr.isatty(),
+    )
+    for task in tasks:
+        path = rows_dir / f"{task.key}.json"
+        if path.is_file():
+            print(what.format(**json.loads(path.read_text())))
+    for key, message in report.failed.items():
+        sys.stderr.write(f"pdgc: error: {key}: {message}\n")
+    print(f"{len(tasks)} seeds: {report}")
+    return 0 if report.ok else 1
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _number_or_none(text: str) -> float | None:
+    return None if text.strip().lower() == "none" else _number(text)
+
+
+def _sizes(text: str) -> tuple[int, ...]:
+    return tuple(positive_int(v) for v in text.split(",") if v.strip())
+
+
+# the type of a preset field (its annotation) -> how its flag reads the text, its metavar
+_FLAG_TYPES = {
+    "int": (positive_int, "N"),
+    "float": (_number, "X"),
+    "float | None": (_number_or_none, "X|none"),
+    "tuple[int, ...]": (_sizes, "N,N"),
+    "str": (str, "NAME"),
+}
+
+
+def add_preset_flags(p: argparse.ArgumentParser) -> None:
+    """One flag per field of :class:`~pdgc_core.rl.presets.Preset` (``--n-envs 64``,
+    ``--normalize-obs``/``--no-normalize-obs``), each overriding the chosen preset."""
+    group = p.add_argument_group("hyperparameters (each overrides the one of --preset)")
+    for f in FLAG_FIELDS:
+        flag, text = "--" + f.name.replace("_", "-"), f.metadata["help"]
+        if f.type == "bool":
+            action = argparse.BooleanOptionalAction
+            group.add_argument(flag, action=action, default=argparse.SUPPRESS, help=text)
+            continue
+        kind, metavar = _FLAG_TYPES[str(f.type)]
+        extra = {"choices": list(ACTIVATIONS)} if f.name == "activation" else {"metavar": metavar}
+        group.add_argument(flag, type=kind, default=argparse.SUPPRESS, help=text, **extra)
+
+
+def preset_from_args(args: argparse.Namespace) -> Preset:
+    """The preset named by ``--preset`` with the hyperparameter flags given applied."""
+    overrides = {f.name: getattr(args, f.name) for f in FLAG_FIELDS if hasattr(args, f.name)}
+    return get_preset(args.preset, **overrides)
+
+
+def _announce_rounding(args: argparse.Namespace) -> None:
+    """PPO learns in whole rollouts: say what ``--steps`` becomes when it is not a multiple."""
+    rollout = preset_from_args(args).rollout_size
+    if args.steps % rollout and not args.quiet:
+        total = -(-args.steps // rollout) * rollout
+        print(
+            f"note: PPO learns in whole rollouts of {rollout} steps (preset {args.preset}); "
+            f"--steps {args.steps} trains {total} steps",
+            file=sys.stderr,
+        )
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from pdgc_core.rl.train import ResumeError, train
+    from pdgc_core.utils.files import check_output_folder
+
+    spec = model_from_args(args)
+    check_output_folder(args.out, "--out")
+    _announce_rounding(args)
+    if args.seeds is not None:
+        from pdgc_core.study.seed_tasks import train_tasks
+
+        if args.resume:
+            raise ValueError("--seeds resumes each unfinished seed by itself; drop --resume")
+        preset = preset_from_args(args)
+        chosen = args.preset if preset == get_preset(args.preset) else preset.to_dict()  # JSON for the runner
+        options = {"preset": chosen, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
+        options["time_feature"] = args.time_feature
+        tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
+        line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
+        return _run_seed_tasks(args, tasks, line)
+    try:
+        result = train(
+            spec,
+            args.steps,
+            args.seed,
+            args.out,
+            preset_from_args(args),
+            resume=args.resume,
+            truncate=args.truncate,
+            time_feature=args.time_feature,
+            progress=not args.quiet and sys.stderr.isatty(),
+            eval_every=args.eval_every,
+            eval_episodes=args.eval_episodes,
+            command=_command_line(),
+        )
+    except ResumeError as err:
+        raise ValueError(err.cli) from None
+    print(
+        f"{spec.name}: {result.steps} steps in {result.seconds:.0f} s; best held-out honest reward "
+        f"{result.best_eval_reward:.3f} at {result.best_steps} steps; policy in {result.out_dir}"
+    )
+    return 0
+
+
+def _check_new_gp_folder(out: Path) -> None:
+    """Like ``train``: refuse a folder that already holds a saved policy, before any work."""
+    from pdgc_core.utils.files import check_output_folder
+
+    check_output_folder(out, "--out")
+    if any((out / name).exists() for name in ("gp.json", "gp.npz", "manifest.json")):
+        raise ValueError(f"--out {out} already holds a saved GP policy; choose a new folder")
+
+
+def cmd_smooth(args: argparse.Namespace) -> int:
+    from pdgc_core.rl.gp import FIT_PHASES, fit_gp
+    from pdgc_core.rl.policy import PPOPolicy
+    from pdgc_core.utils.progress import progress_bar
+
+    spec = model_from_args(args)
+    out = Path(args.out)
+    if args.seeds is not None:
+        from pdgc_core.study.seed_tasks import smooth_tasks
+
+        tasks = smooth_tasks(spec, args.seeds, args.ppo, args.out, episodes=args.episodes)
+        return _run_seed_tasks(args, tasks, "seed {seed}: PPO+GP policy in {out}")
+    _check_new_gp_folder(out)
+    ppo = PPOPolicy.load(args.ppo)
+    with progress_bar(len(FIT_PHASES), "smooth", enabled=not args.quiet, ticking=True) as bar:
+        gp, scatter = fit_gp(spec, ppo, seed=args.seed, n_episodes=args.episodes, progress=bar.update)
+    gp.save(out, scatter=scatter, command=_command_line())
+    print(f"{spec.name}: GP fitted on {len(scatter)} grid points; policy in {args.out}")
+    return 0
+
+
+def seed_list(text: str) -> list[int]:
+    """``--seeds`` values: ``0-4``, ``0,2,7``."""
+    from pdgc_core.study.across_seeds import parse_seeds
+
+    try:
+        return parse_seeds(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _add_seed_options(p: Any, seed_help: str, seeds_help: str) -> None:
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--seed", type=seed_int, default=0, metavar="S", help=seed_help)
+    group.add_argument("--seeds", type=seed_list, metavar="LIST", help=seeds_help)
+    p.add_argument("--backend", choices=["local", "ray"], default="local", help="runner for --seeds")
+    p.add_argument("--workers", type=positive_int, metavar="N", help="parallel seeds (default: 1 per core)")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster to join ('auto' or host:port)")
+
+
+def setup_train(p: argparse.ArgumentParser) -> None:
+    add_model_arguments(p)
+    p.add_argument("--steps", type=positive_int, required=True, metavar="N", help="environment steps")
+    seeds_help = "train one agent per seed (e.g. 0-4 or 0,2,7) into DIR/seed<S>, resumable per seed"
+    _add_seed_options(p, "training seed", seeds_help)
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for policy, curve, checkpoints")
+    p.add_argument("--preset", choices=list(PRESETS), default="default", help="hyperparameters")
+    p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in DIR")
+    p.add_argument("--truncate", action="store_true", help="cut training episodes at 200 steps")
+    p.add_argument(
+        "--time-feature", action="store_true", help="show the agent the step t/200 too (a time-aware agent)"
+    )
+    p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")
+    p.add_argument(
+        "--eval-episodes", type=positive_int, default=500, metavar="N",
+        help="held-out episodes per score (default 500)",
+    )  # fmt: skip
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_preset_flags(p)
+    p.set_defaults(func=cmd_train)
+
+
+def setup_smooth(p: argparse.ArgumentParser) -> None:
+    add_model_arguments(p)
+    p.add_argument("--ppo", required=True, metavar="DIR", help="a policy folder written by 'pdgc train'")
+    p.add_argument(
+        "--out", required=True, metavar="DIR", help="new folder for the GP policy (not overwritten)"
+    )
+    seeds_help = "smooth DIR/seed<S> into OUT/seed<S> for each seed S (windows from episodes of seed S)"
+    _add_seed_options(p, "seed of the episodes for windows", seeds_help)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--episodes", type=positive_int, default=100, metavar="N",
+        help="PPO episodes that fix the popular windows (default 100)",
+    )  # fmt: skip
+    p.set_defaults(func=cmd_smooth)

@@ -1,0 +1,175 @@
+"""Numbers for the manuscript: every number the paper prints is a LaTeX macro written here.
+
+The notebooks call :func:`record_macro` (or :func:`record_results`) while they run; each
+call adds or replaces one ``\\newcommand`` in ``generated/results.tex`` beside ``results.json``
+(the same macros with the notebook, profile, seed and time that wrote them). The folder is
+``paper/generated`` next to the figures folder: ``figures/`` gives ``paper/generated/``, and a
+scratch run into ``/tmp/x/figures`` gives ``/tmp/x/paper/generated``, so a test run never
+touches the committed files. Writes are atomic and serialised by a lock file, so a reader sees
+a complete file and two notebooks writing at once lose nothing.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import math
+import os
+import re
+import time
+from collections.abc import Mapping
+from contextlib import contextmanager
+from pathlib import Path
+
+import pandas as pd
+
+from pdgc_core.utils.files import atomic_write
+
+__all__ = [
+    "RESULTS_JSON",
+    "RESULTS_TEX",
+    "generated_dir",
+    "macro_name",
+    "read_macros",
+    "record_macro",
+    "record_macros",
+    "record_results",
+]
+
+RESULTS_TEX = "results.tex"
+RESULTS_JSON = "results.json"
+_NAME = re.compile(r"^[A-Z][A-Za-z]*$")
+_DIGITS = ("zero", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine")
+
+
+def generated_dir(figures_dir: str | os.PathLike[str] | None = None) -> Path:
+    """``paper/generated`` beside the figures folder (``$PDGC_FIGURES`` or figures/ by default)."""
+    from pdgc_core.utils.paths import output_dir
+
+    return output_dir(figures_dir).resolve().parent / "paper" / "generated"
+
+
+def macro_name(*parts: str) -> str:
+    """A LaTeX-safe macro name from parts: digits become words, other non-letters go.
+
+    ``macro_name("M3", "PPO+GP", "reward")`` is ``"MthreePPOGPreward"``."""
+    text = "".join(parts)
+    text = re.sub(r"\d", lambda m: _DIGITS[int(m.group())], text)
+    name = re.sub(r"[^A-Za-z]", "", text)
+    if not name:
+        raise ValueError(f"no letters in macro name parts {parts!r}")
+    return name
+
+
+def _format(value: object, fmt: str) -> str:
+    if isinstance(value, str):
+        return value
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"macro value must be a number or a string, got {value!r}") from err
+    if not math.isfinite(number):
+        raise ValueError(f"macro value must be finite, got {value!r}")
+    text = fmt.format(value)
+    return text.replace("%", r"\%")
+
+
+@contextmanager
+def _locked(folder: Path):
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / ".results.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def read_macros(folder: str | os.PathLike[str]) -> dict[str, dict]:
+    """The recorded macros of a ``generated`` folder: name -> {value, source, profile, seed, time}."""
+    path = Path(folder) / RESULTS_JSON
+    if not path.exists():
+        return {}
+    return json.loads(path.read_text())
+
+
+def _render(macros: Mapping[str, Mapping]) -> str:
+    lines = ["% Written by pdgc_core.publish.macros from the notebooks' run; do not edit by hand."]
+    for name in sorted(macros):
+        entry = macros[name]
+        lines.append(f"\\newcommand{{\\{name}}}{{{entry['value']}}}% {entry['source']}")
+    return "\n".join(lines) + "\n"
+
+
+def record_macro(
+    name: str,
+    value: object,
+    fmt: str = "{:.2f}",
+    *,
+    source: str,
+    figures_dir: str | os.PathLike[str] | None = None,
+    profile: str | None = None,
+    seed: int | None = None,
+) -> str:
+    """Add (or replace) ``\\name`` = ``fmt.format(value)`` in ``generated/results.tex``.
+
+    Strings are taken as LaTeX text as they are. ``source`` is the notebook that computed
+    the number. Returns the text written."""
+    return record_macros(
+        {name: (value, fmt)}, source=source, figures_dir=figures_dir, profile=profile, seed=seed
+    )[name]
+
+
+def record_macros(
+    values: Mapping[str, tuple[object, str]],
+    *,
+    source: str,
+    figures_dir: str | os.PathLike[str] | None = None,
+    profile: str | None = None,
+    seed: int | None = None,
+) -> dict[str, str]:
+    """Several macros at once (name -> (value, fmt)), in one locked write."""
+    bad = [n for n in values if not isinstance(n, str) or not _NAME.match(n)]
+    if bad:
+        raise ValueError(f"macro names must be letters only, starting with a capital (LaTeX), got {bad}")
+    texts = {name: _format(value, fmt) for name, (value, fmt) in values.items()}
+    folder = generated_dir(figures_dir)
+    stamp = time.time()
+    with _locked(folder):
+        macros = read_macros(folder)
+        for name, text in texts.items():
+            macros[name] = {"value": text, "source": source, "profile": profile, "seed": seed, "time": stamp}
+        atomic_write(
+            folder / RESULTS_JSON, lambda p: p.write_text(json.dumps(macros, indent=1, sort_keys=True))
+        )
+        atomic_write(folder / RESULTS_TEX, lambda p: p.write_text(_render(macros)))
+    return texts
+
+
+def record_results(
+    table: pd.DataFrame,
+    *,
+    source: str,
+    figures_dir: str | os.PathLike[str] | None = None,
+    profile: str | None = None,
+    seed: int | None = None,
+) -> dict[str, str]:
+    """Macros for every row of a results table (:func:`pdgc_core.study.results_table`):
+    ``\\M<n><strategy>reward``, ``...low``, ``...high`` (95 % interval), ``...survival`` (per cent),
+    ``...harvest``, ``...penalty``, ``...length`` and ``...studyreward`` (the study's reading)."""
+    values: dict[str, tuple[object, str]] = {}
+    for row in table.itertuples(index=False):
+        digit = str(row.model)[-1]
+        base = macro_name("M", digit, str(row.policy))
+        values[base + "reward"] = (row.mean_reward, "{:.2f}")
+        values[base + "low"] = (row.ci_low, "{:.2f}")
+        values[base + "high"] = (row.ci_high, "{:.2f}")
+        values[base + "survival"] = (100 * row.survival, "{:.0f}")
+        values[base + "harvest"] = (row.mean_harvest, "{:.2f}")
+        values[base + "penalty"] = (row.mean_penalty, "{:.2f}")
+        values[base + "length"] = (row.mean_length, "{:.0f}")
+        if hasattr(row, "mean_study_reward"):
+            values[base + "studyreward"] = (row.mean_study_reward, "{:.2f}")
+    return record_macros(values, source=source, figures_dir=figures_dir, profile=profile, seed=seed)

@@ -1,0 +1,315 @@
+"""The one list of the study's outputs: every figure, table and data file the notebooks
+write, which notebook writes it, what it shows and the paper's figure it reproduces.
+
+:func:`pdgc_core.publish.plotting.save_figure` and :func:`~pdgc_core.publish.plotting.save_table` refuse a
+name that is not here; :data:`pdgc_core.publish.reproduce.EXPECTED_OUTPUTS` and the table in
+``docs/notebooks.md`` (:func:`docs_table`, checked by the tests) are derived from it.
+To add an output: add one :class:`Output` row to :data:`OUTPUTS` and run
+``python -c "from pdgc_core.publish.outputs import update_docs; update_docs('docs/notebooks.md')"``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+
+from pdgc_core.utils.files import atomic_write
+
+__all__ = [
+    "EXTENSIONS",
+    "NOTEBOOKS",
+    "OUTPUTS",
+    "Output",
+    "check_output",
+    "docs_table",
+    "expected_outputs",
+    "files_of",
+    "get_output",
+    "update_docs",
+]
+
+# file kind -> the extensions written for it
+EXTENSIONS: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {"figure": ("png", "pdf"), "table": ("csv", "tex"), "data": ("json",)}
+)
+
+# notebook -> the section of the paper it retells
+NOTEBOOKS: Mapping[str, str] = MappingProxyType(
+    {
+        "01_classical_management": "Text Box 1, introduction",
+        "02_models": "Sec. 2",
+        "03_reinforcement_learning": "Sec. 3",
+        "04_methods": "Sec. 4",
+        "05_results": "Sec. 5, Apps. A-B",
+        "06_stability": "Sec. 4 (stability analysis), Sec. 5.2",
+        "07_optimal": "beyond the study: the optimum by dynamic programming",
+    }
+)
+
+
+@dataclass(frozen=True)
+class Output:
+    """One output: ``name`` is the file name without extension."""
+
+    name: str
+    kind: str  # "figure", "table" or "data" (see EXTENSIONS)
+    notebook: str
+    what: str
+    paper: str = ""  # the paper's figure or table it reproduces, e.g. "Fig. 4 (fig:main)"
+    needs_rl: bool = False  # written only where PPO is available
+
+    @property
+    def files(self) -> tuple[str, ...]:
+        return tuple(f"{self.name}.{ext}" for ext in EXTENSIONS[self.kind])
+
+
+def _reward_distributions(i: int, paper: str) -> Output:
+    return Output(
+        f"fig_model{i}_reward_distributions",
+        "figure",
+        "05_results",
+        f"reward of each strategy over the evaluation episodes, Model {i}",
+        paper,
+    )
+
+
+OUTPUTS: tuple[Output, ...] = (
+    Output(
+        "fig_model1_cmort_cesc_policies_and_trajectories",
+        "figure",
+        "01_classical_management",
+        "CMort and CEsc on Model 1: the two rules and the stocks they leave",
+    ),
+    Output("table_models", "table", "02_models", "the four models", "Table 1 (tab:models)"),
+    Output(
+        "fig_model1_fixed_points_vs_predation",
+        "figure",
+        "02_models",
+        "fixed points of unharvested Model 1 against the predation beta H",
+        "Fig. 2 (fig:may)",
+    ),
+    Output("fig_unharvested_trajectories", "figure", "02_models", "each model without fishing"),
+    Output(
+        "table_mdp", "table", "03_reinforcement_learning", "state, action, reward, start and end of each MDP"
+    ),
+    Output(
+        "fig_ppo_learning_curves",
+        "figure",
+        "03_reinforcement_learning",
+        "PPO's held-out and training rewards against steps, beside tuned CMort and CEsc",
+        needs_rl=True,
+    ),
+    Output(
+        "fig_tuning_cmort_cesc_all_models",
+        "figure",
+        "04_methods",
+        "mean reward over the CMort and CEsc grids of every model",
+    ),
+    Output(
+        "fig_model4_cesc_tuning_ridge",
+        "figure",
+        "04_methods",
+        "the CEsc grid of Model 4 with its ridge of near-optimal points",
+        "Fig. 3 (fig:tuning)",
+    ),
+    Output("table_tuned_policies", "table", "04_methods", "tuned CMort and CEsc values with their scores"),
+    Output("tuned_policies", "data", "04_methods", "tuned values that later notebooks reuse"),
+    _reward_distributions(1, "Fig. 13 (fig:main_11)"),
+    _reward_distributions(2, "Fig. 12 (fig:main_31)"),
+    _reward_distributions(3, "Fig. 11 (fig:main_32)"),
+    _reward_distributions(4, "Fig. 4 (fig:main)"),
+    Output(
+        "fig_model4_episode_length_reward_histograms",
+        "figure",
+        "05_results",
+        "episode lengths and rewards of each strategy, Model 4",
+        "Fig. 5 (fig:ephistograms)",
+    ),
+    Output(
+        "fig_model4_cmort_tradeoff",
+        "figure",
+        "05_results",
+        "survival and reward of CMort at fractions of its tuned mortality, Model 4",
+        "Fig. 6 (fig:fracmsy)",
+    ),
+    Output(
+        "table_model4_cmort_tradeoff",
+        "table",
+        "05_results",
+        "the numbers of the CMort trade-off",
+        "Fig. 6 (fig:fracmsy)",
+    ),
+    Output(
+        "fig_model4_ppo_gp_policy_projections",
+        "figure",
+        "05_results",
+        "the PPO+GP policy along the paper's axes, CEsc beside it",
+        "Fig. 7 (fig:gpp-policy)",
+        needs_rl=True,
+    ),
+    Output(
+        "fig_model4_ppo_policy_scatter",
+        "figure",
+        "05_results",
+        "the PPO policy on the grids the GP was fitted on",
+        "Fig. 14 (fig:ppo-policy)",
+        needs_rl=True,
+    ),
+    Output(
+        "fig_model4_ppo_gp_managed_timeseries",
+        "figure",
+        "05_results",
+        "one Model 4 episode managed by PPO+GP: stocks and mortalities",
+        "Fig. 8 (fig:gpp-ep)",
+        needs_rl=True,
+    ),
+    Output(
+        "fig_model1_ppo_and_ppo_gp_policies",
+        "figure",
+        "05_results",
+        "PPO and PPO+GP policies of Model 1 against X",
+        "Fig. 9 (fig:1sp-pol)",
+        needs_rl=True,
+    ),
+    Output(
+        "fig_seed_means_models_strategies",
+        "figure",
+        "05_results",
+        "mean reward of each training seed, with intervals across seeds, every model and strategy",
+        needs_rl=True,
+    ),
+    Output(
+        "table_probability_of_improvement",
+        "table",
+        "05_results",
+        "probability that one strategy beats another across seeds and episodes",
+        needs_rl=True,
+    ),
+    Output(
+        "fig_summary_models_strategies",
+        "figure",
+        "05_results",
+        "normalised reward and survival of every strategy on every model",
+        "Fig. 1 (fig:conceptual-v2)",
+    ),
+    Output(
+        "table_results",
+        "table",
+        "05_results",
+        "every strategy on every model: reward with interval, harvest, penalty, length, survival",
+        "Figs. 1, 4, 11-13",
+    ),
+    Output(
+        "fig_model4_stability",
+        "figure",
+        "06_stability",
+        "DRL minus CEsc reward against the strength of parameter perturbations, Model 4",
+        "Fig. 10 (fig:stability)",
+        needs_rl=True,
+    ),
+    Output(
+        "table_stability",
+        "table",
+        "06_stability",
+        "the numbers of the stability figure",
+        "Fig. 10 (fig:stability)",
+        needs_rl=True,
+    ),
+    Output(
+        "table_optimal_gap",
+        "table",
+        "07_optimal",
+        "every strategy against the optimal (DP) policy: reward with interval, fraction of the optimum",
+    ),
+    Output(
+        "fig_optimal_gap", "figure", "07_optimal", "each strategy's mean reward as a fraction of the optimum"
+    ),
+    Output(
+        "fig_optimal_escapement_vs_time",
+        "figure",
+        "07_optimal",
+        "the optimal escapement against time (Models 1, 3, 4) beside CEsc",
+    ),
+    Output(
+        "fig_model34_optimal_escapement_vs_z",
+        "figure",
+        "07_optimal",
+        "the optimal escapement of X and Y against the predator Z (Models 3, 4) beside CEsc",
+    ),
+)
+
+_BY_NAME = {o.name: o for o in OUTPUTS}
+
+
+def get_output(name: str) -> Output:
+    """The registered output called ``name``; a name not in :data:`OUTPUTS` is an error."""
+    if name not in _BY_NAME:
+        raise ValueError(
+            f"{name!r} is not a registered output; add it to pdgc_core.publish.outputs.OUTPUTS "
+            f"(known: {', '.join(_BY_NAME)})"
+        )
+    return _BY_NAME[name]
+
+
+def check_output(name: str, kind: str) -> Output:
+    """The output ``name``, which must be registered as a ``kind``."""
+    out = get_output(name)
+    if out.kind != kind:
+        raise ValueError(f"output {name!r} is registered as a {out.kind}, not a {kind}")
+    return out
+
+
+def files_of(notebook: str, rl: bool = True) -> list[str]:
+    """Files ``notebook`` writes (with ``rl``: those needing PPO too)."""
+    if notebook not in NOTEBOOKS:
+        raise ValueError(f"unknown notebook {notebook!r}; choose one of {', '.join(NOTEBOOKS)}")
+    chosen = [o for o in OUTPUTS if o.notebook == notebook and (rl or not o.needs_rl)]
+    return [f for o in sorted(chosen, key=lambda o: o.needs_rl) for f in o.files]
+
+
+def expected_outputs() -> dict[str, dict[str, tuple[str, ...]]]:
+    """notebook -> {"always": files it always writes, "rl": files that need PPO}."""
+    return {
+        nb: {
+            "always": tuple(f for o in OUTPUTS if o.notebook == nb and not o.needs_rl for f in o.files),
+            "rl": tuple(f for o in OUTPUTS if o.notebook == nb and o.needs_rl for f in o.files),
+        }
+        for nb in NOTEBOOKS
+    }
+
+
+DOCS_BEGIN = "<!-- outputs table: generated by pdgc_core.publish.outputs.docs_table(); do not edit -->"
+DOCS_END = "<!-- end of outputs table -->"
+
+
+def docs_table() -> str:
+    """The Markdown tables of the notebooks and of every output for ``docs/notebooks.md``
+    (between :data:`DOCS_BEGIN` and :data:`DOCS_END`)."""
+    lines = [DOCS_BEGIN, "", "| Notebook | Paper section | Outputs |", "|---|---|---|"]
+    for nb, section in NOTEBOOKS.items():
+        names = ", ".join(f"`{o.name}`" for o in OUTPUTS if o.notebook == nb)
+        lines.append(f"| `{nb}` | {section} | {names} |")
+    lines += [
+        "",
+        "| Output | Files | Notebook | What it shows | Paper |",
+        "|---|---|---|---|---|",
+    ]
+    for o in OUTPUTS:
+        exts = "/".join(EXTENSIONS[o.kind])
+        rl = " (needs PPO)" if o.needs_rl else ""
+        lines.append(f"| `{o.name}` | {exts} | `{o.notebook}` | {o.what}{rl} | {o.paper or '-'} |")
+    return "\n".join([*lines, "", DOCS_END])
+
+
+def update_docs(path: str | os.PathLike[str]) -> bool:
+    """Write :func:`docs_table` between the markers in ``path``; returns whether it changed."""
+    path = Path(path)
+    text = path.read_text()
+    begin, end = text.index(DOCS_BEGIN), text.index(DOCS_END) + len(DOCS_END)
+    new = text[:begin] + docs_table() + text[end:]
+    if new != text:
+        atomic_write(path, lambda p: p.write_text(new))
+    return new != text

@@ -1,0 +1,380 @@
+"""The manuscript (``paper/pdgc.tex``): check its inputs, build it with latexmk, check the PDF.
+
+``python -m pdgc_core.publish.paper check`` fails (exit 1, one line per problem) when the text uses a
+results macro, figure or table that the run did not write, or one that is older than the
+last run of the notebook that should have made it. ``build`` runs the check, compiles the
+text in a scratch folder (the committed ``paper/`` and ``figures/`` are only read) and checks
+the PDF with pdfinfo / pdftotext: page count, every figure there, no ``??`` and no macro
+name left unexpanded.
+
+Results macros start with a capital letter (``\\MthreePPOreward``); any such control
+sequence in the text that is not a LaTeX command listed in :data:`LATEX_CAPITALISED` must
+come from ``generated/results.tex``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from pdgc_core.publish.macros import RESULTS_TEX, generated_dir, read_macros
+from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS
+from pdgc_core.utils.files import atomic_write
+from pdgc_core.utils.paths import output_dir, repo_root
+
+__all__ = [
+    "PAGE_RANGE",
+    "TEX_PACKAGES",
+    "PaperSources",
+    "build",
+    "check_pdf",
+    "check_sources",
+    "notebook_runs",
+    "output_records",
+    "paper_sources",
+]
+
+TEX_PACKAGES = (
+    "latexmk",
+    "texlive-latex-base",
+    "texlive-latex-recommended",
+    "texlive-fonts-recommended",
+    "poppler-utils",
+)
+PAGE_RANGE = (8, 40)
+MAIN = "pdgc.tex"
+LATEX_CAPITALISED = frozenset(
+    {
+        "Delta",
+        "Gamma",
+        "Lambda",
+        "Omega",
+        "Phi",
+        "Pi",
+        "Psi",
+        "Sigma",
+        "Theta",
+        "Upsilon",
+        "Xi",
+        "Big",
+        "Bigl",
+        "Bigr",
+        "Bigg",
+        "Biggl",
+        "Biggr",
+        "LaTeX",
+        "TeX",
+        "Pr",
+        "Re",
+        "Im",
+        "Huge",
+        "Large",
+        "LARGE",
+        "Rightarrow",
+        "Leftarrow",
+        "Leftrightarrow",
+        "Longrightarrow",
+        "AtBeginEnvironment",
+    }
+)
+_CS = re.compile(r"\\([A-Za-z]+)")
+_GRAPHICS = re.compile(r"\\includegraphics(?:\[[^\]]*\])?\{([^}]+)\}")
+_INPUT = re.compile(r"\\input\{\.\./figures/([^}]+)\}")
+
+
+def paper_dir() -> Path:
+    return repo_root() / "paper"
+
+
+@dataclass(frozen=True)
+class PaperSources:
+    """What the text uses: results macros, figure names and table names."""
+
+    macros: frozenset[str]
+    figures: tuple[str, ...]
+    tables: tuple[str, ...]
+
+
+def _strip_comments(text: str) -> str:
+    return "\n".join(re.sub(r"(?<!\\)%.*", "", line) for line in text.splitlines())
+
+
+def paper_sources(tex: str | os.PathLike[str] | None = None) -> PaperSources:
+    """Parse the manuscript for the macros, figures and tables it uses."""
+    text = _strip_comments(Path(tex or paper_dir() / MAIN).read_text())
+    defined = set(re.findall(r"\\newcommand\{\\([A-Za-z]+)\}", text))
+    macros = {
+        name
+        for name in _CS.findall(text)
+        if name[0].isupper() and name not in LATEX_CAPITALISED and name not in defined
+    }
+    figures = tuple(dict.fromkeys(_GRAPHICS.findall(text)))
+    tables = tuple(dict.fromkeys(_INPUT.findall(text)))
+    return PaperSources(frozenset(macros), figures, tables)
+
+
+# --- provenance: where each output came from, and when each notebook last ran --------------
+
+
+def _producer_map() -> dict[str, str]:
+    out = {}
+    for notebook, entry in EXPECTED_OUTPUTS.items():
+        for name in (*entry["always"], *entry["rl"]):
+            out[name] = notebook
+    return out
+
+
+def output_records(figures: Path) -> dict[str, tuple[str, float]]:
+    """File name -> (notebook that writes it, time it was written).
+
+    This is the one place that knows where provenance lives: the manifest beside the figures
+    when there is one (a JSON object ``{"files": {name: {"notebook": ..., "time": ...}}}``),
+    else the notebooks' expected-output lists and the files' modification times."""
+    manifest = figures / "manifest.json"
+    records: dict[str, tuple[str, float]] = {}
+    if manifest.exists():
+        data = json.loads(manifest.read_text())
+        for name, entry in data.get("files", data).items():
+            if isinstance(entry, dict) and "notebook" in entry and "time" in entry:
+                records[name] = (str(entry["notebook"]), _seconds(entry["time"]))
+    for name, notebook in _producer_map().items():
+        path = figures / name
+        if name not in records and path.exists():
+            records[name] = (notebook, path.stat().st_mtime)
+    return records
+
+
+def _manifest_files(figures: Path) -> dict[str, dict]:
+    path = figures / "manifest.json"
+    if not path.exists():
+        return {}
+    data = json.loads(path.read_text())
+    files = data.get("files", {}) if isinstance(data, dict) else {}
+    return {k: v for k, v in files.items() if isinstance(v, dict) and "profile" in v and "seed" in v}
+
+
+def _run_of(entry: dict) -> tuple[object, object]:
+    return entry.get("profile"), entry.get("seed")
+
+
+def _changed_since_manifest(figures: Path) -> set[str]:
+    """Files whose content no longer matches the manifest's checksum (when the manifest
+    and its reader, ``pdgc_core.publish.provenance``, are there)."""
+    if not (figures / "manifest.json").exists():
+        return set()
+    try:
+        from pdgc_core.publish.provenance import stale_files
+    except ImportError:
+        return set()
+    try:
+        return set(stale_files(figures))
+    except ValueError:  # not a manifest of that format
+        return set()
+
+
+def _seconds(value: object) -> float:
+    if isinstance(value, (int, float)):
+        return float(value)
+    when = dt.datetime.fromisoformat(str(value).replace("Z", "+00:00"))
+    if when.tzinfo is None:  # papermill and most manifests write UTC
+        when = when.replace(tzinfo=dt.UTC)
+    return when.timestamp()
+
+
+def notebook_runs(build: Path) -> dict[str, float]:
+    """Notebook -> start time of its last run, from the executed notebooks in ``build``
+    (papermill's metadata); empty when there are none (a fresh clone)."""
+    runs = {}
+    folder = build / "notebooks"
+    for path in sorted(folder.glob("[0-9][0-9]_*.ipynb")) if folder.is_dir() else []:
+        try:
+            meta = json.loads(path.read_text())["metadata"].get("papermill", {})
+        except (OSError, ValueError, KeyError):
+            continue
+        if meta.get("start_time"):
+            runs[path.stem] = _seconds(meta["start_time"])
+    return runs
+
+
+def check_sources(
+    figures: Path, generated: Path, build: Path, tex: Path | None = None, slack_s: float = 1.0
+) -> list[str]:
+    """Problems with the manuscript's inputs (empty list: all there and fresh)."""
+    used = paper_sources(tex)
+    problems = []
+    if not (generated / RESULTS_TEX).exists():
+        problems.append(f"{generated / RESULTS_TEX} is missing: run the notebooks first (make)")
+    macros = read_macros(generated)
+    for name in sorted(used.macros - set(macros)):
+        problems.append(f"the text uses \\{name}, which no notebook recorded in {generated / RESULTS_TEX}")
+    records = output_records(figures)
+    wanted = [f"{n}.pdf" for n in used.figures] + [f"{n}.tex" for n in used.tables]
+    for name in wanted:
+        if not (figures / name).exists():
+            problems.append(f"the text uses {name}, which is not in {figures}")
+    runs = notebook_runs(build)
+    stamped = [(name, *records[name]) for name in wanted if name in records]
+    stamped += [
+        (f"\\{n}", macros[n]["source"], macros[n]["time"]) for n in sorted(used.macros) if n in macros
+    ]
+    for label, notebook, when in stamped:
+        start = runs.get(notebook)
+        if start is not None and when + slack_s < start:
+            problems.append(
+                f"{label} is older than the last run of {notebook} "
+                f"({_clock(when)} < {_clock(start)}): that run did not write it"
+            )
+    for name in sorted(set(wanted) & _changed_since_manifest(figures)):
+        problems.append(f"{name} changed since its run recorded it in manifest.json: rerun its notebook")
+    kinds = {(m.get("profile"), m.get("seed")) for n, m in macros.items() if n in used.macros}
+    kinds |= {_run_of(e) for n, e in _manifest_files(figures).items() if n in wanted}
+    if len(kinds) > 1:
+        problems.append(
+            f"the text's numbers come from different runs (profile, seed): {sorted(kinds, key=str)}"
+        )
+    return problems
+
+
+def _clock(seconds: float) -> str:
+    return dt.datetime.fromtimestamp(seconds, dt.UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
+
+
+# --- the PDF ------------------------------------------------------------------------------
+
+
+def _run(cmd: Sequence[str], cwd: Path | None = None) -> str:
+    done = subprocess.run(list(cmd), cwd=cwd, capture_output=True, text=True)
+    if done.returncode != 0:
+        tail = "\n".join((done.stdout + done.stderr).splitlines()[-30:])
+        raise RuntimeError(f"{cmd[0]} failed (exit {done.returncode}):\n{tail}")
+    return done.stdout
+
+
+def check_pdf(pdf: Path, sources: PaperSources, page_range: tuple[int, int] = PAGE_RANGE) -> list[str]:
+    """Problems with a built PDF: pages out of range, figures missing, ``??``, raw macro names."""
+    problems = []
+    info = _run(["pdfinfo", str(pdf)])
+    pages = int(re.search(r"^Pages:\s+(\d+)", info, re.M).group(1))
+    if not page_range[0] <= pages <= page_range[1]:
+        problems.append(f"{pdf.name} has {pages} pages, expected {page_range[0]}-{page_range[1]}")
+    text = _run(["pdftotext", "-layout", str(pdf), "-"])
+    if "??" in text:
+        line = next(x for x in text.splitlines() if "??" in x).strip()
+        problems.append(f"undefined reference (??) in the PDF: {line[:80]!r}")
+    raw = sorted(n for n in sources.macros if re.search(rf"\\?\b{n}\b", text))
+    if raw:
+        problems.append(f"macro names left unexpanded in the PDF: {raw}")
+    captions = set(int(n) for n in re.findall(r"Figure (\d+):", text))
+    n_figures = len(_figure_envs(Path(pdf).with_suffix(".tex")))
+    missing = sorted(set(range(1, n_figures + 1)) - captions)
+    if missing:
+        problems.append(f"figure captions missing from the PDF: {missing} of {n_figures}")
+    fls = Path(pdf).with_suffix(".fls")
+    if fls.exists():
+        opened = fls.read_text()
+        absent = [f for f in sources.figures if f"{f}.pdf" not in opened]
+        if absent:
+            problems.append(f"figures not embedded in the PDF: {absent}")
+    return problems
+
+
+def _figure_envs(tex: Path) -> list[str]:
+    return re.findall(r"\\begin\{figure\}", _strip_comments(tex.read_text())) if tex.exists() else []
+
+
+def latexmk_missing_message() -> str:
+    return "make paper needs TeX Live and poppler: apt-get install -y --no-install-recommends " + " ".join(
+        TEX_PACKAGES
+    )
+
+
+def build(
+    figures: Path,
+    out: Path,
+    *,
+    generated: Path | None = None,
+    build_dir: Path | None = None,
+    runs_build: Path | None = None,
+    echo=print,
+) -> Path:
+    """Check the inputs, compile in ``build_dir`` and check the PDF; writes ``out``."""
+    if shutil.which("latexmk") is None:
+        raise RuntimeError(latexmk_missing_message())
+    figures = Path(figures).resolve()
+    generated = Path(generated or generated_dir(figures)).resolve()
+    runs_build = Path(runs_build or repo_root() / "build").resolve()
+    problems = check_sources(figures, generated, runs_build)
+    if problems:
+        raise RuntimeError("the paper's inputs are not ready:\n  " + "\n  ".join(problems))
+    work = Path(build_dir or repo_root() / "build" / "paper").resolve()
+    shutil.rmtree(work, ignore_errors=True)
+    (work / "paper").mkdir(parents=True)
+    for src in paper_dir().glob("*"):
+        if src.suffix in (".tex", ".bib"):
+            shutil.copy2(src, work / "paper" / src.name)
+    shutil.copytree(generated, work / "paper" / "generated")
+    (work / "figures").symlink_to(figures, target_is_directory=True)
+    t0 = time.perf_counter()
+    _run(
+        ["latexmk", "-pdf", "-interaction=nonstopmode", "-halt-on-error", "-recorder", "-silent", MAIN],
+        cwd=work / "paper",
+    )
+    echo(f"latexmk done in {time.perf_counter() - t0:.1f} s")
+    pdf = work / "paper" / "pdgc.pdf"
+    problems = check_pdf(pdf, paper_sources())
+    if problems:
+        raise RuntimeError("the PDF failed its checks:\n  " + "\n  ".join(problems))
+    atomic_write(out, lambda p: shutil.copyfile(pdf, p))
+    echo(f"wrote {out}")
+    return Path(out)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m pdgc_core.publish.paper {check,build}``."""
+    parser = argparse.ArgumentParser(
+        prog="python -m pdgc_core.publish.paper", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("command", choices=["check", "build"])
+    parser.add_argument("--figures", default=None, help="figures folder (default: figures/)")
+    parser.add_argument("--generated", default=None, help="results macros folder (default: beside figures)")
+    parser.add_argument("--build", default=None, help="build folder of the notebook run (default: build/)")
+    parser.add_argument("--out", default=None, help="PDF to write (default: paper/pdgc.pdf)")
+    parser.add_argument("--work", default=None, help="scratch folder for LaTeX (default: build/paper)")
+    args = parser.parse_args(argv)
+    figures = output_dir(args.figures).resolve()
+    generated = Path(args.generated) if args.generated else generated_dir(figures)
+    runs_build = Path(args.build) if args.build else repo_root() / "build"
+    try:
+        if args.command == "check":
+            problems = check_sources(figures, generated, runs_build)
+            for p in problems:
+                print(f"pdgc paper: {p}", file=sys.stderr)
+            if not problems:
+                print(f"pdgc paper: inputs complete and fresh ({len(paper_sources().macros)} macros)")
+            return 1 if problems else 0
+        out = Path(args.out) if args.out else paper_dir() / "pdgc.pdf"
+        build(
+            figures,
+            out,
+            generated=generated,
+            build_dir=Path(args.work) if args.work else None,
+            runs_build=runs_build,
+        )
+    except RuntimeError as err:
+        print(f"pdgc paper: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,46 @@
+"""The stability sweep's summary for readers: table, figure and every row of a sweep folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from pdgc_core.publish import plotting
+from pdgc_core.study.stability import load_table, summarise
+from pdgc_core.utils.files import atomic_write
+
+__all__ = ["summarise_folder", "write_summary"]
+
+
+def summarise_folder(folder: str | Path, figures: str | Path | None = None, name: str = "") -> Any:
+    """Table and figure of the finished rows in ``folder``, written by :func:`write_summary`
+    to ``figures`` (default: the folder itself)."""
+    return write_summary(load_table(folder), Path(figures) if figures else Path(folder), name)
+
+
+def write_summary(table: Any, out: str | Path, name: str = "") -> Any:
+    """Summarise a sweep's rows into ``out``: ``table_stability[_NAME].{csv,tex}``,
+    ``fig_model4_stability[_NAME].{png,pdf}`` and every row in ``stability_rows[_NAME].csv``;
+    returns the summary."""
+    summary = summarise(table)
+    out = Path(out)
+    suffix = f"_{name}" if name else ""
+    low, high = int(summary["sets"].min()), int(summary["sets"].max())
+    sets = f"{low}" if low == high else f"{low}-{high}"
+    caption = (
+        f"Reward difference DRL - CEsc on perturbed Model 4: mean and standard deviation over "
+        f"{sets} parameter sets per strength."
+    )
+    # not the notebooks' registered outputs (pdgc_core.publish.outputs): any folder, any name
+    name = f"table_stability{suffix}"
+    latex = summary.to_latex(
+        index=False, escape=True, caption=caption, label=f"tab:{name}", float_format="{:.3f}".format
+    )
+    atomic_write(out / f"{name}.csv", lambda p: summary.to_csv(p, index=False))
+    atomic_write(out / f"{name}.tex", lambda p: p.write_text(latex))
+    fig = plotting.plot_stability(summary)
+    for ext in ("png", "pdf"):
+        target = out / f"fig_model4_stability{suffix}.{ext}"
+        atomic_write(target, lambda p, ext=ext: fig.savefig(p, format=ext, bbox_inches="tight"))
+    atomic_write(out / f"stability_rows{suffix}.csv", lambda p: table.to_csv(p, index=False))
+    return summary

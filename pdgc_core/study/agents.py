@@ -1,0 +1,196 @@
+"""The RL policies the notebooks use: trained here under a training profile (and reused
+from ``runs/seed<S>/<model>/{ppo,gp}``), else the pretrained ones shipped with the package.
+
+Importing this module needs no torch: :func:`rl_status` says whether the RL part can run,
+and the functions that train or load import it when called.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import shutil
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from pdgc_core.core.models import ModelSpec, make_model
+from pdgc_core.core.simulate import Policy
+from pdgc_core.rl.pretrained import pretrained_dir
+from pdgc_core.study.profiles import MODEL_KEYS, Profile, get_profile
+from pdgc_core.utils.paths import runs_dir
+
+__all__ = [
+    "RLUnavailable",
+    "agent_dir",
+    "ensure_agent",
+    "gp_is_current",
+    "gp_scatter",
+    "learning_curve",
+    "rl_policies",
+    "rl_ready",
+    "rl_status",
+]
+
+
+class RLUnavailable(RuntimeError):
+    """The RL part (or a policy it needs) is not there; the message says what is missing."""
+
+
+def rl_status() -> str | None:
+    """None when the RL part can be used, else a sentence saying why not."""
+    if importlib.util.find_spec("torch") is None or importlib.util.find_spec("stable_baselines3") is None:
+        return "PPO needs the RL extra (torch and stable-baselines3), which is not installed"
+    return None
+
+
+def rl_ready(profile: str | Profile, models: Iterable[str] = MODEL_KEYS) -> bool:
+    """Whether the RL notebooks can show PPO for every model under ``profile``: the RL part
+    is importable and the profile either trains or finds pretrained PPO and GP policies."""
+    if rl_status() is not None:
+        return False
+    if get_profile(profile).train:
+        return True
+    specs = [make_model(m) for m in models]
+    return all(_has_files(pretrained_dir(spec, k)) for spec in specs for k in ("ppo", "gp"))
+
+
+def _has_files(folder: Path) -> bool:
+    return folder.is_dir() and any(folder.iterdir())
+
+
+def agent_dir(
+    model: str | ModelSpec, profile: str | Profile, runs: str | os.PathLike[str] | None = None, seed: int = 0
+) -> Path:
+    """Folder of the PPO agent a profile uses: trained under runs/seed<S>/ or pretrained."""
+    return _agent_dir(make_model(model), get_profile(profile), runs, seed)
+
+
+def _agent_dir(spec: ModelSpec, prof: Profile, runs: str | os.PathLike[str] | None, seed: int) -> Path:
+    return runs_dir(runs) / f"seed{seed}" / spec.key / "ppo" if prof.train else pretrained_dir(spec, "ppo")
+
+
+def ensure_agent(
+    model: str | ModelSpec, profile: str | Profile, seed: int = 0, runs: str | os.PathLike[str] | None = None
+) -> Path:
+    """Folder of the profile's PPO agent for ``model``; under a training profile the agent
+    is trained there first when missing. Raises :class:`RLUnavailable` with the reason."""
+    reason = rl_status()
+    if reason:
+        raise RLUnavailable(reason)
+    return _ensure_agent(make_model(model), get_profile(profile), seed, runs)
+
+
+def _ensure_agent(spec: ModelSpec, prof: Profile, seed: int, runs: str | os.PathLike[str] | None) -> Path:
+    folder = _agent_dir(spec, prof, runs, seed)
+    if not prof.train:
+        if not (folder / "policy.json").exists():
+            raise RLUnavailable(f"no pretrained PPO policy for {spec.key} (looked in {folder})")
+        return folder
+    from pdgc_core.rl.train import train
+
+    steps = prof.train_steps[spec.key]
+    preset = profile_preset(prof, spec.key)
+    if not preset_is_current(folder, preset):
+        # trained with other hyperparameters (an older default): its agent, checkpoints and
+        # GP would be silently reused, so start this model afresh
+        shutil.rmtree(folder.parent)
+    if not _trained(folder, steps):
+        # an interrupted run continues from its newest checkpoint (a finished one to a
+        # larger budget); a GP fitted to the agent before is stale
+        shutil.rmtree(folder.parent / "gp", ignore_errors=True)
+        resume = _has_files(folder / "checkpoints")
+        train(spec, steps, seed, folder, preset=preset, resume=resume)
+    return folder
+
+
+def profile_preset(prof: Profile, model_key: str) -> Any:
+    """The PPO preset a training profile uses for one model: ``prof.rl_preset`` with the
+    model's entries of ``prof.rl_overrides`` (e.g. Model 2's learning-rate decay)."""
+    from pdgc_core.rl.presets import get_preset
+
+    return get_preset(prof.rl_preset, **dict(prof.rl_overrides.get(model_key, {})))
+
+
+def preset_is_current(folder: Path, preset: Any) -> bool:
+    """Whether the agent in ``folder`` (if any) was trained with ``preset``'s hyperparameters;
+    fields added since it was saved count as their defaults."""
+    from pdgc_core.rl.presets import complete_hyperparameters
+
+    recorded = _recorded_preset(folder)
+    if recorded is None:
+        return True
+    return complete_hyperparameters(recorded) == json.loads(json.dumps(preset.to_dict()))
+
+
+def _recorded_preset(folder: Path) -> dict | None:
+    """Hyperparameters recorded with the agent in ``folder`` (written at its first evaluation)."""
+    meta = folder / "policy.json"
+    return json.loads(meta.read_text()).get("hyperparameters") if meta.is_file() else None
+
+
+def _trained(folder: Path, steps: int) -> bool:
+    """Whether ``folder`` holds an agent whose training reached ``steps``."""
+    meta = folder / "policy.json"
+    return meta.exists() and int(json.loads(meta.read_text()).get("total_steps", 0)) >= steps
+
+
+def rl_policies(
+    model: str | ModelSpec, profile: str | Profile, seed: int = 0, runs: str | os.PathLike[str] | None = None
+) -> tuple[dict[str, Policy], pd.DataFrame | None]:
+    """PPO and PPO+GP policies of ``model`` and, when the GP was fitted here, its PPO
+    scatter data. Training profiles use (or train) the agent under ``runs/<model>/ppo``
+    and fit the GP beside it; the others load the pretrained policies."""
+    spec, prof = make_model(model), get_profile(profile)
+    reason = rl_status()
+    if reason:
+        raise RLUnavailable(reason)
+    folder = _ensure_agent(spec, prof, seed, runs)
+    from pdgc_core.rl.gp import GPPolicy, fit_gp
+    from pdgc_core.rl.policy import PPOPolicy
+
+    ppo = PPOPolicy.load(folder, spec)
+    gp_dir = folder.parent / "gp"
+    scatter = None
+    gp = GPPolicy.load(gp_dir, spec) if _has_files(gp_dir) else None
+    if gp is not None and prof.train and not gp_is_current(gp):
+        gp = None  # fitted on other grids (Model 1's had 101 points before): fit it again
+    if gp is None and prof.train:
+        gp, scatter = fit_gp(spec, ppo, seed=seed, n_episodes=prof.gp_episodes)
+        gp.save(gp_dir, scatter=scatter)
+    elif gp is None:
+        raise RLUnavailable(f"no pretrained PPO+GP policy for {spec.key} (looked in {gp_dir})")
+    return {"PPO": ppo, "PPO+GP": gp}, scatter
+
+
+def gp_is_current(gp: Policy) -> bool:
+    """Whether a GP policy was fitted on the grids :func:`~pdgc_core.rl.gp.fit_gp` uses now."""
+    from pdgc_core.rl.gp import grid_size
+
+    return len(gp.inputs) == grid_size(gp.spec)  # type: ignore[attr-defined]
+
+
+def learning_curve(
+    model: str, profile: str | Profile, runs: str | os.PathLike[str] | None = None, seed: int = 0
+) -> pd.DataFrame:
+    """The PPO learning curve (progress.csv) of the agent the profile uses."""
+    path = agent_dir(model, profile, runs, seed) / "progress.csv"
+    if not path.exists():
+        raise RLUnavailable(f"no learning curve for {model}: {path} is missing")
+    return pd.read_csv(path)
+
+
+def gp_scatter(
+    model: str, profile: str | Profile, runs: str | os.PathLike[str] | None = None, seed: int = 0
+) -> pd.DataFrame | None:
+    """The PPO scatter data the PPO+GP policy was fitted on (``scatter.csv`` beside the GP),
+    with an ``axis`` column; None when it was not saved."""
+    path = agent_dir(model, profile, runs, seed).parent / "gp" / "scatter.csv"
+    if not path.exists():
+        return None
+    table = pd.read_csv(path)
+    table.insert(0, "axis", table.pop("grid").str.removeprefix("G_"))
+    return table

@@ -1,0 +1,354 @@
+"""A resumable task runner: many independent tasks, one JSON row each, on a process pool or Ray.
+
+Each :class:`Task` names a function (``"module:function"``, imported in the worker) and its
+JSON keyword arguments; the function returns a JSON-serialisable dict, which the driver
+writes to ``out_dir/<key>.json`` (temporary file, then rename) as soon as the task ends.
+A rerun skips every key whose file is there, so stopping a sweep (Ctrl-C, kill -9, a lost
+machine) loses at most the tasks in flight.
+
+Backends:
+
+* ``"local"``: a pool of ``workers`` processes on this machine (spawned, not forked).
+* ``"ray"``: one Ray task per :class:`Task`, declaring ``num_cpus``, retried up to
+  ``retries`` times when its worker is lost, results taken as they finish (``ray.wait``).
+  ``address="auto"`` (or ``host:port``) joins a running cluster; ``None`` starts a local
+  Ray. Needs the ``distributed`` extra.
+
+A task's function runs with its thread pools (BLAS, OpenMP, torch) limited to
+``max(1, int(num_cpus))`` threads on every backend, so that its numbers do not depend on
+where it ran.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import socket
+import time
+from collections import deque
+from collections.abc import Iterable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pdgc_core.utils.files import atomic_write
+from pdgc_core.utils.lazy import resolve
+
+__all__ = ["BACKENDS", "RunReport", "Task", "host", "load_rows", "run_tasks"]
+
+BACKENDS = ("local", "ray")
+_KEY = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.=+-]*$")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: ``fn`` (``"module:function"``) called with ``kwargs``."""
+
+    key: str  # unique and filename-safe: the row goes to <out_dir>/<key>.json
+    fn: str
+    kwargs: dict = field(default_factory=dict)
+    num_cpus: float = 1.0
+
+
+@dataclass
+class RunReport:
+    """What a call of :func:`run_tasks` did: keys finished now, skipped (already there) and
+    failed (key -> one-line message)."""
+
+    done: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    failed: dict[str, str] = field(default_factory=dict)
+    seconds: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+    def __str__(self) -> str:
+        return (
+            f"{len(self.done)} done, {len(self.skipped)} already there, {len(self.failed)} failed "
+            f"in {self.seconds:.1f} s"
+        )
+
+
+# --- in the worker -------------------------------------------------------------------------
+
+
+def _limit_threads(threads: int) -> Any:
+    """Cap BLAS/OpenMP pools (threadpoolctl, which scikit-learn brings) and torch."""
+    try:
+        import torch
+
+        torch.set_num_threads(threads)
+    except ImportError:
+        pass
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - scikit-learn depends on it
+        return None
+    return threadpool_limits(limits=threads)
+
+
+def _execute(fn: str, kwargs: dict, threads: int) -> dict:
+    """Run one task in the worker; the row must be a JSON-serialisable dict."""
+    limits = _limit_threads(threads)
+    try:
+        row = resolve(fn, "a runner task")(**kwargs)
+    finally:
+        if limits is not None:
+            limits.restore_original_limits()
+    if not isinstance(row, dict):
+        raise TypeError(f"{fn} returned {type(row).__name__}, not a dict")
+    json.dumps(row)  # fail in the worker, with the task's name, if it cannot be written
+    return row
+
+
+# --- in the driver -------------------------------------------------------------------------
+
+
+def _threads(task: Task) -> int:
+    return max(1, int(task.num_cpus))
+
+
+def _check(tasks: list[Task]) -> None:
+    seen: set[str] = set()
+    for t in tasks:
+        if not isinstance(t, Task):
+            raise TypeError(f"run_tasks needs Task objects, got {type(t).__name__}")
+        if not _KEY.match(t.key):
+            raise ValueError(f"task key {t.key!r} is not filename-safe (letters, digits, _ . = + -)")
+        if t.key in seen:
+            raise ValueError(f"task key {t.key!r} appears twice")
+        seen.add(t.key)
+        module, sep, name = t.fn.partition(":")
+        if not sep or not module or not name:
+            raise ValueError(f"task {t.key}: fn must be 'module:function', got {t.fn!r}")
+        if not t.num_cpus > 0:
+            raise ValueError(f"task {t.key}: num_cpus must be > 0, got {t.num_cpus!r}")
+        try:
+            json.dumps(t.kwargs)
+        except TypeError as err:
+            raise ValueError(f"task {t.key}: kwargs are not JSON-serialisable ({err})") from None
+
+
+def _finished(path: Path) -> bool:
+    if not path.is_file():
+        return False
+    try:
+        return isinstance(json.loads(path.read_text()), dict)
+    except (OSError, ValueError):
+        return False
+
+
+def _message(err: BaseException) -> str:
+    text = f"{type(err).__name__}: {err}".strip().splitlines()
+    return text[0] if text else type(err).__name__
+
+
+def load_rows(out_dir: str | os.PathLike[str]) -> list[dict]:
+    """Every finished row in ``out_dir`` (``<key>.json`` files), ordered by key; files
+    whose name is no task key (starting with ``_`` or ``.``) are left out."""
+    folder = Path(out_dir)
+    rows = []
+    for path in sorted(folder.glob("*.json")):
+        if not _KEY.match(path.stem):
+            continue  # not a task's row (e.g. a file of settings named _sweep.json)
+        try:
+            row = json.loads(path.read_text())
+        except ValueError:
+            continue
+        if isinstance(row, dict):
+            rows.append(row)
+    return rows
+
+
+def run_tasks(
+    tasks: Iterable[Task],
+    out_dir: str | os.PathLike[str],
+    *,
+    backend: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    retries: int = 2,
+    progress: bool = True,
+) -> RunReport:
+    """Run every task whose row is not yet in ``out_dir``; write each row as it finishes.
+
+    ``workers``: processes of the local pool (default: the CPU count); with Ray, the CPUs
+    of a Ray started here (default: all). ``retries``: new attempts for a task whose worker
+    died (a task that raises fails at once, with its message in the report).
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    if retries < 0:
+        raise ValueError(f"retries must be >= 0, got {retries!r}")
+    tasks = list(tasks)
+    _check(tasks)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    report = RunReport()
+    todo = []
+    for t in tasks:
+        if _finished(out / f"{t.key}.json"):
+            report.skipped.append(t.key)
+        else:
+            todo.append(t)
+    start = time.perf_counter()
+    bar = _Bar(len(tasks), len(report.skipped), progress)
+    try:
+        if todo:
+            run = _run_local if backend == "local" else _run_ray
+            run(todo, out, report, bar, workers=workers, address=address, retries=retries)
+    finally:
+        bar.close()
+        report.seconds = time.perf_counter() - start
+    return report
+
+
+class _Bar:
+    """tqdm bar: tasks done (of all), failed, ETA from this run's pace."""
+
+    def __init__(self, total: int, already: int, enabled: bool) -> None:
+        from pdgc_core.utils.progress import progress_bar
+
+        self.bar = progress_bar(total, desc="tasks", enabled=enabled, initial=already, unit="task")
+        self.failed = 0
+
+    def done(self) -> None:
+        self.bar.update(1)
+
+    def fail(self) -> None:
+        self.failed += 1
+        self.bar.set_postfix(failed=self.failed)
+        self.bar.update(1)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _record(out: Path, key: str, row: dict, report: RunReport, bar: _Bar) -> None:
+    text = json.dumps(row, indent=1, sort_keys=True)
+    atomic_write(out / f"{key}.json", lambda p: p.write_text(text + "\n"))
+    report.done.append(key)
+    bar.done()
+
+
+def _fail(key: str, message: str, report: RunReport, bar: _Bar) -> None:
+    report.failed[key] = message
+    bar.fail()
+
+
+def _run_local(
+    todo: list[Task],
+    out: Path,
+    report: RunReport,
+    bar: _Bar,
+    *,
+    workers: int | None,
+    address: str | None,
+    retries: int,
+) -> None:
+    import multiprocessing
+
+    if address is not None:
+        raise ValueError("address is for the ray backend; the local backend runs on this machine")
+    n = int(workers or os.cpu_count() or 1)
+    context = multiprocessing.get_context("spawn")
+    pending = deque(todo)
+    attempts: dict[str, int] = {}
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=context)
+    flying: dict[Future, Task] = {}
+    try:
+        while pending or flying:
+            # no more in flight than workers: a kill loses at most these
+            while pending and len(flying) < n:
+                t = pending.popleft()
+                flying[pool.submit(_execute, t.fn, t.kwargs, _threads(t))] = t
+            finished, _ = wait(list(flying), return_when=FIRST_COMPLETED)
+            broken = False
+            for fut in finished:
+                t = flying.pop(fut)
+                try:
+                    row = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    attempts[t.key] = attempts.get(t.key, 0) + 1
+                    if attempts[t.key] > retries:
+                        _fail(t.key, f"worker lost {attempts[t.key]} times", report, bar)
+                    else:
+                        pending.appendleft(t)
+                except Exception as err:
+                    _fail(t.key, _message(err), report, bar)
+                else:
+                    _record(out, t.key, row, report, bar)
+            if broken:
+                # every task of a broken pool is lost; start a fresh pool for the rest
+                for fut, t in list(flying.items()):
+                    fut.cancel()
+                    pending.appendleft(t)
+                flying.clear()
+                pool.shutdown(wait=False, cancel_futures=True)
+                pool = ProcessPoolExecutor(max_workers=n, mp_context=context)
+    finally:
+        pool.shutdown(wait=not flying, cancel_futures=True)
+
+
+def _run_ray(
+    todo: list[Task],
+    out: Path,
+    report: RunReport,
+    bar: _Bar,
+    *,
+    workers: int | None,
+    address: str | None,
+    retries: int,
+) -> None:
+    try:
+        import ray
+        from ray.exceptions import RayError, RayTaskError
+    except ImportError:
+        raise RuntimeError("the ray backend needs Ray: install the 'distributed' extra") from None
+    started = False
+    if not ray.is_initialized():
+        opts: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+        if address is None:
+            opts.update(address="local", num_cpus=workers)
+        else:
+            opts.update(address=address)
+        # the driver imports "module:function" targets from the same code as the workers
+        ray.init(**opts)
+        started = True
+    try:
+        remote = ray.remote(_execute)
+        refs = {
+            remote.options(num_cpus=t.num_cpus, max_retries=retries, name=t.key).remote(
+                t.fn, t.kwargs, _threads(t)
+            ): t
+            for t in todo
+        }
+        while refs:
+            ready, _ = ray.wait(list(refs), num_returns=1)
+            for ref in ready:
+                t = refs.pop(ref)
+                try:
+                    row = ray.get(ref)
+                except RayTaskError as err:
+                    cause = getattr(err, "cause", None) or err
+                    _fail(t.key, _message(cause), report, bar)
+                except RayError as err:
+                    _fail(t.key, f"lost after {retries} retries: {_message(err)}", report, bar)
+                else:
+                    _record(out, t.key, row, report, bar)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def host() -> str:
+    """This machine's name, for rows that say where they ran."""
+    return socket.gethostname()
