@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import os
 import re
 import subprocess
 import sys
@@ -230,3 +231,16 @@ def test_the_floor_rule_can_fail():
     assert "pdgc_core.core.models" in graph["pdgc_core.strategies.policies"]
     assert floor_of("core") < floor_of("strategies") < floor_of("rl") == floor_of("optimal")
     assert "pdgc_core.rl.pretrained" not in graph["pdgc_core.strategies.policies"]  # a lazy row only
+
+
+def test_the_project_folder_is_found_from_any_working_directory(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-c", "from pdgc_core.utils.paths import repo_root; print(repo_root())"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(PACKAGE.parent)},
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == str(PACKAGE.parent)

@@ -10,7 +10,7 @@ __all__ = ["output_dir", "repo_root", "runs_dir"]
 
 def repo_root() -> Path:
     """The project folder (the one holding pyproject.toml), else the working directory."""
-    here = Path(__file__).resolve().parents[1]
+    here = Path(__file__).resolve().parents[2]  # pdgc_core/utils/paths.py
     return here if (here / "pyproject.toml").exists() else Path.cwd()
 
 
