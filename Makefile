@@ -1,6 +1,8 @@
 # Two commands do all the set-up on a fresh machine:
-#   make          regenerate every figure and table (PROFILE=paper; PROFILE=quick is faster),
-#                 then the paper when TeX is installed
+#   make          regenerate every figure and table (PROFILE=paper: the shipped agents and the
+#                 committed stability rows; PROFILE=quick is faster), then the paper when TeX
+#                 is installed
+#   make retrain  the same from scratch: train every agent and run the stability sweep here
 #   make test     lint, format check and the test suite (what CI runs; as root it installs
 #                 TeX Live, poppler and Chromium from Debian first)
 # More: make paper, make book, make book-student, make book-check, make lab.
@@ -10,7 +12,7 @@ BIN := $(VENV)/bin
 PROFILE ?= paper
 SEED ?= 0
 
-.PHONY: all reproduce test lint bench venv clean paper paper-check book book-student book-check lab \
+.PHONY: all reproduce retrain test lint bench venv clean paper paper-check book book-student book-check lab \
 	tex-tools browser-tools
 
 # Debian packages: TeX Live for the paper, poppler for its checks, Chromium for the book's
@@ -37,6 +39,12 @@ venv: $(VENV)/.installed
 
 reproduce: venv
 	$(BIN)/pdgc reproduce --profile $(PROFILE) --seed $(SEED)
+
+# from scratch: every agent trained here, the profile's stability sweep run here
+retrain: venv
+	$(BIN)/pdgc reproduce --profile paper-retrain --seed $(SEED)
+	@if command -v latexmk >/dev/null 2>&1; then $(MAKE) --no-print-directory paper; \
+	else echo "paper skipped: no TeX Live (make paper installs it as root)"; fi
 
 lint: venv
 	$(BIN)/ruff check .

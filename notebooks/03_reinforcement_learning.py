@@ -90,12 +90,13 @@ display(mdp)
 #
 # The study trained PPO with Ray RLlib; pdgc uses stable-baselines3 (its settings, and the
 # differences from the study's, are documented in `pdgc_core.rl.presets`). Under the
-# `paper` profile the agents are trained here for the study's budgets (0.4 M steps for
+# `paper-retrain` profile (`make retrain`) the agents are trained here for the study's budgets (0.4 M steps for
 # Model 1, 1.2 M for Models 3 and 4; Model 2 gets 2.4 M, twice the study's, with a learning
 # rate that decays linearly to zero, because at 1.2 M its agents were still learning and with
 # a constant rate one seed in five settled under CMort), during which episodes end only at a
 # near-extinction;
-# under the other profiles the pretrained agents shipped with pdgc are loaded.
+# under the other profiles (`paper`, what `make` runs, among them) the agents shipped with
+# pdgc, trained that way, are loaded.
 #
 # A trained agent is the outcome of one run of a noisy optimisation: another training seed
 # (other initial weights, other exploration noise, other training episodes) gives another

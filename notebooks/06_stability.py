@@ -64,9 +64,9 @@ prof = get_profile(profile)
 figs = output_dir(figures_dir)
 missing = rl_status()
 print(
-    f"profile {prof.name}: strengths {prof.stab_sigmas}, {prof.stab_sets} set(s) each, "
-    f"PPO {prof.stab_train_steps:,} steps per set, "
-    f"GP grids {prof.stab_gp_axis} x {prof.stab_gp_window} x {prof.stab_gp_window}"
+    f"profile {prof.name}: strengths {prof.stability.sigmas}, {prof.stability.sets} set(s) each, "
+    f"PPO {prof.stability.train_steps:,} steps per set, "
+    f"GP grids {prof.stability.gp_axis} x {prof.stability.gp_window} x {prof.stability.gp_window}"
 )
 if missing:
     print(f"The stability analysis needs PPO: {missing}.")
@@ -77,7 +77,9 @@ if missing:
 # Each row of the table below is one perturbed Model 4: the mean reward of the tuned CEsc
 # rule, of PPO and of PPO+GP on the same evaluation episodes, and the two differences.
 # The rows are kept under the runs folder, so an interrupted run continues where it
-# stopped.
+# stopped. Under the `paper` profile (what `make` runs) the rows of this sweep are the ones
+# committed in `figures/stability-paper/` (80 tasks, trained once with `make retrain`'s
+# settings), so the notebook only reads them; `paper-retrain` trains them all again here.
 
 # %%
 if not missing:
@@ -111,9 +113,9 @@ if not missing:
 # perturbation, whatever the profile's list of strengths
 if not missing:
     numbers = {
-        "StabSets": (prof.stab_sets, "{:d}"),
-        "StabStrengths": (len(prof.stab_sigmas), "{:d}"),
-        "StabTrainSteps": (prof.stab_train_steps, "{:,d}"),
+        "StabSets": (prof.stability.sets, "{:d}"),
+        "StabStrengths": (len(prof.stability.sigmas), "{:d}"),
+        "StabTrainSteps": (prof.stability.train_steps, "{:,d}"),
         **summary_numbers(summary),
     }
     record_macros(numbers, source="06_stability", figures_dir=figs, profile=prof.name, seed=seed)
@@ -269,11 +271,11 @@ from pdgc_core import evaluate, make_model, tune
 if not missing:
     rows = []
     for row in table.itertuples(index=False):
-        i = prof.stab_sigmas.index(row.sigma_param)
+        i = prof.stability.sigmas.index(row.sigma_param)
         set_seed = int(seed * 1_000_003 + i * 1000 + row.set)
         params = {n.removeprefix("param_"): getattr(row, n) for n in names}
         model = make_model("model4", **params)
-        cmort = tune(model, "cmort", grid=prof.stab_grid, episodes=prof.tune_episodes, seed=set_seed).policy()
+        cmort = tune(model, "cmort", grid=prof.stability.grid, episodes=prof.tune_episodes, seed=set_seed).policy()
         score = evaluate(model, {"CMort": cmort}, prof.eval_episodes, seed=set_seed + 1).summary
         rows.append(
             {"sigma_param": row.sigma_param, "diff_PPO_CMort": row.PPO - score["mean_reward"].iloc[0]}

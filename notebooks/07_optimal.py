@@ -93,10 +93,10 @@ from pdgc_core.utils.paths import runs_dir as runs_folder
 prof = get_profile(profile)
 figs = output_dir(figures_dir)
 runs = runs_folder(runs_dir)
-n_eval = prof.optimal_episodes
+n_eval = prof.optimal.episodes
 print(
-    f"profile {prof.name}: Model 1 grid {prof.dp_grid1 or 'default'}, Models 2-4 grid "
-    f"{prof.dp_grid3 or 'default'}, {n_eval} evaluation episodes per strategy"
+    f"profile {prof.name}: Model 1 grid {prof.optimal.grid1 or 'default'}, Models 2-4 grid "
+    f"{prof.optimal.grid3 or 'default'}, {n_eval} evaluation episodes per strategy"
 )
 
 # %% [markdown]
@@ -108,10 +108,10 @@ print(
 # %%
 optimal, dp_value = {}, {}
 for key in ("model1", "model2", "model3", "model4"):
-    grid = (prof.dp_grid1,) if key == "model1" and prof.dp_grid1 else None
+    grid = (prof.optimal.grid1,) if key == "model1" and prof.optimal.grid1 else None
     nodes = None
     if key != "model1":
-        grid, nodes = prof.dp_grid3, prof.dp_nodes3
+        grid, nodes = prof.optimal.grid3, prof.optimal.nodes3
     t0 = time.perf_counter()
     optimal[key] = solve_cached(key, grid, nodes, runs)
     sol = optimal[key].solution
@@ -336,7 +336,7 @@ print(f"plateau escapement {plateau:.3f}; falls below 95 % of it from step {firs
 # pays for safety earlier either.
 
 # %% tags=["solution"]
-free = OptimalPolicy(solve(make_model("model1", penalty=0.0), (prof.dp_grid1 or 801,)))
+free = OptimalPolicy(solve(make_model("model1", penalty=0.0), (prof.optimal.grid1 or 801,)))
 print(f"V_0 without penalty: {start_value(free.solution, n_eval, seed):.3f} (with: {dp_value['model1']:.3f})")
 print("last-step mortality from X = 1:", free(np.array([[1.0]]), 199)[0, 0].round(3))
 print("last-step mortality with the penalty:", optimal["model1"](np.array([[1.0]]), 199)[0, 0].round(3))

@@ -105,7 +105,7 @@ def test_pretrained_policies_load_and_act(model):
         assert m.shape == (7, spec.n_harvested) and np.all((m >= 0) & (m <= 1))
     meta = load_pretrained(model, "ppo").metadata
     assert meta["preset"] == "default" and meta["command"].startswith(f"pdgc train {model}")
-    assert meta["target_steps"] == get_profile("paper").train_steps[model]  # the profile's budget
+    assert meta["target_steps"] == get_profile("paper-retrain").train_steps[model]  # the profile's budget
 
 
 def test_policy_kinds_refuse_wrong_model_and_missing_folder(tmp_path):

@@ -215,7 +215,7 @@ def test_profile_preset_overrides_mark_older_agents_stale(tmp_path):
     from pdgc_core.study.agents import preset_is_current, profile_preset
     from pdgc_core.study.profiles import get_profile
 
-    prof = get_profile("paper")
+    prof = get_profile("paper-retrain")
     assert profile_preset(prof, "model2").lr_schedule == "linear"
     assert profile_preset(prof, "model3") == get_preset(prof.rl_preset)
     recorded = get_preset("default").to_dict()

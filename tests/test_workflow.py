@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -20,15 +21,25 @@ from pdgc_core.utils.paths import output_dir
 
 
 def test_profiles_grow_from_smoke_to_paper():
-    smoke, quick, paper = (get_profile(n) for n in ("smoke", "quick", "paper"))
+    smoke, quick, paper = (get_profile(n) for n in ("smoke", "quick", "paper-retrain"))
     assert smoke.eval_episodes < quick.eval_episodes <= paper.eval_episodes == 100
     assert paper.grid is None and paper.tune_episodes == 100 and paper.train
     assert not smoke.train and not quick.train
     assert set(paper.train_steps) == {"model1", "model2", "model3", "model4"}
+    assert smoke.stability.sets <= quick.stability.sets < paper.stability.sets
+    assert smoke.optimal.episodes < paper.optimal.episodes
+
+
+def test_the_paper_profile_is_the_retrain_profile_on_shipped_agents_and_committed_rows():
+    paper, retrain = get_profile("paper"), get_profile("paper-retrain")
+    assert not paper.train and retrain.train and retrain.stability.rows is None
+    assert paper.stability.rows == "figures/stability-paper"
+    same = replace(paper, name=retrain.name, description=retrain.description, train=True)
+    assert replace(same, stability=replace(paper.stability, rows=None)) == retrain
 
 
 def test_unknown_profile_is_a_clear_error():
-    with pytest.raises(ValueError, match=r"unknown profile 'fast'.*smoke, quick, paper"):
+    with pytest.raises(ValueError, match=r"unknown profile 'fast'.*smoke, quick, paper, paper-retrain"):
         get_profile("fast")
     assert get_profile(" Paper ") is PROFILES["paper"]
 
@@ -122,8 +133,6 @@ def test_mdp_and_model_tables_have_one_row_per_model():
 
 def test_an_agent_trained_with_other_hyperparameters_is_not_reused(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from dataclasses import replace
-
     from pdgc_core.rl import get_preset
 
     prof = replace(PROFILES["smoke"], train=True, train_steps={"model1": 2048})

@@ -2,9 +2,15 @@
 
 * ``smoke``: seconds per notebook (CI): tiny grids, few episodes, no training.
 * ``quick``: minutes in all: the study's grids, fewer episodes, pretrained policies.
-* ``paper``: the study's settings: full grids, 100 episodes everywhere, PPO trained for
-  the study's budgets (0.4 M steps for Model 1, 1.2 M for Models 3-4) and 2.4 M for
-  Model 2, five training seeds per model. Model 2 gets twice the study's budget because at
+* ``paper`` (what ``make`` runs): the study's settings (full grids, 100 episodes
+  everywhere) on the agents shipped with pdgc (five training seeds per model, trained under
+  ``paper-retrain``) and the stability rows committed in ``figures/stability-paper/``: it
+  regenerates the committed figures and paper without training (``make``).
+* ``paper-retrain``: the same from scratch: PPO trained here for the study's budgets
+  (0.4 M steps for Model 1, 1.2 M for Models 3-4) and 2.4 M for Model 2, five training seeds
+  per model, and the stability sweep run here (``make retrain``). Torch training is not
+  bit-identical across processors, so its learned policies differ from the shipped ones by
+  the spread across seeds, not by a bias. Model 2 gets twice the study's budget because at
   1.2 M steps its agents were still learning (the held-out score of the slowest seed rose
   from 19.31 to 19.49 over the last 0.35 M steps; it fished less than tuned CMort) and two
   of five seeds stayed at or under CMort; Model 1 keeps 0.4 M: trained on to 1.2 M its
@@ -14,13 +20,43 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Any
 
-__all__ = ["PROFILES", "Profile", "get_profile"]
+__all__ = ["PROFILES", "OptimalSettings", "Profile", "StabilitySettings", "get_profile"]
 
 MODEL_KEYS = ("model1", "model2", "model3", "model4")
+
+
+@dataclass(frozen=True)
+class StabilitySettings:
+    """The stability analysis of notebook 6: perturbation strengths, parameter sets per
+    strength, PPO budget per set, GP grids (``gp_axis x gp_window^2``; the study's 51 x 5 x 5)
+    and the CEsc grid (None: the study's). ``rows``: a committed sweep folder (relative to the
+    repository) whose rows a run at seed 0 reuses instead of training (missing rows are run
+    into it); None: the sweep runs under the runs folder."""
+
+    sigmas: tuple[float, ...] = (0.04, 0.12, 0.20)
+    sets: int = 1
+    train_steps: int = 100_000
+    gp_axis: int = 21
+    gp_window: int = 3
+    grid: int | None = None
+    rows: str | None = None
+
+
+@dataclass(frozen=True)
+class OptimalSettings:
+    """The optimal policy of notebook 7: DP grid points per axis (``grid1``: Model 1;
+    ``grid3``: X, Y, Z of Models 2-4), Gauss-Hermite nodes per shock for Models 2-4 (None:
+    the defaults of :mod:`pdgc_core.optimal`) and the episodes of the comparison with the
+    optimum."""
+
+    grid1: int | None = None
+    grid3: tuple[int, int, int] | None = None
+    nodes3: int | None = None
+    episodes: int = 1000
 
 
 @dataclass(frozen=True)
@@ -46,22 +82,8 @@ class Profile:
     fixed_point_points: int = 401  # beta*H values in the Model 1 fixed-point diagram
     trajectory_steps: int = 200  # steps shown in unharvested trajectories
     tradeoff_fractions: tuple[float, ...] = (0.8, 0.9, 0.95, 1.0)
-    # stability analysis (notebook 6): perturbation strengths, parameter sets per strength,
-    # PPO budget per set, GP grids (stab_gp_axis x stab_gp_window^2; the study's 51 x 5 x 5),
-    # CEsc grid
-    stab_sigmas: tuple[float, ...] = (0.04, 0.12, 0.20)
-    stab_sets: int = 1
-    stab_train_steps: int = 100_000
-    stab_gp_axis: int = 21
-    stab_gp_window: int = 3
-    stab_grid: int | None = None
-    # the optimal policy (notebook 7): DP grid points per axis (Model 1; Models 2-4 X, Y, Z),
-    # Gauss-Hermite nodes per shock for Models 2-4 (None: the defaults of pdgc_core.optimal),
-    # and the evaluation episodes of the comparison with the optimum
-    dp_grid1: int | None = None
-    dp_grid3: tuple[int, int, int] | None = None
-    dp_nodes3: int | None = None
-    optimal_episodes: int = 1000
+    stability: StabilitySettings = field(default_factory=StabilitySettings)
+    optimal: OptimalSettings = field(default_factory=OptimalSettings)
 
     def grid_label(self) -> str:
         return "study grid" if self.grid is None else f"{self.grid} points per axis"
@@ -83,15 +105,8 @@ PROFILES: dict[str, Profile] = {
         histogram_episodes=8,
         fixed_point_points=41,
         trajectory_steps=60,
-        stab_sigmas=(0.04, 0.20),
-        stab_train_steps=4096,
-        stab_gp_axis=11,
-        stab_gp_window=3,
-        stab_grid=6,
-        dp_grid1=201,
-        dp_grid3=(10, 10, 10),
-        dp_nodes3=2,
-        optimal_episodes=8,
+        stability=StabilitySettings(sigmas=(0.04, 0.20), train_steps=4096, gp_axis=11, gp_window=3, grid=6),
+        optimal=OptimalSettings(grid1=201, grid3=(10, 10, 10), nodes3=2, episodes=8),
     ),
     "quick": Profile(
         name="quick",
@@ -101,11 +116,11 @@ PROFILES: dict[str, Profile] = {
         grid=None,
         train=False,
         gp_episodes=50,
-        dp_grid3=(31, 31, 41),
+        optimal=OptimalSettings(grid3=(31, 31, 41)),
     ),
-    "paper": Profile(
-        name="paper",
-        description="the study's settings: full grids, 100 episodes, PPO trained for the study's budgets",
+    "paper-retrain": Profile(
+        name="paper-retrain",
+        description="the study's settings from scratch: PPO trained here for the study's budgets",
         eval_episodes=100,
         tune_episodes=100,
         grid=None,
@@ -118,20 +133,27 @@ PROFILES: dict[str, Profile] = {
         rl_overrides=_frozen({"model2": _frozen({"lr_schedule": "linear"})}),
         gp_episodes=100,
         # the study: 100 sets x 1.2 M steps x 51-point GP grids, 500 trainings in all (about
-        # 3 h on two idle cores with pdgc stability, minutes on a cluster); here 16 sets per
-        # strength at the Model 1 budget, one task per core: 8 sets took 5.4 min on two idle
-        # cores, so 80 tasks take about 11 min and all notebooks stay within 30 min
-        stab_sigmas=(0.04, 0.08, 0.12, 0.16, 0.20),
-        stab_sets=16,
-        stab_train_steps=400_000,
-        stab_gp_axis=31,
-        stab_gp_window=5,
+        # 3 h on two idle cores with pdgc stability, minutes on a cluster; committed in
+        # figures/stability-full); here 16 sets per strength at the Model 1 budget, one task
+        # per core
+        stability=StabilitySettings(
+            sigmas=(0.04, 0.08, 0.12, 0.16, 0.20), sets=16, train_steps=400_000, gp_axis=31, gp_window=5
+        ),
     ),
 }
+# ``paper``: the same settings on the shipped agents and the committed stability rows
+PROFILES["paper"] = replace(
+    PROFILES["paper-retrain"],
+    name="paper",
+    description="the study's settings on the shipped agents and committed stability rows (no training)",
+    train=False,
+    stability=replace(PROFILES["paper-retrain"].stability, rows="figures/stability-paper"),
+)
+PROFILES = {k: PROFILES[k] for k in ("smoke", "quick", "paper", "paper-retrain")}
 
 
 def get_profile(name: str | Profile) -> Profile:
-    """The profile called ``name`` (``smoke``, ``quick`` or ``paper``)."""
+    """The profile called ``name`` (``smoke``, ``quick``, ``paper`` or ``paper-retrain``)."""
     if isinstance(name, Profile):
         return name
     key = str(name).strip().lower()

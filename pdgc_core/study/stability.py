@@ -390,27 +390,35 @@ def profile_sweep(
 ) -> pd.DataFrame:
     """The stability sweep of a run profile (notebook 6), kept under
     ``<runs>/seed<S>/stability-<profile>`` so that an interrupted run resumes; a folder
-    left by other settings (an edited profile) is started afresh."""
+    left by other settings (an edited profile) is started afresh. A profile whose stability
+    settings name committed ``rows`` uses that folder at seed 0 (its finished rows are
+    reused, missing ones run into it; it is never started afresh)."""
     import shutil
 
     from pdgc_core.study.profiles import get_profile
-    from pdgc_core.utils.paths import runs_dir
+    from pdgc_core.utils.paths import repo_root, runs_dir
 
     prof = get_profile(profile)
-    folder = runs_dir(runs) / f"seed{seed}" / f"stability-{prof.name}"
+    committed = prof.stability.rows is not None and seed == 0
+    if committed:
+        folder = repo_root() / prof.stability.rows
+    else:
+        folder = runs_dir(runs) / f"seed{seed}" / f"stability-{prof.name}"
     budgets = {
-        "train_steps": prof.stab_train_steps,
+        "train_steps": prof.stability.train_steps,
         "eval_episodes": prof.eval_episodes,
-        "tune_grid": prof.stab_grid,
+        "tune_grid": prof.stability.grid,
         "tune_episodes": prof.tune_episodes,
         "preset": prof.rl_preset,
-        "gp_axis": prof.stab_gp_axis,
-        "gp_window": prof.stab_gp_window,
+        "gp_axis": prof.stability.gp_axis,
+        "gp_window": prof.stability.gp_window,
     }
     kw = dict(out_dir=folder, workers=workers, progress=progress, **budgets)
     spec = make_model("model4")
     try:
-        return stability_analysis(spec, prof.stab_sigmas, prof.stab_sets, seed, **kw)
+        return stability_analysis(spec, prof.stability.sigmas, prof.stability.sets, seed, **kw)
     except SweepMismatch:
+        if committed:
+            raise
         shutil.rmtree(folder)
-        return stability_analysis(spec, prof.stab_sigmas, prof.stab_sets, seed, **kw)
+        return stability_analysis(spec, prof.stability.sigmas, prof.stability.sets, seed, **kw)
