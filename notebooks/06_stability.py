@@ -275,7 +275,9 @@ if not missing:
         set_seed = int(seed * 1_000_003 + i * 1000 + row.set)
         params = {n.removeprefix("param_"): getattr(row, n) for n in names}
         model = make_model("model4", **params)
-        cmort = tune(model, "cmort", grid=prof.stability.grid, episodes=prof.tune_episodes, seed=set_seed).policy()
+        cmort = tune(
+            model, "cmort", grid=prof.stability.grid, episodes=prof.tune_episodes, seed=set_seed
+        ).policy()
         score = evaluate(model, {"CMort": cmort}, prof.eval_episodes, seed=set_seed + 1).summary
         rows.append(
             {"sigma_param": row.sigma_param, "diff_PPO_CMort": row.PPO - score["mean_reward"].iloc[0]}
