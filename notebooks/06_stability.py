@@ -116,6 +116,8 @@ if not missing:
         "StabSets": (prof.stability.sets, "{:d}"),
         "StabStrengths": (len(prof.stability.sigmas), "{:d}"),
         "StabTrainSteps": (prof.stability.train_steps, "{:,d}"),
+        # 1 when this profile's sweep is the study's committed design (the paper then shows it once)
+        "StabProfileIsFull": (int(prof.stability.rows == "figures/stability-full"), "{:d}"),
         **summary_numbers(summary),
     }
     record_macros(numbers, source="06_stability", figures_dir=figs, profile=prof.name, seed=seed)
@@ -127,8 +129,8 @@ if not missing:
 # strength: stronger perturbations make some ecosystems easy (every strategy survives) and
 # others harsh (every strategy collapses), and the gap varies with them. With few sets per
 # strength and a training budget far below the study's, a single poor training run can
-# pull a marker down; the `paper` profile uses more sets and longer training, and
-# `pdgc stability` runs the study's full design (next section).
+# pull a marker down; `paper-retrain` uses 16 sets and longer training, and the `paper`
+# profile reads the study's full design (next section), committed once.
 #
 # ## The study's full design
 #

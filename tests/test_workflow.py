@@ -31,11 +31,22 @@ def test_profiles_grow_from_smoke_to_paper():
 
 
 def test_the_paper_profile_is_the_retrain_profile_on_shipped_agents_and_committed_rows():
+    from pdgc_core.study.stability import sweep_settings, task_key
+    from pdgc_core.utils.paths import repo_root
+
     paper, retrain = get_profile("paper"), get_profile("paper-retrain")
     assert not paper.train and retrain.train and retrain.stability.rows is None
-    assert paper.stability.rows == "figures/stability-paper"
     same = replace(paper, name=retrain.name, description=retrain.description, train=True)
-    assert replace(same, stability=replace(paper.stability, rows=None)) == retrain
+    assert replace(same, stability=retrain.stability) == retrain
+    # the committed rows are the profile's own settings: a paper run reads them, trains nothing
+    stab = paper.stability
+    recorded = sweep_settings(repo_root() / stab.rows)
+    assert recorded["train_steps"] == stab.train_steps and recorded["tune_grid"] == stab.grid
+    assert (recorded["gp_axis"], recorded["gp_window"]) == (stab.gp_axis, stab.gp_window)
+    assert recorded["eval_episodes"] == paper.eval_episodes
+    assert recorded["tune_episodes"] == paper.tune_episodes and recorded["preset"] == paper.rl_preset
+    keys = {p.stem for p in (repo_root() / stab.rows).glob("*.json") if not p.name.startswith("_")}
+    assert keys == {task_key(sigma, i) for sigma in stab.sigmas for i in range(stab.sets)}
 
 
 def test_unknown_profile_is_a_clear_error():

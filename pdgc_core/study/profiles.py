@@ -4,11 +4,13 @@
 * ``quick``: minutes in all: the study's grids, fewer episodes, pretrained policies.
 * ``paper`` (what ``make`` runs): the study's settings (full grids, 100 episodes
   everywhere) on the agents shipped with pdgc (five training seeds per model, trained under
-  ``paper-retrain``) and the stability rows committed in ``figures/stability-paper/``: it
-  regenerates the committed figures and paper without training (``make``).
+  ``paper-retrain``) and the stability analysis at the study's design from its rows
+  committed in ``figures/stability-full/``: it regenerates the committed figures and paper
+  without training.
 * ``paper-retrain``: the same from scratch: PPO trained here for the study's budgets
   (0.4 M steps for Model 1, 1.2 M for Models 3-4) and 2.4 M for Model 2, five training seeds
-  per model, and the stability sweep run here (``make retrain``). Torch training is not
+  per model, and a smaller stability sweep (16 sets per strength, 0.4 M steps) run here
+  (``make retrain``). Torch training is not
   bit-identical across processors, so its learned policies differ from the shipped ones by
   the spread across seeds, not by a bias. Model 2 gets twice the study's budget because at
   1.2 M steps its agents were still learning (the held-out score of the slowest seed rose
@@ -141,13 +143,23 @@ PROFILES: dict[str, Profile] = {
         ),
     ),
 }
-# ``paper``: the same settings on the shipped agents and the committed stability rows
+# ``paper``: the same settings on the shipped agents, and the stability analysis at the
+# study's own design (5 strengths x 100 sets x 1.2 M steps, 51 x 5 x 5 GP grids) from its
+# committed rows (``pdgc stability ... --out figures/stability-full``, 5.2 CPU-hours)
+STUDY_STABILITY = StabilitySettings(
+    sigmas=(0.04, 0.08, 0.12, 0.16, 0.20),
+    sets=100,
+    train_steps=1_200_000,
+    gp_axis=51,
+    gp_window=5,
+    rows="figures/stability-full",
+)
 PROFILES["paper"] = replace(
     PROFILES["paper-retrain"],
     name="paper",
-    description="the study's settings on the shipped agents and committed stability rows (no training)",
+    description="the study's settings on the shipped agents and the committed stability rows (no training)",
     train=False,
-    stability=replace(PROFILES["paper-retrain"].stability, rows="figures/stability-paper"),
+    stability=STUDY_STABILITY,
 )
 PROFILES = {k: PROFILES[k] for k in ("smoke", "quick", "paper", "paper-retrain")}
 
