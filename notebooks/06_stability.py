@@ -262,25 +262,30 @@ if not missing:
 # %% [markdown] tags=["solution"]
 # ### Solution 2: against CMort
 #
-# The PPO rewards in `table` were measured on the episodes of seed `set_seed + 1`, where
-# `set_seed` is fixed by the strength's index and the set's number (see
-# `pdgc_core.study.stability`). We rebuild each perturbed model, tune CMort on it and score it on
-# the same episodes, so the difference is paired as for CEsc.
+# The PPO rewards in `table` were measured on the episodes of seed `run_seed + 1`, where
+# `run_seed`, recorded in each row, is fixed by the strength and the set's number alone
+# (`pdgc_core.study.stability.set_seeds`). We rebuild each perturbed model, tune CMort on it
+# (on the tuning stream `run_seed`, as CEsc was) and score it on the same episodes, so the
+# difference is paired as for CEsc. Tuning on the full grid takes
+# a few seconds a set, so at most 16 sets per strength are used (all of a smaller sweep).
 
 # %% tags=["solution"]
-from pdgc_core import evaluate, make_model, tune
+from pdgc_core import CEsc, evaluate, make_model, tune
 
 if not missing:
     rows = []
-    for row in table.itertuples(index=False):
-        i = prof.stability.sigmas.index(row.sigma_param)
-        set_seed = int(seed * 1_000_003 + i * 1000 + row.set)
+    for row in table[table["set"] < 16].itertuples(index=False):
+        set_seed = int(row.run_seed)
         params = {n.removeprefix("param_"): getattr(row, n) for n in names}
         model = make_model("model4", **params)
         cmort = tune(
             model, "cmort", grid=prof.stability.grid, episodes=prof.tune_episodes, seed=set_seed
         ).policy()
-        score = evaluate(model, {"CMort": cmort}, prof.eval_episodes, seed=set_seed + 1).summary
+        cesc = CEsc([row.cesc_E_X, row.cesc_E_Y], harvested=model.harvested)
+        score = evaluate(model, {"CMort": cmort, "CEsc": cesc}, prof.eval_episodes, seed=set_seed + 1).summary
+        # the same episodes as the row's: its CEsc scores again what it scored in the sweep
+        # (to rounding: the rows may come from another processor)
+        assert abs(score["mean_reward"].iloc[1] - row.CEsc) < 1e-6 * max(1.0, abs(row.CEsc)), row
         rows.append(
             {"sigma_param": row.sigma_param, "diff_PPO_CMort": row.PPO - score["mean_reward"].iloc[0]}
         )
