@@ -197,3 +197,19 @@ def test_crash_at_every_operation_of_write_folder(tmp_path, fresh):
         None if fresh else b"old" * 50, b"new" * 60, may_refuse=fresh,
     )  # fmt: skip
     assert ops >= 5
+
+
+def test_one_file_hash_for_the_whole_package(tmp_path):
+    from pdgc_core.utils.files import sha256_bytes, sha256_file
+
+    abc = "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"  # FIPS 180-2's example
+    (tmp_path / "abc").write_bytes(b"abc")
+    assert sha256_file(tmp_path / "abc") == sha256_bytes(b"abc") == abc
+    big = os.urandom(3 << 20)  # more than one block of the streamed read
+    (tmp_path / "big").write_bytes(big)
+    assert sha256_file(tmp_path / "big") == sha256_bytes(big)
+    package = pathlib.Path(artifacts.__file__).parents[1]
+    hashing = sorted(
+        str(p.relative_to(package)) for p in package.rglob("*.py") if "import hashlib" in p.read_text()
+    )
+    assert hashing == ["utils/files.py"]

@@ -10,9 +10,11 @@ from pathlib import Path
 
 import pytest
 
+from pdgc_core.core.artifacts import MANIFEST_FORMAT
 from pdgc_core.publish import outputs
 from pdgc_core.publish import provenance as manifest
 from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS, notebook_paths
+from pdgc_core.utils.files import sha256_file
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -64,7 +66,7 @@ def test_manifest_records_what_a_notebook_wrote_and_sees_later_changes(tmp_path)
         since=since,
     )
     assert entered == ["table_mdp.csv", "table_mdp.tex"]
-    entry = manifest.read_manifest(tmp_path)["files"]["table_mdp.csv"]
+    entry = manifest.read_provenance(tmp_path)["files"]["table_mdp.csv"]
     assert (entry["notebook"], entry["profile"], entry["seed"], entry["commit"]) == (
         "03_reinforcement_learning",
         "smoke",
@@ -77,7 +79,7 @@ def test_manifest_records_what_a_notebook_wrote_and_sees_later_changes(tmp_path)
 
 
 def test_readme_results_name_the_profile_that_made_them():
-    path = ROOT / "figures" / manifest.MANIFEST
+    path = ROOT / "figures" / manifest.PROVENANCE
     if not path.is_file():
         pytest.skip("no manifest in figures/ (written by 'pdgc reproduce')")
     entry = json.loads(path.read_text())["files"].get("table_results.csv")
@@ -85,3 +87,30 @@ def test_readme_results_name_the_profile_that_made_them():
         pytest.skip("table_results.csv is not in the manifest")
     readme = (ROOT / "README.md").read_text()
     assert f"## Results ({entry['profile']} profile, seed {entry['seed']}," in readme
+
+
+def test_the_provenance_file_has_a_tag_of_its_own_and_older_files_still_read(tmp_path):
+    (tmp_path / "table_mdp.csv").write_text("a\n1\n")
+    run = {"profile": "smoke", "seed": 0, "commit": None, "since": 0.0}
+    manifest.record_outputs(tmp_path, "03_reinforcement_learning", ["table_mdp.csv"], **run)
+    written = json.loads((tmp_path / manifest.PROVENANCE).read_text())
+    assert written["format"] == manifest.PROVENANCE_FORMAT != MANIFEST_FORMAT
+    # as written before the tag: the folder manifests' tag
+    old = {"format": "pdgc-manifest-1", "files": written["files"]}
+    (tmp_path / manifest.PROVENANCE).write_text(json.dumps(old))
+    assert manifest.read_provenance(tmp_path)["files"] == written["files"]
+    assert manifest.stale_files(tmp_path) == []
+    # a folder's checksum manifest is not provenance, nor is a foreign file
+    for data in ({"format": "pdgc-ppo-1", "files": {}}, {"format": manifest.PROVENANCE_FORMAT}, [1]):
+        (tmp_path / manifest.PROVENANCE).write_text(json.dumps(data))
+        with pytest.raises(ValueError, match=str(tmp_path / manifest.PROVENANCE)):
+            manifest.read_provenance(tmp_path)
+
+
+def test_the_committed_provenance_file_reads_and_vouches_for_its_files():
+    figures = ROOT / "figures"
+    if not (figures / manifest.PROVENANCE).is_file():
+        pytest.skip("no manifest in figures/ (written by 'pdgc reproduce')")
+    files = manifest.read_provenance(figures)["files"]
+    assert "table_results.csv" in files
+    assert files["table_results.csv"]["sha256"] == sha256_file(figures / "table_results.csv")

@@ -139,3 +139,37 @@ def test_an_agent_trained_with_other_hyperparameters_is_not_reused(tmp_path):
     assert meta["hyperparameters"] == json.loads(json.dumps(get_preset("default").to_dict()))
     assert meta["total_steps"] >= 2048
     assert not stale_gp.exists()
+
+
+def test_loading_a_trained_agent_reads_its_policy_json_once(tmp_path, monkeypatch):
+    pytest.importorskip("torch")
+    import importlib
+    import shutil
+    from dataclasses import replace
+    from pathlib import Path
+
+    from pdgc_core.rl.filenames import PPO_META
+    from pdgc_core.rl.pretrained import pretrained_dir
+    from pdgc_core.study.agents import rl_policies
+
+    prof = replace(PROFILES["paper"], train_steps={"model1": 400_000})
+    folder = agent_dir("model1", prof, tmp_path, seed=0)
+    for kind in ("ppo", "gp"):  # a finished run of the profile's preset and budget
+        shutil.copytree(pretrained_dir("model1", kind, 0), folder.parent / kind)
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("the agent is trained already")
+
+    monkeypatch.setattr(importlib.import_module("pdgc_core.rl.train"), "train", no_training)
+    reads: list[Path] = []
+    read_text = Path.read_text
+
+    def counting(self, *args, **kwargs):
+        if self.name == PPO_META:
+            reads.append(self)
+        return read_text(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "read_text", counting)
+    policies, _ = rl_policies("model1", prof, seed=0, runs=tmp_path)
+    assert policies["PPO"].metadata["total_steps"] >= 400_000
+    assert reads == [folder / PPO_META]

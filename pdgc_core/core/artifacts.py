@@ -22,7 +22,6 @@ manifests existed) are read as they are, with a schema check by the loader.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -34,10 +33,11 @@ from typing import Any
 import numpy as np
 
 from pdgc_core.core.models import ModelSpec, spec_from_dict
-from pdgc_core.utils.files import apply_umask
+from pdgc_core.utils.files import apply_umask, sha256_file
 
 __all__ = [
     "MANIFEST",
+    "MANIFEST_FORMAT",
     "Content",
     "read_json",
     "read_manifest",
@@ -53,14 +53,6 @@ STAGED = ".{}.new"  # a file written but not yet committed
 
 # bytes, text, or a function that writes the file at the path it is given
 Content = bytes | str | Callable[[Path], object]
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with path.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _fsync(path: Path) -> None:
@@ -94,7 +86,7 @@ def _manifest_text(folder: Path, names: Iterable[str], sources: Mapping[str, Pat
     files = {}
     for name in names:
         path = sources[name]
-        files[name] = {"sha256": _sha256(path), "bytes": path.stat().st_size}
+        files[name] = {"sha256": sha256_file(path), "bytes": path.stat().st_size}
     return json.dumps({"format": MANIFEST_FORMAT, "files": files}, indent=2)
 
 
@@ -183,7 +175,7 @@ def _manifest(folder: Path) -> dict[str, Any]:
 
 
 def _matches(path: Path, entry: Mapping[str, Any]) -> bool:
-    return path.stat().st_size == entry["bytes"] and _sha256(path) == entry["sha256"]
+    return path.stat().st_size == entry["bytes"] and sha256_file(path) == entry["sha256"]
 
 
 def read_manifest(

@@ -9,7 +9,6 @@ refused) and ``manifest.json``, written all or nothing by
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 from pathlib import Path
@@ -28,8 +27,9 @@ from pdgc_core.core.artifacts import (
 from pdgc_core.core.models import ModelSpec
 from pdgc_core.optimal.kernels import policy_1d, policy_3d
 from pdgc_core.optimal.solve import Solution
+from pdgc_core.utils.files import sha256_bytes, sha256_file
 
-__all__ = ["FORMAT", "OptimalPolicy", "load_optimal"]
+__all__ = ["ARRAYS", "FORMAT", "META", "OptimalPolicy", "load_optimal"]
 
 FORMAT = "pdgc-optimal-1"
 ARRAYS = "optimal.npz"
@@ -99,7 +99,7 @@ class OptimalPolicy:
             "solve_seconds": round(sol.seconds, 3),
             "memory_mb": round(sol.nbytes / 1e6, 2),
             **{**self.metadata, **metadata},
-            "arrays_sha256": hashlib.sha256(data).hexdigest(),
+            "arrays_sha256": sha256_bytes(data),
         }
         write_folder(folder, {ARRAYS: data, META: json.dumps(meta, indent=2, default=jsonable)})
         self.metadata = meta
@@ -120,7 +120,7 @@ class OptimalPolicy:
         if meta.get("format") != FORMAT:
             raise ValueError(f"{folder / META} is not a {FORMAT} policy file")
         require(meta, {"model_spec": dict, "grid": list, "arrays_sha256": str}, folder / META)
-        if hashlib.sha256(paths[ARRAYS].read_bytes()).hexdigest() != meta["arrays_sha256"]:
+        if sha256_file(paths[ARRAYS]) != meta["arrays_sha256"]:
             raise ValueError(f"{folder / ARRAYS} does not match {folder / META} (checksum differs)")
         spec = spec_from_metadata(meta, folder / META, spec)
         try:

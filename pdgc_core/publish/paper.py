@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pdgc_core.publish.macros import RESULTS_TEX, generated_dir, read_macros
+from pdgc_core.publish.provenance import PROVENANCE, read_provenance, stale_files
 from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS
 from pdgc_core.utils.files import atomic_write
 from pdgc_core.utils.paths import output_dir, repo_root
@@ -140,13 +141,10 @@ def output_records(figures: Path) -> dict[str, tuple[str, float]]:
     This is the one place that knows where provenance lives: the manifest beside the figures
     when there is one (a JSON object ``{"files": {name: {"notebook": ..., "time": ...}}}``),
     else the notebooks' expected-output lists and the files' modification times."""
-    manifest = figures / "manifest.json"
     records: dict[str, tuple[str, float]] = {}
-    if manifest.exists():
-        data = json.loads(manifest.read_text())
-        for name, entry in data.get("files", data).items():
-            if isinstance(entry, dict) and "notebook" in entry and "time" in entry:
-                records[name] = (str(entry["notebook"]), _seconds(entry["time"]))
+    for name, entry in _provenance_files(figures).items():
+        if isinstance(entry, dict) and "notebook" in entry and "time" in entry:
+            records[name] = (str(entry["notebook"]), _seconds(entry["time"]))
     for name, notebook in _producer_map().items():
         path = figures / name
         if name not in records and path.exists():
@@ -154,12 +152,16 @@ def output_records(figures: Path) -> dict[str, tuple[str, float]]:
     return records
 
 
-def _manifest_files(figures: Path) -> dict[str, dict]:
-    path = figures / "manifest.json"
-    if not path.exists():
+def _provenance_files(figures: Path) -> dict[str, object]:
+    """The entries of the provenance file beside the figures; none when it is missing or foreign."""
+    try:
+        return read_provenance(figures)["files"]
+    except ValueError:
         return {}
-    data = json.loads(path.read_text())
-    files = data.get("files", {}) if isinstance(data, dict) else {}
+
+
+def _manifest_files(figures: Path) -> dict[str, dict]:
+    files = _provenance_files(figures)
     return {k: v for k, v in files.items() if isinstance(v, dict) and "profile" in v and "seed" in v}
 
 
@@ -168,13 +170,8 @@ def _run_of(entry: dict) -> tuple[object, object]:
 
 
 def _changed_since_manifest(figures: Path) -> set[str]:
-    """Files whose content no longer matches the manifest's checksum (when the manifest
-    and its reader, ``pdgc_core.publish.provenance``, are there)."""
-    if not (figures / "manifest.json").exists():
-        return set()
-    try:
-        from pdgc_core.publish.provenance import stale_files
-    except ImportError:
+    """Files whose content no longer matches the provenance file's checksum (when there is one)."""
+    if not (figures / PROVENANCE).exists():
         return set()
     try:
         return set(stale_files(figures))
@@ -235,7 +232,7 @@ def check_sources(
                 f"({_clock(when)} < {_clock(start)}): that run did not write it"
             )
     for name in sorted(set(wanted) & _changed_since_manifest(figures)):
-        problems.append(f"{name} changed since its run recorded it in manifest.json: rerun its notebook")
+        problems.append(f"{name} changed since its run recorded it in {PROVENANCE}: rerun its notebook")
     kinds = {(m.get("profile"), m.get("seed")) for n, m in macros.items() if n in used.macros}
     kinds |= {_run_of(e) for n, e in _manifest_files(figures).items() if n in wanted}
     if len(kinds) > 1:

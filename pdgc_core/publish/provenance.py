@@ -2,11 +2,14 @@
 every file, which notebook wrote it, under which profile and seed, from which commit and
 when, with its SHA-256 (a file rewritten since, e.g. by a notebook run by hand, no longer
 matches: :func:`stale_files` lists those). :func:`pdgc_core.publish.reproduce.reproduce` writes it.
+
+It is not the checksum manifest of a saved folder (:mod:`pdgc_core.core.artifacts`), though
+it has the same file name: its format tag is :data:`PROVENANCE_FORMAT`, and files written
+before it had a tag of its own (``pdgc-manifest-1``) are still read.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import subprocess
@@ -15,17 +18,23 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from pdgc_core.core.artifacts import read_json
 from pdgc_core.publish.outputs import OUTPUTS
-from pdgc_core.utils.files import atomic_write
+from pdgc_core.utils.files import atomic_write, sha256_file
 
-__all__ = ["MANIFEST", "git_commit", "read_manifest", "record_outputs", "stale_files"]
+__all__ = [
+    "PROVENANCE",
+    "PROVENANCE_FORMAT",
+    "git_commit",
+    "read_provenance",
+    "record_outputs",
+    "stale_files",
+]
 
-MANIFEST = "manifest.json"
-FORMAT = "pdgc-manifest-1"
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+PROVENANCE = "manifest.json"  # the name figures/ has always had
+PROVENANCE_FORMAT = "pdgc-provenance-1"
+# the tag it was written with before it had one of its own (the folder manifests' tag)
+_OLD_FORMATS = ("pdgc-manifest-1",)
 
 
 def git_commit(root: str | os.PathLike[str]) -> str | None:
@@ -46,15 +55,17 @@ def git_commit(root: str | os.PathLike[str]) -> str | None:
     return head + ("+dirty" if dirty else "")
 
 
-def read_manifest(folder: str | os.PathLike[str]) -> dict[str, Any]:
-    """The manifest in ``folder`` (an empty one when there is none)."""
-    path = Path(folder) / MANIFEST
+def read_provenance(folder: str | os.PathLike[str]) -> dict[str, Any]:
+    """The provenance file in ``folder`` (an empty one when there is none), with its
+    current format tag whichever tag it was written with."""
+    path = Path(folder) / PROVENANCE
     if not path.is_file():
-        return {"format": FORMAT, "files": {}}
-    data = json.loads(path.read_text())
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{path} is not a {FORMAT} manifest")
-    return data
+        return {"format": PROVENANCE_FORMAT, "files": {}}
+    data = read_json(path)
+    known = data.get("format") in (PROVENANCE_FORMAT, *_OLD_FORMATS)
+    if not known or not isinstance(data.get("files"), dict):
+        raise ValueError(f"{path} is not a {PROVENANCE_FORMAT} provenance file")
+    return {**data, "format": PROVENANCE_FORMAT}
 
 
 def record_outputs(
@@ -67,10 +78,10 @@ def record_outputs(
     commit: str | None,
     since: float,
 ) -> list[str]:
-    """Enter each of ``files`` that ``notebook`` wrote into the manifest (those present and
+    """Enter each of ``files`` that ``notebook`` wrote into the provenance file (those present and
     modified at or after ``since``, a ``time.time()``); returns the names entered."""
     folder = Path(folder)
-    data = read_manifest(folder)
+    data = read_provenance(folder)
     entered = []
     for name in files:
         path = folder / name
@@ -83,22 +94,22 @@ def record_outputs(
             "seed": int(seed),
             "commit": commit,
             "time": written.isoformat(timespec="seconds"),
-            "sha256": _sha256(path),
+            "sha256": sha256_file(path),
         }
         entered.append(name)
     data["files"] = dict(sorted(data["files"].items()))
-    atomic_write(folder / MANIFEST, lambda p: p.write_text(json.dumps(data, indent=2) + "\n"))
+    atomic_write(folder / PROVENANCE, lambda p: p.write_text(json.dumps(data, indent=2) + "\n"))
     return entered
 
 
 def stale_files(folder: str | os.PathLike[str]) -> list[str]:
-    """Registered outputs in ``folder`` that the manifest does not vouch for: missing from
+    """Registered outputs in ``folder`` that the provenance file does not vouch for: missing from
     it, or changed since it was written."""
     folder = Path(folder)
-    entries = read_manifest(folder)["files"]
+    entries = read_provenance(folder)["files"]
     out = []
     for name in (f for o in OUTPUTS for f in o.files):
         path = folder / name
-        if path.is_file() and (name not in entries or entries[name]["sha256"] != _sha256(path)):
+        if path.is_file() and (name not in entries or entries[name]["sha256"] != sha256_file(path)):
             out.append(name)
     return out

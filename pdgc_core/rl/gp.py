@@ -38,11 +38,19 @@ import pandas as pd
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteKernel
 
-from pdgc_core.core.artifacts import read_manifest, read_metadata, require, spec_from_metadata, write_folder
+from pdgc_core.core.artifacts import (
+    MANIFEST,
+    read_manifest,
+    read_metadata,
+    require,
+    spec_from_metadata,
+    write_folder,
+)
 from pdgc_core.core.batch import episode_seeds
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.simulate import Policy, simulate
 from pdgc_core.core.streams import Stream
+from pdgc_core.rl.filenames import GP_ARRAYS, GP_META, GP_SCATTER
 from pdgc_core.rl.gpfit import fit_theta, predictor_weights
 
 __all__ = [
@@ -259,9 +267,9 @@ class GPPolicy:
         buf = io.BytesIO()
         arrays = {"inputs": self.inputs, "targets": self.targets, "alphas": self.alphas}
         np.savez(buf, **arrays, y_mean=self.y_mean, y_std=self.y_std)
-        files: dict[str, bytes | str] = {"gp.npz": buf.getvalue(), "gp.json": json.dumps(meta, indent=2)}
+        files: dict[str, bytes | str] = {GP_ARRAYS: buf.getvalue(), GP_META: json.dumps(meta, indent=2)}
         if scatter is not None:
-            files["scatter.csv"] = scatter.to_csv(index=False)
+            files[GP_SCATTER] = scatter.to_csv(index=False)
         write_folder(folder, files)
         self.metadata = {k: v for k, v in meta.items() if k not in ("thetas", "kernels", "format")}
         return Path(folder)
@@ -271,13 +279,11 @@ class GPPolicy:
         """Read a saved GP policy (no pickles; the first format is refitted); ``spec``, the
         model the caller holds, must be the recorded one (default: resolved from the file)."""
         folder = Path(folder)
-        if not folder.is_dir() or not (
-            (folder / "gp.json").is_file() or (folder / "manifest.json").is_file()
-        ):
-            raise FileNotFoundError(f"no saved GP policy in {folder}: gp.json is missing")
-        paths = read_manifest(folder, ["gp.json", "gp.npz"], optional=["scatter.csv"])
-        meta = read_metadata(folder, GP_FORMATS, "gp.json", path=paths["gp.json"])
-        where = folder / "gp.json"
+        if not folder.is_dir() or not ((folder / GP_META).is_file() or (folder / MANIFEST).is_file()):
+            raise FileNotFoundError(f"no saved GP policy in {folder}: {GP_META} is missing")
+        paths = read_manifest(folder, [GP_META, GP_ARRAYS], optional=[GP_SCATTER])
+        meta = read_metadata(folder, GP_FORMATS, GP_META, path=paths[GP_META])
+        where = folder / GP_META
         require(meta, {"thetas": list}, where)
         spec = spec_from_metadata(meta, where, spec)
         k, n = spec.n_harvested, spec.n_species
@@ -293,11 +299,12 @@ class GPPolicy:
         names = {"inputs": (None, n), "targets": (None, k)}
         if new:
             names.update(alphas=(None, k), y_mean=(k,), y_std=(k,))
-        arrays = _read_arrays(paths["gp.npz"], folder / "gp.npz", names)
+        arrays = _read_arrays(paths[GP_ARRAYS], folder / GP_ARRAYS, names)
         points = len(arrays["inputs"])
         for name in ("targets", "alphas"):
             if name in arrays and len(arrays[name]) != points:
-                raise ValueError(f"{folder / 'gp.npz'}: {name} has {len(arrays[name])} rows, inputs {points}")
+                rows = len(arrays[name])
+                raise ValueError(f"{folder / GP_ARRAYS}: {name} has {rows} rows, inputs {points}")
         extra = {k: v for k, v in meta.items() if k not in ("thetas", "kernels", "format")}
         if not new:  # the first format: rebuild the weights by a fit with the stored hyperparameters
             return cls(spec, arrays["inputs"], arrays["targets"], thetas, metadata=extra)

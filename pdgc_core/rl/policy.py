@@ -10,7 +10,6 @@ weights; SB3 is not needed.
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 from pathlib import Path
@@ -21,6 +20,7 @@ import torch
 from torch import nn
 
 from pdgc_core.core.artifacts import (
+    MANIFEST,
     jsonable,
     read_manifest,
     read_metadata,
@@ -29,24 +29,19 @@ from pdgc_core.core.artifacts import (
     write_folder,
 )
 from pdgc_core.core.models import ModelSpec
+from pdgc_core.rl.filenames import PPO_META, PPO_WEIGHTS
 from pdgc_core.rl.presets import ACTIVATIONS, activation_class
 from pdgc_core.rl.vecenv import action_to_mortality
+from pdgc_core.utils.files import sha256_bytes, sha256_file
 
 __all__ = [
     "FORMAT",
     "PPOPolicy",
     "check_weights",
     "save_policy",
-    "sha256",
 ]
 
 FORMAT = "pdgc-ppo-1"
-WEIGHTS = "policy.pt"
-META = "policy.json"
-
-
-def sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def _check_obs_norm(obs_norm: Any, path: Path) -> None:
@@ -178,27 +173,28 @@ class PPOPolicy:
         """Load a policy saved by :func:`pdgc_core.rl.train` (or :meth:`save`); ``spec``, the
         model the caller holds, must be the recorded one (default: resolved from the file)."""
         folder = Path(folder)
-        if not folder.is_dir() or not ((folder / META).is_file() or (folder / "manifest.json").is_file()):
-            raise FileNotFoundError(f"no saved policy in {folder}: {META} is missing")
-        paths = read_manifest(folder, [META, WEIGHTS])
-        meta = read_metadata(folder, FORMAT, META, path=paths[META])
-        weights = paths[WEIGHTS]
-        if meta.get("weights_sha256") and sha256(weights) != meta["weights_sha256"]:
-            raise ValueError(f"{weights} does not match {folder / META} (checksum differs)")
-        spec = spec_from_metadata(meta, folder / META, spec)
+        if not folder.is_dir() or not ((folder / PPO_META).is_file() or (folder / MANIFEST).is_file()):
+            raise FileNotFoundError(f"no saved policy in {folder}: {PPO_META} is missing")
+        paths = read_manifest(folder, [PPO_META, PPO_WEIGHTS])
+        meta = read_metadata(folder, FORMAT, PPO_META, path=paths[PPO_META])
+        weights = paths[PPO_WEIGHTS]
+        if meta.get("weights_sha256") and sha256_file(weights) != meta["weights_sha256"]:
+            raise ValueError(f"{weights} does not match {folder / PPO_META} (checksum differs)")
+        spec = spec_from_metadata(meta, folder / PPO_META, spec)
         act = meta.get("activation", "tanh")
         if act not in ACTIVATIONS:
-            raise ValueError(f"{folder / META}: field 'activation' should be one of {', '.join(ACTIVATIONS)}")
-        _check_obs_norm(meta.get("obs_norm"), folder / META)
+            known = ", ".join(ACTIVATIONS)
+            raise ValueError(f"{folder / PPO_META}: field 'activation' should be one of {known}")
+        _check_obs_norm(meta.get("obs_norm"), folder / PPO_META)
         try:
             state = torch.load(weights, map_location="cpu", weights_only=True)
         except Exception as err:  # torch raises several types for foreign or broken files
-            raise ValueError(f"cannot read policy weights {folder / WEIGHTS}: {err}") from None
-        state = check_weights(state, folder / WEIGHTS)
+            raise ValueError(f"cannot read policy weights {folder / PPO_WEIGHTS}: {err}") from None
+        state = check_weights(state, folder / PPO_WEIGHTS)
         try:
             return cls(state, spec, activation=act, metadata=meta, obs_norm=meta.get("obs_norm"))
         except ValueError as err:
-            raise ValueError(f"{folder / WEIGHTS}: {err}") from None
+            raise ValueError(f"{folder / PPO_WEIGHTS}: {err}") from None
 
     def save(self, folder: str | Path, state_dict: dict[str, torch.Tensor], **metadata: Any) -> Path:
         """Write ``state_dict`` and metadata to ``folder`` (each file written atomically)."""
@@ -220,7 +216,7 @@ def save_policy(
         "model_spec": spec.to_dict(),
         "activation": "tanh",
         **metadata,
-        "weights_sha256": hashlib.sha256(weights).hexdigest(),
+        "weights_sha256": sha256_bytes(weights),
     }
     text = json.dumps(meta, indent=2, default=jsonable)
-    return write_folder(folder, {WEIGHTS: weights, META: text})
+    return write_folder(folder, {PPO_WEIGHTS: weights, PPO_META: text})

@@ -26,6 +26,7 @@ from typing import Any
 
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.simulate import Policy
+from pdgc_core.rl.filenames import PPO_META, PPO_WEIGHTS
 from pdgc_core.utils.files import atomic_write
 
 __all__ = [
@@ -188,7 +189,7 @@ def ship_pretrained(
     write each model's ``seeds.json`` with the held-out scores and the default seed."""
     from pdgc_core.core.artifacts import write_folder
     from pdgc_core.rl.gp import GPPolicy
-    from pdgc_core.rl.policy import META, WEIGHTS, PPOPolicy
+    from pdgc_core.rl.policy import PPOPolicy
 
     out = {}
     seeds = sorted(int(s) for s in seeds)
@@ -203,7 +204,7 @@ def ship_pretrained(
         for s in seeds:
             src, dst = Path(runs) / f"seed{s}" / spec.key, target / f"seed{s}"
             # weights and metadata as one all-or-nothing folder, the learning curve beside it
-            write_folder(dst / "ppo", {n: (src / "ppo" / n).read_bytes() for n in (WEIGHTS, META)})
+            write_folder(dst / "ppo", {n: (src / "ppo" / n).read_bytes() for n in (PPO_WEIGHTS, PPO_META)})
             shutil.copy2(src / "ppo" / "progress.csv", dst / "ppo" / "progress.csv")
             # saved afresh in the current format, without the scatter table
             GPPolicy.load(src / "gp", spec).save(dst / "gp")

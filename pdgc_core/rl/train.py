@@ -40,7 +40,8 @@ from pdgc_core.core.batch import episode_seeds
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.simulate import rollout
 from pdgc_core.core.streams import Stream
-from pdgc_core.rl.policy import WEIGHTS, PPOPolicy, check_weights, save_policy
+from pdgc_core.rl.filenames import PPO_META, PPO_WEIGHTS
+from pdgc_core.rl.policy import PPOPolicy, check_weights, save_policy
 from pdgc_core.rl.presets import Preset, complete_hyperparameters, get_preset
 from pdgc_core.rl.vecenv import FisheryVecEnv
 from pdgc_core.utils.checks import check_int
@@ -386,7 +387,7 @@ def _recorded_identity(out: Path, ckpt: Path) -> dict[str, Any]:
             run = None  # reported when the checkpoint is read
         if isinstance(run, dict):
             return run
-    meta = out / "policy.json"
+    meta = out / PPO_META
     if meta.is_file():
         try:
             data = json.loads(meta.read_text())
@@ -473,7 +474,7 @@ def train(
     ckpts = _checkpoints(out)
     if resume and not ckpts:
         raise ResumeError(f"nothing to resume: no checkpoint in {out / 'checkpoints'}")
-    if not resume and ((out / "policy.json").exists() or ckpts):
+    if not resume and ((out / PPO_META).exists() or ckpts):
         raise ResumeError(
             f"{out} already holds a training run; continue it with resume=True or use a new folder",
             f"{out} already holds a training run; continue it with --resume or use a new folder",
@@ -529,11 +530,11 @@ def train(
 
 def _finish_metadata(out: Path, total: int, rows: list[dict[str, Any]]) -> None:
     """Record the total steps in policy.json (rewritten with its weights, all or nothing)."""
-    paths = read_manifest(out, ["policy.json", WEIGHTS])
-    meta = read_json(paths["policy.json"])
+    paths = read_manifest(out, [PPO_META, PPO_WEIGHTS])
+    meta = read_json(paths[PPO_META])
     meta["total_steps"] = total
     meta["train_wall_s"] = float(rows[-1]["wall_s"]) if rows else None
-    write_folder(out, {WEIGHTS: paths[WEIGHTS].read_bytes(), "policy.json": json.dumps(meta, indent=2)})
+    write_folder(out, {PPO_WEIGHTS: paths[PPO_WEIGHTS].read_bytes(), PPO_META: json.dumps(meta, indent=2)})
 
 
 def _has_tensorboard() -> bool:

@@ -17,8 +17,10 @@ from typing import Any
 
 import pandas as pd
 
+from pdgc_core.core.artifacts import read_json
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.simulate import Policy
+from pdgc_core.rl.filenames import GP_SCATTER, PPO_META
 from pdgc_core.rl.pretrained import pretrained_dir
 from pdgc_core.study.profiles import MODEL_KEYS, Profile, get_profile
 from pdgc_core.utils.paths import runs_dir
@@ -81,30 +83,54 @@ def ensure_agent(
     reason = rl_status()
     if reason:
         raise RLUnavailable(reason)
-    return _ensure_agent(make_model(model), get_profile(profile), seed, runs)
+    return _ensure_agent(make_model(model), get_profile(profile), seed, runs)[0]
 
 
-def _ensure_agent(spec: ModelSpec, prof: Profile, seed: int, runs: str | os.PathLike[str] | None) -> Path:
+def _ensure_agent(
+    spec: ModelSpec, prof: Profile, seed: int, runs: str | os.PathLike[str] | None, load: bool = False
+) -> tuple[Path, Any]:
+    """The agent's folder and, with ``load``, its PPO policy (else None). Its ``policy.json``
+    is read once: by the load, whose metadata then decides whether to train further."""
     folder = _agent_dir(spec, prof, runs, seed)
-    if not prof.train:
-        if not (folder / "policy.json").exists():
-            raise RLUnavailable(f"no pretrained PPO policy for {spec.key} (looked in {folder})")
-        return folder
+    found = (folder / PPO_META).is_file()
+    if not prof.train and not found:
+        raise RLUnavailable(f"no pretrained PPO policy for {spec.key} (looked in {folder})")
+    ppo = _load_ppo(folder, spec) if found and load else None
+    if prof.train:
+        meta = ppo.metadata if ppo is not None else _recorded(folder)
+        if _train_if_needed(spec, prof, seed, folder, meta):
+            ppo = None
+    if load and ppo is None:
+        ppo = _load_ppo(folder, spec)
+    return folder, ppo
+
+
+def _load_ppo(folder: Path, spec: ModelSpec) -> Any:
+    from pdgc_core.rl.policy import PPOPolicy
+
+    return PPOPolicy.load(folder, spec)
+
+
+def _train_if_needed(spec: ModelSpec, prof: Profile, seed: int, folder: Path, meta: dict | None) -> bool:
+    """Train the agent in ``folder`` (``meta``: its saved metadata, if any) when it falls
+    short of the profile's budget or preset; whether it trained."""
     from pdgc_core.rl.train import train
 
     steps = prof.train_steps[spec.key]
     preset = profile_preset(prof, spec.key)
-    if not preset_is_current(folder, preset):
+    if meta is not None and not _preset_matches(meta, preset):
         # trained with other hyperparameters (an older default): its agent, checkpoints and
         # GP would be silently reused, so start this model afresh
         shutil.rmtree(folder.parent)
-    if not _trained(folder, steps):
-        # an interrupted run continues from its newest checkpoint (a finished one to a
-        # larger budget); a GP fitted to the agent before is stale
-        shutil.rmtree(folder.parent / "gp", ignore_errors=True)
-        resume = _has_files(folder / "checkpoints")
-        train(spec, steps, seed, folder, preset=preset, resume=resume)
-    return folder
+        meta = None
+    if meta is not None and _reached(meta, steps):
+        return False
+    # an interrupted run continues from its newest checkpoint (a finished one to a larger
+    # budget); a GP fitted to the agent before is stale
+    shutil.rmtree(folder.parent / "gp", ignore_errors=True)
+    resume = _has_files(folder / "checkpoints")
+    train(spec, steps, seed, folder, preset=preset, resume=resume)
+    return True
 
 
 def profile_preset(prof: Profile, model_key: str) -> Any:
@@ -118,24 +144,35 @@ def profile_preset(prof: Profile, model_key: str) -> Any:
 def preset_is_current(folder: Path, preset: Any) -> bool:
     """Whether the agent in ``folder`` (if any) was trained with ``preset``'s hyperparameters;
     fields added since it was saved count as their defaults."""
+    meta = _recorded(folder)
+    return meta is None or _preset_matches(meta, preset)
+
+
+def _preset_matches(meta: dict, preset: Any) -> bool:
+    """Whether an agent's metadata records ``preset``'s hyperparameters (written at its first
+    evaluation; none recorded counts as a match)."""
     from pdgc_core.rl.presets import complete_hyperparameters
 
-    recorded = _recorded_preset(folder)
+    recorded = meta.get("hyperparameters")
     if recorded is None:
         return True
     return complete_hyperparameters(recorded) == json.loads(json.dumps(preset.to_dict()))
 
 
-def _recorded_preset(folder: Path) -> dict | None:
-    """Hyperparameters recorded with the agent in ``folder`` (written at its first evaluation)."""
-    meta = folder / "policy.json"
-    return json.loads(meta.read_text()).get("hyperparameters") if meta.is_file() else None
+def _recorded(folder: Path) -> dict | None:
+    """The metadata saved with the agent in ``folder``, None when there is none."""
+    meta = folder / PPO_META
+    return read_json(meta) if meta.is_file() else None
+
+
+def _reached(meta: dict, steps: int) -> bool:
+    return int(meta.get("total_steps", 0)) >= steps
 
 
 def _trained(folder: Path, steps: int) -> bool:
     """Whether ``folder`` holds an agent whose training reached ``steps``."""
-    meta = folder / "policy.json"
-    return meta.exists() and int(json.loads(meta.read_text()).get("total_steps", 0)) >= steps
+    meta = _recorded(folder)
+    return meta is not None and _reached(meta, steps)
 
 
 def rl_policies(
@@ -148,11 +185,9 @@ def rl_policies(
     reason = rl_status()
     if reason:
         raise RLUnavailable(reason)
-    folder = _ensure_agent(spec, prof, seed, runs)
+    folder, ppo = _ensure_agent(spec, prof, seed, runs, load=True)
     from pdgc_core.rl.gp import GPPolicy, fit_gp
-    from pdgc_core.rl.policy import PPOPolicy
 
-    ppo = PPOPolicy.load(folder, spec)
     gp_dir = folder.parent / "gp"
     scatter = None
     gp = GPPolicy.load(gp_dir, spec) if _has_files(gp_dir) else None
@@ -188,7 +223,7 @@ def gp_scatter(
 ) -> pd.DataFrame | None:
     """The PPO scatter data the PPO+GP policy was fitted on (``scatter.csv`` beside the GP),
     with an ``axis`` column; None when it was not saved."""
-    path = agent_dir(model, profile, runs, seed).parent / "gp" / "scatter.csv"
+    path = agent_dir(model, profile, runs, seed).parent / "gp" / GP_SCATTER
     if not path.exists():
         return None
     table = pd.read_csv(path)

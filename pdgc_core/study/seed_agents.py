@@ -15,6 +15,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from pdgc_core.rl.filenames import GP_META
 from pdgc_core.strategies.policies import Policy
 from pdgc_core.study.profiles import MODEL_KEYS, Profile, get_profile
 
@@ -32,9 +33,8 @@ def prepare_task(model: str, profile: str, seed: int, runs: str) -> dict[str, An
     """Runner task: make sure the PPO agent and the PPO+GP policy of ``seed`` exist."""
     study = _study()
     prof = get_profile(profile)
-    folder = study.ensure_agent(model, prof, seed, runs)
-    study.rl_policies(model, prof, seed, runs)  # fits and saves the GP when missing
-    return {"model": model, "seed": int(seed), "folder": str(folder)}
+    study.rl_policies(model, prof, seed, runs)  # trains the agent and fits the GP when missing
+    return {"model": model, "seed": int(seed), "folder": str(study.agent_dir(model, prof, runs, seed))}
 
 
 def prepare_seeds(
@@ -85,7 +85,7 @@ def _finished(study: Any, agent: Path, prof: Profile, model: str) -> bool:
 
     gp = agent.parent / "gp"
     steps = prof.train_steps[model]
-    if not study._trained(agent, steps) or not (gp / "gp.json").is_file():
+    if not study._trained(agent, steps) or not (gp / GP_META).is_file():
         return False
     if not study.preset_is_current(agent, study.profile_preset(prof, model)):
         return False

@@ -9,12 +9,13 @@ its newest checkpoint, so rerunning a command finishes only what is missing.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from pdgc_core.core.artifacts import read_json
 from pdgc_core.core.models import ModelSpec, make_model, spec_from_dict
+from pdgc_core.rl.filenames import GP_META, PPO_META
 
 __all__ = [
     "forget_unfinished",
@@ -42,9 +43,14 @@ def _spec(model: str | dict[str, Any] | ModelSpec) -> ModelSpec:
     return spec_from_dict(model) if isinstance(model, dict) else make_model(model)
 
 
+def _recorded(folder: Path) -> dict[str, Any]:
+    """The metadata saved with the agent in ``folder``; empty when there is none."""
+    meta = folder / PPO_META
+    return read_json(meta) if meta.is_file() else {}
+
+
 def _trained_steps(folder: Path) -> int:
-    meta = folder / "policy.json"
-    return int(json.loads(meta.read_text()).get("total_steps", 0)) if meta.is_file() else 0
+    return int(_recorded(folder).get("total_steps", 0))
 
 
 def train_seed(
@@ -64,8 +70,8 @@ def train_seed(
 
     spec, folder = _spec(model), Path(out)
     row: dict[str, Any] = {"model": spec.key, "seed": int(seed), "out": str(folder)}
-    if _trained_steps(folder) >= steps:
-        meta = json.loads((folder / "policy.json").read_text())
+    meta = _recorded(folder)
+    if int(meta.get("total_steps", 0)) >= steps:
         row.update(steps=meta["total_steps"], best_eval_reward=meta["best_eval_reward"])
         return {**row, "best_steps": meta.get("steps"), "seconds": 0.0, "skipped": True}
     resume = (folder / "checkpoints").is_dir() and any((folder / "checkpoints").iterdir())
@@ -100,7 +106,7 @@ def smooth_seed(
 
     spec, folder = _spec(model), Path(out)
     row: dict[str, Any] = {"model": spec.key, "seed": int(seed), "out": str(folder)}
-    if (folder / "gp.json").is_file():
+    if (folder / GP_META).is_file():
         return {**row, "skipped": True}
     gp, scatter = fit_gp(spec, PPOPolicy.load(ppo, spec), seed=seed, n_episodes=episodes)
     gp.save(folder, scatter=scatter, **({"command": command} if command else {}))
@@ -116,7 +122,7 @@ def forget_unfinished(tasks: Iterable[Any], rows_dir: str | Path) -> list[str]:
         if task.fn.endswith(":train_seed"):
             finished = _trained_steps(out) >= task.kwargs["steps"]
         else:
-            finished = (out / "gp.json").is_file()
+            finished = (out / GP_META).is_file()
         if row.is_file() and not finished:
             row.unlink()
             forgotten.append(task.key)

@@ -3,15 +3,37 @@
 from __future__ import annotations
 
 import errno
+import hashlib
 import os
 import tempfile
 import threading
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["apply_umask", "atomic_write", "check_output_file", "check_output_folder"]
+__all__ = [
+    "apply_umask",
+    "atomic_write",
+    "check_output_file",
+    "check_output_folder",
+    "sha256_bytes",
+    "sha256_file",
+]
 
 _UMASK_LOCK = threading.Lock()
+
+
+def sha256_file(path: str | os.PathLike[str]) -> str:
+    """The SHA-256 of a file's content as hex, read in blocks (the one file hash of pdgc)."""
+    h = hashlib.sha256()
+    with Path(path).open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def sha256_bytes(data: bytes) -> str:
+    """The SHA-256 of ``data`` as hex: what :func:`sha256_file` gives once it is saved."""
+    return hashlib.sha256(data).hexdigest()
 
 
 def _umask() -> int:
