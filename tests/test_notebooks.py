@@ -2,18 +2,25 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import pandas as pd
 import pytest
+from notebook_tables import TABLE_CHECKS, check_table
 
 from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS, expected_files, notebook_paths, run_notebook
 from pdgc_core.study.agents import rl_ready
+from pdgc_core.study.profiles import get_profile
 
-pytestmark = pytest.mark.slow  # still part of the default run (CI runs it)
+FIGURES = Path(__file__).resolve().parents[1] / "figures"  # the paper profile's run
+PAPER = get_profile("paper")
 
 
 def test_every_notebook_has_an_expected_output_list():
     assert {p.stem for p in notebook_paths()} == set(EXPECTED_OUTPUTS)
 
 
+@pytest.mark.slow  # still part of the default run (CI runs it)
 @pytest.mark.parametrize("notebook", sorted(EXPECTED_OUTPUTS))
 def test_notebook_runs_and_writes_its_outputs(notebook, tmp_path):
     # each notebook gets its own empty figures folder: it must run standalone
@@ -23,10 +30,62 @@ def test_notebook_runs_and_writes_its_outputs(notebook, tmp_path):
         path, build / "notebooks", profile="smoke", seed=0, figures_dir=figures, runs_dir=build / "runs"
     )
     assert executed.stat().st_size > 0
-    wanted = expected_files(notebook, rl=rl_ready("smoke"))
+    rl = rl_ready("smoke")
+    wanted = expected_files(notebook, rl=rl)
     missing = [f for f in wanted if not (figures / f).exists()]
     assert not missing, f"{notebook} did not write {missing}"
     empty = [f for f in wanted if (figures / f).stat().st_size == 0]
     assert not empty, f"{notebook} wrote empty files {empty}"
     leftovers = [p.name for p in figures.iterdir() if ".tmp" in p.name]
     assert not leftovers, f"temporary files left behind: {leftovers}"
+    for name in sorted(f for f in wanted if f.endswith(".csv")):
+        check_table(name, pd.read_csv(figures / name), get_profile("smoke"), rl)
+
+
+def test_every_table_a_notebook_writes_has_a_value_check():
+    tables = {
+        f
+        for entry in EXPECTED_OUTPUTS.values()
+        for part in entry.values()
+        for f in part
+        if f.endswith(".csv")
+    }
+    assert tables == set(TABLE_CHECKS)
+
+
+@pytest.mark.parametrize("name", sorted(TABLE_CHECKS))
+def test_the_committed_tables_pass_the_value_checks(name):
+    check_table(name, pd.read_csv(FIGURES / name), PAPER, rl=True)
+
+
+def _damage(table: pd.DataFrame) -> list[pd.DataFrame]:
+    """Copies of a good table, each wrong in one way the checks must see: a row or a column
+    missing, a number or a name gone, a survival above 1."""
+    first = table.index == 0
+    copies = [table.iloc[1:], table.drop(columns=table.columns[-1])]
+    numbers = [c for c in table.columns if table[c].dtype.kind == "f" and table[c].notna().all()]
+    copies += [table.assign(**{c: table[c].where(~first, float("nan"))}) for c in numbers[:1]]
+    copies.append(table.assign(**{table.columns[0]: table[table.columns[0]].where(~first, None)}))
+    survival = [c for c in table.columns if c.lower() == "survival"]
+    copies += [table.assign(**{c: table[c].where(~first, 1.5)}) for c in survival]
+    return copies
+
+
+@pytest.mark.parametrize("name", sorted(TABLE_CHECKS))
+def test_the_value_checks_refuse_a_damaged_table(name):
+    good = pd.read_csv(FIGURES / name)
+    for bad in _damage(good):
+        with pytest.raises(AssertionError):
+            check_table(name, bad.reset_index(drop=True), PAPER, rl=True)
+
+
+def test_a_strategy_above_the_optimum_beyond_its_sampling_error_is_refused():
+    table = pd.read_csv(FIGURES / "table_optimal_gap.csv")
+    opt = table[(table["Model"] == "Model 1") & (table["policy"] == "Optimal (DP)")].iloc[0]
+    cesc = (table["Model"] == "Model 1") & (table["policy"] == "CEsc")
+    shift = 1.5 * opt["mean_reward"] - table.loc[cesc, "mean_reward"]
+    for column in ("mean_reward", "ci_low", "ci_high", "mean_harvest"):
+        table.loc[cesc, column] += shift
+    table.loc[cesc, "fraction_of_optimum"] = 1.5
+    with pytest.raises(AssertionError, match="beat the optimum"):
+        check_table("table_optimal_gap.csv", table, PAPER, rl=True)

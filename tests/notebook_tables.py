@@ -1,0 +1,200 @@
+"""What the tables the notebooks write must hold, whatever the profile: every model and
+strategy, the columns the paper reads, finite numbers in their ranges, and the identities
+that tie the columns together, and the design of the profile that wrote them.
+``check_table(name, table, profile, rl)`` raises AssertionError."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pandas as pd
+
+from pdgc_core.study.profiles import Profile
+
+MODELS = ["Model 1", "Model 2", "Model 3", "Model 4"]
+KEYS = ["model1", "model2", "model3", "model4"]
+HARVESTED = {"Model 1": 1, "Model 2": 1, "Model 3": 2, "Model 4": 2}
+CLASSICAL = ["CEsc", "CMort"]
+LEARNED = ["PPO", "PPO+GP"]
+MAX_STEPS = 200
+TOL = 1e-9
+
+
+def _columns(table: pd.DataFrame, columns: list[str]) -> None:
+    assert list(table.columns) == columns, f"columns {list(table.columns)}, expected {columns}"
+
+
+def _finite(table: pd.DataFrame, *columns: str) -> None:
+    for c in columns:
+        values = pd.to_numeric(table[c], errors="coerce")
+        assert np.isfinite(values).all(), f"{c} is not finite everywhere: {table[c].tolist()}"
+
+
+def _fraction(table: pd.DataFrame, column: str) -> None:
+    _finite(table, column)
+    assert table[column].between(0.0, 1.0).all(), f"{column} outside [0, 1]: {table[column].tolist()}"
+
+
+def _within(table: pd.DataFrame, low: str, mid: str, high: str) -> None:
+    _finite(table, low, mid, high)
+    ok = (table[low] <= table[mid] + TOL) & (table[mid] <= table[high] + TOL)
+    assert ok.all(), f"{mid} outside [{low}, {high}] in rows {list(table.index[~ok])}"
+
+
+def _one_row_each(table: pd.DataFrame, keys: list[str], expected: set[tuple]) -> None:
+    rows = [tuple(r) for r in table[keys].itertuples(index=False)]
+    assert len(rows) == len(set(rows)), f"repeated {keys} rows"
+    assert set(rows) == expected, f"{keys}: missing {expected - set(rows)}, unexpected {set(rows) - expected}"
+
+
+def _episodes(table: pd.DataFrame, reward: str, harvest: str, penalty: str, length: str) -> None:
+    """Episode summaries: reward = harvest + penalty, harvest >= 0 >= penalty, 0 < length <= 200."""
+    _finite(table, reward, harvest, penalty, length)
+    assert np.allclose(table[reward], table[harvest] + table[penalty], rtol=0, atol=1e-6), (
+        "reward != harvest + penalty"
+    )
+    assert (table[harvest] >= -TOL).all() and (table[penalty] <= TOL).all(), "harvest < 0 or penalty > 0"
+    assert table[length].between(1, MAX_STEPS).all(), f"{length} outside [1, {MAX_STEPS}]"
+
+
+def models_table(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(table, ["Model", "Equations", "Species", "Harvested", "Stationary"])
+    assert table["Model"].tolist() == MODELS
+    assert table["Species"].tolist() == [1, 3, 3, 3]
+    assert table["Harvested"].str.count(" and ").add(1).tolist() == [HARVESTED[m] for m in MODELS]
+    assert table.notna().all().all()
+
+
+def mdp_table(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(table, ["Model", "State", "Action", "Reward", "Start", "End"])
+    assert table["Model"].tolist() == MODELS
+    assert table.notna().all().all()
+    actions = table["Action"].str.extract(r"\^(\d)$")[0].astype(int)
+    assert actions.tolist() == [HARVESTED[m] for m in MODELS], "action dimension != harvested species"
+
+
+def tuned_policies(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    cols = ["model", "Model", "strategy", "parameters", "values", "mean_reward", "se_reward", "survival"]
+    _columns(table, [*cols, "grid_points"])
+    expected = {(k, m, s) for k, m in zip(KEYS, MODELS, strict=True) for s in CLASSICAL}
+    _one_row_each(table, ["model", "Model", "strategy"], expected)
+    _finite(table, "mean_reward", "se_reward", "grid_points")
+    _fraction(table, "survival")
+    assert (table["se_reward"] >= 0).all() and (table["grid_points"] >= 1).all()
+    for row in table.itertuples():
+        names, values = str(row.parameters).split(", "), [float(v) for v in str(row.values).split(", ")]
+        assert len(names) == len(values) == HARVESTED[row.Model], (
+            f"{row.Model} {row.strategy}: {names} {values}"
+        )
+        assert names[0] == ("M_X" if row.strategy == "CMort" else "E_X")
+        assert all(np.isfinite(v) and v >= 0 for v in values)
+        if row.strategy == "CMort":
+            assert all(v <= 1 for v in values), f"a mortality above 1: {values}"
+    # the profile's grid: n points per axis (default 101 for one fishery, 51 a side for two)
+    points = table["Model"].map(lambda m: (prof.grid or (101 if HARVESTED[m] == 1 else 51)) ** HARVESTED[m])
+    assert (table["grid_points"] == points).all(), f"grid points {table['grid_points'].tolist()}"
+
+
+def results(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    head = ["Model", "Strategy", "Seed", "Mean reward", "CI low", "CI high", "SD over seeds", "Median", "IQM"]
+    _columns(table, [*head, "Worst seed", "Harvest", "Penalty", "Length", "Survival", "Study reading"])
+    strategies = CLASSICAL + (LEARNED if rl else [])
+    assert set(table["Model"]) == set(MODELS) and set(table["Strategy"]) == set(strategies)
+    classical = table[table["Strategy"].isin(CLASSICAL)]
+    _one_row_each(
+        classical, ["Model", "Strategy", "Seed"], {(m, s, "tuned") for m in MODELS for s in CLASSICAL}
+    )
+    _within(table, "CI low", "Mean reward", "CI high")
+    _episodes(table, "Mean reward", "Harvest", "Penalty", "Length")
+    _fraction(table, "Survival")
+    _finite(table, "Study reading")
+    for (model, strategy), rows in table[table["Strategy"].isin(LEARNED)].groupby(["Model", "Strategy"]):
+        seeds, pooled = rows[rows["Seed"] != "all"], rows[rows["Seed"] == "all"]
+        assert len(seeds) >= 1 and len(pooled) == 1, f"{model} {strategy}: seed rows and one 'all' row"
+        assert seeds["Seed"].astype(int).is_unique
+        means, row, where = seeds["Mean reward"], pooled.iloc[0], f"{model} {strategy}"
+        assert np.isclose(row["Mean reward"], means.mean()), (
+            f"{where}: the across-seed mean is not the seeds' mean"
+        )
+        assert np.isclose(row["Median"], means.median()), f"{where}: median"
+        assert np.isclose(row["Worst seed"], means.min()), f"{where}: worst seed"
+        if len(seeds) > 1:
+            assert np.isclose(row["SD over seeds"], means.std(ddof=1)), f"{where}: sd over seeds"
+
+
+def cmort_tradeoff(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(table, ["policy", "fraction", "mean_reward", "sd_reward", "survival", "mean_length"])
+    _finite(table, "fraction", "mean_reward", "sd_reward", "mean_length")
+    _fraction(table, "survival")
+    fractions = table["fraction"].tolist()
+    assert fractions == list(prof.tradeoff_fractions), f"fractions {fractions}"
+    assert (table["sd_reward"] >= 0).all() and table["mean_length"].between(1, MAX_STEPS).all()
+    assert table["policy"].tolist() == [f"{round(100 * f)}% opt. CMort" for f in table["fraction"]]
+
+
+def probability_of_improvement(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(table, ["Model", "Strategy", "Over", "P(improvement)", "ci_low", "ci_high"])
+    _one_row_each(
+        table, ["Model", "Strategy", "Over"], {(m, s, o) for m in MODELS for s in LEARNED for o in CLASSICAL}
+    )
+    _within(table, "ci_low", "P(improvement)", "ci_high")
+    for c in ("P(improvement)", "ci_low", "ci_high"):
+        _fraction(table, c)
+
+
+def stability(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(table, ["sigma_param", "sets", "PPO_mean", "PPO_sd", "PPO+GP_mean", "PPO+GP_sd"])
+    _finite(table, "sigma_param", "sets", "PPO_mean", "PPO+GP_mean")
+    strengths = table["sigma_param"].tolist()
+    assert strengths == list(prof.stab_sigmas), f"strengths {strengths}"
+    assert (table["sets"] == prof.stab_sets).all(), f"sets {table['sets'].tolist()}"
+    for c in ("PPO_sd", "PPO+GP_sd"):  # no spread from one set
+        sd = table[c]
+        assert (
+            (sd[table["sets"] > 1].notna()).all()
+            and (sd.dropna() >= 0).all()
+            and np.isfinite(sd.dropna()).all()
+        )
+
+
+def optimal_gap(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    head = ["Model", "policy", "mean_reward", "ci_low", "ci_high", "mean_harvest", "mean_penalty", "survival"]
+    _columns(table, [*head, "fraction_of_optimum", "dp_value"])
+    policies = ["Optimal (DP)", *CLASSICAL, *([*LEARNED, "PPO (time-aware)"] if rl else [])]
+    expected = {(m, p) for m in table["Model"].unique() for p in policies}
+    assert set(table["Model"]) <= set(MODELS) and "Model 1" in set(table["Model"])
+    _one_row_each(table, ["Model", "policy"], expected)
+    _within(table, "ci_low", "mean_reward", "ci_high")
+    _finite(table, "mean_harvest", "mean_penalty", "fraction_of_optimum")
+    assert np.allclose(table["mean_reward"], table["mean_harvest"] + table["mean_penalty"], atol=1e-6)
+    _fraction(table, "survival")
+    for model, rows in table.groupby("Model"):
+        (opt,) = list(rows[rows["policy"] == "Optimal (DP)"].itertuples())
+        assert opt.fraction_of_optimum == 1.0 and np.isfinite(opt.dp_value)
+        assert rows["dp_value"].notna().sum() == 1, f"{model}: the DP value belongs to the optimum's row"
+        fractions = rows["mean_reward"] / opt.mean_reward
+        assert np.allclose(rows["fraction_of_optimum"], fractions), f"{model}: fraction != reward / optimum"
+        # no strategy beats the optimum by more than the sampling error of the two means
+        error = (rows["ci_high"] - rows["ci_low"]) / 2 + (opt.ci_high - opt.ci_low) / 2
+        beyond = rows[rows["mean_reward"] > opt.mean_reward + error]
+        assert beyond.empty, f"{model}: {beyond['policy'].tolist()} beat the optimum beyond sampling error"
+
+
+TABLE_CHECKS: dict[str, Callable[[pd.DataFrame, Profile, bool], None]] = {
+    "table_models.csv": models_table,
+    "table_mdp.csv": mdp_table,
+    "table_tuned_policies.csv": tuned_policies,
+    "table_results.csv": results,
+    "table_model4_cmort_tradeoff.csv": cmort_tradeoff,
+    "table_probability_of_improvement.csv": probability_of_improvement,
+    "table_stability.csv": stability,
+    "table_optimal_gap.csv": optimal_gap,
+}
+
+
+def check_table(name: str, table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    """Check one table written under ``prof`` (``rl``: whether the RL strategies are in it)."""
+    assert name in TABLE_CHECKS, f"no value check for {name}: add one to tests/notebook_tables.py"
+    assert len(table) > 0, f"{name} has no rows"
+    TABLE_CHECKS[name](table, prof, rl)
