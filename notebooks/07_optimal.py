@@ -81,7 +81,6 @@ from pdgc_core.optimal import OptimalPolicy
 from pdgc_core.optimal.solve import quadrature_text
 from pdgc_core.optimal.validate import start_value
 from pdgc_core.publish import plotting
-from pdgc_core.publish.plotting.optimal import plot_gap, plot_shape_vs_time, plot_shape_vs_z
 from pdgc_core.strategies.evaluate import evaluate
 from pdgc_core.study.agents import RLUnavailable, rl_policies, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
@@ -187,7 +186,7 @@ plotting.save_table(
 display(table.round(3))
 
 # %%
-fig = plot_gap(table, order)
+fig = plotting.plot_gap(table, order)
 plotting.save_figure(fig, "fig_optimal_gap", figs)
 
 # %% [markdown]
@@ -233,7 +232,7 @@ if "PPO (time-aware)" in set(table["policy"]):
 rich = {"model1": (1.0,), "model3": (0.9, 0.9, 0.3), "model4": (0.9, 0.9, 0.3)}
 shapes_t = {make_model(k).name: shape_vs_time(optimal[k], s) for k, s in rich.items()}
 cesc = {make_model(k).name: tuned[k]["cesc"] for k in rich}
-fig = plot_shape_vs_time(shapes_t, cesc)
+fig = plotting.plot_shape_vs_time(shapes_t, cesc)
 plotting.save_figure(fig, "fig_optimal_escapement_vs_time", figs)
 
 # %% [markdown]
@@ -244,7 +243,7 @@ plotting.save_figure(fig, "fig_optimal_escapement_vs_time", figs)
 z = np.linspace(0.06, 1.0, 60)
 xy = (0.9, 0.9)
 shapes_z = {make_model(k).name: shape_vs_z(optimal[k], xy, z, (0, 100, 190)) for k in ("model3", "model4")}
-fig = plot_shape_vs_z(shapes_z, cesc, xy)
+fig = plotting.plot_shape_vs_z(shapes_z, cesc, xy)
 plotting.save_figure(fig, "fig_model34_optimal_escapement_vs_z", figs)
 
 # %% [markdown]

@@ -13,6 +13,8 @@ import pytest
 
 from pdgc_core import CEsc, CMort, model1_fixed_points, near_optimal, tune
 from pdgc_core.publish import plotting
+from pdgc_core.publish.plotting.classical import _principal_line
+from pdgc_core.publish.plotting.results import _bilinear_colours
 
 
 @pytest.fixture(autouse=True)
@@ -65,16 +67,34 @@ def test_only_registered_outputs_are_saved(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
+CHAPTERS = ("classical", "models", "learning", "results", "stability", "optimal")
+
+
+def test_each_chapter_module_is_re_exported_whole():
+    """Notebooks call ``plotting.plot_x``: every chapter's public figure must be found there."""
+    import importlib
+
+    for chapter in CHAPTERS:
+        module = importlib.import_module(f"pdgc_core.publish.plotting.{chapter}")
+        assert module.__all__, chapter
+        for name in module.__all__:
+            assert getattr(plotting, name) is getattr(module, name), f"{chapter}.{name}"
+            assert name in plotting.__all__, f"{chapter}.{name}"
+    figures = {n for n in plotting.__all__ if n.startswith("plot_")}
+    homes = {n for c in CHAPTERS for n in importlib.import_module(f"pdgc_core.publish.plotting.{c}").__all__}
+    assert figures == homes  # one home per figure, none left in __init__
+
+
 def test_two_dimensional_colour_key_has_distinct_corners():
-    corners = plotting._bilinear_colours(np.array([0, 1, 0, 1.0]), np.array([0, 0, 1, 1.0]))
+    corners = _bilinear_colours(np.array([0, 1, 0, 1.0]), np.array([0, 0, 1, 1.0]))
     assert len({tuple(np.round(c, 3)) for c in corners}) == 4
     # values outside [0, 1] are clipped, not extrapolated
-    assert np.allclose(plotting._bilinear_colours(np.array(2.0), np.array(-1.0)), corners[1])
+    assert np.allclose(_bilinear_colours(np.array(2.0), np.array(-1.0)), corners[1])
 
 
 def test_principal_line_follows_a_diagonal_cloud():
     t = np.linspace(0, 1, 20)
-    xs, ys = plotting._principal_line(np.stack([t, 1 - t], axis=1))
+    xs, ys = _principal_line(np.stack([t, 1 - t], axis=1))
     slope = (ys[1] - ys[0]) / (xs[1] - xs[0])
     assert slope == pytest.approx(-1.0)
 

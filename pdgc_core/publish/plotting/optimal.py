@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-__all__ = ["plot_gap", "plot_shape_vs_time", "plot_shape_vs_z"]
+from pdgc_core.publish.plotting.common import SPECIES_COLOURS
 
-COLOURS = {"X": "tab:blue", "Y": "tab:orange"}
+__all__ = ["plot_gap", "plot_shape_vs_time", "plot_shape_vs_z"]
 
 
 def plot_gap(table: pd.DataFrame, order: list[str]) -> Figure:
@@ -42,8 +42,8 @@ def plot_shape_vs_time(shapes: Mapping[str, pd.DataFrame], cesc: Mapping[str, li
         cols = [c for c in frame.columns if c.startswith("E_")]
         for j, col in enumerate(cols):
             sp = col[2:]
-            ax.plot(frame["t"], frame[col], color=COLOURS[sp], label=f"optimal, {sp}")
-            ax.axhline(cesc[name][j], color=COLOURS[sp], ls="--", lw=1, label=f"CEsc, {sp}")
+            ax.plot(frame["t"], frame[col], color=SPECIES_COLOURS[sp], label=f"optimal, {sp}")
+            ax.axhline(cesc[name][j], color=SPECIES_COLOURS[sp], ls="--", lw=1, label=f"CEsc, {sp}")
         ax.set_title(name)
         ax.set_xlabel("step t")
         ax.set_ylabel("escapement (left after harvest)")
@@ -63,10 +63,11 @@ def plot_shape_vs_z(
         for k, t in enumerate(steps):
             part = frame[frame["t"] == t]
             for sp in ("X", "Y"):
-                style = {"color": COLOURS[sp], "ls": styles[k % 3]}
+                style = {"color": SPECIES_COLOURS[sp], "ls": styles[k % 3]}
                 ax.plot(part["Z"], part[f"E_{sp}"], **style, label=f"{sp}, t = {t}")
         for j, sp in enumerate(("X", "Y")):
-            ax.axhline(cesc[name][j], color=COLOURS[sp], ls="--", lw=0.8, alpha=0.6, label=f"CEsc {sp}")
+            colour = SPECIES_COLOURS[sp]
+            ax.axhline(cesc[name][j], color=colour, ls="--", lw=0.8, alpha=0.6, label=f"CEsc {sp}")
         ax.set_title(f"{name}: from X = {xy[0]:g}, Y = {xy[1]:g}")
         ax.set_xlabel("predator Z")
         ax.set_ylabel("escapement")

@@ -1,0 +1,92 @@
+"""What every chapter's figures share: the colours, the house style, and the writers
+:func:`save_figure` (PNG and PDF) and :func:`save_table` (CSV and LaTeX), each through a
+temporary file so that nothing half-written is left behind."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import pandas as pd
+from matplotlib.figure import Figure
+
+from pdgc_core.publish.outputs import check_output
+from pdgc_core.utils.files import atomic_write
+
+__all__ = [
+    "SPECIES_COLOURS",
+    "STRATEGIES",
+    "STRATEGY_COLOURS",
+    "save_figure",
+    "save_table",
+    "strategy_colour",
+]
+
+STRATEGY_COLOURS = {"CEsc": "#1b9e77", "CMort": "#d95f02", "PPO": "#7570b3", "PPO+GP": "#e7298a"}
+SPECIES_COLOURS = {"X": "#1f77b4", "Y": "#ff7f0e", "Z": "#2ca02c"}
+STRATEGIES = tuple(STRATEGY_COLOURS)
+
+plt.rcParams.update(
+    {"figure.dpi": 110, "savefig.dpi": 150, "axes.spines.top": False, "axes.spines.right": False}
+)
+
+
+def strategy_colour(label: str, i: int = 0) -> str:
+    """The colour of a strategy in every figure; others cycle through matplotlib's palette."""
+    return STRATEGY_COLOURS.get(label, f"C{i % 10}")
+
+
+def save_figure(fig: Figure, name: str, figures_dir: str | os.PathLike[str], *, verbose: bool = True) -> None:
+    """Write ``name.png`` and ``name.pdf`` to ``figures_dir``; ``name`` must be a figure of
+    :data:`pdgc_core.publish.outputs.OUTPUTS`."""
+    check_output(name, "figure")
+    folder = Path(figures_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for ext in ("png", "pdf"):
+        path = folder / f"{name}.{ext}"
+        atomic_write(path, lambda p, ext=ext: fig.savefig(p, format=ext, bbox_inches="tight"))
+        paths.append(path)
+    _report(paths, verbose)
+
+
+def _report(paths: list[Path], verbose: bool) -> None:
+    if verbose:
+        print(f"wrote {', '.join(p.name for p in paths)} in {paths[0].parent}")
+
+
+def save_table(
+    table: pd.DataFrame,
+    name: str,
+    figures_dir: str | os.PathLike[str],
+    *,
+    caption: str = "",
+    float_format: str = "{:.3f}",
+    escape: bool = True,
+    verbose: bool = True,
+) -> None:
+    """Write ``name.csv`` and ``name.tex`` (booktabs, our caption) to ``figures_dir``;
+    cell text is LaTeX-escaped unless ``escape=False`` (cells already written in LaTeX);
+    ``name`` must be a table of :data:`pdgc_core.publish.outputs.OUTPUTS`."""
+    check_output(name, "table")
+    folder = Path(figures_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    csv, tex = folder / f"{name}.csv", folder / f"{name}.tex"
+    atomic_write(csv, lambda p: table.to_csv(p, index=False))
+    # pandas right-aligns numbers; float columns stay left-aligned, as they always were here
+    numeric = set(table.select_dtypes(include=["number", "bool"]).columns)
+    align = "".join(
+        "r" if c in numeric and not pd.api.types.is_float_dtype(table[c]) else "l" for c in table.columns
+    )
+    latex = table.to_latex(
+        index=False,
+        escape=escape,
+        caption=caption or None,
+        label=f"tab:{name}",
+        float_format=float_format.format,
+        na_rep="",
+        column_format=align,
+    )
+    atomic_write(tex, lambda p: p.write_text(latex))
+    _report([csv, tex], verbose)
