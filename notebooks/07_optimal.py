@@ -81,7 +81,7 @@ from pdgc_core.optimal import OptimalPolicy
 from pdgc_core.optimal.solve import quadrature_text
 from pdgc_core.optimal.validate import start_value
 from pdgc_core.publish import plotting
-from pdgc_core.strategies.evaluate import evaluate
+from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS, evaluate
 from pdgc_core.study.agents import RLUnavailable, rl_policies, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
 from pdgc_core.study.optimum import gap_table, shape_vs_time, shape_vs_z, solve_cached
@@ -163,24 +163,11 @@ table = gap_table(evaluations, dp_value)
 table["_o"] = table["policy"].map(order.index)
 table = table.sort_values(["model", "_o"]).drop(columns="_o").reset_index(drop=True)
 plotting.save_table(
-    table[
-        [
-            "Model",
-            "policy",
-            "mean_reward",
-            "ci_low",
-            "ci_high",
-            "mean_harvest",
-            "mean_penalty",
-            "survival",
-            "fraction_of_optimum",
-            "dp_value",
-        ]
-    ],
+    table[["Model", *EVALUATION_COLUMNS, "fraction_of_optimum", "dp_value"]],
     "table_optimal_gap",
     figs,
     caption=f"Honest mean reward on {n_eval} common episodes (95 % bootstrap intervals), harvest, "
-    "penalty, survival, "
+    "penalty, episode length, survival, "
     "and the mean as a fraction of the optimal (DP) policy's; dp_value is the DP's own expectation.",
 )
 display(table.round(3))

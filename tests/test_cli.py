@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from pdgc_core import VARIANTS, cli
-from pdgc_core.cli import core as commands
+from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS
 
 TUNE_KEYS = ["model", "strategy", "best", "mean_reward", "survival", "seconds"]
 
@@ -81,7 +81,7 @@ def test_evaluate_json(capsys):
     )  # fmt: skip
     assert [r["policy"] for r in rows] == ["cmort:0.26,0.26", "cesc:0.38,0.52"]
     for row in rows:
-        assert list(row)[: len(commands.EVALUATE_KEYS)] == commands.EVALUATE_KEYS
+        assert tuple(row)[: len(EVALUATION_COLUMNS)] == EVALUATION_COLUMNS
         assert row["ci_low"] <= row["mean_reward"] <= row["ci_high"]
 
 

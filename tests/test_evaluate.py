@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from pdgc_core import CEsc, CMort, episode_seeds, evaluate, simulate
-from pdgc_core.strategies.evaluate import bootstrap_ci
+from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS, bootstrap_ci
 
 CMORT = CMort([0.3, 0.3])
 SUMMARY = ["mean_reward", "ci_low", "ci_high", "mean_harvest", "mean_penalty", "mean_length", "survival"]
@@ -71,3 +71,12 @@ def test_bad_evaluate_inputs(kwargs, message):
 def test_no_policies():
     with pytest.raises(ValueError, match="at least one"):
         evaluate("model1", {}, 5, seed=0)
+
+
+def test_every_summary_holds_the_evaluation_columns_with_the_policy_first():
+    result = evaluate("model1", {"CEsc": CEsc([0.5]), "CMort": CMort([0.05])}, n_episodes=3, seed=0)
+    assert EVALUATION_COLUMNS[0] == "policy"
+    assert set(EVALUATION_COLUMNS) <= set(result.summary.columns)
+    row = result.summary.set_index("policy").loc["CEsc"]
+    ep = result.episodes[result.episodes["policy"] == "CEsc"]
+    assert row["mean_length"] == ep["length"].mean() and row["survival"] == ep["survived"].mean()

@@ -30,7 +30,6 @@ from pdgc_core.core.models import VARIANTS, Schedule, list_models
 from pdgc_core.utils.progress import progress_bar
 
 __all__ = [
-    "EVALUATE_KEYS",
     "cmd_bench",
     "cmd_evaluate",
     "cmd_models",
@@ -46,16 +45,6 @@ __all__ = [
     "setup_tune",
 ]
 
-EVALUATE_KEYS = [
-    "policy",
-    "mean_reward",
-    "ci_low",
-    "ci_high",
-    "mean_harvest",
-    "mean_penalty",
-    "mean_length",
-    "survival",
-]
 SIMULATE_CHUNK = 5_000  # episodes per chunk (one progress-bar tick)
 
 
@@ -211,11 +200,13 @@ def evaluation_rows(
     summary: pd.DataFrame, labels: Sequence[str], kinds: Sequence[str]
 ) -> list[dict[str, Any]]:
     """Summary rows as dicts: the contract keys first, then the rest."""
+    from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS
+
     rows = []
     for (_, row), label, kind in zip(summary.iterrows(), labels, kinds, strict=True):
         d = {k: native(row[k]) for k in summary.columns}
         d["policy"], d["kind"] = label, kind
-        rows.append({**{k: d.pop(k) for k in EVALUATE_KEYS}, **d})
+        rows.append({**{k: d.pop(k) for k in EVALUATION_COLUMNS}, **d})
     return rows
 
 

@@ -16,7 +16,20 @@ from pdgc_core.core.streams import Stream
 from pdgc_core.strategies.policies import Policy
 from pdgc_core.utils.checks import check_int
 
-__all__ = ["Evaluation", "bootstrap_ci", "evaluate"]
+__all__ = ["EVALUATION_COLUMNS", "Evaluation", "bootstrap_ci", "evaluate"]
+
+# the columns every evaluation summary leads with, in this order: what the command line
+# prints first and what the notebooks' tables show
+EVALUATION_COLUMNS = (
+    "policy",
+    "mean_reward",
+    "ci_low",
+    "ci_high",
+    "mean_harvest",
+    "mean_penalty",
+    "mean_length",
+    "survival",
+)
 
 COUNTINGS = ("honest", "study")
 SIMULATE_CHUNK = 20_000  # episodes simulated at once (simulate's default)
