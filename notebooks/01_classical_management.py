@@ -67,8 +67,51 @@ print(f"profile {prof.name}: {prof.description}; figures go to {figs}")
 # state (notebook 2). An episode lasts 200 years, or ends early with a penalty if the stock
 # drops to 0.05 or below.
 
+# %% [markdown]
+# ## Tuning by hand: a grid search in a few lines
+#
+# Take CEsc and write $R_i(E)$ for the reward of episode $i$ (catch plus penalty) when the
+# rule leaves $E$ behind. With $N$ episodes, each on its own random seed $s_i$, the score of
+# a level is the sample mean
+# $$ \hat J(E) = \frac{1}{N} \sum_{i=1}^{N} R_i(E), $$
+# and the tuned level is the best one on a grid, $\hat E = \arg\max_{E \in \{E_1, \dots, E_n\}} \hat J(E)$.
+# Every level is scored on the *same* seeds $s_1, \dots, s_N$ (common random numbers), so
+# two levels differ only by the rule, never by luck in the weather. The loop below is the
+# whole algorithm: one simulation per level, a mean, an argmax.
+
 # %%
+import numpy as np
+
+from pdgc_core import CEsc
+
 spec = make_model("model1")
+levels = np.linspace(0.0, 1.0, min(prof.grid or 101, 21))  # 21 levels on [0, 1] (smoke: 6)
+scores = np.array(
+    [simulate(spec, CEsc([e]), prof.tune_episodes, seed).episodes["reward"].mean() for e in levels]
+)
+e_by_hand = levels[np.argmax(scores)]
+print(
+    f"grid search by hand: E = {e_by_hand:.3f}, mean reward {scores.max():.3f} over {prof.tune_episodes} episodes"
+)
+
+# %% [markdown]
+# `tune` runs the same search, but simulates every grid point at once as one batch (numpy
+# arrays of shape grid points x episodes), splits the work into chunks of bounded memory on
+# two threads, and keeps a table with the spread, the standard error and the survival of
+# every point. On the same grid and the same episodes it must find the same level and the
+# same scores:
+
+# %%
+same_grid = tune(spec, "cesc", grid=len(levels), episodes=prof.tune_episodes, seed=seed)
+assert np.allclose(same_grid.table["mean_reward"], scores), "tune and the loop disagree"
+assert same_grid.best == [e_by_hand]
+print(f"tune agrees: E = {same_grid.best[0]:.3f} ({len(levels)} levels in {same_grid.seconds:.2f} s)")
+
+# %% [markdown]
+# From here on we let `tune` do the work, on the profile's grid (the study's 101 points
+# unless the profile is `smoke`), for CMort (mortality over $[0, 0.5]$) and for CEsc.
+
+# %%
 cmort_tuning = tune(spec, "cmort", grid=prof.grid, episodes=prof.tune_episodes, seed=seed)
 cesc_tuning = tune(spec, "cesc", grid=prof.grid, episodes=prof.tune_episodes, seed=seed)
 policies = {"CMort": cmort_tuning.policy(), "CEsc": cesc_tuning.policy()}
@@ -147,8 +190,6 @@ print(f"CMort earns {ratio:.0%} of CEsc without noise")
 # ### Solution 2: too many fish or too few?
 
 # %% tags=["solution"]
-from pdgc_core import CEsc
-
 best_e = cesc_tuning.best[0]
 for factor in (0.8, 1.0, 1.2):
     ep = simulate(spec, CEsc([factor * best_e]), prof.eval_episodes, seed).episodes
