@@ -99,6 +99,62 @@ print(
 )
 
 # %% [markdown]
+# ## Model 1 by hand: backward induction in a few lines
+#
+# Before calling the solver we write the recursion out for Model 1 with plain numpy. One
+# species, so the post-harvest level $u$ and the stock $s$ share one axis $u_1 < \dots < u_n$.
+# Three facts make each backward step a handful of array operations:
+#
+# * From $u$ the next stock is $S' = \max(d(u) + \sigma u\, \xi, 0)$ with the deterministic
+#   part $d(u) = u + r u (1 - u/K) - \beta H u^2/(c^2 + u^2)$ and $\xi \sim N(0, 1)$. It does
+#   not depend on $t$, so the outcomes can be laid out once, before the loop.
+# * The chance of a near-extinction is a normal tail, $p(u) = \Phi\big((0.05 - d(u)) / (\sigma u)\big)$,
+#   and the mean of $V_{t+1}$ over the surviving shocks is a weighted sum over Gauss-Hermite
+#   nodes $\xi_q$ with weights $w_q$, keeping the nodes whose $S'$ lies above 0.05 and
+#   reading $V_{t+1}$ between grid points by linear interpolation:
+#   $$ W_t(u) = -\frac{100}{t+1}\, p(u) + \big(1 - p(u)\big) \frac{\sum_{q:\,S'_q > 0.05} w_q V_{t+1}(S'_q)}{\sum_{q:\,S'_q > 0.05} w_q}. $$
+# * Because $s$ and $u$ lie on the same grid, $\max_{u_j \le u_i} \big[u_i - u_j + W_t(u_j)\big]$
+#   is $u_i$ plus a running maximum of $W_t - u$: `np.maximum.accumulate`.
+#
+# On a small grid of 41 levels this runs in a blink.
+
+# %%
+from scipy.stats import norm
+
+from pdgc_core.optimal.solve import gauss_hermite, make_grids, solve
+
+m1 = make_model("model1")
+r, K, beta, c, sigma = (m1.params[k] for k in ("r", "K", "beta", "c", "sigma"))
+u = make_grids(m1, (41,))[0]  # 41 levels of X on the solver's axis (denser near 0.05)
+xi, wq = gauss_hermite(24)  # E f(xi) ~ sum_q wq f(xi_q) for xi ~ N(0, 1)
+det = u + r * u * (1 - u / K) - beta * u**2 / (c**2 + u**2)  # next year's X without noise
+sd = sigma * u  # the noise is multiplicative: no spread at u = 0
+p_die = np.where(sd > 0, norm.cdf((m1.threshold - det) / np.maximum(sd, 1e-300)), det <= m1.threshold)
+x_next = np.maximum(det[:, None] + sd[:, None] * xi, 0.0)  # one row of outcomes per level u
+keep = wq * (x_next > m1.threshold)  # the surviving nodes keep their weight, the others 0
+mass = keep.sum(axis=1)
+v = np.zeros_like(u)  # V_T = 0: nothing is paid after the last step
+for t in reversed(range(m1.max_steps)):
+    alive = np.divide(
+        (keep * np.interp(x_next, u, v)).sum(axis=1), mass, out=np.zeros_like(u), where=mass > 0
+    )
+    w = p_die * (-m1.penalty / (t + 1)) + (1 - p_die) * alive  # W_t(u)
+    v = u + np.maximum.accumulate(w - u)  # V_t(s) = max over u <= s of (s - u) + W_t(u)
+print(f"by hand: V_0 at X = 0.7 is {np.interp(0.7, u, v):.4f}")
+
+# %% [markdown]
+# `solve` runs the same recursion with numba kernels on two threads (and the three-species
+# models with an exact Gaussian expectation over three shocks); it stores $W_t$ of every
+# step, which is what the greedy policy reads. On the same grid and nodes it must give the
+# same values:
+
+# %%
+small = solve(m1, (len(u),), len(xi))
+assert np.allclose(small.v0, v, rtol=1e-10, atol=1e-10), "solve and the loop disagree on V_0"
+assert np.allclose(small.w[0], w, rtol=1e-5, atol=1e-5)  # the stored W_t are float32
+print(f"solve agrees: largest difference in V_0 {np.abs(small.v0 - v).max():.1e} (grid of {len(u)} levels)")
+
+# %% [markdown]
 # ## Solving the four models
 #
 # Each solve runs 200 backward steps; the policy is cached under the runs folder, so a
@@ -276,6 +332,7 @@ display(
     ).round(3)
 )
 
+# %% [markdown]
 # ## Exercises
 #
 # 1. Check the DP value against simulation yourself on Model 1: solve on a 201-point grid
@@ -293,8 +350,6 @@ display(
 # grid moves $V_0$ by less than the interval's width.
 
 # %% tags=["solution"]
-from pdgc_core.optimal import solve
-
 for n in (201, 801):
     sol = solve("model1", (n,))
     sim = simulate("model1", OptimalPolicy(sol), n_eval, seed).episodes["reward"]
