@@ -98,6 +98,18 @@ print({key: list(p) for key, p in policies.items()})
 print("training seeds:", {key: sorted(v["PPO"]) for key, v in by_seed.items()})
 print("seed shown in the single-agent figures (median held-out score):", shown_seed)
 
+
+def available(key: str, *labels: str) -> dict:
+    """The learned policies ``labels`` of model ``key``; if one is missing, an empty dict
+    and a line saying why (the figures that need them are then left out)."""
+    found = {label: policies[key][label] for label in labels if label in policies[key]}
+    if len(found) == len(labels):
+        return found
+    why = missing.get(key, "not among this model's policies")
+    print(f"{make_model(key).name}: no {' and '.join(labels)} ({why}); this figure is left out.")
+    return {}
+
+
 # %% [markdown]
 # Each learned strategy exists once per training seed. The single-agent figures below show
 # the agent of the *median* seed (by its honest reward on held-out episodes, never the
@@ -241,17 +253,15 @@ m4_spec = make_model("model4")
 cesc4 = policies["model4"]["CEsc"]
 
 
-if "PPO+GP" in policies["model4"]:
+if gp4 := available("model4", "PPO+GP"):
     gp_values, cesc_values, windows = policy_projections(
-        m4_spec, policies["model4"]["PPO+GP"], cesc4, prof.gp_episodes, seed
+        m4_spec, gp4["PPO+GP"], cesc4, prof.gp_episodes, seed
     )
     print("popular windows under PPO+GP:", {s: tuple(round(v, 3) for v in w) for s, w in windows.items()})
     fig = plotting.plot_policy_projections(
         gp_values, cesc_values, title="Model 4: the PPO+GP policy", label="PPO+GP"
     )
     plotting.save_figure(fig, "fig_model4_ppo_gp_policy_projections", figs)
-else:
-    print(f"The PPO+GP policy of Model 4 is not available: {missing.get('model4')}")
 
 # %% [markdown]
 # **What it shows.** Like CEsc, the learned policy does not fish a species below a threshold
@@ -270,19 +280,15 @@ else:
 # windows come from PPO-managed episodes). Compare how noisy it is with the GP's version.
 
 # %%
-if "PPO" in policies["model4"]:
+if ppo4 := available("model4", "PPO"):
     ppo_values = gp_scatter("model4", prof, runs_dir, seed)
     if ppo_values is None:  # the GP was saved without its scatter data: sample PPO afresh
-        ppo_values, _, _ = policy_projections(
-            m4_spec, policies["model4"]["PPO"], cesc4, prof.gp_episodes, seed
-        )
+        ppo_values, _, _ = policy_projections(m4_spec, ppo4["PPO"], cesc4, prof.gp_episodes, seed)
     cesc_ppo = policy_on_grid(m4_spec, cesc4, ppo_values[["axis", *m4_spec.species]])
     fig = plotting.plot_policy_projections(
         ppo_values, cesc_ppo, title="Model 4: the PPO policy (the GP's input)", label="PPO"
     )
     plotting.save_figure(fig, "fig_model4_ppo_policy_scatter", figs)
-else:
-    print(f"The PPO policy of Model 4 is not available: {missing.get('model4')}")
 
 # %% [markdown]
 # ## An episode managed by PPO+GP
@@ -290,12 +296,10 @@ else:
 # Actions above, populations below, for the first evaluation episode.
 
 # %%
-if "PPO+GP" in policies["model4"]:
-    one = simulate(m4_spec, policies["model4"]["PPO+GP"], 1, seed, trajectories=True).trajectories
+if gp4 := available("model4", "PPO+GP"):
+    one = simulate(m4_spec, gp4["PPO+GP"], 1, seed, trajectories=True).trajectories
     fig = plotting.plot_managed_timeseries(one, m4_spec, title="Model 4: one episode under PPO+GP")
     plotting.save_figure(fig, "fig_model4_ppo_gp_managed_timeseries", figs)
-else:
-    print("No PPO+GP policy for Model 4: the time series cannot be drawn.")
 
 # %% [markdown]
 # **What to look for.** When the predator $Z$ runs low, a policy that watches it can ease
@@ -307,15 +311,13 @@ else:
 # policies of Model 1 on a 101-point grid of $X$, with the tuned CEsc shape in grey.
 
 # %%
-if {"PPO", "PPO+GP"} <= set(policies["model1"]):
+if learned1 := available("model1", "PPO", "PPO+GP"):
     x = np.linspace(0.0, 1.0, 101)
     grid1 = pd.DataFrame({"X": x})
-    for label in ("PPO", "PPO+GP"):
-        grid1[label] = np.clip(np.asarray(policies["model1"][label](x[:, None]))[:, 0], 0, 1)
+    for label, policy in learned1.items():
+        grid1[label] = np.clip(np.asarray(policy(x[:, None]))[:, 0], 0, 1)
     fig = plotting.plot_model1_policies(grid1, cesc_escapement=tuned["model1"]["cesc"][0])
     plotting.save_figure(fig, "fig_model1_ppo_and_ppo_gp_policies", figs)
-else:
-    print(f"The learned Model 1 policies are not available: {missing.get('model1')}")
 
 # %% [markdown]
 # The study's point here is the window below the escapement where no fishing happens: a
@@ -442,7 +444,7 @@ class PredatorAwareEscapement:
         return np.where(stock > esc, 1.0 - esc / np.maximum(stock, 1e-12), 0.0)
 
 
-if "PPO+GP" in policies["model4"]:
+if available("model4", "PPO+GP"):
     x_axis = gp_values[gp_values["axis"] == "X"]
     z_star = float(x_axis["Z"].median())
 
