@@ -103,6 +103,83 @@ display(mdp)
 # seed (five: 0-4), trained as independent tasks (in parallel, resumable), and each is
 # smoothed into its PPO+GP policy right away.
 
+# %% [markdown]
+# ## PPO once by hand: stable-baselines3 on the gymnasium environment
+#
+# Before the study's trainer, the plain recipe on Model 1. Each round of PPO
+#
+# 1. plays the current policy $\pi_{\theta_\text{old}}$ (with exploration noise) for a batch
+#    of steps and stores the states, actions and rewards;
+# 2. scores each step by an advantage estimate (generalised advantage estimation),
+#    $\hat A_t = \sum_{k \ge 0} (\gamma\lambda)^k \delta_{t+k}$ with
+#    $\delta_t = r_t + \gamma V(N_{t+1}) - V(N_t)$, where $V$ is a second network that
+#    learns the expected return of a state;
+# 3. takes a few passes of minibatch gradient steps on the clipped objective $L(\theta)$
+#    above (plus a value-fitting term), then starts again from 1.
+#
+# stable-baselines3 does all three in `PPO(...).learn(steps)`. Its environment is ours: the
+# gymnasium registration `pdgc/Model1-v0`, with the action rescaled to $[-1, 1]$ (what a
+# Gaussian policy centred at zero expects; $M = (a + 1)/2$). A couple of thousand steps
+# (one round at the `smoke` profile, five otherwise) is far too little to learn a good
+# rule; the point is the recipe.
+
+# %%
+why_not = rl_status()
+if why_not:
+    print(f"PPO is not available here: {why_not}; the plain example is skipped.")
+else:
+    import gymnasium as gym
+    import numpy as np
+    from stable_baselines3 import PPO
+
+    env = gym.wrappers.RescaleAction(gym.make("pdgc/Model1-v0"), np.float32(-1), np.float32(1))
+    raw_steps = 2_048 if prof.name == "smoke" else 5 * 2_048  # PPO's default round: 2048 steps
+    agent = PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
+    agent.learn(raw_steps)
+    print(f"learned for {agent.num_timesteps:,} steps")
+
+# %% [markdown]
+# To score the agent we play it by hand, with its deterministic action (the mean of its
+# Gaussian), on the evaluation seeds of the study: one 200-year episode per seed.
+
+# %%
+if not why_not:
+    from pdgc_core import episode_seeds
+
+    check_seeds = episode_seeds(seed, prof.eval_episodes)
+    by_hand = []
+    for s in check_seeds:
+        obs, _ = env.reset(seed=s)
+        total, done = 0.0, False
+        while not done:
+            action, _ = agent.predict(obs, deterministic=True)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total, done = total + reward, terminated or truncated
+        by_hand.append(total)
+    print(f"mean reward by hand over {len(by_hand)} episodes: {np.mean(by_hand):.3f}")
+
+# %% [markdown]
+# The package never steps episodes one at a time: `PPOPolicy` reads the agent's actor
+# network and maps populations to mortalities for a whole batch of episodes at once, and
+# `simulate` and `evaluate` run it on the batched simulator. Same seeds, same weather, so
+# the episodes must come out the same as the gymnasium loop's:
+
+# %%
+if not why_not:
+    from pdgc_core import simulate
+    from pdgc_core.rl import PPOPolicy
+
+    as_policy = PPOPolicy(agent.policy.state_dict(), env.unwrapped.spec_model)
+    batched = simulate("model1", as_policy, seeds=check_seeds).episodes["reward"].to_numpy()
+    assert np.allclose(batched, by_hand, rtol=1e-6, atol=1e-6), "gymnasium and the batched engine disagree"
+    print(f"the batched simulator agrees: largest difference {np.abs(batched - by_hand).max():.1e}")
+
+# %% [markdown]
+# The study's trainer (`pdgc_core.rl.train`) runs this same PPO of stable-baselines3, with
+# the study's settings, on `FisheryVecEnv`: many copies of the fishery stepped together as
+# numpy arrays instead of one gymnasium environment at a time, checkpoints judged on
+# held-out seeds, and the policy saved with its provenance. The agents below come from it.
+
 # %%
 reason = rl_status()
 agents = {}
