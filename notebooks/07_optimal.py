@@ -81,8 +81,7 @@ from pdgc_core.optimal import OptimalPolicy
 from pdgc_core.optimal.solve import quadrature_text
 from pdgc_core.optimal.validate import start_value
 from pdgc_core.publish import plotting
-from pdgc_core.publish.plotting.optimal import plot_gap, plot_shape_vs_time, plot_shape_vs_z
-from pdgc_core.strategies.evaluate import evaluate
+from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS, evaluate
 from pdgc_core.study.agents import RLUnavailable, rl_policies, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
 from pdgc_core.study.optimum import gap_table, shape_vs_time, shape_vs_z, solve_cached
@@ -98,6 +97,62 @@ print(
     f"profile {prof.name}: Model 1 grid {prof.optimal.grid1 or 'default'}, Models 2-4 grid "
     f"{prof.optimal.grid3 or 'default'}, {n_eval} evaluation episodes per strategy"
 )
+
+# %% [markdown]
+# ## Model 1 by hand: backward induction in a few lines
+#
+# Before calling the solver we write the recursion out for Model 1 with plain numpy. One
+# species, so the post-harvest level $u$ and the stock $s$ share one axis $u_1 < \dots < u_n$.
+# Three facts make each backward step a handful of array operations:
+#
+# * From $u$ the next stock is $S' = \max(d(u) + \sigma u\, \xi, 0)$ with the deterministic
+#   part $d(u) = u + r u (1 - u/K) - \beta H u^2/(c^2 + u^2)$ and $\xi \sim N(0, 1)$. It does
+#   not depend on $t$, so the outcomes can be laid out once, before the loop.
+# * The chance of a near-extinction is a normal tail, $p(u) = \Phi\big((0.05 - d(u)) / (\sigma u)\big)$,
+#   and the mean of $V_{t+1}$ over the surviving shocks is a weighted sum over Gauss-Hermite
+#   nodes $\xi_q$ with weights $w_q$, keeping the nodes whose $S'$ lies above 0.05 and
+#   reading $V_{t+1}$ between grid points by linear interpolation:
+#   $$ W_t(u) = -\frac{100}{t+1}\, p(u) + \big(1 - p(u)\big) \frac{\sum_{q:\,S'_q > 0.05} w_q V_{t+1}(S'_q)}{\sum_{q:\,S'_q > 0.05} w_q}. $$
+# * Because $s$ and $u$ lie on the same grid, $\max_{u_j \le u_i} \big[u_i - u_j + W_t(u_j)\big]$
+#   is $u_i$ plus a running maximum of $W_t - u$: `np.maximum.accumulate`.
+#
+# On a small grid of 41 levels this runs in a blink.
+
+# %%
+from scipy.stats import norm
+
+from pdgc_core.optimal.solve import gauss_hermite, make_grids, solve
+
+m1 = make_model("model1")
+r, K, beta, c, sigma = (m1.params[k] for k in ("r", "K", "beta", "c", "sigma"))
+u = make_grids(m1, (41,))[0]  # 41 levels of X on the solver's axis (denser near 0.05)
+xi, wq = gauss_hermite(24)  # E f(xi) ~ sum_q wq f(xi_q) for xi ~ N(0, 1)
+det = u + r * u * (1 - u / K) - beta * u**2 / (c**2 + u**2)  # next year's X without noise
+sd = sigma * u  # the noise is multiplicative: no spread at u = 0
+p_die = np.where(sd > 0, norm.cdf((m1.threshold - det) / np.maximum(sd, 1e-300)), det <= m1.threshold)
+x_next = np.maximum(det[:, None] + sd[:, None] * xi, 0.0)  # one row of outcomes per level u
+keep = wq * (x_next > m1.threshold)  # the surviving nodes keep their weight, the others 0
+mass = keep.sum(axis=1)
+v = np.zeros_like(u)  # V_T = 0: nothing is paid after the last step
+for t in reversed(range(m1.max_steps)):
+    alive = np.divide(
+        (keep * np.interp(x_next, u, v)).sum(axis=1), mass, out=np.zeros_like(u), where=mass > 0
+    )
+    w = p_die * (-m1.penalty / (t + 1)) + (1 - p_die) * alive  # W_t(u)
+    v = u + np.maximum.accumulate(w - u)  # V_t(s) = max over u <= s of (s - u) + W_t(u)
+print(f"by hand: V_0 at X = 0.7 is {np.interp(0.7, u, v):.4f}")
+
+# %% [markdown]
+# `solve` runs the same recursion with numba kernels on two threads (and the three-species
+# models with an exact Gaussian expectation over three shocks); it stores $W_t$ of every
+# step, which is what the greedy policy reads. On the same grid and nodes it must give the
+# same values:
+
+# %%
+small = solve(m1, (len(u),), len(xi))
+assert np.allclose(small.v0, v, rtol=1e-10, atol=1e-10), "solve and the loop disagree on V_0"
+assert np.allclose(small.w[0], w, rtol=1e-5, atol=1e-5)  # the stored W_t are float32
+print(f"solve agrees: largest difference in V_0 {np.abs(small.v0 - v).max():.1e} (grid of {len(u)} levels)")
 
 # %% [markdown]
 # ## Solving the four models
@@ -164,30 +219,17 @@ table = gap_table(evaluations, dp_value)
 table["_o"] = table["policy"].map(order.index)
 table = table.sort_values(["model", "_o"]).drop(columns="_o").reset_index(drop=True)
 plotting.save_table(
-    table[
-        [
-            "Model",
-            "policy",
-            "mean_reward",
-            "ci_low",
-            "ci_high",
-            "mean_harvest",
-            "mean_penalty",
-            "survival",
-            "fraction_of_optimum",
-            "dp_value",
-        ]
-    ],
+    table[["Model", *EVALUATION_COLUMNS, "fraction_of_optimum", "dp_value"]],
     "table_optimal_gap",
     figs,
     caption=f"Honest mean reward on {n_eval} common episodes (95 % bootstrap intervals), harvest, "
-    "penalty, survival, "
+    "penalty, episode length, survival, "
     "and the mean as a fraction of the optimal (DP) policy's; dp_value is the DP's own expectation.",
 )
 display(table.round(3))
 
 # %%
-fig = plot_gap(table, order)
+fig = plotting.plot_gap(table, order)
 plotting.save_figure(fig, "fig_optimal_gap", figs)
 
 # %% [markdown]
@@ -233,7 +275,7 @@ if "PPO (time-aware)" in set(table["policy"]):
 rich = {"model1": (1.0,), "model3": (0.9, 0.9, 0.3), "model4": (0.9, 0.9, 0.3)}
 shapes_t = {make_model(k).name: shape_vs_time(optimal[k], s) for k, s in rich.items()}
 cesc = {make_model(k).name: tuned[k]["cesc"] for k in rich}
-fig = plot_shape_vs_time(shapes_t, cesc)
+fig = plotting.plot_shape_vs_time(shapes_t, cesc)
 plotting.save_figure(fig, "fig_optimal_escapement_vs_time", figs)
 
 # %% [markdown]
@@ -244,7 +286,7 @@ plotting.save_figure(fig, "fig_optimal_escapement_vs_time", figs)
 z = np.linspace(0.06, 1.0, 60)
 xy = (0.9, 0.9)
 shapes_z = {make_model(k).name: shape_vs_z(optimal[k], xy, z, (0, 100, 190)) for k in ("model3", "model4")}
-fig = plot_shape_vs_z(shapes_z, cesc, xy)
+fig = plotting.plot_shape_vs_z(shapes_z, cesc, xy)
 plotting.save_figure(fig, "fig_model34_optimal_escapement_vs_z", figs)
 
 # %% [markdown]
@@ -290,6 +332,7 @@ display(
     ).round(3)
 )
 
+# %% [markdown]
 # ## Exercises
 #
 # 1. Check the DP value against simulation yourself on Model 1: solve on a 201-point grid
@@ -307,8 +350,6 @@ display(
 # grid moves $V_0$ by less than the interval's width.
 
 # %% tags=["solution"]
-from pdgc_core.optimal import solve
-
 for n in (201, 801):
     sol = solve("model1", (n,))
     sim = simulate("model1", OptimalPolicy(sol), n_eval, seed).episodes["reward"]
