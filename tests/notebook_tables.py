@@ -147,8 +147,8 @@ def stability(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
     _columns(table, ["sigma_param", "sets", "PPO_mean", "PPO_sd", "PPO+GP_mean", "PPO+GP_sd"])
     _finite(table, "sigma_param", "sets", "PPO_mean", "PPO+GP_mean")
     strengths = table["sigma_param"].tolist()
-    assert strengths == list(prof.stab_sigmas), f"strengths {strengths}"
-    assert (table["sets"] == prof.stab_sets).all(), f"sets {table['sets'].tolist()}"
+    assert strengths == list(prof.stability.sigmas), f"strengths {strengths}"
+    assert (table["sets"] == prof.stability.sets).all(), f"sets {table['sets'].tolist()}"
     for c in ("PPO_sd", "PPO+GP_sd"):  # no spread from one set
         sd = table[c]
         assert (
