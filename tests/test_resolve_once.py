@@ -76,6 +76,7 @@ def test_the_sweep_resolves_once_and_each_task_once(lookups, monkeypatch, tmp_pa
         return RunReport(done=[t.key for t in tasks])
 
     monkeypatch.setattr(stability, "run_tasks", fake_run_tasks)
+    monkeypatch.setattr(stability, "row_problem", lambda *_: None)  # the fake rows count
     table = stability.stability_analysis("Model 4", (0.1, 0.2), 2, out_dir=tmp_path / "a", train_steps=10)
     assert lookups == ["Model 4"] and len(table) == 4
     spec = make_model("model4")

@@ -1,18 +1,42 @@
-"""Stability analysis: parameter perturbations and the summary of reward differences."""
+"""Stability analysis: parameter perturbations, the summary of reward differences, and the
+rows of a sweep folder that belong to its sweep (the committed full design's among them)."""
+
+import dataclasses
+import inspect
+import json
+import shutil
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from pdgc_core import make_model
+from pdgc_core.cli import main
 from pdgc_core.study.stability import (
     DYNAMIC_PARAMS,
+    RESULT_FIELDS,
     SWEEP_FILE,
+    SweepMismatch,
+    SweepSettings,
+    load_sweep,
+    load_table,
     perturb,
+    row_problem,
+    run_set,
+    seal_row,
+    set_seeds,
+    stability_sweep,
+    stability_tasks,
     summarise,
     summary_numbers,
     sweep_settings,
+    task_key,
 )
+from pdgc_core.utils.runner import load_rows
+
+FULL = Path(__file__).resolve().parents[1] / "figures" / "stability-full"
 
 
 def test_zero_strength_leaves_parameters_unchanged():
@@ -75,8 +99,176 @@ def test_summary_numbers_take_the_weakest_and_strongest_strength_in_any_order():
 def test_sweep_settings_read_back_and_refuse_a_folder_without_them(tmp_path):
     with pytest.raises(ValueError, match=r"no _sweep\.json"):
         sweep_settings(tmp_path)
-    (tmp_path / SWEEP_FILE).write_text('{"task": "t", "settings": {"train_steps": 7}}')
-    assert sweep_settings(tmp_path) == {"train_steps": 7}
-    (tmp_path / SWEEP_FILE).write_text('{"task": "t"}')
-    with pytest.raises(ValueError, match="no settings"):
+    settings = {**SweepSettings().to_dict(), "train_steps": 7}
+    (tmp_path / SWEEP_FILE).write_text(
+        json.dumps({"task": "pdgc_core.study.stability:run_set", "settings": settings})
+    )
+    assert sweep_settings(tmp_path) == settings
+    assert sweep_settings(tmp_path, checked=True) == SweepSettings(train_steps=7)
+    (tmp_path / SWEEP_FILE).write_text('{"task": "pdgc_core.study.stability:run_set"}')
+    with pytest.raises(ValueError, match="settings should be a JSON object"):
         sweep_settings(tmp_path)
+
+
+# --- SweepSettings --------------------------------------------------------------------------
+
+
+def test_sweep_settings_are_run_sets_arguments_with_its_defaults():
+    params = inspect.signature(run_set).parameters
+    fields = {f.name: f.default for f in dataclasses.fields(SweepSettings)}
+    assert fields == {k: p.default for k, p in params.items() if k not in ("sigma_param", "set")}
+    # the committed design's _sweep.json is the defaults, read as they are
+    assert sweep_settings(FULL, checked=True) == SweepSettings()
+    assert json.loads((FULL / SWEEP_FILE).read_text())["settings"] == SweepSettings().to_dict()
+
+
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ({"train_steps": 0}, "train_steps"),
+        ({"train_steps": 1.5}, "train_steps"),
+        ({"eval_episodes": True}, "eval_episodes"),
+        ({"tune_grid": 1}, "tune_grid"),
+        ({"seed": -1}, "seed"),
+        ({"gp_window": "5"}, "gp_window"),
+        ({"model": "Model 9"}, "model"),
+        ({"preset": "fastest"}, "preset"),
+    ],
+)
+def test_sweep_settings_refuse_bad_values_at_construction(bad, match):
+    with pytest.raises(ValueError, match=match):
+        SweepSettings(**bad)
+    with pytest.raises(ValueError, match=match):
+        stability_tasks(sigmas=(0.1,), n_sets=1, **bad)
+
+
+def test_sweep_settings_are_frozen_and_equal_by_value():
+    s = SweepSettings(train_steps=np.int64(10))
+    assert s == SweepSettings(train_steps=10) and type(s.train_steps) is int
+    assert s.digest() == SweepSettings(train_steps=10).digest() != SweepSettings().digest()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.train_steps = 11  # type: ignore[misc]
+    with pytest.raises(ValueError, match="unknown stability settings: steps"):
+        stability_tasks(sigmas=(0.1,), n_sets=1, steps=10)
+
+
+# --- which rows belong to a sweep -----------------------------------------------------------
+
+
+def _row(settings: SweepSettings, sigma: float = 0.1, set_index: int = 0) -> dict:
+    """A sealed row of ``settings`` (made-up results), as run_set writes it."""
+    row = {
+        **settings.to_dict(),
+        "sigma_param": sigma,
+        "set": set_index,
+        "run_seed": set_seeds(sigma, set_index, settings.seed)[1],
+    }
+    row.update({name: 1.0 + i for i, name in enumerate(RESULT_FIELDS)}, host="h", seconds=1.0)
+    return seal_row(row, settings)
+
+
+def test_a_sealed_row_proves_it_belongs_and_any_edit_shows():
+    settings = SweepSettings(train_steps=100)
+    row = _row(settings)
+    key = task_key(0.1, 0)
+    assert row_problem(row, key, settings) is None
+    assert row["key"] == key and row["settings_digest"] == settings.digest()
+    assert "train_steps" in row_problem(row, key, SweepSettings(train_steps=200))
+    assert "the row of" in row_problem(row, task_key(0.1, 1), settings)
+    assert "checksum" in row_problem({**row, "diff_PPO": 99.0}, key, settings)
+    assert "schema" in row_problem({**row, "schema": "other"}, key, settings)
+    assert "run_seed" in row_problem({**row, "run_seed": 1}, key, settings)
+    assert "diff_PPO+GP" in row_problem({k: v for k, v in row.items() if k != "diff_PPO+GP"}, key, settings)
+    assert "not a JSON object" in row_problem([row], key, settings)
+
+
+def _copy_full(tmp_path: Path, n: int = 6) -> Path:
+    """The committed _sweep.json and the first ``n`` committed rows (at 4 %)."""
+    out = tmp_path / "sweep"
+    out.mkdir()
+    shutil.copy(FULL / SWEEP_FILE, out / SWEEP_FILE)
+    for j in range(n):
+        shutil.copy(FULL / f"{task_key(0.04, j)}.json", out)
+    return out
+
+
+def _edit(path: Path, drop: str = "", **changes) -> None:
+    row = {k: v for k, v in json.loads(path.read_text()).items() if k != drop}
+    path.write_text(json.dumps({**row, **changes}))
+
+
+def _edit_rows(out: Path) -> dict[str, str]:
+    """Four rows made not to belong, each a different way: file name -> a word of why."""
+    _edit(out / "sigma0.0400_set000.json", train_steps=8192)
+    _edit(out / "sigma0.0400_set001.json", seed=3)
+    _edit(out / "sigma0.0400_set002.json", drop="diff_PPO")
+    (out / "sigma0.0400_set003.json").rename(out / "sigma0.0400_set009.json")  # another key's file
+    (out / "sigma0.0400_set004.json").write_text('{"CEsc": 1.0,')  # truncated
+    return {
+        "sigma0.0400_set000.json": "train_steps",
+        "sigma0.0400_set001.json": "seed",
+        "sigma0.0400_set002.json": "diff_PPO",
+        "sigma0.0400_set009.json": "sigma0.0400_set003",
+        "sigma0.0400_set004.json": "not readable JSON",
+    }
+
+
+def test_every_committed_row_belongs_and_loads_as_before():
+    rows = load_sweep(FULL)
+    assert rows.left_out == {} and len(rows.table) == 500
+    assert rows.table.groupby("sigma_param").size().tolist() == [100] * 5
+    before = pd.DataFrame(load_rows(FULL)).sort_values(["sigma_param", "set"]).reset_index(drop=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # nothing left out, nothing said
+        pd.testing.assert_frame_equal(load_table(FULL), before)
+
+
+def test_edited_rows_are_left_out_and_named(tmp_path):
+    out = _copy_full(tmp_path)
+    expected = _edit_rows(out)
+    rows = load_sweep(out)
+    assert rows.table["set"].tolist() == [5]
+    assert set(rows.left_out) == set(expected)
+    for name, word in expected.items():
+        assert word in rows.left_out[name], rows.left_out[name]
+    with pytest.warns(UserWarning, match="5 row"):
+        assert len(load_table(out)) == 1
+
+
+def test_summarise_says_which_rows_it_left_out(tmp_path, capsys):
+    out = _copy_full(tmp_path)
+    expected = _edit_rows(out)
+    assert main(["stability", "--summarise", str(out), "--figures", str(tmp_path / "figs")]) == 0
+    captured = capsys.readouterr()
+    assert "left out 5 row(s)" in captured.err
+    for name, word in expected.items():
+        line = next(x for x in captured.err.splitlines() if name in x)
+        assert word in line
+    summary = pd.read_csv(tmp_path / "figs" / "table_stability.csv")
+    assert summary["sets"].tolist() == [1]
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ('{"task": "pdgc_core.study.stability:run_set", "settings": {', "not valid JSON"),
+        ("[1, 2]", "JSON object, not list"),
+        (
+            '{"task": "pdgc_core.study.stability:run_set", "settings": [1]}',
+            "settings should be a JSON object",
+        ),
+        ('{"task": "pdgc_core.study.stability:run_set", "settings": {"seed": 0}}', "lack model"),
+        ('{"task": "other:fn", "settings": {}}', "not a stability sweep"),
+    ],
+)
+def test_a_broken_sweep_file_is_one_line_naming_it(tmp_path, capsys, text, match):
+    out = _copy_full(tmp_path, n=1)
+    (out / SWEEP_FILE).write_text(text)
+    with pytest.raises(ValueError, match=match):
+        load_sweep(out)
+    assert main(["stability", "--summarise", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pdgc: error:") and str(out / SWEEP_FILE) in err and match in err
+    assert len(err.splitlines()) == 1
+    with pytest.raises(SweepMismatch, match=r"_sweep\.json"):
+        stability_sweep(out, sigmas=(0.04,), n_sets=1, progress=False)

@@ -4,6 +4,7 @@ on one worker, two workers and a two-node Ray cluster; the command line and its 
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -35,8 +36,10 @@ STRENGTHS = (0.04, 0.2)
 
 
 def _stable(rows: list[dict]) -> list[dict]:
-    """Rows without what may differ between runs: timings and the host name."""
-    return [{k: v for k, v in r.items() if "seconds" not in k and k != "host"} for r in rows]
+    """Rows without what may differ between runs: timings, the host name and so the checksum."""
+    return [
+        {k: v for k, v in r.items() if "seconds" not in k and k not in ("host", "checksum")} for r in rows
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -103,7 +106,7 @@ def test_resume_refuses_other_settings_and_summary_uses_any_subset(local_sweep, 
     # a subset of the rows summarises as well
     part = tmp_path / "part"
     part.mkdir()
-    for p in sorted(local_sweep.glob("sigma*.json"))[:3]:
+    for p in [local_sweep / "_sweep.json", *sorted(local_sweep.glob("sigma*.json"))[:3]]:
         (part / p.name).write_text(p.read_text())
     figures = tmp_path / "figs"
     assert main(["stability", "--summarise", str(part), "--figures", str(figures), "--name", "full"]) == 0
@@ -112,6 +115,34 @@ def test_resume_refuses_other_settings_and_summary_uses_any_subset(local_sweep, 
     assert (figures / "table_stability_full.csv").exists()
     assert (figures / "fig_model4_stability_full.png").exists()
     assert "PPO_mean" in capsys.readouterr().out
+
+
+def test_rows_that_do_not_belong_are_reported_and_redone(local_sweep, tmp_path, capsys):
+    out = tmp_path / "edited"
+    shutil.copytree(local_sweep, out)
+    paths = sorted(out.glob("sigma*.json"))
+    original = [json.loads(p.read_text()) for p in paths]
+    edits = {"train_steps": 9000, "seed": 5}
+    for path, (name, value) in zip(paths, edits.items(), strict=False):
+        path.write_text(json.dumps({**json.loads(path.read_text()), name: value}))
+    paths[2].write_text(json.dumps({k: v for k, v in original[2].items() if k != "diff_PPO"}))
+    figures = tmp_path / "figs"
+    assert main(["stability", "--summarise", str(out), "--figures", str(figures)]) == 0
+    err = capsys.readouterr().err
+    assert "left out 3 row(s)" in err
+    for path, word in zip(paths, ("train_steps", "seed", "diff_PPO"), strict=False):
+        assert any(path.name in line and word in line for line in err.splitlines()), err
+    paths[3].write_text(json.dumps(original[0]))  # another task's row under this key
+    args = ["stability", "--strengths", *map(str, STRENGTHS), "--sets", "2", "--out", str(out), "--quiet"]
+    args += [f"--{k.replace('_', '-')}={v}" for k, v in TINY.items()]
+    assert main(args) == 0
+    captured = capsys.readouterr()
+    assert "4 done (4 redone" in captured.out
+    for path, word in zip(paths, ("train_steps", "seed", "diff_PPO", paths[0].stem), strict=True):
+        assert any(f"redone {path.stem}" in line and word in line for line in captured.err.splitlines())
+    assert _stable(load_rows(out)) == _stable(original)
+    assert main(["stability", "--summarise", str(out), "--figures", str(figures)]) == 0
+    assert "left out" not in capsys.readouterr().err
 
 
 def test_cli_refuses_bad_input(tmp_path, capsys):

@@ -20,10 +20,14 @@ def cmd_stability(args: argparse.Namespace) -> int:
     if args.summarise:
         from pdgc_core.publish.stability import summarise_folder
 
-        summary = summarise_folder(args.summarise, args.figures, args.name)
+        summary, left_out = summarise_folder(args.summarise, args.figures, args.name)
         print(summary.round(3).to_string(index=False))
         where = args.figures or args.summarise
         print(f"table and figure written to {where}")
+        if left_out:
+            print(f"left out {len(left_out)} row(s) not of the sweep in {args.summarise}:", file=sys.stderr)
+        for file, why in left_out.items():
+            print(f"  {file}: {why}", file=sys.stderr)
         return 0
     from pdgc_core.study.stability import stability_sweep
 
@@ -54,6 +58,8 @@ def cmd_stability(args: argparse.Namespace) -> int:
         **budgets,
     )
     print(f"stability sweep in {args.out}: {report}")
+    for key, why in report.redone.items():
+        print(f"  redone {key}: {why}", file=sys.stderr)
     for key, message in report.failed.items():
         print(f"  failed {key}: {message}", file=sys.stderr)
     return 1 if report.failed else 0

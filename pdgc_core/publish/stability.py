@@ -6,16 +6,20 @@ from pathlib import Path
 from typing import Any
 
 from pdgc_core.publish import plotting
-from pdgc_core.study.stability import load_table, summarise
+from pdgc_core.study.stability import load_sweep, summarise
 from pdgc_core.utils.files import atomic_write
 
 __all__ = ["summarise_folder", "write_summary"]
 
 
-def summarise_folder(folder: str | Path, figures: str | Path | None = None, name: str = "") -> Any:
-    """Table and figure of the finished rows in ``folder``, written by :func:`write_summary`
-    to ``figures`` (default: the folder itself)."""
-    return write_summary(load_table(folder), Path(figures) if figures else Path(folder), name)
+def summarise_folder(
+    folder: str | Path, figures: str | Path | None = None, name: str = ""
+) -> tuple[Any, dict[str, str]]:
+    """Table and figure of the rows in ``folder`` that belong to its sweep, written by
+    :func:`write_summary` to ``figures`` (default: the folder itself); returns the summary
+    and the rows left out (file name -> why)."""
+    rows = load_sweep(folder)
+    return write_summary(rows.table, Path(figures) if figures else Path(folder), name), rows.left_out
 
 
 def write_summary(table: Any, out: str | Path, name: str = "") -> Any:

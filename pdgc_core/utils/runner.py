@@ -4,7 +4,8 @@ Each :class:`Task` names a function (``"module:function"``, imported in the work
 JSON keyword arguments; the function returns a JSON-serialisable dict, which the driver
 writes to ``out_dir/<key>.json`` (temporary file, then rename) as soon as the task ends.
 A rerun skips every key whose file is there, so stopping a sweep (Ctrl-C, kill -9, a lost
-machine) loses at most the tasks in flight.
+machine) loses at most the tasks in flight; a caller's ``reject`` hook may refuse a row that
+is there (other settings, a field missing), which is then run again and reported.
 
 Backends:
 
@@ -27,7 +28,7 @@ import re
 import socket
 import time
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -37,7 +38,7 @@ from typing import Any
 from pdgc_core.utils.files import atomic_write
 from pdgc_core.utils.lazy import resolve
 
-__all__ = ["BACKENDS", "RunReport", "Task", "host", "load_rows", "run_tasks"]
+__all__ = ["BACKENDS", "RunReport", "Task", "host", "load_rows", "read_row", "row_paths", "run_tasks"]
 
 BACKENDS = ("local", "ray")
 _KEY = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.=+-]*$")
@@ -55,21 +56,23 @@ class Task:
 
 @dataclass
 class RunReport:
-    """What a call of :func:`run_tasks` did: keys finished now, skipped (already there) and
-    failed (key -> one-line message)."""
+    """What a call of :func:`run_tasks` did: keys finished now, skipped (already there),
+    failed (key -> one-line message) and redone (key -> why the row there did not count)."""
 
     done: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
     seconds: float = 0.0
+    redone: dict[str, str] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
         return not self.failed
 
     def __str__(self) -> str:
+        redone = f" ({len(self.redone)} redone: their rows did not count)" if self.redone else ""
         return (
-            f"{len(self.done)} done, {len(self.skipped)} already there, {len(self.failed)} failed "
+            f"{len(self.done)} done{redone}, {len(self.skipped)} already there, {len(self.failed)} failed "
             f"in {self.seconds:.1f} s"
         )
 
@@ -134,13 +137,30 @@ def _check(tasks: list[Task]) -> None:
             raise ValueError(f"task {t.key}: kwargs are not JSON-serialisable ({err})") from None
 
 
-def _finished(path: Path) -> bool:
+Reject = Callable[[Task, dict], str | None]
+
+
+def _redo(path: Path, task: Task, reject: Reject | None) -> str | None:
+    """Why ``task`` must run: ``""`` when it has no row, the reason when its row does not
+    count, ``None`` when the row there stands."""
     if not path.is_file():
-        return False
+        return ""
     try:
-        return isinstance(json.loads(path.read_text()), dict)
-    except (OSError, ValueError):
-        return False
+        row = read_row(path)
+    except ValueError as err:
+        return str(err)
+    return reject(task, row) if reject is not None else None
+
+
+def read_row(path: str | os.PathLike[str]) -> dict:
+    """One row file; a one-line ``ValueError`` naming it when it is no JSON object."""
+    try:
+        row = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{path} is not readable JSON ({_message(err)})") from None
+    if not isinstance(row, dict):
+        raise ValueError(f"{path} holds {type(row).__name__}, not a JSON object")
+    return row
 
 
 def _message(err: BaseException) -> str:
@@ -148,20 +168,20 @@ def _message(err: BaseException) -> str:
     return text[0] if text else type(err).__name__
 
 
+def row_paths(out_dir: str | os.PathLike[str]) -> list[Path]:
+    """The row files of ``out_dir`` (``<key>.json``), ordered by key; files whose name is no
+    task key (starting with ``_`` or ``.``, e.g. a file of settings named _sweep.json) are not."""
+    return [p for p in sorted(Path(out_dir).glob("*.json")) if _KEY.match(p.stem)]
+
+
 def load_rows(out_dir: str | os.PathLike[str]) -> list[dict]:
-    """Every finished row in ``out_dir`` (``<key>.json`` files), ordered by key; files
-    whose name is no task key (starting with ``_`` or ``.``) are left out."""
-    folder = Path(out_dir)
+    """Every readable row in ``out_dir``, ordered by key (:func:`row_paths`)."""
     rows = []
-    for path in sorted(folder.glob("*.json")):
-        if not _KEY.match(path.stem):
-            continue  # not a task's row (e.g. a file of settings named _sweep.json)
+    for path in row_paths(out_dir):
         try:
-            row = json.loads(path.read_text())
+            rows.append(read_row(path))
         except ValueError:
             continue
-        if isinstance(row, dict):
-            rows.append(row)
     return rows
 
 
@@ -174,8 +194,12 @@ def run_tasks(
     address: str | None = None,
     retries: int = 2,
     progress: bool = True,
+    reject: Reject | None = None,
 ) -> RunReport:
     """Run every task whose row is not yet in ``out_dir``; write each row as it finishes.
+
+    ``reject(task, row)``: why a row already there does not count (``None``: it does); such
+    a task runs again and ``report.redone`` says why. An unreadable row is always redone.
 
     ``workers``: processes of the local pool (default: the CPU count); with Ray, the CPUs
     of a Ray started here (default: all). ``retries``: new attempts for a task whose worker
@@ -194,9 +218,12 @@ def run_tasks(
     report = RunReport()
     todo = []
     for t in tasks:
-        if _finished(out / f"{t.key}.json"):
+        why = _redo(out / f"{t.key}.json", t, reject)
+        if why is None:
             report.skipped.append(t.key)
         else:
+            if why:
+                report.redone[t.key] = why
             todo.append(t)
     start = time.perf_counter()
     bar = _Bar(len(tasks), len(report.skipped), progress)
