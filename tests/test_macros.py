@@ -162,3 +162,55 @@ def test_check_reports_numbers_and_outputs_from_different_runs(tmp_path):
     )
     problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
     assert len(problems) == 1 and "different runs" in problems[0]
+
+
+def _ready(tmp_path):
+    """A run whose inputs are complete: the check finds nothing."""
+    figures, generated, tex = _setup(tmp_path)
+    tex.write_text(TEXT.replace(r"\Missing", r"\RunSeed"))
+    macros.record_macro(
+        "RunSeed", 3, "{:d}", source="05_results", figures_dir=figures, profile="smoke", seed=0
+    )
+    for name in ("fig_a.pdf", "table_b.tex"):
+        (figures / name).write_text("x")
+    assert paper.check_sources(figures, generated, tmp_path / "build", tex) == []
+    return figures, generated, tex
+
+
+def test_check_reads_the_file_latex_reads(tmp_path):
+    figures, generated, tex = _ready(tmp_path)
+    results = generated / macros.RESULTS_TEX
+    full = results.read_text()
+    assert macros.tex_macros(generated) == {"MthreePPOreward": "1.00", "RunSeed": "3"}
+    # a macro deleted from results.tex (results.json still records it)
+    results.write_text("\n".join(x for x in full.splitlines() if "RunSeed" not in x))
+    problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
+    assert len(problems) == 1 and "\\RunSeed" in problems[0] and "does not define" in problems[0]
+    # a value edited by hand
+    results.write_text(full.replace("{3}", "{4}"))
+    problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
+    assert len(problems) == 1 and "'4'" in problems[0] and "'3'" in problems[0]
+    # emptied, or the definitions commented out
+    for text in ("", "% " + full.replace("\n", "\n% ")):
+        results.write_text(text)
+        problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
+        assert len(problems) == 1 and "defines no macros" in problems[0]
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ('{"RunSeed": {"value": "3"', "not valid JSON"),
+        ("[1, 2]", "JSON object, not list"),
+        ('{"RunSeed": "3"}', "'RunSeed' is not a recorded macro"),
+        ('{"RunSeed": {"value": 3, "source": "x", "time": 1}}', "'RunSeed' is not a recorded macro"),
+        ('{"RunSeed": {"value": "3", "source": "x", "time": "now"}}', "no time"),
+    ],
+)
+def test_a_broken_results_json_is_one_line_naming_it(tmp_path, text, match):
+    figures, generated, tex = _ready(tmp_path)
+    (generated / macros.RESULTS_JSON).write_text(text)
+    with pytest.raises(ValueError, match=match):
+        macros.read_macros(generated)
+    problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
+    assert len(problems) == 1 and str(generated / macros.RESULTS_JSON) in problems[0] and match in problems[0]

@@ -45,6 +45,22 @@ def test_rerun_skips_finished_tasks(tmp_path):
     assert load_rows(tmp_path) == _expected(3)
 
 
+def test_a_rejected_or_unreadable_row_is_redone_and_said(tmp_path):
+    run_tasks(_tasks(3), tmp_path, workers=1, progress=False)
+    (tmp_path / "t01.json").write_text('{"x": ')  # truncated
+    edited = {**_expected(3)[2], "edited": True}
+    (tmp_path / "t02.json").write_text(json.dumps(edited))
+
+    def reject(task: Task, row: dict) -> str | None:
+        return "edited by hand" if row.get("edited") else None
+
+    again = run_tasks(_tasks(3), tmp_path, workers=1, progress=False, reject=reject)
+    assert again.skipped == ["t00"] and sorted(again.done) == ["t01", "t02"]
+    assert again.redone["t02"] == "edited by hand" and "t01.json is not readable JSON" in again.redone["t01"]
+    assert "2 done (2 redone" in str(again)
+    assert load_rows(tmp_path) == _expected(3)
+
+
 def test_failures_are_reported_and_others_finish(tmp_path):
     tasks = [
         *_tasks(2),

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from pdgc_core.core.artifacts import read_json
 from pdgc_core.utils.files import atomic_write
 
 __all__ = [
@@ -34,11 +35,14 @@ __all__ = [
     "record_macro",
     "record_macros",
     "record_results",
+    "tex_macros",
 ]
 
 RESULTS_TEX = "results.tex"
 RESULTS_JSON = "results.json"
 _NAME = re.compile(r"^[A-Z][A-Za-z]*$")
+_NEWCOMMAND = re.compile(r"\\newcommand\{\\([A-Za-z]+)\}\{")
+_COMMENT = re.compile(r"(?<!\\)%.*")
 _DIGITS = ("zero", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine")
 
 
@@ -88,11 +92,40 @@ def _locked(folder: Path):
 
 
 def read_macros(folder: str | os.PathLike[str]) -> dict[str, dict]:
-    """The recorded macros of a ``generated`` folder: name -> {value, source, profile, seed, time}."""
+    """The recorded macros of a ``generated`` folder: name -> {value, source, profile, seed, time}
+    (none when there is no ``results.json``); one line naming the file when it is broken."""
     path = Path(folder) / RESULTS_JSON
     if not path.exists():
         return {}
-    return json.loads(path.read_text())
+    macros = read_json(path)
+    for name, entry in macros.items():
+        fields = isinstance(entry, dict) and entry.keys() >= {"value", "source", "time"}
+        if not fields or not isinstance(entry["value"], str) or not isinstance(entry["source"], str):
+            raise ValueError(f"{path}: {name!r} is not a recorded macro ({{value, source, time, ...}})")
+        if isinstance(entry["time"], bool) or not isinstance(entry["time"], (int, float)):
+            raise ValueError(f"{path}: {name!r} has no time (seconds) but {entry['time']!r}")
+    return macros
+
+
+def tex_macros(folder: str | os.PathLike[str]) -> dict[str, str]:
+    """The macros ``generated/results.tex`` defines, as LaTeX reads them: name -> text
+    (none when the file is not there)."""
+    path = Path(folder) / RESULTS_TEX
+    if not path.exists():
+        return {}
+    text = "\n".join(_COMMENT.sub("", line) for line in path.read_text().splitlines())
+    out = {}
+    for match in _NEWCOMMAND.finditer(text):
+        depth, i = 1, match.end()
+        while i < len(text) and depth:  # to the brace that closes the definition
+            if text[i] == "\\":
+                i += 1
+            elif text[i] in "{}":
+                depth += 1 if text[i] == "{" else -1
+            i += 1
+        if depth == 0:
+            out[match.group(1)] = text[match.end() : i - 1]
+    return out
 
 
 def _render(macros: Mapping[str, Mapping]) -> str:

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from pdgc_core.publish.macros import RESULTS_TEX, generated_dir, read_macros
+from pdgc_core.publish.macros import RESULTS_JSON, RESULTS_TEX, generated_dir, read_macros, tex_macros
 from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS
 from pdgc_core.utils.files import atomic_write
 from pdgc_core.utils.paths import output_dir, repo_root
@@ -211,12 +211,12 @@ def check_sources(
 ) -> list[str]:
     """Problems with the manuscript's inputs (empty list: all there and fresh)."""
     used = paper_sources(tex)
-    problems = []
-    if not (generated / RESULTS_TEX).exists():
-        problems.append(f"{generated / RESULTS_TEX} is missing: run the notebooks first (make)")
-    macros = read_macros(generated)
-    for name in sorted(used.macros - set(macros)):
-        problems.append(f"the text uses \\{name}, which no notebook recorded in {generated / RESULTS_TEX}")
+    try:
+        macros = read_macros(generated)
+    except ValueError as err:
+        macros, problems = {}, [str(err)]
+    else:
+        problems = _macro_problems(used.macros, generated, macros)
     records = output_records(figures)
     wanted = [f"{n}.pdf" for n in used.figures] + [f"{n}.tex" for n in used.tables]
     for name in wanted:
@@ -242,6 +242,30 @@ def check_sources(
         problems.append(
             f"the text's numbers come from different runs (profile, seed): {sorted(kinds, key=str)}"
         )
+    return problems
+
+
+def _macro_problems(used: frozenset[str], generated: Path, recorded: dict[str, dict]) -> list[str]:
+    """Each macro the text uses must be defined in ``results.tex`` (what LaTeX reads) as
+    ``results.json`` (the notebooks' record, with when and by whom) has it."""
+    tex = generated / RESULTS_TEX
+    if not tex.exists():
+        return [f"{tex} is missing: run the notebooks first (make)"]
+    defined = tex_macros(generated)
+    if used and not defined:
+        return [f"{tex} defines no macros (the text uses {len(used)}): run the notebooks again (make)"]
+    problems = []
+    for name in sorted(used):
+        uses = f"the text uses \\{name}, which"
+        if name not in recorded:
+            problems.append(f"{uses} no notebook recorded in {generated / RESULTS_JSON}")
+        elif name not in defined:
+            problems.append(f"{uses} {tex} does not define (it is recorded in {RESULTS_JSON})")
+        elif defined[name] != recorded[name]["value"]:
+            problems.append(
+                f"\\{name} is {defined[name]!r} in {tex} but {recorded[name]['value']!r} in {RESULTS_JSON}: "
+                "results.tex was edited by hand or is stale"
+            )
     return problems
 
 
