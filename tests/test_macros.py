@@ -214,3 +214,11 @@ def test_a_broken_results_json_is_one_line_naming_it(tmp_path, text, match):
         macros.read_macros(generated)
     problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
     assert len(problems) == 1 and str(generated / macros.RESULTS_JSON) in problems[0] and match in problems[0]
+
+
+@pytest.mark.parametrize("text", ['{"files": {', "[1]", '{"files": [1]}'])
+def test_a_broken_manifest_is_one_problem_naming_it(tmp_path, text):
+    figures, generated, tex = _ready(tmp_path)
+    (figures / "manifest.json").write_text(text)
+    problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
+    assert len(problems) == 1 and str(figures / "manifest.json") in problems[0]

@@ -27,6 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from pdgc_core.core.artifacts import read_json
 from pdgc_core.publish.macros import RESULTS_JSON, RESULTS_TEX, generated_dir, read_macros, tex_macros
 from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS
 from pdgc_core.utils.files import atomic_write
@@ -143,8 +144,11 @@ def output_records(figures: Path) -> dict[str, tuple[str, float]]:
     manifest = figures / "manifest.json"
     records: dict[str, tuple[str, float]] = {}
     if manifest.exists():
-        data = json.loads(manifest.read_text())
-        for name, entry in data.get("files", data).items():
+        data = read_json(manifest)
+        files = data.get("files", data)
+        if not isinstance(files, dict):
+            raise ValueError(f"{manifest}: 'files' should be a JSON object, not {type(files).__name__}")
+        for name, entry in files.items():
             if isinstance(entry, dict) and "notebook" in entry and "time" in entry:
                 records[name] = (str(entry["notebook"]), _seconds(entry["time"]))
     for name, notebook in _producer_map().items():
@@ -158,8 +162,9 @@ def _manifest_files(figures: Path) -> dict[str, dict]:
     path = figures / "manifest.json"
     if not path.exists():
         return {}
-    data = json.loads(path.read_text())
-    files = data.get("files", {}) if isinstance(data, dict) else {}
+    files = read_json(path).get("files", {})
+    if not isinstance(files, dict):
+        return {}  # output_records says so
     return {k: v for k, v in files.items() if isinstance(v, dict) and "profile" in v and "seed" in v}
 
 
@@ -217,7 +222,11 @@ def check_sources(
         macros, problems = {}, [str(err)]
     else:
         problems = _macro_problems(used.macros, generated, macros)
-    records = output_records(figures)
+    try:
+        records, manifest = output_records(figures), _manifest_files(figures)
+    except ValueError as err:  # a broken manifest.json
+        records, manifest = {}, {}
+        problems.append(str(err))
     wanted = [f"{n}.pdf" for n in used.figures] + [f"{n}.tex" for n in used.tables]
     for name in wanted:
         if not (figures / name).exists():
@@ -237,7 +246,7 @@ def check_sources(
     for name in sorted(set(wanted) & _changed_since_manifest(figures)):
         problems.append(f"{name} changed since its run recorded it in manifest.json: rerun its notebook")
     kinds = {(m.get("profile"), m.get("seed")) for n, m in macros.items() if n in used.macros}
-    kinds |= {_run_of(e) for n, e in _manifest_files(figures).items() if n in wanted}
+    kinds |= {_run_of(e) for n, e in manifest.items() if n in wanted}
     if len(kinds) > 1:
         problems.append(
             f"the text's numbers come from different runs (profile, seed): {sorted(kinds, key=str)}"
@@ -394,7 +403,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             build_dir=Path(args.work) if args.work else None,
             runs_build=runs_build,
         )
-    except RuntimeError as err:
+    except (RuntimeError, ValueError) as err:  # ValueError: a saved file that is broken
         print(f"pdgc paper: {err}", file=sys.stderr)
         return 1
     return 0
