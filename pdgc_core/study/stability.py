@@ -114,8 +114,14 @@ class SweepSettings:
     def __post_init__(self) -> None:
         if not isinstance(self.model, str) or self.model not in MODELS:
             raise ValueError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
-        lowest = {"seed": 0, "train_steps": 1, "eval_episodes": 2, "tune_episodes": 1, "gp_axis": 2}
-        lowest["gp_window"] = 1
+        lowest = {
+            "seed": 0,
+            "train_steps": 1,
+            "eval_episodes": 2,  # a bootstrap interval needs two episodes
+            "tune_episodes": 1,
+            "gp_axis": 2,
+            "gp_window": 1,
+        }
         for name, low in lowest.items():
             object.__setattr__(self, name, check_int(getattr(self, name), name, low))
         if self.tune_grid is not None:
@@ -201,13 +207,12 @@ def run_set(
     """One task of the sweep: perturb ``model``, tune CEsc, train PPO, smooth it with a GP
     and score the three on the same ``eval_episodes`` episodes; one JSON row, which records
     what makes it this sweep's row (:func:`row_problem`)."""
+    given = {k: v for k, v in locals().items() if k not in ("sigma_param", "set")}  # the settings
     from pdgc_core.rl import fit_gp, train  # optional dependency: torch and stable-baselines3
 
     t0, cpu0 = time.perf_counter(), time.process_time()
     base = make_model(model)  # the task's door: its arguments carry the model's name
-    settings = SweepSettings(
-        base.key, seed, train_steps, eval_episodes, tune_grid, tune_episodes, preset, gp_axis, gp_window
-    )
+    settings = SweepSettings(**{**given, "model": base.key})
     rng, run_seed = set_seeds(sigma_param, set, seed)
     params = perturb(base, float(sigma_param), rng)
     spec = make_model(base, **params)  # a change of the resolved model, no name looked up
@@ -436,9 +441,11 @@ def load_sweep(out_dir: str | os.PathLike[str]) -> SweepRows:
     rows, left_out = [], {}
     for path in paths:
         try:
-            why = row_problem(row := read_row(path), path.stem, settings)
+            row = read_row(path)
         except ValueError as err:
-            why = str(err)
+            left_out[path.name] = str(err)
+            continue
+        why = row_problem(row, path.stem, settings)
         if why is None:
             rows.append(row)
         else:
