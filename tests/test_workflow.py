@@ -172,7 +172,7 @@ def test_loading_a_trained_agent_reads_its_policy_json_once(tmp_path, monkeypatc
     from pdgc_core.rl.pretrained import pretrained_dir
     from pdgc_core.study.agents import rl_policies
 
-    prof = replace(PROFILES["paper"], train_steps={"model1": 400_000})
+    prof = replace(PROFILES["paper-retrain"], train_steps={"model1": 400_000})
     folder = agent_dir("model1", prof, tmp_path, seed=0)
     for kind in ("ppo", "gp"):  # a finished run of the profile's preset and budget
         shutil.copytree(pretrained_dir("model1", kind, 0), folder.parent / kind)

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from pdgc_core.publish.macros import RESULTS_TEX, generated_dir, read_macros
+from pdgc_core.publish.macros import RESULTS_JSON, RESULTS_TEX, generated_dir, read_macros, tex_macros
 from pdgc_core.publish.provenance import PROVENANCE, read_provenance, stale_files
 from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS
 from pdgc_core.utils.files import atomic_write
@@ -153,11 +153,9 @@ def output_records(figures: Path) -> dict[str, tuple[str, float]]:
 
 
 def _provenance_files(figures: Path) -> dict[str, object]:
-    """The entries of the provenance file beside the figures; none when it is missing or foreign."""
-    try:
-        return read_provenance(figures)["files"]
-    except ValueError:
-        return {}
+    """The entries of the provenance file beside the figures (none when it is missing); a
+    broken or foreign one is a ValueError naming it (``check_sources`` reports it)."""
+    return read_provenance(figures)["files"]
 
 
 def _manifest_files(figures: Path) -> dict[str, dict]:
@@ -208,13 +206,17 @@ def check_sources(
 ) -> list[str]:
     """Problems with the manuscript's inputs (empty list: all there and fresh)."""
     used = paper_sources(tex)
-    problems = []
-    if not (generated / RESULTS_TEX).exists():
-        problems.append(f"{generated / RESULTS_TEX} is missing: run the notebooks first (make)")
-    macros = read_macros(generated)
-    for name in sorted(used.macros - set(macros)):
-        problems.append(f"the text uses \\{name}, which no notebook recorded in {generated / RESULTS_TEX}")
-    records = output_records(figures)
+    try:
+        macros = read_macros(generated)
+    except ValueError as err:
+        macros, problems = {}, [str(err)]
+    else:
+        problems = _macro_problems(used.macros, generated, macros)
+    try:
+        records, manifest = output_records(figures), _manifest_files(figures)
+    except ValueError as err:  # a broken manifest.json
+        records, manifest = {}, {}
+        problems.append(str(err))
     wanted = [f"{n}.pdf" for n in used.figures] + [f"{n}.tex" for n in used.tables]
     for name in wanted:
         if not (figures / name).exists():
@@ -234,11 +236,35 @@ def check_sources(
     for name in sorted(set(wanted) & _changed_since_manifest(figures)):
         problems.append(f"{name} changed since its run recorded it in {PROVENANCE}: rerun its notebook")
     kinds = {(m.get("profile"), m.get("seed")) for n, m in macros.items() if n in used.macros}
-    kinds |= {_run_of(e) for n, e in _manifest_files(figures).items() if n in wanted}
+    kinds |= {_run_of(e) for n, e in manifest.items() if n in wanted}
     if len(kinds) > 1:
         problems.append(
             f"the text's numbers come from different runs (profile, seed): {sorted(kinds, key=str)}"
         )
+    return problems
+
+
+def _macro_problems(used: frozenset[str], generated: Path, recorded: dict[str, dict]) -> list[str]:
+    """Each macro the text uses must be defined in ``results.tex`` (what LaTeX reads) as
+    ``results.json`` (the notebooks' record, with when and by whom) has it."""
+    tex = generated / RESULTS_TEX
+    if not tex.exists():
+        return [f"{tex} is missing: run the notebooks first (make)"]
+    defined = tex_macros(generated)
+    if used and not defined:
+        return [f"{tex} defines no macros (the text uses {len(used)}): run the notebooks again (make)"]
+    problems = []
+    for name in sorted(used):
+        uses = f"the text uses \\{name}, which"
+        if name not in recorded:
+            problems.append(f"{uses} no notebook recorded in {generated / RESULTS_JSON}")
+        elif name not in defined:
+            problems.append(f"{uses} {tex} does not define (it is recorded in {RESULTS_JSON})")
+        elif defined[name] != recorded[name]["value"]:
+            problems.append(
+                f"\\{name} is {defined[name]!r} in {tex} but {recorded[name]['value']!r} in {RESULTS_JSON}: "
+                "results.tex was edited by hand or is stale"
+            )
     return problems
 
 
@@ -367,7 +393,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             build_dir=Path(args.work) if args.work else None,
             runs_build=runs_build,
         )
-    except RuntimeError as err:
+    except (RuntimeError, ValueError) as err:  # ValueError: a saved file that is broken
         print(f"pdgc paper: {err}", file=sys.stderr)
         return 1
     return 0
