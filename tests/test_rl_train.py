@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -177,6 +179,122 @@ def test_resume_after_interruption_reaches_target(tmp_path):
         train("model3", 16384, 1, out, get_preset("default", n_envs=16, n_steps=64), resume=True)
     with pytest.raises(ValueError, match="other settings"):
         train("model3", 16384, 1, out, SMALL, resume=True, truncate=True)
+
+
+# the resume tests: 128 steps a rollout, 1024 in all; a kill point lies mid-rollout
+TINY = get_preset("default", n_envs=4, n_steps=32, batch_size=64, n_epochs=2)
+RESUME_RUN = {"eval_every": 256, "eval_episodes": 5, "command": "pdgc train (test)"}
+RUN_FILES = ("policy.pt", "policy.json", "progress.csv")
+
+
+@pytest.fixture
+def no_wall_clock(monkeypatch):
+    """Freeze the one measured column of progress.csv (wall_s), so that files compare as bytes."""
+    monkeypatch.setattr(sys.modules["pdgc_core.rl.train"], "_clock", lambda: 0.0)
+
+
+def _newest_checkpoint_steps(out):
+    names = [p.name.removeprefix("ckpt_") for p in (out / "checkpoints").glob("ckpt_*")]
+    return max(map(int, names), default=0)
+
+
+@pytest.mark.parametrize("truncate", [False, True])  # long episodes redraw noise; cut ones end
+def test_resumed_run_equals_the_uninterrupted_one_byte_for_byte(tmp_path, no_wall_clock, truncate):
+    full = tmp_path / "full"
+    train("model3", 1024, 2, full, TINY, truncate=truncate, **RESUME_RUN)
+    if truncate:  # episodes ended, so the curve holds SB3's episode statistics too
+        assert "nan" not in (full / "progress.csv").read_text().splitlines()[-1]
+    for kill in (300, 700):
+        out = tmp_path / f"killed_at_{kill}"
+        with pytest.raises(KeyboardInterrupt):
+            train("model3", 1024, 2, out, TINY, truncate=truncate, callback=StopAfter(kill), **RESUME_RUN)
+        assert _newest_checkpoint_steps(out) < kill  # resumed from a checkpoint before the stop
+        train("model3", 1024, 2, out, TINY, truncate=truncate, resume=True, **RESUME_RUN)
+        for name in RUN_FILES:
+            assert (out / name).read_bytes() == (full / name).read_bytes(), f"{name} after a stop at {kill}"
+
+
+def test_checkpoint_episodes_refused_by_name_and_older_checkpoints_resume(tmp_path):
+    from pdgc_core.core.artifacts import MANIFEST, write_folder
+    from pdgc_core.rl.train import EPISODES_FILE, _checkpoints
+
+    out = tmp_path / "run"
+    train("model1", 256, 0, out, TINY, eval_every=128, eval_episodes=5)
+    ckpt = _checkpoints(out)[-1]
+    files = {p.name: p.read_bytes() for p in ckpt.iterdir() if p.name != MANIFEST}
+    state = json.loads(files["state.json"])
+    assert len(state["episodes"]["rngs"]) == TINY.n_envs and EPISODES_FILE in files
+    for name, content, message in [
+        (EPISODES_FILE, torch_bytes({"pop": torch.zeros(2)}), "does not hold the episodes in flight.*delete"),
+        ("state.json", json.dumps({**state, "episodes": {**state["episodes"], "ep_info": [{"r": 1.0}]}}),
+         r"\(episodes: ep_info\): field 'l' is missing.*delete"),
+        (EPISODES_FILE, torch_bytes({**torch.load(ckpt / EPISODES_FILE), "pop": torch.zeros(3, 1)}),
+         r"does not fit this run: saved pop is float32\[3, 1\]"),
+    ]:  # fmt: skip
+        write_folder(ckpt, {**files, name: content})
+        with pytest.raises(ValueError, match=message) as err:
+            train("model1", 512, 0, out, TINY, eval_every=128, eval_episodes=5, resume=True)
+        assert str(ckpt) in str(err.value)  # the damaged checkpoint is named
+    # a checkpoint from before the episodes were saved resumes with fresh episodes
+    old_state = {k: v for k, v in state.items() if k != "episodes"}
+    old = {k: v for k, v in files.items() if k != EPISODES_FILE} | {"state.json": json.dumps(old_state)}
+    write_folder(ckpt, old)
+    assert train("model1", 512, 0, out, TINY, eval_every=128, eval_episodes=5, resume=True).steps == 512
+
+
+def torch_bytes(obj):
+    import io
+
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    return buf.getvalue()
+
+
+CHILD = """
+import sys, time
+from stable_baselines3.common.callbacks import BaseCallback
+import pdgc_core.rl.train
+from pdgc_core.rl import get_preset, train
+
+class Slow(BaseCallback):  # a slow machine: the parent's kill lands mid-rollout
+    def _on_step(self):
+        time.sleep(0.01)
+        return True
+
+sys.modules["pdgc_core.rl.train"]._clock = lambda: 0.0
+preset = get_preset("default", **{tiny})
+train("model3", 1024, 2, sys.argv[1], preset, callback=Slow(), **{run})
+"""
+
+
+def test_resume_after_kill_9_equals_the_uninterrupted_run(tmp_path, no_wall_clock):
+    import os
+    import signal
+    import subprocess
+    import time
+
+    full = tmp_path / "full"
+    train("model3", 1024, 2, full, TINY, **RESUME_RUN)
+    tiny = {k: getattr(TINY, k) for k in ("n_envs", "n_steps", "batch_size", "n_epochs")}
+    code = CHILD.format(tiny=tiny, run=RESUME_RUN)
+    out = tmp_path / "killed"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    child = subprocess.Popen([sys.executable, "-c", code, str(out)], env=env)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "checkpoints").is_dir() or _newest_checkpoint_steps(out) < 512:
+            assert child.poll() is None and time.monotonic() < deadline, "the child ended before its kill"
+            time.sleep(0.02)
+        time.sleep(0.2)  # somewhere in the next rollout, or in the next checkpoint's writing
+        child.send_signal(signal.SIGKILL)
+    finally:
+        child.kill()
+        child.wait()
+    assert child.returncode == -signal.SIGKILL
+    assert _newest_checkpoint_steps(out) < 1024
+    train("model3", 1024, 2, out, TINY, resume=True, **RESUME_RUN)
+    for name in RUN_FILES:
+        assert (out / name).read_bytes() == (full / name).read_bytes(), name
 
 
 def test_paper_preset_mirrors_the_study():

@@ -94,6 +94,32 @@ def test_vecenv_state_round_trip_continues_seed_sequence():
         FisheryVecEnv("model1", 3).set_state(a.get_state())
 
 
+def test_vecenv_episodes_continue_exactly_from_a_snapshot():
+    import json
+
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, -0.7, (400, 3, 2)).astype(np.float32)  # light fishing: long episodes
+    actions[:, 0] = 1.0  # but env 0 fishes everything: its episodes end
+    a = FisheryVecEnv("model4", 3, seed=3)
+    a.reset()
+    for act in actions[:150]:
+        a.step(act)
+    seeds, (episodes, arrays) = json.loads(json.dumps(a.get_state())), a.get_episodes()
+    episodes = json.loads(json.dumps(episodes))  # as a checkpoint stores it
+    b = FisheryVecEnv("model4", 3, seed=0)
+    b.set_state(seeds)
+    b.set_episodes(episodes, arrays)
+    ended, longest = 0, 0
+    for act in actions[150:]:
+        (oa, ra, da, ia), (ob, rb, db, ib) = a.step(act), b.step(act)
+        assert np.array_equal(oa, ob) and np.array_equal(ra, rb) and np.array_equal(da, db)
+        assert [i.get("episode", {}).get("r") for i in ia] == [i.get("episode", {}).get("r") for i in ib]
+        ended, longest = ended + int(da.sum()), max(longest, int(b.batch.t.max()))
+    assert ended and longest > 200  # both kinds of continuation were exercised
+    with pytest.raises(ValueError, match="envs"):
+        FisheryVecEnv("model4", 2).set_episodes(episodes, arrays)
+
+
 def test_vecenv_rejects_bad_input():
     with pytest.raises(ValueError, match="n_envs"):
         FisheryVecEnv("model1", 0)

@@ -10,7 +10,7 @@ streams: common random numbers by construction.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -82,6 +82,17 @@ def total_catch(catch: np.ndarray) -> np.ndarray:
     return total
 
 
+# what get_state saves besides the generators: key -> attribute
+_STATE_ARRAYS = {"pop": "pop", "t": "t", "noise": "_noise", "block_start": "_block_start"}
+
+
+def _generator(state: dict[str, Any]) -> np.random.Generator:
+    """A generator continuing from ``bit_generator.state`` (numpy refuses another kind's)."""
+    gen = np.random.Generator(np.random.PCG64())
+    gen.bit_generator.state = state
+    return gen
+
+
 class FisheryBatch:
     """``n_episodes`` episodes of one model, optionally replicated over ``batch_shape``.
 
@@ -134,6 +145,27 @@ class FisheryBatch:
         self.pop[..., index, :] = np.maximum(x0 + self.spec.init_sd * jitter, 0.0)
         self._block_start[index] = 0
         self.t[index] = 0
+
+    def get_state(self) -> tuple[list[dict[str, Any] | None], dict[str, np.ndarray]]:
+        """The episodes in flight: each generator's state (JSON) and copies of the arrays."""
+        rngs = [None if g is None else g.bit_generator.state for g in self._rngs]
+        return rngs, {key: getattr(self, attr).copy() for key, attr in _STATE_ARRAYS.items()}
+
+    def set_state(self, rngs: Sequence[dict[str, Any] | None], arrays: dict[str, np.ndarray]) -> None:
+        """Continue the episodes of :meth:`get_state` exactly where they were."""
+        if len(rngs) != self.n_episodes:
+            raise ValueError(f"saved state has {len(rngs)} episodes, this batch has {self.n_episodes}")
+        gens = [None if state is None else _generator(state) for state in rngs]
+        new = {}
+        for key, attr in _STATE_ARRAYS.items():
+            now, value = getattr(self, attr), np.asarray(arrays[key])
+            if value.shape != now.shape or value.dtype != now.dtype:
+                want, got = f"{now.dtype}{list(now.shape)}", f"{value.dtype}{list(value.shape)}"
+                raise ValueError(f"saved {key} is {got}, expected {want}")
+            new[attr] = value.copy()
+        self._rngs = gens
+        for attr, value in new.items():
+            setattr(self, attr, value)
 
     @property
     def observation(self) -> np.ndarray:

@@ -7,8 +7,11 @@
 * ``progress.csv``: the learning curve, one row per evaluation (``steps``,
   ``mean_episode_reward`` of recent training episodes, ``eval_mean_reward`` ...);
 * ``checkpoints/ckpt_<steps>/``: the full training state (weights, optimizer, random
-  states, seed-sequence position, reward normaliser) as torch tensors and JSON, so that
-  ``resume=True`` continues after an interruption. No pickles anywhere.
+  states of torch, numpy and every episode in flight, the episodes' populations and noise,
+  SB3's last observation and episode statistics, the normalisers) as torch tensors and
+  JSON, so that ``resume=True`` continues after an interruption exactly as the
+  uninterrupted run would have (same ``policy.pt``, same ``progress.csv`` but for
+  ``wall_s``). No pickles anywhere.
 
 PPO's score can fall late in training, so every ``eval_every`` steps the deterministic
 policy is scored by its honest mean reward on ``eval_episodes`` held-out episodes (seed
@@ -24,6 +27,7 @@ import json
 import math
 import shutil
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -138,6 +142,11 @@ def _checkpoints(out: Path) -> list[Path]:
 
 
 CKPT_FILES = ("policy.pt", "optimizer.pt", "rng.pt", "state.json")
+# the episodes in flight; checkpoints written before it existed resume with fresh episodes
+EPISODES_FILE = "episodes.pt"
+EPISODE_ARRAYS = ("last_obs", "last_episode_starts", "pop", "t", "noise", "block_start", "returns", "lengths")
+NORM_ARRAYS = ("norm_returns", "norm_old_obs", "norm_old_reward")  # VecNormalize's own
+_clock = time.perf_counter  # the wall clock of progress.csv (tests replace it)
 STATE_FIELDS: dict[str, Any] = {
     "num_timesteps": int,
     "n_updates": int,
@@ -155,6 +164,36 @@ def _tensor_bytes(obj: Any) -> bytes:
     buf = io.BytesIO()
     torch.save(obj, buf)
     return buf.getvalue()
+
+
+def _episode_state(model: PPO) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
+    """What SB3 and the envs hold between rollouts: JSON and tensors (see ``_set_episode_state``)."""
+    fisher, env = _fisher_env(model), model.get_env()
+    episodes, arrays = fisher.get_episodes()
+    arrays.update(last_obs=model._last_obs, last_episode_starts=model._last_episode_starts)
+    if isinstance(env, VecNormalize):
+        arrays.update(norm_returns=env.returns, norm_old_obs=env.old_obs, norm_old_reward=env.old_reward)
+    tensors = {k: torch.from_numpy(np.array(v, copy=True)) for k, v in arrays.items()}
+    episodes["ep_info"] = list(model.ep_info_buffer or [])
+    return episodes, tensors
+
+
+def _set_episode_state(model: PPO, episodes: dict[str, Any], tensors: dict[str, torch.Tensor]) -> None:
+    arrays = {k: v.numpy() for k, v in tensors.items()}
+    _fisher_env(model).set_episodes(episodes, arrays)
+    env = model.get_env()
+    if isinstance(env, VecNormalize):
+        if not set(NORM_ARRAYS) <= set(arrays):
+            raise ValueError("it holds no state of the observation and reward normaliser")
+        env.returns, env.old_obs = arrays["norm_returns"], arrays["norm_old_obs"]
+        env.old_reward = arrays["norm_old_reward"]
+    if arrays["last_obs"].shape != (env.num_envs, *env.observation_space.shape):
+        raise ValueError(f"saved observations have shape {list(arrays['last_obs'].shape)}")
+    # with _last_obs set, learn() continues the episodes instead of resetting the envs
+    model._last_obs = arrays["last_obs"]
+    model._last_episode_starts = arrays["last_episode_starts"]
+    model.ep_info_buffer = deque(episodes["ep_info"], maxlen=model._stats_window_size)
+    model.ep_success_buffer = deque(maxlen=model._stats_window_size)
 
 
 def _save_checkpoint(model: PPO, out: Path, extra: dict[str, Any], keep: int = 2) -> Path:
@@ -183,8 +222,11 @@ def _save_checkpoint(model: PPO, out: Path, extra: dict[str, Any], keep: int = 2
         "policy.pt": _tensor_bytes(model.policy.state_dict()),
         "optimizer.pt": _tensor_bytes(model.policy.optimizer.state_dict()),
         "rng.pt": _tensor_bytes(rng),
-        "state.json": json.dumps(state, indent=2),
     }
+    if model._last_obs is not None:  # episodes in flight: always once learn() has begun
+        state["episodes"], episode_arrays = _episode_state(model)
+        files[EPISODES_FILE] = _tensor_bytes(episode_arrays)
+    files["state.json"] = json.dumps(state, indent=2)
     write_folder(final, files)
     for old in _checkpoints(out)[:-keep]:
         # renamed first, so that a stop while deleting leaves no half checkpoint under ckpt_*
@@ -196,11 +238,11 @@ def _save_checkpoint(model: PPO, out: Path, extra: dict[str, Any], keep: int = 2
     return final
 
 
-def _read_checkpoint(ckpt: Path) -> tuple[dict[str, Any], Any, Any, dict[str, Any]]:
+def _read_checkpoint(ckpt: Path) -> tuple[dict[str, Any], Any, Any, dict[str, Any], dict[str, Any] | None]:
     """Read and check every file of a checkpoint; a damaged one is refused by name."""
     hint = f"; delete {ckpt} to resume from the checkpoint before it"
     try:
-        paths = read_manifest(ckpt, CKPT_FILES)
+        paths = read_manifest(ckpt, CKPT_FILES, optional=(EPISODES_FILE,))
         state = read_json(paths["state.json"])
         require(state, STATE_FIELDS, ckpt / "state.json")
         require(
@@ -213,8 +255,19 @@ def _read_checkpoint(ckpt: Path) -> tuple[dict[str, Any], Any, Any, dict[str, An
                     {"mean": (float, list), "var": (float, list), "count": float},
                     f"{ckpt / 'state.json'} ({key})",
                 )
+        if EPISODES_FILE in paths:
+            require(state, {"episodes": dict}, ckpt / "state.json")
+            require(
+                state["episodes"],
+                {"rngs": list, "current_seeds": list, "ep_info": list},
+                f"{ckpt / 'state.json'} (episodes)",
+            )
+            for info in state["episodes"]["ep_info"]:
+                require(info, {"r": float, "l": int}, f"{ckpt / 'state.json'} (episodes: ep_info)")
         loaded = {}
-        for name in ("policy.pt", "optimizer.pt", "rng.pt"):
+        for name in ("policy.pt", "optimizer.pt", "rng.pt", EPISODES_FILE):
+            if name not in paths:
+                continue
             try:
                 loaded[name] = torch.load(paths[name], map_location="cpu", weights_only=True)
             except Exception as err:  # torch raises several types for foreign or broken files
@@ -231,19 +284,29 @@ def _read_checkpoint(ckpt: Path) -> tuple[dict[str, Any], Any, Any, dict[str, An
         if not isinstance(loaded["optimizer.pt"], dict) or "state" not in loaded["optimizer.pt"]:
             raise ValueError(f"{ckpt / 'optimizer.pt'} does not hold an optimizer state_dict")
         check_weights(loaded["policy.pt"], ckpt / "policy.pt")
+        episodes = loaded.get(EPISODES_FILE)
+        if episodes is not None and not (
+            isinstance(episodes, dict)
+            and set(EPISODE_ARRAYS) <= set(episodes)
+            and all(isinstance(v, torch.Tensor) for v in episodes.values())
+        ):
+            wanted = ", ".join(EPISODE_ARRAYS)
+            raise ValueError(f"{ckpt / EPISODES_FILE} does not hold the episodes in flight ({wanted})")
     except (OSError, ValueError) as err:
         raise ValueError(f"cannot resume from checkpoint: {err}{hint}") from None
-    return state, loaded["policy.pt"], loaded["optimizer.pt"], rng
+    return state, loaded["policy.pt"], loaded["optimizer.pt"], rng, episodes
 
 
 def _load_checkpoint(model: PPO, ckpt: Path) -> dict[str, Any]:
-    state, weights, optim, rng = _read_checkpoint(ckpt)
+    state, weights, optim, rng, episodes = _read_checkpoint(ckpt)
     try:
         model.policy.load_state_dict(weights)
         model.policy.optimizer.load_state_dict(optim)
         _fisher_env(model).set_state(state["vecenv"])
         torch.set_rng_state(rng["torch"])
-    except (RuntimeError, ValueError, KeyError) as err:
+        if episodes is not None:
+            _set_episode_state(model, state["episodes"], episodes)
+    except (RuntimeError, ValueError, KeyError, TypeError) as err:
         raise ValueError(
             f"checkpoint {ckpt} does not fit this run: {' '.join(str(err).split())[:200]}"
         ) from None
@@ -291,7 +354,7 @@ class _Trainer(BaseCallback):
         super().__init__()
         self.run, self.rows, self.bar = run, rows, bar
         self.last_eval = run["last_eval"]
-        self.t0 = time.perf_counter()
+        self.t0 = _clock()
 
     def _on_step(self) -> bool:
         self.bar.update(self.training_env.num_envs)
@@ -327,7 +390,7 @@ class _Trainer(BaseCallback):
                 "mean_episode_length": float(np.mean(lens)) if lens else math.nan,
                 **scores,
                 "best_eval_reward": run["best"],
-                "wall_s": round(run["wall_before"] + time.perf_counter() - self.t0, 3),
+                "wall_s": round(run["wall_before"] + _clock() - self.t0, 3),
             }
         )
         for key in ("eval_mean_reward", "eval_survival"):

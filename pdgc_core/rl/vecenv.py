@@ -160,6 +160,27 @@ class FisheryVecEnv(VecEnv):
         self._set_seed(int(state["base_seed"]))
         self.episodes_started = started
 
+    def get_episodes(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """The episodes in flight, for an exact resume: JSON (generator states, seeds) and arrays."""
+        rngs, arrays = self.batch.get_state()
+        arrays.update(returns=self._returns.copy(), lengths=self._lengths.copy())
+        return {"rngs": rngs, "current_seeds": list(self.current_seeds)}, arrays
+
+    def set_episodes(self, state: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        """Continue the episodes of :meth:`get_episodes` mid-way (after :meth:`set_state`)."""
+        seeds = [int(s) for s in state["current_seeds"]]
+        returns, lengths = np.asarray(arrays["returns"]), np.asarray(arrays["lengths"])
+        if (
+            len(seeds) != self.num_envs
+            or returns.shape != self._returns.shape
+            or lengths.shape != self._lengths.shape
+        ):
+            raise ValueError(f"saved episodes are not for {self.num_envs} envs")
+        self.batch.set_state(state["rngs"], arrays)
+        self.current_seeds = seeds
+        self._returns = returns.astype(float)
+        self._lengths = lengths.astype(np.int64)
+
     # -- stepping --------------------------------------------------------------------------
     def reset(self) -> np.ndarray:
         self._start(range(self.num_envs))
