@@ -181,9 +181,10 @@ def test_resume_after_interruption_reaches_target(tmp_path):
         train("model3", 16384, 1, out, SMALL, resume=True, truncate=True)
 
 
-# the resume tests: 128 steps a rollout, 1024 in all; a kill point lies mid-rollout
-TINY = get_preset("default", n_envs=4, n_steps=32, batch_size=64, n_epochs=2)
-RESUME_RUN = {"eval_every": 256, "eval_episodes": 5, "command": "pdgc train (test)"}
+# the resume tests: 128 steps a rollout and a checkpoint each, 1024 in all; kills land mid-rollout. The
+# learning rate falls with the steps done, so a resume must also continue its schedule.
+TINY = get_preset("default", n_envs=4, n_steps=32, batch_size=64, n_epochs=2, lr_schedule="linear")
+RESUME_RUN = {"eval_every": 128, "eval_episodes": 5, "command": "pdgc train (test)"}
 RUN_FILES = ("policy.pt", "policy.json", "progress.csv")
 
 
@@ -204,7 +205,7 @@ def test_resumed_run_equals_the_uninterrupted_one_byte_for_byte(tmp_path, no_wal
     train("model3", 1024, 2, full, TINY, truncate=truncate, **RESUME_RUN)
     if truncate:  # episodes ended, so the curve holds SB3's episode statistics too
         assert "nan" not in (full / "progress.csv").read_text().splitlines()[-1]
-    for kill in (300, 700):
+    for kill in (300, 900):  # truncated episodes end at 800: the second resumes their statistics
         out = tmp_path / f"killed_at_{kill}"
         with pytest.raises(KeyboardInterrupt):
             train("model3", 1024, 2, out, TINY, truncate=truncate, callback=StopAfter(kill), **RESUME_RUN)
@@ -275,13 +276,13 @@ def test_resume_after_kill_9_equals_the_uninterrupted_run(tmp_path, no_wall_cloc
 
     full = tmp_path / "full"
     train("model3", 1024, 2, full, TINY, **RESUME_RUN)
-    tiny = {k: getattr(TINY, k) for k in ("n_envs", "n_steps", "batch_size", "n_epochs")}
+    tiny = {k: getattr(TINY, k) for k in ("n_envs", "n_steps", "batch_size", "n_epochs", "lr_schedule")}
     code = CHILD.format(tiny=tiny, run=RESUME_RUN)
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     child = subprocess.Popen([sys.executable, "-c", code, str(out)], env=env)
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 300  # a loaded machine starts Python slowly
         while not (out / "checkpoints").is_dir() or _newest_checkpoint_steps(out) < 512:
             assert child.poll() is None and time.monotonic() < deadline, "the child ended before its kill"
             time.sleep(0.02)
