@@ -148,23 +148,45 @@ def test_loading_a_gp_does_not_refit(monkeypatch):
         assert gp(np.full((2, gp.spec.n_species), 0.5)).shape == (2, gp.spec.n_harvested)
 
 
-@pytest.mark.parametrize("model", ["model1", "model2"])
-def test_stored_weights_predict_exactly_as_a_refit(tmp_path, model):
-    spec = make_model(model)
+def test_stored_weights_predict_exactly_as_a_refit(tmp_path):
+    """Weights saved and loaded on this machine: bit for bit what a refit here gives."""
+    spec = make_model("model2")
     rng = np.random.default_rng(1)
-    if model == "model1":
-        saved = load_pretrained(model, "gp")  # the shipped folder, converted without refitting
-    else:
-        x = rng.uniform(0, 1, (40, 3))
-        fitted = GPPolicy.fit(spec, x, 0.3 + 0.1 * np.sin(3 * x[:, :1]), restarts=0)
-        fitted.save(tmp_path)
-        saved = GPPolicy.load(tmp_path)
+    x = rng.uniform(0, 1, (40, 3))
+    fitted = GPPolicy.fit(spec, x, 0.3 + 0.1 * np.sin(3 * x[:, :1]), restarts=0)
+    fitted.save(tmp_path)
+    saved = GPPolicy.load(tmp_path)
     refit = GPPolicy(spec, saved.inputs, saved.targets, saved.thetas)  # weights from sklearn's fit
     pop = rng.uniform(0, 1.5, (500, spec.n_species))
     assert np.array_equal(saved(pop), refit(pop))
     assert np.array_equal(saved.alphas, refit.alphas)
+    _assert_predicts_as_sklearn(saved, pop)
+
+
+# Shipped weights were computed on another CPU: BLAS sums (the Cholesky solve of up to 3825
+# points) differ there in the last bits. Measured here against the shipped folders (and with
+# OPENBLAS_CORETYPE=Haswell/Sandybridge/Prescott, 1 or 2 threads): actions (mortalities in
+# [0, 1]) differ by at most 2.6e-12, weights by 6e-11 of their largest. The bounds leave two
+# and a half orders of magnitude for other CPUs and stay far below anything a reward can see.
+SHIPPED_ACTION_ATOL = 1e-9
+SHIPPED_WEIGHT_RTOL = 1e-8  # of the largest weight: weights reach 1e3 where actions are small
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_shipped_weights_predict_as_a_refit_here(model):
+    saved = load_pretrained(model, "gp")  # the shipped folder, converted without refitting
+    refit = GPPolicy(saved.spec, saved.inputs, saved.targets, saved.thetas)
+    pop = np.random.default_rng(1).uniform(0, 1.5, (500, saved.spec.n_species))
+    np.testing.assert_allclose(saved(pop), refit(pop), rtol=0, atol=SHIPPED_ACTION_ATOL)
+    scale = np.abs(saved.alphas).max()
+    np.testing.assert_allclose(saved.alphas, refit.alphas, rtol=0, atol=SHIPPED_WEIGHT_RTOL * scale)
+    _assert_predicts_as_sklearn(refit, pop)  # both computed here: exactly
+
+
+def _assert_predicts_as_sklearn(policy: GPPolicy, pop: np.ndarray) -> None:
+    """``policy`` predicts exactly as sklearn's own predict with its kernels and data."""
     from sklearn.gaussian_process import GaussianProcessRegressor
 
-    for j, kernel in enumerate(saved.kernels_):  # and exactly as sklearn's own predict
-        gpr = GaussianProcessRegressor(kernel=kernel, optimizer=None).fit(saved.inputs, saved.targets[:, j])
-        assert np.array_equal(np.clip(gpr.predict(pop), 0, 1), saved(pop)[:, j])
+    for j, kernel in enumerate(policy.kernels_):
+        gpr = GaussianProcessRegressor(kernel=kernel, optimizer=None).fit(policy.inputs, policy.targets[:, j])
+        assert np.array_equal(np.clip(gpr.predict(pop), 0, 1), policy(pop)[:, j])
