@@ -36,6 +36,20 @@ def test_bad_out_paths_are_refused_before_work(capsys, tmp_path, make, needle):
     assert ".tmp" not in err
 
 
+@pytest.mark.parametrize(
+    ("size", "needle"),
+    [
+        (["--grid", "2000,2000,2000"], "2000x2000x2000 grid"),  # 6 TiB of values
+        (["--nodes", "1000000"], "1000000 Gauss-Hermite nodes"),  # a 7 TiB companion matrix
+    ],
+)
+def test_optimal_refuses_what_cannot_fit_before_allocating(capsys, tmp_path, size, needle):
+    model = "model3" if size[0] == "--grid" else "model1"
+    err = cli_error(capsys, "optimal", model, *size, "--episodes", 0, "--out", tmp_path / "opt", "--quiet")
+    assert needle in err and "iB of memory" in err and "available" in err
+    assert not (tmp_path / "opt").exists()
+
+
 def _fifo(folder):
     os.mkfifo(folder / "fifo")
     return folder / "fifo"

@@ -81,6 +81,9 @@ def test_parse_policy_still_builds_what_evaluate_takes():
             "1000000000000 episodes",
         ),
         (["tune", "3", "--strategy", "cmort", "--episodes", "10000000000"], "per grid point"),
+        # the grid itself: 10^12 points (numpy used to fail allocating the meshgrid)
+        (["tune", "3", "--strategy", "cmort", "--grid", "1000000"], "1000000 x 1000000 points"),
+        (["tune", "3", "--strategy", "precautionary", "--grid", "100000"], "100000 points per axis"),
     ],
 )
 def test_sizes_that_cannot_fit_are_refused_with_the_memory_needed(capsys, argv, needle):

@@ -7,11 +7,20 @@ upper bounds within a small factor, enough to tell 10 GiB from 7 TiB.
 
 from __future__ import annotations
 
+import math
 import os
 
 from pdgc_core.core.models import STEP_LIMIT, ModelSpec
 
-__all__ = ["available_bytes", "check_fits", "format_bytes", "simulate_bytes", "tune_bytes"]
+__all__ = [
+    "available_bytes",
+    "check_fits",
+    "dp_bytes",
+    "format_bytes",
+    "grid_bytes",
+    "simulate_bytes",
+    "tune_bytes",
+]
 
 SEED_BYTES = 64  # a seed as a Python int in a list, plus its uint64 copy in the table
 ROW_BYTES = 8 * 10 * 2  # one per-episode row (about 10 columns of 8 bytes), twice for pandas' copies
@@ -66,6 +75,20 @@ def tune_bytes(
     each stepping at most ``block`` episodes at once."""
     at_once = min(episodes, block or episodes)
     return episodes * SEED_BYTES + n_jobs * _batch_bytes(spec, at_once, points_per_chunk)
+
+
+def grid_bytes(n_points: int, n_params: int) -> int:
+    """A tuning grid of ``n_points`` points of ``n_params`` values: the meshgrid's axes, their
+    stacked copy and one row of the result table (parameters and six scores) per point."""
+    return n_points * 8 * (2 * n_params + 2 * (n_params + 6))
+
+
+def dp_bytes(shape: tuple[int, ...], n_steps: int, nodes: int) -> int:
+    """The dynamic programme on a grid of ``shape``: float32 post-decision values for every
+    step, three float64 value arrays, and the ``nodes`` x ``nodes`` companion matrix (twice,
+    for the eigensolver) that the Gauss-Hermite nodes come from."""
+    points = math.prod(shape)
+    return n_steps * points * 4 + 3 * points * 8 + 2 * nodes * nodes * 8
 
 
 def check_fits(need: int, what: str) -> None:

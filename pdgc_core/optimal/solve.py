@@ -32,6 +32,7 @@ import numba
 import numpy as np
 
 from pdgc_core.core.dynamics import flags_of, param_table
+from pdgc_core.core.memory import check_fits, dp_bytes
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.optimal.kernels import (
     backward_1d,
@@ -80,7 +81,7 @@ AXES = {
 
 def default_nodes(spec: ModelSpec) -> int:
     """The :data:`DEFAULT_NODES` entry of ``spec`` (0: exact expectation)."""
-    return DEFAULT_NODES["model1" if spec.growth == "may" else "three_species"]
+    return DEFAULT_NODES[_key(spec)]
 
 
 def gauss_hermite(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -119,13 +120,21 @@ def make_axis(
     return pts
 
 
-def make_grids(spec: ModelSpec, sizes: Sequence[int] | None = None) -> list[np.ndarray]:
-    """One axis per species for ``spec`` (:data:`DEFAULT_GRID` sizes unless given)."""
-    key = "model1" if spec.growth == "may" else "three_species"
-    sizes = tuple(sizes) if sizes is not None else DEFAULT_GRID[key]
+def grid_sizes(spec: ModelSpec, sizes: Sequence[int] | None = None) -> tuple[int, ...]:
+    """Points per species axis for ``spec``: ``sizes`` checked, else :data:`DEFAULT_GRID`'s."""
+    sizes = tuple(int(n) for n in sizes) if sizes is not None else DEFAULT_GRID[_key(spec)]
     if len(sizes) != spec.n_species:
         raise ValueError(f"{spec.name} needs {spec.n_species} grid size(s), one a species; got {len(sizes)}")
-    axes = zip(sizes, AXES[key], strict=True)
+    return sizes
+
+
+def _key(spec: ModelSpec) -> str:
+    return "model1" if spec.growth == "may" else "three_species"
+
+
+def make_grids(spec: ModelSpec, sizes: Sequence[int] | None = None) -> list[np.ndarray]:
+    """One axis per species for ``spec`` (:data:`DEFAULT_GRID` sizes unless given)."""
+    axes = zip(grid_sizes(spec, sizes), AXES[_key(spec)], strict=True)
     return [make_axis(int(n), up, win, spec.threshold, fl, near) for n, (up, win, fl, near) in axes]
 
 
@@ -194,10 +203,15 @@ def solve(
     nodes = default_nodes(spec) if nodes is None else int(nodes)
     if nodes < 0:
         raise ValueError(f"nodes must be 0 (exact expectation) or positive, got {nodes}")
-    xi, wq = gauss_hermite(nodes) if nodes else (np.empty(0), np.empty(0))
-    grids = make_grids(spec, grid)
-    shape = tuple(g.size for g in grids)
     n_steps = spec.max_steps
+    sizes = grid_sizes(spec, grid)
+    # refuse before allocating: the values of every step, and the nodes' companion matrix
+    check_fits(
+        dp_bytes(sizes, n_steps, nodes), f"the DP on a {grid_text(sizes)} grid, {quadrature_text(nodes)},"
+    )
+    xi, wq = gauss_hermite(nodes) if nodes else (np.empty(0), np.empty(0))
+    grids = make_grids(spec, sizes)
+    shape = tuple(g.size for g in grids)
     flags = flags_of(spec)
     checked = np.array([i in spec.checked for i in range(spec.n_species)] + [False] * (3 - spec.n_species))
     old = numba.get_num_threads()

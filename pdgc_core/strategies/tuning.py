@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from pdgc_core.core.batch import episode_seeds
-from pdgc_core.core.memory import check_fits, tune_bytes
+from pdgc_core.core.memory import check_fits, grid_bytes, tune_bytes
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.simulate import rollout
 from pdgc_core.strategies.policies import CEsc, CMort, Policy, Precautionary
@@ -59,11 +59,13 @@ def grid_points(spec: ModelSpec, strategy: str, n: int | None = None) -> tuple[l
     names = spec.harvested_names
     if strategy == "precautionary":
         n = n or 11
+        check_fits(grid_bytes(n**3, 3), f"a precautionary grid of {n} points per axis")
         b, f = np.linspace(0, 1, n), np.linspace(0, 0.5, n)
         lo, hi, fm = (a.ravel() for a in np.meshgrid(b, b, f, indexing="ij"))
         keep = lo <= hi
         return ["lower", "upper", "fmax"], np.stack([lo[keep], hi[keep], fm[keep]], axis=1)
     n = n or (101 if k == 1 else 51)
+    check_fits(grid_bytes(n**k, k), f"a grid of {' x '.join([str(n)] * k)} points")
     top = 0.5 if strategy == "cmort" else 1.0
     axis = np.linspace(0, top, n)
     points = np.stack([a.ravel() for a in np.meshgrid(*[axis] * k, indexing="ij")], axis=1)
