@@ -30,3 +30,10 @@ def die_once(marker: str, seed: int) -> dict:
         open(marker, "w").close()
         os._exit(1)
     return draw(seed)
+
+
+def record_pid(folder: str, seed: int, sleep: float) -> dict:
+    """Leave this worker's pid in ``folder``, then sleep (a task still running when killed)."""
+    with open(os.path.join(folder, f"{os.getpid()}.pid"), "w") as f:
+        f.write(str(seed))
+    return draw(seed, sleep=sleep)

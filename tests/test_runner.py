@@ -153,3 +153,51 @@ def test_ray_cluster_rows_equal_local_rows(tmp_path):
     assert local.ok
     assert json.loads(out.strip().splitlines()[-1]) == {"bad": "RuntimeError: no fish"}
     assert load_rows(tmp_path / "ray") == load_rows(tmp_path / "local") == _expected(4)
+
+
+ORPHANED_SWEEP = textwrap.dedent(
+    """
+    import sys
+    sys.path.insert(0, {here!r})
+    from pdgc_core.utils.runner import Task, run_tasks
+    tasks = [Task(f"t{{i}}", "runner_tasks:record_pid", {{"folder": {pids!r}, "seed": i, "sleep": 60}})
+             for i in range(4)]
+    if __name__ == "__main__":
+        run_tasks(tasks, {out!r}, workers=2, progress=False)
+    """
+)
+
+
+def test_workers_exit_when_their_driver_is_killed(tmp_path):
+    pids = tmp_path / "pids"
+    pids.mkdir()
+    script = tmp_path / "sweep.py"
+    script.write_text(ORPHANED_SWEEP.format(here=str(HERE), pids=str(pids), out=str(tmp_path / "out")))
+    proc = subprocess.Popen([sys.executable, str(script)], start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(pids.glob("*.pid"))) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        workers = [int(p.stem) for p in pids.glob("*.pid")]
+        assert len(workers) == 2, "the workers did not start"
+        os.kill(proc.pid, signal.SIGKILL)  # the driver alone: its workers are orphaned
+        proc.wait()
+        deadline = time.monotonic() + 10
+        while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(_alive(pid) for pid in workers), "workers outlived their driver"
+    finally:
+        for pid in [int(p.stem) for p in pids.glob("*.pid")]:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)  # only this test's workers, by their pid
+        if proc.poll() is None:
+            proc.kill()
+
+
+def _alive(pid: int) -> bool:
+    """True while ``pid`` runs (a zombie, dead but not yet reaped by init, counts as gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False

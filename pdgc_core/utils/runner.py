@@ -106,6 +106,20 @@ def _execute(fn: str, kwargs: dict, threads: int) -> dict:
     return row
 
 
+def _exit_with_parent(parent: int, every_s: float = 0.5) -> None:
+    """Pool initialiser: end this worker when its driver (``parent``) dies. A killed driver
+    leaves its workers blocked on the task queue, whose pipe never closes (each worker holds
+    its write end), so they watch the parent's pid from a daemon thread instead."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(every_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="pdgc-parent-watch", daemon=True).start()
+
+
 # --- in the driver -------------------------------------------------------------------------
 
 
@@ -259,9 +273,13 @@ def _run_local(
         raise ValueError("address is for the ray backend; the local backend runs on this machine")
     n = int(workers or os.cpu_count() or 1)
     context = multiprocessing.get_context("spawn")
+
+    def new_pool() -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(n, context, initializer=_exit_with_parent, initargs=(os.getpid(),))
+
     pending = deque(todo)
     attempts: dict[str, int] = {}
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=context)
+    pool = new_pool()
     flying: dict[Future, Task] = {}
     try:
         while pending or flying:
@@ -293,7 +311,7 @@ def _run_local(
                     pending.appendleft(t)
                 flying.clear()
                 pool.shutdown(wait=False, cancel_futures=True)
-                pool = ProcessPoolExecutor(max_workers=n, mp_context=context)
+                pool = new_pool()
     finally:
         pool.shutdown(wait=not flying, cancel_futures=True)
 
