@@ -201,3 +201,51 @@ def _alive(pid: int) -> bool:
             return f.read().rsplit(")", 1)[1].split()[0] != "Z"
     except FileNotFoundError:
         return False
+
+
+def _closed_port() -> int:
+    """A loopback port where nothing listens (bound, then released)."""
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_sweep_on_a_dead_ray_address_fails_in_seconds_and_writes_nothing(tmp_path):
+    address = f"127.0.0.1:{_closed_port()}"
+    out = tmp_path / "sweep"
+    argv = ["stability", "--strengths", "0.04", "--sets", "1", "--train-steps", "1000"]
+    argv += ["--backend", "ray", "--address", address, "--out", str(out), "--quiet"]
+    start = time.monotonic()
+    # Ray's own connection retried for minutes here: a timeout fails the test instead
+    proc = subprocess.run(
+        [sys.executable, "-m", "pdgc_core", *argv], capture_output=True, text=True, timeout=90
+    )
+    assert time.monotonic() - start < 30
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert proc.stderr.startswith(f"pdgc: error: no Ray cluster at {address}")
+    assert not out.exists()  # no _sweep.json, no folder
+
+
+def test_ray_address_is_checked_before_ray_or_the_folder(tmp_path, monkeypatch):
+    import socket
+
+    from pdgc_core.utils.runner import check_ray_address
+
+    dead = f"127.0.0.1:{_closed_port()}"
+    monkeypatch.setitem(sys.modules, "ray", None)  # no Ray traffic at all: importing it fails
+    with pytest.raises(ValueError, match=f"no Ray cluster at {dead}"):
+        run_tasks(_tasks(1), tmp_path / "rows", backend="ray", address=dead, progress=False)
+    assert not (tmp_path / "rows").exists()
+    with pytest.raises(ValueError, match=f"no Ray cluster at ray://{dead}"):
+        check_ray_address(f"ray://{dead}")
+    monkeypatch.setenv("RAY_ADDRESS", dead)
+    with pytest.raises(ValueError, match=f"no Ray cluster at auto \\({dead}: "):
+        check_ray_address("auto")
+    with socket.socket() as listening:  # something listens: the check lets Ray take over
+        listening.bind(("127.0.0.1", 0))
+        listening.listen()
+        check_ray_address(f"127.0.0.1:{listening.getsockname()[1]}")
+    with pytest.raises(ValueError, match="HOST:PORT"):
+        check_ray_address("127.0.0.1:port")

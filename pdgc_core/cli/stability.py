@@ -32,6 +32,10 @@ def cmd_stability(args: argparse.Namespace) -> int:
         raise ValueError(f"a sweep needs {', '.join(missing)} (or give --summarise DIR)")
     if args.backend == "local" and args.address:
         raise ValueError("--address is for --backend ray")
+    if args.address:
+        from pdgc_core.utils.runner import check_ray_address
+
+        check_ray_address(args.address)  # before the sweep folder and its _sweep.json exist
     budgets = {
         "train_steps": args.train_steps,
         "eval_episodes": args.eval_episodes,

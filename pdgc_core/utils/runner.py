@@ -37,7 +37,7 @@ from typing import Any
 from pdgc_core.utils.files import atomic_write
 from pdgc_core.utils.lazy import resolve
 
-__all__ = ["BACKENDS", "RunReport", "Task", "host", "load_rows", "run_tasks"]
+__all__ = ["BACKENDS", "RunReport", "Task", "check_ray_address", "host", "load_rows", "run_tasks"]
 
 BACKENDS = ("local", "ray")
 _KEY = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.=+-]*$")
@@ -179,6 +179,52 @@ def load_rows(out_dir: str | os.PathLike[str]) -> list[dict]:
     return rows
 
 
+RAY_CLIENT_PORT = 10001  # the port of a ray://HOST address without one
+
+
+def _ray_endpoint(address: str) -> tuple[str, int] | None:
+    """``(host, port)`` of a Ray address; ``auto`` is the cluster this machine last started
+    (RAY_ADDRESS, else Ray's ``ray_current_cluster`` file); None when there is none to name."""
+    text = address.strip()
+    if text == "auto":
+        text = os.environ.get("RAY_ADDRESS", "auto")
+    if text == "auto":
+        temp = os.environ.get("RAY_TMPDIR") or os.environ.get("TMPDIR") or "/tmp"  # as Ray looks
+        current = Path(temp) / "ray" / "ray_current_cluster"
+        try:
+            text = current.read_text().strip()
+        except OSError:
+            return None  # Ray itself says at once that no instance runs here
+    client = text.startswith("ray://")
+    text = text.removeprefix("ray://")
+    host_part, sep, port = text.rpartition(":")
+    if not sep:
+        return (text, RAY_CLIENT_PORT) if client else None
+    if not port.isdigit():
+        raise ValueError(f"Ray address {address!r} needs HOST:PORT (or auto), got port {port!r}")
+    return host_part.strip("[]"), int(port)
+
+
+def check_ray_address(address: str, timeout_s: float = 3.0) -> None:
+    """Refuse (ValueError ``no Ray cluster at ADDRESS``) an address where nothing listens,
+    in seconds and before anything is written: Ray's own connection retries for minutes,
+    or, with token authentication on, blames the token."""
+    endpoint = _ray_endpoint(address)
+    if endpoint is None:
+        return
+    try:
+        with socket.create_connection(endpoint, timeout=timeout_s):
+            pass
+    except OSError as err:
+        reason = err.strerror or type(err).__name__
+        where = f"{endpoint[0]}:{endpoint[1]}"
+        raise ValueError(
+            f"no Ray cluster at {address} ({where}: {reason})"
+            if where != address
+            else f"no Ray cluster at {address} ({reason})"
+        ) from None
+
+
 def run_tasks(
     tasks: Iterable[Task],
     out_dir: str | os.PathLike[str],
@@ -203,6 +249,8 @@ def run_tasks(
         raise ValueError(f"retries must be >= 0, got {retries!r}")
     tasks = list(tasks)
     _check(tasks)
+    if backend == "ray" and address is not None:
+        check_ray_address(address)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     report = RunReport()
