@@ -178,3 +178,17 @@ def test_reproduce_only_matches_exact_names():
     for partial in ("result", "0", "s"):
         with pytest.raises(ValueError, match="no notebook matches"):
             notebook_paths([partial])
+
+
+def test_smoothing_an_agent_of_another_model_names_the_model(capsys, tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from pdgc_core.rl.gp import fit_gp
+    from pdgc_core.rl.policy import PPOPolicy
+    from pdgc_core.rl.pretrained import pretrained_dir
+
+    ppo = pretrained_dir("model1", "ppo")
+    err = cli_error(capsys, "smooth", "model3", "--ppo", ppo, "--out", tmp_path / "gp", "--quiet")
+    assert f"--ppo {ppo} was trained on Model 1, not Model 3" in err and "pdgc smooth model1" in err
+    assert not (tmp_path / "gp").exists()
+    with pytest.raises(ValueError, match="trained on Model 1, not Model 3"):
+        fit_gp("model3", PPOPolicy.load(ppo), n_episodes=2)

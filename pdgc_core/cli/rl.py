@@ -183,11 +183,20 @@ def cmd_smooth(args: argparse.Namespace) -> int:
         return _run_seed_tasks(args, tasks, "seed {seed}: PPO+GP policy in {out}")
     _check_new_gp_folder(out)
     ppo = PPOPolicy.load(args.ppo)
+    if (ppo.spec.key, ppo.spec.variant) != (spec.key, spec.variant):
+        raise ValueError(
+            f"--ppo {args.ppo} was trained on {ppo.spec.name}, not {spec.name}: "
+            f"smooth it with 'pdgc smooth {ppo.spec.key}{_variant_flag(ppo.spec)} ...'"
+        )
     with progress_bar(len(FIT_PHASES), "smooth", enabled=not args.quiet, ticking=True) as bar:
         gp, scatter = fit_gp(spec, ppo, seed=args.seed, n_episodes=args.episodes, progress=bar.update)
     gp.save(out, scatter=scatter, command=_command_line())
     print(f"{spec.name}: GP fitted on {len(scatter)} grid points; policy in {args.out}")
     return 0
+
+
+def _variant_flag(spec: Any) -> str:
+    return f" --variant {spec.variant}" if spec.variant else ""
 
 
 def seed_list(text: str) -> list[int]:

@@ -363,6 +363,11 @@ def fit_gp(
     """
     tick = progress or (lambda n: None)
     spec = make_model(model)
+    trained = getattr(ppo_policy, "spec", None)
+    if isinstance(trained, ModelSpec) and (trained.key, trained.variant) != (spec.key, spec.variant):
+        raise ValueError(
+            f"the policy was trained on {trained.name}, not {spec.name}; smooth it on {trained.name}"
+        )
     seeds = episode_seeds(seed, n_episodes, stream=WINDOW_STREAM)
     traj = simulate(spec, ppo_policy, seeds=seeds, trajectories=True).trajectories
     assert traj is not None
