@@ -27,6 +27,8 @@ def test_cli_refuses_the_same_policy_twice(capsys):
         # a FIFO, not /dev/null: code without this check, run as root, replaces /dev/null by a file
         (lambda tmp: _fifo(tmp), "is not a regular file"),
         (lambda tmp: tmp / "no" / "such" / "x.csv", "does not exist"),
+        (lambda tmp: _file(tmp) / "x.csv", "data.txt' is a file, not a folder"),
+        (lambda tmp: _file(tmp) / "sub" / "x.csv", "data.txt' is a file, not a folder"),
     ],
 )
 def test_bad_out_paths_are_refused_before_work(capsys, tmp_path, make, needle):
@@ -48,6 +50,33 @@ def test_optimal_refuses_what_cannot_fit_before_allocating(capsys, tmp_path, siz
     err = cli_error(capsys, "optimal", model, *size, "--episodes", 0, "--out", tmp_path / "opt", "--quiet")
     assert needle in err and "iB of memory" in err and "available" in err
     assert not (tmp_path / "opt").exists()
+
+
+def _file(folder):
+    (folder / "data.txt").touch()
+    return folder / "data.txt"
+
+
+def test_optimal_out_is_a_folder_new_or_empty(capsys, tmp_path):
+    out = tmp_path / "opt"
+    out.mkdir()  # made beforehand: used to be refused as 'a folder; give a file name'
+    argv = [
+        "optimal",
+        "model1",
+        "--grid",
+        "41",
+        "--nodes",
+        "4",
+        "--episodes",
+        "0",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    assert cli.main(argv) == 0, capsys.readouterr().err
+    assert (out / "optimal.json").is_file()
+    err = cli_error(capsys, *argv[:-3], "--out", _file(tmp_path), "--quiet")
+    assert "exists and is not a folder" in err
 
 
 def _fifo(folder):

@@ -26,15 +26,16 @@ def parse_grid(text: str) -> tuple[int, ...]:
 
 
 def cmd_optimal(args: argparse.Namespace) -> int:
-    from pdgc_core.cli.common import check_writable, print_json
+    from pdgc_core.cli.common import print_json
     from pdgc_core.optimal.policy import OptimalPolicy
     from pdgc_core.optimal.solve import quadrature_text, solve
     from pdgc_core.optimal.validate import start_value
     from pdgc_core.strategies.evaluate import evaluate
+    from pdgc_core.utils.files import check_output_folder
     from pdgc_core.utils.progress import progress_bar
 
     spec = model_from_args(args)
-    check_writable(args.out)
+    check_output_folder(args.out, "--out")  # a folder: optimal.npz and optimal.json go in it
     with progress_bar(spec.max_steps, f"{spec.name} DP steps", enabled=not args.quiet, unit="step") as bar:
         sol = solve(spec, args.grid, args.nodes, threads=args.threads, progress=bar.update)
     policy = OptimalPolicy(sol)

@@ -66,6 +66,11 @@ def check_output_file(path: str | os.PathLike[str], option: str = "output") -> N
         raise ValueError(f"{option} {str(path)!r} is not a regular file")
     folder = p.resolve().parent
     if not folder.is_dir():
+        above = folder
+        while not above.exists():
+            above = above.parent
+        if not above.is_dir():  # a file where the path needs a folder
+            raise NotADirectoryError(f"{str(above)!r} is a file, not a folder (for {option} {str(path)!r})")
         raise FileNotFoundError(f"folder {str(folder)!r} does not exist (for {option} {str(path)!r})")
     _probe(folder, option, path)
 
