@@ -164,10 +164,11 @@ def test_stored_weights_predict_exactly_as_a_refit(tmp_path):
 
 
 # Shipped weights were computed on another CPU: BLAS sums (the Cholesky solve of up to 3825
-# points) differ there in the last bits. Measured here against the shipped folders (and with
-# OPENBLAS_CORETYPE=Haswell/Sandybridge/Prescott, 1 or 2 threads): actions (mortalities in
-# [0, 1]) differ by at most 2.6e-12, weights by 6e-11 of their largest. The bounds leave two
-# and a half orders of magnitude for other CPUs and stay far below anything a reward can see.
+# points) differ there in the last bits. Measured here against the shipped folders: actions
+# (mortalities in [0, 1]) differ by at most 2.6e-12 (Models 2-4; Model 1 6e-15, also with
+# OPENBLAS_CORETYPE=Haswell/Sandybridge/Prescott and 1 or 2 threads), weights by 6e-11 of
+# their largest. The bounds leave over two orders of magnitude for other CPUs and stay far
+# below anything a reward can see.
 SHIPPED_ACTION_ATOL = 1e-9
 SHIPPED_WEIGHT_RTOL = 1e-8  # of the largest weight: weights reach 1e3 where actions are small
 

@@ -57,6 +57,15 @@ def test_shipped_default_follows_the_rule(model):
         assert load_pretrained(model, "ppo", seed).metadata["seed"] == seed
 
 
+# The scores were computed on another CPU. The PPO networks act in float32 (torch's own
+# kernels, not OpenBLAS), so an action can differ in its last bit there; over 200 steps and
+# 1000 episodes the mean moved by 1.4e-7 relative (seed 3: 1.657841822 here, 1.657842050
+# recorded; the others 1e-9 to 3e-8; the same with OPENBLAS_CORETYPE=Haswell/Sandybridge/
+# Prescott, 1 or 2 threads, and ATEN_CPU_CAPABILITY=default). 1e-5 leaves a factor of 70 and
+# is still 100 times finer than the closest two seeds (1e-3 apart), so the median pick holds.
+SHIPPED_SCORE_RTOL = 1e-5
+
+
 def test_recorded_selection_scores_are_reproduced():
     """The scores in seeds.json are those of the shipped agents on the held-out episodes."""
     model = "model1"
@@ -67,15 +76,6 @@ def test_recorded_selection_scores_are_reproduced():
         [again[s] for s in policies], [index["scores"][str(s)] for s in policies], rtol=SHIPPED_SCORE_RTOL
     )
     assert median_seed(again) == index["default"]  # what the scores are for: the same pick here
-
-
-# The scores were computed on another CPU. The PPO networks act in float32 (torch's own
-# kernels, not OpenBLAS), so an action can differ in its last bit there; over 200 steps and
-# 1000 episodes the mean moved by 1.4e-7 relative (seed 3: 1.657841822 here, 1.657842050
-# recorded; the others 1e-9 to 3e-8; the same with OPENBLAS_CORETYPE=Haswell/Sandybridge/
-# Prescott, 1 or 2 threads, and ATEN_CPU_CAPABILITY=default). 1e-5 leaves a factor of 70 and
-# is still 100 times finer than the closest two seeds (1e-3 apart), so the median pick holds.
-SHIPPED_SCORE_RTOL = 1e-5
 
 
 def test_spec_picks_a_seed():
