@@ -27,6 +27,8 @@ def test_cli_refuses_the_same_policy_twice(capsys):
         # a FIFO, not /dev/null: code without this check, run as root, replaces /dev/null by a file
         (lambda tmp: _fifo(tmp), "is not a regular file"),
         (lambda tmp: tmp / "no" / "such" / "x.csv", "does not exist"),
+        (lambda tmp: _file(tmp) / "x.csv", "data.txt' is a file, not a folder"),
+        (lambda tmp: _file(tmp) / "sub" / "x.csv", "data.txt' is a file, not a folder"),
     ],
 )
 def test_bad_out_paths_are_refused_before_work(capsys, tmp_path, make, needle):
@@ -34,6 +36,47 @@ def test_bad_out_paths_are_refused_before_work(capsys, tmp_path, make, needle):
     err = cli_error(capsys, "simulate", "1", "--policy", "cmort:0.1", "--episodes", 3, "--out", path)
     assert needle in err and str(path) in err
     assert ".tmp" not in err
+
+
+@pytest.mark.parametrize(
+    ("size", "needle"),
+    [
+        (["--grid", "2000,2000,2000"], "2000x2000x2000 grid"),  # 6 TiB of values
+        (["--nodes", "1000000"], "1000000 Gauss-Hermite nodes"),  # a 7 TiB companion matrix
+    ],
+)
+def test_optimal_refuses_what_cannot_fit_before_allocating(capsys, tmp_path, size, needle):
+    model = "model3" if size[0] == "--grid" else "model1"
+    err = cli_error(capsys, "optimal", model, *size, "--episodes", 0, "--out", tmp_path / "opt", "--quiet")
+    assert needle in err and "iB of memory" in err and "available" in err
+    assert not (tmp_path / "opt").exists()
+
+
+def _file(folder):
+    (folder / "data.txt").touch()
+    return folder / "data.txt"
+
+
+def test_optimal_out_is_a_folder_new_or_empty(capsys, tmp_path):
+    out = tmp_path / "opt"
+    out.mkdir()  # made beforehand: used to be refused as 'a folder; give a file name'
+    argv = [
+        "optimal",
+        "model1",
+        "--grid",
+        "41",
+        "--nodes",
+        "4",
+        "--episodes",
+        "0",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    assert cli.main(argv) == 0, capsys.readouterr().err
+    assert (out / "optimal.json").is_file()
+    err = cli_error(capsys, *argv[:-3], "--out", _file(tmp_path), "--quiet")
+    assert "exists and is not a folder" in err
 
 
 def _fifo(folder):
@@ -164,3 +207,17 @@ def test_reproduce_only_matches_exact_names():
     for partial in ("result", "0", "s"):
         with pytest.raises(ValueError, match="no notebook matches"):
             notebook_paths([partial])
+
+
+def test_smoothing_an_agent_of_another_model_names_the_model(capsys, tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from pdgc_core.rl.gp import fit_gp
+    from pdgc_core.rl.policy import PPOPolicy
+    from pdgc_core.rl.pretrained import pretrained_dir
+
+    ppo = pretrained_dir("model1", "ppo")
+    err = cli_error(capsys, "smooth", "model3", "--ppo", ppo, "--out", tmp_path / "gp", "--quiet")
+    assert f"--ppo {ppo} was trained on Model 1, not Model 3" in err and "pdgc smooth model1" in err
+    assert not (tmp_path / "gp").exists()
+    with pytest.raises(ValueError, match="trained on Model 1, not Model 3"):
+        fit_gp("model3", PPOPolicy.load(ppo), n_episodes=2)
