@@ -112,7 +112,7 @@ def test_train_and_smooth_check_out_before_work(capsys, tmp_path, make, needle):
     out = make(tmp_path)
     err = cli_error(capsys, "train", "model1", "--steps", "100", "--out", out, "--quiet")
     assert needle in err and str(out) in err
-    err = cli_error(capsys, "smooth", "model1", "--ppo", tmp_path, "--out", out, "--quiet")
+    err = cli_error(capsys, "smooth", "model1", "--ppo", tmp_path / "ppo", "--out", out, "--quiet")
     assert needle in err and str(out) in err
 
 

@@ -6,25 +6,34 @@ import argparse
 import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from pdgc_core.core.artifacts import MANIFEST, format_kind, saved_files, saved_kind
 from pdgc_core.core.models import VARIANTS, ModelSpec, make_model
 from pdgc_core.utils.checks import grid_int, positive_int, seed_int
 from pdgc_core.utils.files import atomic_write, check_output_file
 
 __all__ = [
+    "FILE",
+    "FOLDER",
+    "Output",
     "add_episode_arguments",
     "add_model_arguments",
     "add_output_flags",
+    "check_paths",
     "check_writable",
+    "format_kind",
     "grid_int",
     "model_from_args",
     "native",
     "parse_params",
+    "policy_inputs",
     "positive_int",
     "print_json",
     "seed_int",
@@ -114,3 +123,102 @@ def write_csv(table: pd.DataFrame, path: str | os.PathLike[str]) -> None:
     """Write ``table`` to ``path`` atomically: a temporary file in the same folder, then rename."""
     check_writable(path)
     atomic_write(path, lambda tmp: table.to_csv(tmp, index=False))
+
+
+# --- outputs never destroy inputs -------------------------------------------------------------
+FILE = "file"  # an output file
+FOLDER = "folder"  # an output folder that is no saved artifact (rows, figures, a build)
+SWEEP = "stability sweep"  # a folder of stability rows (its settings in _sweep.json)
+
+
+@dataclass(frozen=True)
+class Output:
+    """One path a command writes. ``kind``: :data:`FILE`, :data:`FOLDER` (may also be a
+    stability sweep's folder), or the kind of artifact saved there (:func:`format_kind` of
+    its format, e.g. ``pdgc-ppo``)."""
+
+    option: str  # the option that names it, for the message (e.g. "--out")
+    path: str | os.PathLike[str] | None
+    kind: str = FILE
+
+
+def folder_kind(path: str | os.PathLike[str]) -> str | None:
+    """What an existing folder holds: a saved artifact's kind, :data:`SWEEP`, or None."""
+    kind = saved_kind(path)
+    if kind is None and Path(path).is_dir():
+        from pdgc_core.study.stability import SWEEP_FILE
+
+        kind = SWEEP if (Path(path) / SWEEP_FILE).is_file() else None
+    return kind
+
+
+def policy_inputs(texts: Iterable[str], option: str = "--policy") -> list[tuple[str, Path]]:
+    """The folders that policy specs read (``ppo:DIR``, ``gp:DIR``, ``optimal:DIR``; the
+    shipped agents for ``...:pretrained``), as ``(option text, folder)`` pairs."""
+    from pdgc_core.strategies.policies import POLICY_KINDS
+
+    found = []
+    for text in texts:
+        kind, _, args = str(text).partition(":")
+        row = POLICY_KINDS.get(kind.strip().lower())
+        args = args.strip()
+        if row is None or "DIR" not in row.usage or not args:
+            continue
+        if args == "pretrained" or args.startswith("pretrained@"):
+            from pdgc_core.rl.pretrained import PRETRAINED_DIR
+
+            found.append((f"{option} {text}", PRETRAINED_DIR))
+        else:
+            found.append((f"{option} {text}", Path(args)))
+    return found
+
+
+def check_paths(
+    outputs: Sequence[Output], inputs: Sequence[tuple[str, str | os.PathLike[str] | None]] = ()
+) -> None:
+    """The one rule for every command, checked before any work: no output is, or lies
+    inside, an input (``inputs``: ``(option, path)`` of each file or folder read); no two
+    outputs are the same path; no output folder holds a saved artifact of another kind
+    (saving there would delete its files); no output file is a file of a saved artifact."""
+    given = [o for o in outputs if o.path is not None]
+    seen: dict[Path, Output] = {}
+    for out in given:
+        where = Path(out.path).resolve()  # type: ignore[arg-type]
+        if where in seen:
+            first = seen[where]
+            raise ValueError(
+                f"{first.option} {first.path} and {out.option} {out.path} are the same path; "
+                "give each output its own"
+            )
+        seen[where] = out
+        for option, read in inputs:
+            if read is None:
+                continue
+            source = Path(read).resolve()
+            if where == source or source in where.parents:
+                inside = "is" if where == source else "lies inside"
+                raise ValueError(
+                    f"{out.option} {out.path} {inside} {source}, which {option} reads; "
+                    "an output may not write over an input"
+                )
+        _check_kind(out, where)
+
+
+def _check_kind(out: Output, where: Path) -> None:
+    if out.kind == FILE:
+        parent = where.parent
+        there = folder_kind(parent)
+        listed = saved_files(parent) or ({MANIFEST, where.name} if where.exists() else set())
+        if there is not None and there != SWEEP and where.name in listed:
+            raise ValueError(
+                f"{out.option} {out.path} is a file of the saved {there} folder {parent}; "
+                "write it somewhere else"
+            )
+        return
+    there = folder_kind(where)
+    if there is not None and there != out.kind and not (out.kind == FOLDER and there == SWEEP):
+        wants = "" if out.kind == FOLDER else f" (it writes a {out.kind} folder)"
+        raise ValueError(
+            f"{out.option} {out.path} holds a saved {there} folder, which writing there would "
+            f"destroy{wants}; choose another folder"
+        )

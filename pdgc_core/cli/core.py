@@ -15,13 +15,16 @@ from typing import Any
 import pandas as pd
 
 from pdgc_core.cli.common import (
+    Output,
     add_episode_arguments,
     add_model_arguments,
     add_output_flags,
+    check_paths,
     check_writable,
     grid_int,
     model_from_args,
     native,
+    policy_inputs,
     positive_int,
     print_json,
     write_csv,
@@ -118,6 +121,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from pdgc_core.core.simulate import simulate
     from pdgc_core.strategies.policies import parse_policy
 
+    outputs = [Output("--out", args.out), Output("--trajectories", args.trajectories)]
+    check_paths(outputs, policy_inputs([args.policy]))
     spec = model_from_args(args)
     policy = parse_policy(args.policy, spec)
     check_writable(args.out)
@@ -167,6 +172,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_tune(args: argparse.Namespace) -> int:
     from pdgc_core.strategies.tuning import LABELS, grid_points, tune
 
+    check_paths([Output("--out", args.out)])
     spec = model_from_args(args)
     check_writable(args.out)
     _, points = grid_points(spec, args.strategy, args.grid)
@@ -223,6 +229,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from pdgc_core.strategies.evaluate import evaluate
     from pdgc_core.strategies.policies import parse_policy
 
+    check_paths([Output("--out", args.out)], policy_inputs(args.policy))
     spec = model_from_args(args)
     check_writable(args.out)
     twice = sorted({t for t in args.policy if args.policy.count(t) > 1})

@@ -26,15 +26,17 @@ def parse_grid(text: str) -> tuple[int, ...]:
 
 
 def cmd_optimal(args: argparse.Namespace) -> int:
-    from pdgc_core.cli.common import check_writable, print_json
-    from pdgc_core.optimal.policy import OptimalPolicy
+    from pdgc_core.cli.common import Output, check_paths, format_kind, print_json
+    from pdgc_core.optimal.policy import FORMAT, OptimalPolicy
     from pdgc_core.optimal.solve import quadrature_text, solve
     from pdgc_core.optimal.validate import start_value
     from pdgc_core.strategies.evaluate import evaluate
+    from pdgc_core.utils.files import check_output_folder
     from pdgc_core.utils.progress import progress_bar
 
+    check_paths([Output("--out", args.out, format_kind(FORMAT))])
     spec = model_from_args(args)
-    check_writable(args.out)
+    check_output_folder(args.out, "--out")
     with progress_bar(spec.max_steps, f"{spec.name} DP steps", enabled=not args.quiet, unit="step") as bar:
         sol = solve(spec, args.grid, args.nodes, threads=args.threads, progress=bar.update)
     policy = OptimalPolicy(sol)
@@ -92,7 +94,11 @@ def setup_optimal(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=positive_int, default=2, metavar="N", help="numba threads (at most 2)")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for optimal.npz and optimal.json")
     p.add_argument(
-        "--episodes", type=int, default=1000, metavar="N", help="episodes to check by simulation (0: none)"
+        "--episodes",
+        type=lambda text: int_at_least(text, 0, "episodes"),
+        default=1000,
+        metavar="N",
+        help="episodes to check by simulation (0: none)",
     )
     p.add_argument("--seed", type=seed_int, default=0, metavar="S", help="seed of the check's episodes")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -4,15 +4,22 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from pdgc_core.publish.reproduce import reproduce
+from pdgc_core.cli.common import FOLDER, Output, check_paths
+from pdgc_core.publish.reproduce import notebook_dir, reproduce
 from pdgc_core.study.profiles import PROFILES
 from pdgc_core.utils.checks import seed_int
+from pdgc_core.utils.paths import output_dir
 
 __all__ = ["setup_reproduce"]
 
 
 def _command(args: argparse.Namespace) -> int:
+    build = Path(args.build)
+    outputs = [Output("--build", build, FOLDER), Output("--build", build / "notebooks", FOLDER)]
+    outputs.append(Output("--figures", output_dir(args.figures, create=False), FOLDER))
+    check_paths(outputs, [("pdgc reproduce", notebook_dir())])
     try:
         reproduce(args.profile, args.seed, only=args.only, build=args.build, figures_dir=args.figures)
     except RuntimeError as err:

@@ -13,8 +13,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from pdgc_core.cli.common import add_model_arguments, model_from_args, positive_int, seed_int
-from pdgc_core.rl.presets import ACTIVATIONS, FLAG_FIELDS, PRESETS, Preset, get_preset
+from pdgc_core.cli.common import (
+    FOLDER,
+    Output,
+    add_model_arguments,
+    check_paths,
+    format_kind,
+    model_from_args,
+    positive_int,
+    seed_int,
+)
+from pdgc_core.rl.presets import ACTIVATIONS, FLAG_FIELDS, PRESETS, Preset, field_range, get_preset
 
 __all__ = [
     "add_preset_flags",
@@ -90,6 +99,7 @@ def add_preset_flags(p: argparse.ArgumentParser) -> None:
     group = p.add_argument_group("hyperparameters (each overrides the one of --preset)")
     for f in FLAG_FIELDS:
         flag, text = "--" + f.name.replace("_", "-"), f.metadata["help"]
+        text += f" ({field_range(f.name)})" if field_range(f.name) else ""
         if f.type == "bool":
             action = argparse.BooleanOptionalAction
             group.add_argument(flag, action=action, default=argparse.SUPPRESS, help=text)
@@ -118,9 +128,11 @@ def _announce_rounding(args: argparse.Namespace) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    from pdgc_core.rl.policy import FORMAT
     from pdgc_core.rl.train import ResumeError, train
     from pdgc_core.utils.files import check_output_folder
 
+    check_paths(_outputs(args.out, args.seeds, format_kind(FORMAT)))
     spec = model_from_args(args)
     check_output_folder(args.out, "--out")
     _announce_rounding(args)
@@ -160,6 +172,15 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _outputs(out: str, seeds: list[int] | None, kind: str) -> list[Output]:
+    """``--out``: the saved folder, or with ``--seeds`` a plain folder of ``seed<S>`` ones."""
+    from pdgc_core.study.seed_tasks import seed_dir
+
+    if seeds is None:
+        return [Output("--out", out, kind)]
+    return [Output("--out", out, FOLDER), *(Output("--out", seed_dir(out, s), kind) for s in seeds)]
+
+
 def _check_new_gp_folder(out: Path) -> None:
     """Like ``train``: refuse a folder that already holds a saved policy, before any work."""
     from pdgc_core.utils.files import check_output_folder
@@ -170,10 +191,11 @@ def _check_new_gp_folder(out: Path) -> None:
 
 
 def cmd_smooth(args: argparse.Namespace) -> int:
-    from pdgc_core.rl.gp import FIT_PHASES, fit_gp
+    from pdgc_core.rl.gp import FIT_PHASES, GP_FORMAT, fit_gp
     from pdgc_core.rl.policy import PPOPolicy
     from pdgc_core.utils.progress import progress_bar
 
+    check_paths(_outputs(args.out, args.seeds, format_kind(GP_FORMAT)), [("--ppo", args.ppo)])
     spec = model_from_args(args)
     out = Path(args.out)
     if args.seeds is not None:

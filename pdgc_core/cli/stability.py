@@ -10,23 +10,48 @@ from __future__ import annotations
 import argparse
 import sys
 
-from pdgc_core.cli.common import grid_int, positive_int, seed_int
+from pdgc_core.cli.common import FOLDER, Output, check_paths, grid_int, positive_int, seed_int
 from pdgc_core.utils.runner import BACKENDS
 
 __all__ = ["cmd_stability", "setup_stability"]
 
+# the options of a sweep, not of --summarise, with their defaults (the parser leaves them None,
+# so that a sweep option given with --summarise is seen and refused)
+SWEEP_DEFAULTS = {"strengths": None, "sets": None, "out": None, "address": None, "workers": None}
+SWEEP_DEFAULTS.update(backend="local", model="model4", seed=0, train_steps=1_200_000, eval_episodes=100)
+SWEEP_DEFAULTS.update(tune_grid=None, tune_episodes=100, preset="default", gp_axis=51, gp_window=5)
+
+
+def _sweep_options(args: argparse.Namespace) -> list[str]:
+    """The sweep's options given on this command line (not their defaults)."""
+    return [f"--{k.replace('_', '-')}" for k in SWEEP_DEFAULTS if getattr(args, k) is not None]
+
 
 def cmd_stability(args: argparse.Namespace) -> int:
     if args.summarise:
+        from pathlib import Path
+
         from pdgc_core.publish.stability import summarise_folder
 
-        summary = summarise_folder(args.summarise, args.figures, args.name)
+        given = _sweep_options(args)
+        if given:
+            raise ValueError(f"--summarise runs no sweep: drop {', '.join(given)}")
+        rows = [("--summarise", p) for p in sorted(Path(args.summarise).glob("*.json"))]
+        check_paths([Output("--figures", args.figures or args.summarise, FOLDER)], rows)
+
+        summary = summarise_folder(args.summarise, args.figures, args.name or "")
         print(summary.round(3).to_string(index=False))
         where = args.figures or args.summarise
         print(f"table and figure written to {where}")
         return 0
     from pdgc_core.study.stability import stability_sweep
 
+    if args.figures is not None or args.name is not None:
+        raise ValueError("--figures and --name are for --summarise DIR")
+    for key, default in SWEEP_DEFAULTS.items():
+        if getattr(args, key) is None:
+            setattr(args, key, default)
+    check_paths([Output("--out", args.out, FOLDER)])
     missing = [f"--{k.replace('_', '-')}" for k in ("strengths", "sets", "out") if getattr(args, k) is None]
     if missing:
         raise ValueError(f"a sweep needs {', '.join(missing)} (or give --summarise DIR)")
@@ -73,29 +98,28 @@ def setup_stability(p: argparse.ArgumentParser) -> None:
     """The arguments of ``pdgc stability``."""
     p.add_argument("--strengths", type=_strength, nargs="+", metavar="SIGMA", help="e.g. 0.04 0.08 0.12")
     p.add_argument("--sets", type=positive_int, metavar="N", help="parameter sets per strength")
-    p.add_argument("--train-steps", type=positive_int, default=1_200_000, metavar="S", help="PPO steps")
+    p.add_argument("--train-steps", type=positive_int, metavar="S", help="PPO steps (default 1200000)")
     p.add_argument("--out", metavar="DIR", help="one <strength>_<set>.json row per finished task (resumable)")
-    p.add_argument("--backend", choices=BACKENDS, default="local", help="local processes or Ray")
+    p.add_argument("--backend", choices=BACKENDS, help="local processes (default) or Ray")
     p.add_argument("--address", metavar="ADDR", help="Ray cluster to join (auto, or host:port)")
     p.add_argument("--workers", type=positive_int, metavar="K", help="local processes (default: all cores)")
-    p.add_argument("--model", default="model4", help=argparse.SUPPRESS)
-    p.add_argument("--seed", type=seed_int, default=0, metavar="S", help="the sweep's seed")
+    p.add_argument("--model", help=argparse.SUPPRESS)
+    p.add_argument("--seed", type=seed_int, metavar="S", help="the sweep's seed (default 0)")
     p.add_argument(
         "--eval-episodes",
         type=positive_int,
-        default=100,
         metavar="N",
-        help="evaluation episodes per task",
+        help="evaluation episodes per task (default 100)",
     )
     p.add_argument("--tune-grid", type=grid_int, metavar="N", help="CEsc grid points per axis (default: 51)")
     p.add_argument(
-        "--tune-episodes", type=positive_int, default=100, metavar="N", help="episodes per CEsc grid point"
+        "--tune-episodes", type=positive_int, metavar="N", help="episodes per CEsc grid point (default 100)"
     )
-    p.add_argument("--preset", default="default", help="PPO hyperparameters")
-    p.add_argument("--gp-axis", type=positive_int, default=51, metavar="N", help="GP axis points")
-    p.add_argument("--gp-window", type=positive_int, default=5, metavar="N", help="GP window points")
+    p.add_argument("--preset", help="PPO hyperparameters (default: default)")
+    p.add_argument("--gp-axis", type=positive_int, metavar="N", help="GP axis points (default 51)")
+    p.add_argument("--gp-window", type=positive_int, metavar="N", help="GP window points (default 5)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--summarise", metavar="DIR", help="table and figure from the finished rows in DIR")
     p.add_argument("--figures", metavar="DIR", help="where --summarise writes (default: DIR itself)")
-    p.add_argument("--name", default="", help="suffix of the summary's file names, e.g. full")
+    p.add_argument("--name", help="suffix of the summary's file names, e.g. full")
     p.set_defaults(func=cmd_stability)

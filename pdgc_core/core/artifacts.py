@@ -39,10 +39,14 @@ from pdgc_core.utils.files import apply_umask
 __all__ = [
     "MANIFEST",
     "Content",
+    "format_kind",
     "read_json",
     "read_manifest",
     "read_metadata",
+    "refuse_other_kind",
     "require",
+    "saved_files",
+    "saved_kind",
     "spec_from_metadata",
     "write_folder",
 ]
@@ -50,6 +54,7 @@ __all__ = [
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "pdgc-manifest-1"
 STAGED = ".{}.new"  # a file written but not yet committed
+UNLABELLED = "files "  # the kind of a saved folder whose JSON records no format (e.g. a checkpoint)
 
 # bytes, text, or a function that writes the file at the path it is given
 Content = bytes | str | Callable[[Path], object]
@@ -112,6 +117,7 @@ def write_folder(dest: str | os.PathLike[str], files: Mapping[str, Content]) -> 
         raise FileExistsError(f"{dest} exists and is not a folder")
     if not dest.exists():
         return _write_new(dest, files)
+    refuse_other_kind(dest, _kind_of(files, lambda name: _content_text(files[name])))
     _settle(dest)
     old = _listed(dest)
     try:
@@ -150,6 +156,12 @@ def _write_new(dest: Path, files: Mapping[str, Content]) -> Path:
         raise
     _fsync(dest.parent)
     return dest
+
+
+def saved_files(folder: str | os.PathLike[str]) -> set[str]:
+    """The files a folder's manifest lists, with the manifest itself (empty without one)."""
+    listed = _listed(Path(folder))
+    return listed | {MANIFEST} if listed else set()
 
 
 def _listed(folder: Path) -> set[str]:
@@ -225,6 +237,78 @@ def read_manifest(
                 f"{MANIFEST}); save it again, or delete {MANIFEST} to load it unchecked"
             )
     return out
+
+
+# -- the kind of a saved folder: the ``format`` its metadata JSON records ------------------------
+def _format_of(text: str | bytes | None) -> str | None:
+    try:
+        data = json.loads(text) if text is not None else None
+    except (ValueError, UnicodeDecodeError):
+        return None
+    fmt = data.get("format") if isinstance(data, dict) else None
+    return fmt if isinstance(fmt, str) else None
+
+
+def _kind_of(names: Iterable[str], text: Callable[[str], str | bytes | None]) -> str:
+    """A saved folder's kind: the ``format`` of its metadata JSON less its version
+    (``pdgc-gp-1`` and ``pdgc-gp-2`` are one kind); without one, its file names."""
+    names = sorted(names)
+    for name in names:
+        fmt = _format_of(text(name)) if name.endswith(".json") else None
+        if fmt:
+            return format_kind(fmt)
+    return UNLABELLED + ", ".join(names)
+
+
+def format_kind(fmt: str) -> str:
+    """The kind a saved format belongs to: the format less its version (``pdgc-gp-2`` -> ``pdgc-gp``)."""
+    return fmt.rstrip("0123456789").rstrip("-")
+
+
+def _content_text(content: Content) -> str | bytes | None:
+    return content if isinstance(content, (str, bytes)) else None
+
+
+def _file_text(path: Path) -> bytes | None:
+    try:
+        return path.read_bytes() if path.stat().st_size < 1 << 20 else None
+    except OSError:
+        return None
+
+
+def saved_kind(folder: str | os.PathLike[str]) -> str | None:
+    """The kind of artifact saved in ``folder`` (e.g. ``pdgc-ppo``, ``pdgc-optimal``), or
+    None when it holds none (or is no folder). Without a manifest (folders from before
+    manifests) the first ``pdgc-*`` format among its JSON files names the kind."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return None
+    if (folder / MANIFEST).is_file():
+        try:
+            listed = _manifest(folder)["files"]
+        except ValueError:  # not an artifact's manifest (e.g. the figures' provenance)
+            return None
+        return _kind_of(
+            listed, lambda name: _file_text(folder / name) or _file_text(folder / STAGED.format(name))
+        )
+    for path in sorted(folder.glob("*.json")):
+        fmt = _format_of(_file_text(path)) if not path.name.startswith("_") else None
+        if fmt and fmt.startswith("pdgc-"):
+            return format_kind(fmt)
+    return None
+
+
+def refuse_other_kind(folder: str | os.PathLike[str], kind: str, option: str | None = None) -> None:
+    """Refuse to save an artifact of ``kind`` into ``folder`` when it already holds a saved
+    artifact of another kind: saving would delete that one's files."""
+    there = saved_kind(folder)
+    both_unlabelled = there is not None and there.startswith(UNLABELLED) and kind.startswith(UNLABELLED)
+    if there is not None and there != kind and not both_unlabelled:
+        where = f"{option} {folder}" if option else str(folder)
+        raise ValueError(
+            f"{where} holds a saved {there} folder; writing a {kind} there would destroy it: "
+            "choose another folder"
+        )
 
 
 def _leftover_hint(folder: Path) -> str:

@@ -67,6 +67,7 @@ cost the three-species models nothing.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from typing import Any
@@ -79,6 +80,7 @@ __all__ = [
     "Preset",
     "activation_class",
     "complete_hyperparameters",
+    "field_range",
     "get_preset",
 ]
 
@@ -106,6 +108,7 @@ class _Linear:
 
 
 SCHEDULES = ("constant", "linear")
+_NO_RANGE = {"low": None, "high": None, "open_low": False}
 
 
 def _schedule(lr: float, kind: str) -> Any:
@@ -114,9 +117,64 @@ def _schedule(lr: float, kind: str) -> Any:
     return _Linear(lr) if kind == "linear" else lr
 
 
-def _field(default: Any, help: str) -> Any:
-    """A preset field with its help text (shown by ``pdgc train --help``)."""
-    return field(default=default, metadata={"help": help})
+def _field(default: Any, help: str, low: float | None = None, high: float | None = None, **how: bool) -> Any:
+    """A preset field with its help text (shown by ``pdgc train --help``) and its range:
+    ``low <= value <= high`` (``open_low=True``: ``low < value``); checked by
+    :meth:`Preset.__post_init__`."""
+    rng = {"low": low, "high": high, "open_low": how.get("open_low", False)}
+    return field(default=default, metadata={"help": help, "range": rng})
+
+
+def field_range(name: str) -> str:
+    """The range of preset field ``name`` in words (e.g. ``in [0, 1]``); empty if it has none."""
+    rng = next(f for f in fields(Preset) if f.name == name).metadata.get("range", _NO_RANGE)
+    return _range_text(rng) if rng["low"] is not None else ""
+
+
+def _range_text(rng: Mapping[str, Any]) -> str:
+    low, high = rng["low"], rng["high"]
+    left = "(" if rng["open_low"] else "["
+    if high is None:
+        return f"{'>' if rng['open_low'] else '>='} {low:g}"
+    return f"in {left}{low:g}, {high:g}]"
+
+
+def _check_field(name: str, kind: str, value: Any, rng: Mapping[str, Any]) -> None:
+    """Refuse ``value`` of field ``name`` unless it has the field's type and lies in its range."""
+    optional = kind.endswith("| None")
+    if value is None and optional:
+        return
+    base = kind.removesuffix("| None").strip()
+    if base == "bool":
+        if not isinstance(value, bool):
+            raise ValueError(f"preset field {name} must be true or false, got {value!r}")
+        return
+    if base == "str":
+        if not isinstance(value, str):
+            raise ValueError(f"preset field {name} must be text, got {value!r}")
+        return
+    if base == "tuple[int, ...]":
+        ok = isinstance(value, tuple) and value and all(_is_int(v) and v >= 1 for v in value)
+        if not ok:
+            raise ValueError(f"preset field {name} must be one or more layer sizes >= 1, got {value!r}")
+        return
+    low, high = rng["low"], rng["high"]
+    inside = _is_int(value) if base == "int" else _is_real(value)
+    if inside and low is not None:
+        inside = (value > low if rng["open_low"] else value >= low) and (high is None or value <= high)
+    if not inside:
+        what = "an integer" if base == "int" else "a number"
+        where = f" {_range_text(rng)}" if rng["low"] is not None else " (finite)"
+        none = " or none" if optional else ""
+        raise ValueError(f"preset field {name} must be {what}{where}{none}, got {value!r}")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass(frozen=True)
@@ -126,25 +184,30 @@ class Preset:
     ``--n-envs``), documented here where it is declared."""
 
     name: str
-    n_envs: int = _field(64, "environments stepped together")
-    n_steps: int = _field(64, "steps per environment and rollout")
-    batch_size: int = _field(256, "minibatch size of the PPO update")
-    n_epochs: int = _field(10, "passes over each rollout")
-    learning_rate: float = _field(3e-4, "Adam learning rate")
+    n_envs: int = _field(64, "environments stepped together", 1)
+    n_steps: int = _field(64, "steps per environment and rollout", 1)
+    batch_size: int = _field(256, "minibatch size of the PPO update", 2)
+    n_epochs: int = _field(10, "passes over each rollout", 1)
+    learning_rate: float = _field(3e-4, "Adam learning rate", 0, 1, open_low=True)
     lr_schedule: str = _field(
         "constant", "learning-rate schedule: constant, or linear (decays to 0 at the last step)"
     )
-    gamma: float = _field(0.99, "discount factor")
-    gae_lambda: float = _field(0.95, "GAE lambda")
-    clip_range: float = _field(0.2, "PPO's clip of the probability ratio")
-    clip_range_vf: float | None = _field(None, "clip of the value change (none: off)")
-    ent_coef: float = _field(0.0, "entropy bonus weight")
-    vf_coef: float = _field(0.5, "value-loss weight")
-    max_grad_norm: float = _field(0.5, "gradient-norm clip")
-    target_kl: float | None = _field(None, "stop an update past this KL divergence (none: off)")
-    log_std_init: float = _field(0.0, "initial log standard deviation of the action noise")
+    gamma: float = _field(0.99, "discount factor", 0, 1)
+    gae_lambda: float = _field(0.95, "GAE lambda", 0, 1)
+    clip_range: float = _field(0.2, "PPO's clip of the probability ratio", 0, 1, open_low=True)
+    clip_range_vf: float | None = _field(None, "clip of the value change (none: off)", 0, open_low=True)
+    ent_coef: float = _field(0.0, "entropy bonus weight", 0)
+    vf_coef: float = _field(0.5, "value-loss weight", 0)
+    max_grad_norm: float = _field(0.5, "gradient-norm clip", 0, open_low=True)
+    target_kl: float | None = _field(
+        None, "stop an update past this KL divergence (none: off)", 0, open_low=True
+    )
+    log_std_init: float = _field(0.0, "initial log standard deviation of the action noise", -20, 2)
     init_mortality: float | None = _field(
-        None, "initial mean mortality: the action head's bias starts at 2 M - 1 (none: SB3's M = 0.5)"
+        None,
+        "initial mean mortality: the action head's bias starts at 2 M - 1 (none: SB3's M = 0.5)",
+        0,
+        1,
     )
     normalize_reward: bool = _field(
         False, "divide rewards by a running estimate of the return's spread (SB3 VecNormalize)"
@@ -157,6 +220,18 @@ class Preset:
     net_arch: tuple[int, ...] = _field((64, 64), "hidden layer sizes of the policy and value networks")
     activation: str = _field("tanh", f"activation of the hidden layers: {', '.join(ACTIVATIONS)}")
     description: str = ""
+
+    def __post_init__(self) -> None:
+        """Refuse, naming the field and its range, any value outside its meaning (a discount
+        above 1, a negative count, NaN ...): the library and ``pdgc train`` alike."""
+        for f in fields(self):
+            _check_field(f.name, str(f.type), getattr(self, f.name), f.metadata.get("range", _NO_RANGE))
+        if self.lr_schedule not in SCHEDULES:
+            raise ValueError(
+                f"unknown lr_schedule {self.lr_schedule!r}; choose one of {', '.join(SCHEDULES)}"
+            )
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"unknown activation {self.activation!r}; known: {', '.join(ACTIVATIONS)}")
 
     @property
     def rollout_size(self) -> int:
@@ -231,7 +306,11 @@ FLAG_FIELDS = tuple(f for f in fields(Preset) if f.name not in ("name", "descrip
 def get_preset(name: str | Preset | Mapping[str, Any], **overrides: Any) -> Preset:
     """A preset by name, with optional field overrides (``get_preset("default", n_envs=8)``);
     also a :class:`Preset` itself or its :meth:`Preset.to_dict` (as the task runner passes it)."""
+    known = {f.name for f in fields(Preset)}
     if isinstance(name, Mapping):
+        bad = sorted(set(name) - known)
+        if bad:
+            raise ValueError(f"unknown preset field(s) {', '.join(bad)}; known: {', '.join(sorted(known))}")
         name = Preset(**{**name, "net_arch": tuple(name.get("net_arch", Preset.net_arch))})
     if isinstance(name, Preset):
         preset = name
@@ -239,14 +318,10 @@ def get_preset(name: str | Preset | Mapping[str, Any], **overrides: Any) -> Pres
         preset = PRESETS[name]
     else:
         raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
-    known = {f.name for f in fields(Preset)}
     bad = sorted(set(overrides) - known)
     if bad:
         raise ValueError(f"unknown preset field(s) {', '.join(bad)}; known: {', '.join(sorted(known))}")
-    preset = replace(preset, **overrides) if overrides else preset
-    if preset.lr_schedule not in SCHEDULES:
-        raise ValueError(f"unknown lr_schedule {preset.lr_schedule!r}; choose one of {', '.join(SCHEDULES)}")
-    return preset
+    return replace(preset, **overrides) if overrides else preset
 
 
 def complete_hyperparameters(recorded: Mapping[str, Any]) -> dict[str, Any]:

@@ -35,11 +35,19 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from pdgc_core.core.artifacts import read_json, read_manifest, require, write_folder
+from pdgc_core.core.artifacts import (
+    format_kind,
+    read_json,
+    read_manifest,
+    refuse_other_kind,
+    require,
+    write_folder,
+)
 from pdgc_core.core.batch import episode_seeds
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.simulate import rollout
 from pdgc_core.core.streams import Stream
+from pdgc_core.rl.policy import FORMAT as POLICY_FORMAT
 from pdgc_core.rl.policy import WEIGHTS, PPOPolicy, check_weights, save_policy
 from pdgc_core.rl.presets import Preset, complete_hyperparameters, get_preset
 from pdgc_core.rl.vecenv import FisheryVecEnv
@@ -470,6 +478,7 @@ def train(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out} exists and is not a folder")
+    refuse_other_kind(out, format_kind(POLICY_FORMAT))  # before training: saving would delete its files
     ckpts = _checkpoints(out)
     if resume and not ckpts:
         raise ResumeError(f"nothing to resume: no checkpoint in {out / 'checkpoints'}")

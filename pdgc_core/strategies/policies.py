@@ -142,7 +142,13 @@ def _numbers(args: str, kind: str) -> list[float]:
 def _build_cmort(args: str, spec: ModelSpec) -> Policy:
     body, _, frac = args.partition("@")
     policy = CMort(_params(_numbers(body, "cmort"), "CMort mortality", spec.n_harvested))
-    return policy.scaled(float(frac)) if frac else policy
+    if not frac:
+        return policy
+    try:
+        fraction = float(frac)
+    except ValueError:
+        raise ValueError(f"policy 'cmort:{args}': the fraction after @ must be a number") from None
+    return policy.scaled(fraction)
 
 
 def _build_cesc(args: str, spec: ModelSpec) -> Policy:

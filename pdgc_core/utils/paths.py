@@ -14,11 +14,13 @@ def repo_root() -> Path:
     return here if (here / "pyproject.toml").exists() else Path.cwd()
 
 
-def output_dir(figures_dir: str | os.PathLike[str] | None = None) -> Path:
-    """Folder for figures and tables: the argument, else ``$PDGC_FIGURES``, else figures/."""
+def output_dir(figures_dir: str | os.PathLike[str] | None = None, *, create: bool = True) -> Path:
+    """Folder for figures and tables: the argument, else ``$PDGC_FIGURES``, else figures/
+    (made unless ``create=False``)."""
     chosen = figures_dir or os.environ.get("PDGC_FIGURES") or repo_root() / "figures"
     path = Path(chosen)
-    path.mkdir(parents=True, exist_ok=True)
+    if create:
+        path.mkdir(parents=True, exist_ok=True)
     return path
 
 
