@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 
 import pytest
 from test_reliability import cli_error  # pytest puts tests/ on the path
@@ -164,3 +165,148 @@ def test_reproduce_only_matches_exact_names():
     for partial in ("result", "0", "s"):
         with pytest.raises(ValueError, match="no notebook matches"):
             notebook_paths([partial])
+
+
+# --- outputs never destroy inputs (issue 17) ------------------------------------------------------
+def _saved_copies(tmp_path):
+    """Copies of the shipped Model 1 PPO, GP and optimal folders, and their bytes."""
+    import shutil
+
+    from pdgc_core.rl.pretrained import PRETRAINED_DIR
+
+    m1 = PRETRAINED_DIR / "model1"
+    folders = {"ppo": m1 / "seed0" / "ppo", "gp": m1 / "seed0" / "gp", "opt": m1 / "optimal"}
+    copies = {k: shutil.copytree(v, tmp_path / k) for k, v in folders.items()}
+    return copies, _contents(copies.values())
+
+
+def _contents(folders):
+    return {p: p.read_bytes() for f in folders for p in sorted(f.iterdir())}
+
+
+OUTPUTS_ONTO_INPUTS = [
+    (["evaluate", "1", "--policy", "ppo:{ppo}", "--out", "{ppo}/policy.pt"], "which --policy ppo:"),
+    (["simulate", "1", "--policy", "gp:{gp}", "--out", "{gp}/gp.npz"], "may not write over an input"),
+    (["train", "1", "--steps", "10", "--out", "{opt}"], "holds a saved pdgc-optimal folder"),
+    (["train", "1", "--steps", "10", "--out", "{gp}"], "holds a saved pdgc-gp folder"),
+    (["optimal", "1", "--grid", "8", "--out", "{ppo}"], "holds a saved pdgc-ppo folder"),
+    (["smooth", "1", "--ppo", "{ppo}", "--out", "{ppo}"], "which --ppo reads"),
+    (["stability", "--strengths", "0.1", "--sets", "1", "--out", "{gp}"], "holds a saved pdgc-gp"),
+    (["tune", "1", "--strategy", "cmort", "--out", "{opt}/optimal.json"], "is a file of the saved"),
+    (["simulate", "1", "--policy", "cmort:0.1", "--out", "{x}", "--trajectories", "{x}"], "same path"),
+    (["reproduce", "--build", "{ppo}", "--figures", "{x}"], "holds a saved pdgc-ppo folder"),
+]
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    OUTPUTS_ONTO_INPUTS,
+    ids=[f"{a[0]}-{i}" for i, (a, _) in enumerate(OUTPUTS_ONTO_INPUTS)],
+)
+def test_outputs_never_write_over_inputs_or_saved_folders(capsys, tmp_path, argv, needle):
+    pytest.importorskip("stable_baselines3")
+    copies, before = _saved_copies(tmp_path)
+    names = {**{k: str(v) for k, v in copies.items()}, "x": str(tmp_path / "x.csv")}
+    err = cli_error(capsys, *[a.format(**names) for a in argv])
+    assert needle in err
+    assert _contents(copies.values()) == before
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_the_library_refuses_to_save_over_another_kind(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from pdgc_core.core.artifacts import write_folder
+    from pdgc_core.rl.train import train
+
+    copies, before = _saved_copies(tmp_path)
+    ppo_files = {name: (copies["ppo"] / name).read_bytes() for name in ("policy.pt", "policy.json")}
+    with pytest.raises(ValueError, match="holds a saved pdgc-optimal folder"):
+        write_folder(copies["opt"], ppo_files)
+    with pytest.raises(ValueError, match="holds a saved pdgc-gp folder"):
+        train("model1", 10, 0, copies["gp"])  # refused before any training
+    assert _contents(copies.values()) == before
+    write_folder(copies["ppo"], ppo_files)  # the same kind may be saved again
+
+
+def test_default_output_folders_are_not_taken_for_saved_ones():
+    """The figures folder's provenance manifest.json is no saved artifact."""
+    from pdgc_core.cli.common import FOLDER, Output, check_paths
+    from pdgc_core.utils.paths import output_dir, repo_root
+
+    assert (output_dir() / "manifest.json").is_file()
+    check_paths([Output("--figures", output_dir(), FOLDER), Output("--build", repo_root() / "build", FOLDER)])
+
+
+def test_summarise_writes_beside_its_rows_and_refuses_sweep_options(capsys, tmp_path):
+    import shutil
+
+    from pdgc_core.utils.paths import repo_root
+
+    rows = repo_root() / "figures" / "stability-full"
+    for src in [rows / "_sweep.json", *sorted(rows.glob("sigma*.json"))[:4]]:
+        shutil.copy(src, tmp_path / src.name)
+    assert cli.main(["stability", "--summarise", str(tmp_path), "--name", "t"]) == 0
+    assert (tmp_path / "table_stability_t.csv").is_file()
+    capsys.readouterr()
+    err = cli_error(capsys, "stability", "--summarise", tmp_path, "--sets", "3")
+    assert "--summarise runs no sweep: drop --sets" in err
+    err = cli_error(
+        capsys, "stability", "--strengths", "0.1", "--sets", "1", "--out", tmp_path, "--name", "t"
+    )
+    assert "--figures and --name are for --summarise" in err
+
+
+def test_optimal_may_be_saved_again_into_its_own_folder(capsys, tmp_path):
+    out = tmp_path / "opt"
+    argv = ["optimal", "1", "--grid", "8", "--nodes", "2", "--episodes", "0", "--quiet", "--out", str(out)]
+    assert cli.main(argv) == 0
+    assert cli.main(argv) == 0, capsys.readouterr().err
+
+
+# --- every preset field is checked at the door -----------------------------------------------------
+@pytest.mark.parametrize(
+    ("field", "value", "words"),
+    [
+        ("gamma", 1.5, "gamma must be a number in [0, 1]"),
+        ("gamma", float("nan"), "gamma must be a number in [0, 1]"),
+        ("gae_lambda", -0.1, "gae_lambda must be a number in [0, 1]"),
+        ("learning_rate", 0.0, "learning_rate must be a number in (0, 1]"),
+        ("clip_range", 2.0, "clip_range must be a number in (0, 1]"),
+        ("clip_range_vf", 0.0, "clip_range_vf must be a number > 0 or none"),
+        ("n_envs", 0, "n_envs must be an integer >= 1"),
+        ("n_steps", 2.5, "n_steps must be an integer >= 1"),
+        ("batch_size", 1, "batch_size must be an integer >= 2"),
+        ("n_epochs", True, "n_epochs must be an integer >= 1"),
+        ("ent_coef", -0.01, "ent_coef must be a number >= 0"),
+        ("vf_coef", float("inf"), "vf_coef must be a number >= 0"),
+        ("max_grad_norm", 0.0, "max_grad_norm must be a number > 0"),
+        ("target_kl", -1.0, "target_kl must be a number > 0 or none"),
+        ("log_std_init", 3.0, "log_std_init must be a number in [-20, 2]"),
+        ("init_mortality", 1.2, "init_mortality must be a number in [0, 1] or none"),
+        ("normalize_obs", "yes", "normalize_obs must be true or false"),
+        ("net_arch", (64, 0), "net_arch must be one or more layer sizes >= 1"),
+        ("activation", "sigmoid", "unknown activation 'sigmoid'"),
+        ("lr_schedule", "cosine", "unknown lr_schedule 'cosine'"),
+    ],
+)
+def test_preset_fields_outside_their_range_are_refused(field, value, words):
+    from pdgc_core.rl.presets import Preset, get_preset
+
+    with pytest.raises(ValueError, match=re.escape(words)):
+        get_preset("default", **{field: value})
+    with pytest.raises(ValueError, match=re.escape(words)):
+        Preset(name="mine", **{field: value})
+
+
+def test_train_refuses_a_discount_above_one_before_any_work(capsys, tmp_path):
+    out = tmp_path / "run"
+    err = cli_error(capsys, "train", "1", "--steps", "10", "--out", out, "--gamma", "1.5")
+    assert "preset field gamma must be a number in [0, 1], got 1.5" in err
+    assert not out.exists()
+    from pdgc_core.rl.presets import PRESETS, get_preset
+
+    # the ranges' edges and the shipped presets (as the task runner passes them) are accepted
+    for preset in PRESETS.values():
+        assert get_preset(preset.to_dict()) == preset
+    edges = get_preset("default", gamma=1.0, gae_lambda=0.0, init_mortality=None, net_arch=(8,))
+    assert edges.gamma == 1.0 and edges.net_arch == (8,)
