@@ -192,7 +192,10 @@ OUTPUTS_ONTO_INPUTS = [
     (["optimal", "1", "--grid", "8", "--out", "{ppo}"], "holds a saved pdgc-ppo folder"),
     (["smooth", "1", "--ppo", "{ppo}", "--out", "{ppo}"], "which --ppo reads"),
     (["stability", "--strengths", "0.1", "--sets", "1", "--out", "{gp}"], "holds a saved pdgc-gp"),
-    (["tune", "1", "--strategy", "cmort", "--out", "{opt}/optimal.json"], "is a file of the saved"),
+    (
+        ["tune", "1", "--strategy", "cmort", "--out", "{opt}/optimal.json"],
+        "is a file of a saved pdgc-optimal folder",
+    ),
     (["simulate", "1", "--policy", "cmort:0.1", "--out", "{x}", "--trajectories", "{x}"], "same path"),
     (["reproduce", "--build", "{ppo}", "--figures", "{x}"], "holds a saved pdgc-ppo folder"),
 ]

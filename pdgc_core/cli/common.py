@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pdgc_core.core.artifacts import MANIFEST, format_kind, saved_files, saved_kind
+from pdgc_core.core.artifacts import MANIFEST, describe_kind, format_kind, saved_files, saved_kind
 from pdgc_core.core.models import VARIANTS, ModelSpec, make_model
 from pdgc_core.utils.checks import grid_int, positive_int, seed_int
 from pdgc_core.utils.files import atomic_write, check_output_file
@@ -128,7 +128,7 @@ def write_csv(table: pd.DataFrame, path: str | os.PathLike[str]) -> None:
 # --- outputs never destroy inputs -------------------------------------------------------------
 FILE = "file"  # an output file
 FOLDER = "folder"  # an output folder that is no saved artifact (rows, figures, a build)
-SWEEP = "stability sweep"  # a folder of stability rows (its settings in _sweep.json)
+SWEEP = "stability-sweep"  # a folder of stability rows (its settings in _sweep.json)
 
 
 @dataclass(frozen=True)
@@ -211,7 +211,7 @@ def _check_kind(out: Output, where: Path) -> None:
         listed = saved_files(parent) or ({MANIFEST, where.name} if where.exists() else set())
         if there is not None and there != SWEEP and where.name in listed:
             raise ValueError(
-                f"{out.option} {out.path} is a file of the saved {there} folder {parent}; "
+                f"{out.option} {out.path} is a file of {describe_kind(there)} ({parent}); "
                 "write it somewhere else"
             )
         return
@@ -219,6 +219,6 @@ def _check_kind(out: Output, where: Path) -> None:
     if there is not None and there != out.kind and not (out.kind == FOLDER and there == SWEEP):
         wants = "" if out.kind == FOLDER else f" (it writes a {out.kind} folder)"
         raise ValueError(
-            f"{out.option} {out.path} holds a saved {there} folder, which writing there would "
+            f"{out.option} {out.path} holds {describe_kind(there)}, which writing there would "
             f"destroy{wants}; choose another folder"
         )

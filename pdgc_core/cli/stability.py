@@ -11,6 +11,7 @@ import argparse
 import sys
 
 from pdgc_core.cli.common import FOLDER, Output, check_paths, grid_int, positive_int, seed_int
+from pdgc_core.utils.files import check_output_folder
 from pdgc_core.utils.runner import BACKENDS
 
 __all__ = ["cmd_stability", "setup_stability"]
@@ -52,6 +53,8 @@ def cmd_stability(args: argparse.Namespace) -> int:
         if getattr(args, key) is None:
             setattr(args, key, default)
     check_paths([Output("--out", args.out, FOLDER)])
+    if args.out is not None:
+        check_output_folder(args.out, "--out")
     missing = [f"--{k.replace('_', '-')}" for k in ("strengths", "sets", "out") if getattr(args, k) is None]
     if missing:
         raise ValueError(f"a sweep needs {', '.join(missing)} (or give --summarise DIR)")

@@ -39,6 +39,7 @@ from pdgc_core.utils.files import apply_umask
 __all__ = [
     "MANIFEST",
     "Content",
+    "describe_kind",
     "format_kind",
     "read_json",
     "read_manifest",
@@ -54,7 +55,7 @@ __all__ = [
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "pdgc-manifest-1"
 STAGED = ".{}.new"  # a file written but not yet committed
-UNLABELLED = "files "  # the kind of a saved folder whose JSON records no format (e.g. a checkpoint)
+UNLABELLED = "folder of "  # the kind of a saved folder whose JSON records no format (a checkpoint)
 
 # bytes, text, or a function that writes the file at the path it is given
 Content = bytes | str | Callable[[Path], object]
@@ -306,9 +307,14 @@ def refuse_other_kind(folder: str | os.PathLike[str], kind: str, option: str | N
     if there is not None and there != kind and not both_unlabelled:
         where = f"{option} {folder}" if option else str(folder)
         raise ValueError(
-            f"{where} holds a saved {there} folder; writing a {kind} there would destroy it: "
+            f"{where} holds {describe_kind(there)}; writing a {kind} there would destroy it: "
             "choose another folder"
         )
+
+
+def describe_kind(kind: str) -> str:
+    """A saved folder's kind in words: ``a saved pdgc-ppo folder``, ``a saved folder of state.json``."""
+    return f"a saved {kind}" if kind.startswith(UNLABELLED) else f"a saved {kind} folder"
 
 
 def _leftover_hint(folder: Path) -> str:
