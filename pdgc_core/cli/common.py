@@ -207,6 +207,8 @@ def check_paths(
 def _check_kind(out: Output, where: Path) -> None:
     if out.kind == FILE:
         parent = where.parent
+        if not parent.is_dir():
+            return  # no saved folder there; the command's own check says what the path is
         there = folder_kind(parent)
         listed = saved_files(parent) or ({MANIFEST, where.name} if where.exists() else set())
         if there is not None and there != SWEEP and where.name in listed:

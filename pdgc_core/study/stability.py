@@ -15,7 +15,6 @@ many, or a Ray cluster, and a sweep folder resumes where it stopped
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
 import os
@@ -36,7 +35,7 @@ from pdgc_core.core.streams import Stream
 from pdgc_core.strategies.evaluate import bootstrap_ci, evaluate
 from pdgc_core.strategies.tuning import tune
 from pdgc_core.utils.checks import check_int
-from pdgc_core.utils.files import atomic_write
+from pdgc_core.utils.files import atomic_write, sha256_bytes
 from pdgc_core.utils.runner import RunReport, Task, host, read_row, row_paths, run_tasks
 
 __all__ = [
@@ -164,7 +163,7 @@ class SweepSettings:
 
 def _sha(data: Any) -> str:
     text = json.dumps(data, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()
+    return sha256_bytes(text.encode())
 
 
 def _strength_key(sigma_param: float) -> int:
