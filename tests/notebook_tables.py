@@ -159,14 +159,16 @@ def stability(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
 
 
 def optimal_gap(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
-    head = ["Model", "policy", "mean_reward", "ci_low", "ci_high", "mean_harvest", "mean_penalty", "survival"]
-    _columns(table, [*head, "fraction_of_optimum", "dp_value"])
+    from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS
+
+    _columns(table, ["Model", *EVALUATION_COLUMNS, "fraction_of_optimum", "dp_value"])
     policies = ["Optimal (DP)", *CLASSICAL, *([*LEARNED, "PPO (time-aware)"] if rl else [])]
     expected = {(m, p) for m in table["Model"].unique() for p in policies}
     assert set(table["Model"]) <= set(MODELS) and "Model 1" in set(table["Model"])
     _one_row_each(table, ["Model", "policy"], expected)
     _within(table, "ci_low", "mean_reward", "ci_high")
     _finite(table, "mean_harvest", "mean_penalty", "fraction_of_optimum")
+    assert table["mean_length"].between(1, 200).all(), "episode lengths outside [1, 200]"
     assert np.allclose(table["mean_reward"], table["mean_harvest"] + table["mean_penalty"], atol=1e-6)
     _fraction(table, "survival")
     for model, rows in table.groupby("Model"):
