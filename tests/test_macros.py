@@ -222,3 +222,18 @@ def test_a_broken_manifest_is_one_problem_naming_it(tmp_path, text):
     (figures / "manifest.json").write_text(text)
     problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
     assert len(problems) == 1 and str(figures / "manifest.json") in problems[0]
+
+
+def test_the_check_counts_only_the_branch_of_a_conditional_that_the_run_takes(tmp_path):
+    from pdgc_core.publish.paper import resolve_conditionals
+
+    tex = tmp_path / "paper.tex"
+    tex.write_text(
+        "\\ifnum\\StabProfileIsFull=1\nThe same rows.\n\\else\n"
+        "\\begin{figure}\\includegraphics{fig_b}\\end{figure}\n\\fi\n"
+        "\\begin{figure}\\includegraphics{fig_a}\\end{figure} \\MacroX\n"
+    )
+    assert paper.paper_sources(tex, {"StabProfileIsFull": "1"}).figures == ("fig_a",)
+    assert paper.paper_sources(tex, {"StabProfileIsFull": "0"}).figures == ("fig_b", "fig_a")
+    assert paper.paper_sources(tex).figures == ("fig_b", "fig_a")  # no run: every branch
+    assert resolve_conditionals("\\ifnum\\Other=1 x\\fi", {}) == "\\ifnum\\Other=1 x\\fi"

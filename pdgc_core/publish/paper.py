@@ -110,9 +110,31 @@ def _strip_comments(text: str) -> str:
     return "\n".join(re.sub(r"(?<!\\)%.*", "", line) for line in text.splitlines())
 
 
-def paper_sources(tex: str | os.PathLike[str] | None = None) -> PaperSources:
-    """Parse the manuscript for the macros, figures and tables it uses."""
+# ``\ifnum\Macro=N ... \else ... \fi`` with a recorded macro (not nested): the text a run shows
+_IFNUM = re.compile(r"\\ifnum\\([A-Za-z]+)=(-?\d+)\s(.*?)(?:\\else\b(.*?))?\\fi\b", re.S)
+
+
+def resolve_conditionals(text: str, values: dict[str, str]) -> str:
+    """``text`` with each ``\\ifnum\\Macro=N`` whose macro has a value replaced by the branch
+    LaTeX takes; conditionals on unknown macros are left as they are."""
+
+    def branch(m: re.Match) -> str:
+        name, wanted, yes, no = m.groups()
+        if name not in values:
+            return m.group(0)
+        return yes if values[name].strip() == wanted else (no or "")
+
+    return _IFNUM.sub(branch, text)
+
+
+def paper_sources(
+    tex: str | os.PathLike[str] | None = None, values: dict[str, str] | None = None
+) -> PaperSources:
+    """Parse the manuscript for the macros, figures and tables it uses (with ``values``, the
+    macros of a run, only those of the branches of ``\\ifnum`` that run takes)."""
     text = _strip_comments(Path(tex or paper_dir() / MAIN).read_text())
+    if values:
+        text = resolve_conditionals(text, values)
     defined = set(re.findall(r"\\newcommand\{\\([A-Za-z]+)\}", text))
     macros = {
         name
@@ -298,7 +320,7 @@ def check_pdf(pdf: Path, sources: PaperSources, page_range: tuple[int, int] = PA
     if raw:
         problems.append(f"macro names left unexpanded in the PDF: {raw}")
     captions = set(int(n) for n in re.findall(r"Figure (\d+):", text))
-    n_figures = len(_figure_envs(Path(pdf).with_suffix(".tex")))
+    n_figures = len(_figure_envs(Path(pdf).with_suffix(".tex"), tex_macros(Path(pdf).parent / "generated")))
     missing = sorted(set(range(1, n_figures + 1)) - captions)
     if missing:
         problems.append(f"figure captions missing from the PDF: {missing} of {n_figures}")
@@ -311,8 +333,10 @@ def check_pdf(pdf: Path, sources: PaperSources, page_range: tuple[int, int] = PA
     return problems
 
 
-def _figure_envs(tex: Path) -> list[str]:
-    return re.findall(r"\\begin\{figure\}", _strip_comments(tex.read_text())) if tex.exists() else []
+def _figure_envs(tex: Path, values: dict[str, str]) -> list[str]:
+    if not tex.exists():
+        return []
+    return re.findall(r"\\begin\{figure\}", resolve_conditionals(_strip_comments(tex.read_text()), values))
 
 
 def latexmk_missing_message() -> str:
@@ -354,7 +378,7 @@ def build(
     )
     echo(f"latexmk done in {time.perf_counter() - t0:.1f} s")
     pdf = work / "paper" / "pdgc.pdf"
-    problems = check_pdf(pdf, paper_sources())
+    problems = check_pdf(pdf, paper_sources(values=tex_macros(generated)))
     if problems:
         raise RuntimeError("the PDF failed its checks:\n  " + "\n  ".join(problems))
     atomic_write(out, lambda p: shutil.copyfile(pdf, p))
