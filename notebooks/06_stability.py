@@ -266,15 +266,15 @@ if not missing:
 # `run_seed`, recorded in each row, is fixed by the strength and the set's number alone
 # (`pdgc_core.study.stability.set_seeds`). We rebuild each perturbed model, tune CMort on it
 # (on the tuning stream `run_seed`, as CEsc was) and score it on the same episodes, so the
-# difference is paired as for CEsc. Tuning on the full grid takes
-# a few seconds a set, so at most 16 sets per strength are used (all of a smaller sweep).
+# difference is paired as for CEsc. Tuning on the full grid takes a few seconds a set, so
+# the first 4 sets of each strength are used (try more: the loop is the same).
 
 # %% tags=["solution"]
 from pdgc_core import CEsc, evaluate, make_model, tune
 
 if not missing:
     rows = []
-    for row in table[table["set"] < 16].itertuples(index=False):
+    for row in table[table["set"] < 4].itertuples(index=False):
         set_seed = int(row.run_seed)
         params = {n.removeprefix("param_"): getattr(row, n) for n in names}
         model = make_model("model4", **params)
