@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from pdgc_core.cli.common import FOLDER, Output, check_paths, grid_int, positive_int, seed_int
 from pdgc_core.utils.files import check_output_folder
@@ -16,16 +17,20 @@ from pdgc_core.utils.runner import BACKENDS
 
 __all__ = ["cmd_stability", "setup_stability"]
 
-# the options of a sweep, not of --summarise, with their defaults (the parser leaves them None,
-# so that a sweep option given with --summarise is seen and refused)
-SWEEP_DEFAULTS = {"strengths": None, "sets": None, "out": None, "address": None, "workers": None}
-SWEEP_DEFAULTS.update(backend="local", model="model4", seed=0, train_steps=1_200_000, eval_episodes=100)
-SWEEP_DEFAULTS.update(tune_grid=None, tune_episodes=100, preset="default", gp_axis=51, gp_window=5)
+
+def _sweep_defaults() -> dict[str, Any]:
+    """The options of a sweep, not of --summarise, with their defaults (the parser leaves them
+    None, so that a sweep option given with --summarise is seen and refused); the settings'
+    defaults are :class:`SweepSettings`'."""
+    from pdgc_core.study.stability import SweepSettings
+
+    run = {"strengths": None, "sets": None, "out": None, "address": None, "workers": None}
+    return {**run, "backend": "local", **SweepSettings().to_dict()}
 
 
 def _sweep_options(args: argparse.Namespace) -> list[str]:
     """The sweep's options given on this command line (not their defaults)."""
-    return [f"--{k.replace('_', '-')}" for k in SWEEP_DEFAULTS if getattr(args, k) is not None]
+    return [f"--{k.replace('_', '-')}" for k in _sweep_defaults() if getattr(args, k) is not None]
 
 
 def cmd_stability(args: argparse.Namespace) -> int:
@@ -49,11 +54,13 @@ def cmd_stability(args: argparse.Namespace) -> int:
         for file, why in left_out.items():
             print(f"  {file}: {why}", file=sys.stderr)
         return 0
-    from pdgc_core.study.stability import stability_sweep
+    from dataclasses import fields
+
+    from pdgc_core.study.stability import SweepSettings, stability_sweep
 
     if args.figures is not None or args.name is not None:
         raise ValueError("--figures and --name are for --summarise DIR")
-    for key, default in SWEEP_DEFAULTS.items():
+    for key, default in _sweep_defaults().items():
         if getattr(args, key) is None:
             setattr(args, key, default)
     check_paths([Output("--out", args.out, FOLDER)])
@@ -68,15 +75,7 @@ def cmd_stability(args: argparse.Namespace) -> int:
         from pdgc_core.utils.runner import check_ray_address
 
         check_ray_address(args.address)  # before the sweep folder and its _sweep.json exist
-    budgets = {
-        "train_steps": args.train_steps,
-        "eval_episodes": args.eval_episodes,
-        "tune_grid": args.tune_grid,
-        "tune_episodes": args.tune_episodes,
-        "preset": args.preset,
-        "gp_axis": args.gp_axis,
-        "gp_window": args.gp_window,
-    }
+    settings = SweepSettings(**{f.name: getattr(args, f.name) for f in fields(SweepSettings)})
     report = stability_sweep(
         args.out,
         args.model,
@@ -87,7 +86,7 @@ def cmd_stability(args: argparse.Namespace) -> int:
         workers=args.workers,
         address=args.address,
         progress=not args.quiet,
-        **budgets,
+        **settings.budgets(),
     )
     print(f"stability sweep in {args.out}: {report}")
     for key, why in report.redone.items():
