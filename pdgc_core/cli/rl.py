@@ -145,6 +145,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         chosen = args.preset if preset == get_preset(args.preset) else preset.to_dict()  # JSON for the runner
         options = {"preset": chosen, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
         options["time_feature"] = args.time_feature
+        options["tensorboard"] = args.tensorboard
         tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
         line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
         return _run_seed_tasks(args, tasks, line)
@@ -162,6 +163,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             eval_every=args.eval_every,
             eval_episodes=args.eval_episodes,
             command=_command_line(),
+            tensorboard=args.tensorboard,
         )
     except ResumeError as err:
         raise ValueError(err.cli) from None
@@ -258,6 +260,10 @@ def setup_train(p: argparse.ArgumentParser) -> None:
         help="held-out episodes per score (default 500)",
     )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--tensorboard", metavar="DIR", default=None,
+        help="write SB3's TensorBoard logs to DIR (view: tensorboard --logdir DIR; default off)",
+    )  # fmt: skip
     add_preset_flags(p)
     p.set_defaults(func=cmd_train)
 

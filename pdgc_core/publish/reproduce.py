@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -27,6 +28,7 @@ __all__ = [
     "EXPECTED_OUTPUTS",
     "expected_files",
     "notebook_paths",
+    "previous_timings",
     "reproduce",
     "run_notebook",
 ]
@@ -71,8 +73,10 @@ def run_notebook(
     figures_dir: Path,
     runs_dir: Path,
     kernel_name: str = "python3",
+    progress: bool = False,
 ) -> Path:
-    """Execute one jupytext notebook with papermill; returns the executed ``.ipynb``."""
+    """Execute one jupytext notebook with papermill; returns the executed ``.ipynb``.
+    ``progress``: papermill's bar of cells on stderr, named for the notebook."""
     import jupytext
     import papermill as pm
     from traitlets.config import Config
@@ -92,7 +96,7 @@ def run_notebook(
         },
         kernel_name=kernel_name,
         cwd=str(path.parent),
-        progress_bar=False,
+        progress_bar={"desc": path.stem, "leave": True, "file": sys.stderr} if progress else False,
         log_output=False,
         # local sockets instead of TCP: nothing listens on the network, and the kernel does
         # not warn about unencrypted TCP at every start
@@ -122,14 +126,22 @@ def reproduce(
     echo(f"  notebooks -> {build / 'notebooks'}   figures and tables -> {figures}")
     times: dict[str, float] = {}
     commit = git_commit(repo_root())
+    before = previous_timings(build / "notebooks" / "timings.json", prof.name)
+    progress = sys.stderr.isatty()
     start = time.perf_counter()
     for i, path in enumerate(paths, 1):
-        echo(f"[{i}/{len(paths)}] {path.stem} ...", flush=True)
+        echo(f"[{i}/{len(paths)}] {path.stem} ...{_time_left(before, paths[i - 1 :])}", flush=True)
         t0 = time.perf_counter()
         since = time.time() - 1.0  # file times may be rounded down
         try:
             run_notebook(
-                path, build / "notebooks", profile=prof.name, seed=seed, figures_dir=figures, runs_dir=runs
+                path,
+                build / "notebooks",
+                profile=prof.name,
+                seed=seed,
+                figures_dir=figures,
+                runs_dir=runs,
+                progress=progress,
             )
         except Exception as err:
             echo(f"    failed after {_clock(time.perf_counter() - t0)}")
@@ -144,8 +156,28 @@ def reproduce(
         echo(f"    done in {_clock(times[path.stem])}", flush=True)
     total = time.perf_counter() - start
     echo(f"all {len(paths)} notebooks done in {_clock(total)}")
-    _write_timings(build / "notebooks" / "timings.json", times, total, prof.name, seed)
+    _write_timings(build / "notebooks" / "timings.json", {**before, **times}, total, prof.name, seed)
     return times
+
+
+def previous_timings(path: Path, profile: str) -> dict[str, float]:
+    """Seconds per notebook of the previous run of ``profile`` in this build folder (empty if
+    none, of another profile, or unreadable)."""
+    try:
+        data = json.loads(path.read_text())
+        if data["profile"] != profile:
+            return {}
+        return {str(k): float(v) for k, v in data["notebooks_s"].items()}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}
+
+
+def _time_left(before: dict[str, float], remaining: Sequence[Path]) -> str:
+    """`` (last run: 2.7 min; about 9.1 min left)`` from the previous run's times, if it had them all."""
+    if not remaining or any(p.stem not in before for p in remaining):
+        return ""
+    left = sum(before[p.stem] for p in remaining)
+    return f" (last run {_clock(before[remaining[0].stem])}; about {_clock(left)} left)"
 
 
 def _write_timings(path: Path, times: dict[str, float], total: float, profile: str, seed: int) -> None:

@@ -61,6 +61,7 @@ from pdgc_core.utils.files import atomic_write
 from pdgc_core.utils.progress import progress_bar
 
 __all__ = ["HELD_OUT_STREAM", "ResumeError", "TrainResult", "evaluate_held_out", "run_identity", "train"]
+__all__ += ["has_tensorboard"]
 
 HELD_OUT_STREAM = Stream.HELD_OUT
 CURVE_COLUMNS = [
@@ -524,6 +525,7 @@ def train(
     command: str | None = None,
     n_threads: int = 1,
     callback: BaseCallback | None = None,
+    tensorboard: str | Path | None = None,
 ) -> TrainResult:
     """Train PPO on ``model`` for ``steps`` environment steps; see the module docstring.
 
@@ -532,7 +534,8 @@ def train(
     in total; the preset, truncation and time feature must be the ones recorded there.
     ``time_feature=True`` shows the agent ``min(t/200, 1)`` besides the populations (a
     time-aware policy, see :mod:`pdgc_core.rl.vecenv`). ``callback`` is an extra SB3
-    callback (tests use it to interrupt a run).
+    callback (tests use it to interrupt a run). ``tensorboard``: a folder for SB3's
+    TensorBoard logs (``tensorboard --logdir DIR``; needs the ``tensorboard`` package).
     """
     spec = make_model(model)
     steps = check_int(steps, "steps", 1)
@@ -542,6 +545,8 @@ def train(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out} exists and is not a folder")
+    if tensorboard is not None and not has_tensorboard():
+        raise ValueError("TensorBoard logs need the tensorboard package (the rl extra: pip install '.[rl]')")
     refuse_other_kind(out, format_kind(POLICY_FORMAT))  # before training: saving would delete its files
     ckpts = _checkpoints(out)
     if resume and not ckpts:
@@ -570,7 +575,7 @@ def train(
     torch.set_num_threads(n_threads)
     t0 = time.perf_counter()
     try:
-        tb = str(out / "tb") if _has_tensorboard() else None
+        tb = str(tensorboard) if tensorboard is not None else None
         ppo = _build(spec, cfg, seed, truncate, tb, time_feature)
         rows: list[dict[str, Any]] = []
         run = {"spec": spec, "seed": seed, "out": out, "meta": meta, "eval_every": eval_every}
@@ -609,7 +614,8 @@ def _finish_metadata(out: Path, total: int, rows: list[dict[str, Any]]) -> None:
     write_folder(out, {PPO_WEIGHTS: paths[PPO_WEIGHTS].read_bytes(), PPO_META: json.dumps(meta, indent=2)})
 
 
-def _has_tensorboard() -> bool:
+def has_tensorboard() -> bool:
+    """Whether SB3 can write TensorBoard logs here (the tensorboard package is importable)."""
     try:
         import tensorboard  # noqa: F401
     except ImportError:

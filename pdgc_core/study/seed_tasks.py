@@ -64,8 +64,10 @@ def train_seed(
     eval_episodes: int = 500,
     command: str | None = None,
     time_feature: bool = False,
+    tensorboard: str | None = None,
 ) -> dict[str, Any]:
-    """Train (or finish training) seed ``seed`` into ``out``; returns a JSON row."""
+    """Train (or finish training) seed ``seed`` into ``out``; returns a JSON row. ``tensorboard``:
+    a folder whose ``seed<S>`` gets this seed's TensorBoard logs."""
     from pdgc_core.rl.train import train
 
     spec, folder = _spec(model), Path(out)
@@ -87,6 +89,7 @@ def train_seed(
         eval_every=eval_every,
         eval_episodes=eval_episodes,
         command=command,
+        tensorboard=seed_dir(tensorboard, seed) if tensorboard else None,
     )
     row.update(steps=result.steps, best_eval_reward=result.best_eval_reward, best_steps=result.best_steps)
     return {**row, "seconds": result.seconds, "resumed": resume, "skipped": False}

@@ -41,4 +41,4 @@ def progress_bar(
     """
     shown = enabled and sys.stderr.isatty()
     cls = _TickingBar if ticking else tqdm
-    return cls(total=total, desc=desc, disable=not shown, file=sys.stderr, leave=False, **kwargs)
+    return cls(total=total, desc=desc, disable=not shown, file=sys.stderr, leave=True, **kwargs)
