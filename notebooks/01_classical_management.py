@@ -6,9 +6,9 @@
 #       extension: .py
 #       format_name: percent
 #   kernelspec:
-#     display_name: Python 3
+#     display_name: Python 3 (pdgc)
 #     language: python
-#     name: python3
+#     name: pdgc
 # ---
 
 # %% [markdown]
@@ -150,6 +150,37 @@ for label, policy in policies.items():
         f"{label:6s} mean reward {ep['reward'].mean():.3f}   survival {ep['survived'].mean():.0%}   "
         f"mean length {ep['length'].mean():.0f} years"
     )
+
+# %% [markdown]
+# ## Move the knob yourself
+#
+# The tuned value is one point on a curve; how steep is the curve around it? Each slider
+# below sets the escapement (CEsc) or the mortality (CMort), and every move re-scores the
+# rule on 1000 common episodes with the batched simulator, in a fraction of a second: the
+# mean reward, the survival and the histogram of episode rewards. Where does CMort fall off
+# the cliff? How flat is the top for CEsc? (Open the notebook in JupyterLab, `make lab`, to
+# move the sliders; in the book and in a headless run each cell shows the histogram at the
+# tuned value instead.)
+
+# %%
+from pdgc_core.publish.widgets import explore, policy_knobs, policy_score
+
+n_knob = 1000  # episodes re-scored at every move of a slider
+for strategy, tuned in (("cesc", cesc_tuning), ("cmort", cmort_tuning)):
+    knobs = policy_knobs(spec, strategy, tuned.best)
+    explore(policy_score(spec, strategy, n_knob, seed), knobs, title=f"Model 1, {strategy.upper()}")
+
+# %% [markdown]
+# With two fisheries (Model 3: X and Y compete, Z eats both) each rule has two knobs, one
+# per fished species. They start at a coarse tuning (11 x 11 levels); can you find a better
+# pair by hand, and does the best escapement of X depend on the one of Y?
+
+# %%
+m3 = make_model("model3")
+for strategy in ("cesc", "cmort"):
+    coarse = tune(m3, strategy, grid=min(prof.grid or 11, 11), episodes=prof.tune_episodes, seed=seed)
+    knobs = policy_knobs(m3, strategy, coarse.best)
+    explore(policy_score(m3, strategy, n_knob, seed), knobs, title=f"Model 3, {strategy.upper()}")
 
 # %% [markdown]
 # ## Exercises

@@ -6,9 +6,9 @@
 #       extension: .py
 #       format_name: percent
 #   kernelspec:
-#     display_name: Python 3
+#     display_name: Python 3 (pdgc)
 #     language: python
-#     name: python3
+#     name: pdgc
 # ---
 
 # %% [markdown]
@@ -209,6 +209,27 @@ if full_rows is not None:
 # PPO+GP scores 26.2 (survival 54 %), better but still far below PPO. So the recipe's
 # extrapolation off the grids is the main cause and the fast search adds to it; fitting the
 # GP also on states the smoothed policy visits would address the first.
+
+# %% [markdown]
+# ## Feel the strength of a perturbation
+#
+# What does a strength of 12 % do to a manager who keeps the rule tuned for the textbook
+# model? The slider sets the strength $\sigma$; each of ten perturbed Model 4 ecosystems
+# multiplies every dynamic parameter $P$ by $1 + \sigma g_P$ with $g_P \sim N(0, 1)$ (the
+# same draws $g_P$ at every strength, so the knob only scales them), and the CEsc rule tuned
+# on the unperturbed model (a coarse 11 x 11 tuning) is scored on 100 episodes of each. The
+# dashed line is its mean on the unperturbed model: the gap is what not knowing the model
+# costs a rule that cannot adapt, the cost the sweep above compares with PPO's. (In the book
+# and in headless runs: the histogram at 12 %.)
+
+# %%
+from pdgc_core import make_model, tune
+from pdgc_core.publish.widgets import Knob, explore, perturbed_score
+
+m4 = make_model("model4")
+nominal_cesc = tune(m4, "cesc", grid=min(prof.grid or 11, 11), episodes=prof.tune_episodes, seed=seed)
+strength = Knob("strength", "strength", 0.0, 0.3, 0.12, 0.01)
+explore(perturbed_score(m4, nominal_cesc.policy(), 10, 100, seed), [strength], title="Model 4, CEsc")
 
 # %% [markdown]
 # ## Exercises

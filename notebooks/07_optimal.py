@@ -6,9 +6,9 @@
 #       extension: .py
 #       format_name: percent
 #   kernelspec:
-#     display_name: Python 3
+#     display_name: Python 3 (pdgc)
 #     language: python
-#     name: python3
+#     name: pdgc
 # ---
 
 # %% [markdown]
@@ -331,6 +331,25 @@ display(
         columns=lambda c: f"final-step catch, {c}" if c in (OptimalPolicy.label, "CEsc") else c
     ).round(3)
 )
+
+# %% [markdown]
+# ## Can you beat the optimum?
+#
+# The DP policy is optimal among *all* policies that see the stocks and the year, so no
+# setting of a classical rule can beat its value; but how close can you get by hand? The
+# sliders set the two escapements (then the two mortalities) of Model 3, starting at the
+# tuned values; every move scores the rule on 1000 common episodes beside the DP's value
+# $V_0$ (dashed). Try to close the gap, and note which knob matters more. (In the book and
+# in headless runs: the histograms at the tuned values.)
+
+# %%
+from pdgc_core.publish.widgets import explore, policy_knobs, policy_score
+
+m3 = make_model("model3")
+for strategy in ("cesc", "cmort"):
+    knobs = policy_knobs(m3, strategy, tuned["model3"][strategy])
+    score = policy_score(m3, strategy, 1000, seed, optimum=dp_value["model3"])
+    explore(score, knobs, title=f"Model 3, {strategy.upper()} against the optimum")
 
 # %% [markdown]
 # ## Exercises

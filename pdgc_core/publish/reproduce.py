@@ -16,9 +16,11 @@ import sys
 import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from unittest import mock
 
 from pdgc_core.publish.outputs import expected_outputs, files_of
 from pdgc_core.publish.provenance import git_commit, record_outputs
+from pdgc_core.publish.widgets import HEADLESS_ENV
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.files import atomic_write
@@ -85,23 +87,25 @@ def run_notebook(
     nb.metadata["kernelspec"] = {"name": kernel_name, "display_name": "Python 3", "language": "python"}
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / f"{path.stem}.ipynb"
-    pm.execute_notebook(
-        nb,
-        str(target),
-        parameters={
-            "profile": profile,
-            "seed": int(seed),
-            "figures_dir": str(figures_dir),
-            "runs_dir": str(runs_dir),
-        },
-        kernel_name=kernel_name,
-        cwd=str(path.parent),
-        progress_bar={"desc": path.stem, "leave": True, "file": sys.stderr} if progress else False,
-        log_output=False,
-        # local sockets instead of TCP: nothing listens on the network, and the kernel does
-        # not warn about unencrypted TCP at every start
-        config=Config({"KernelManager": {"transport": "ipc"}}),
-    )
+    # the kernel inherits $PDGC_HEADLESS: its widget cells draw a static figure
+    with mock.patch.dict(os.environ, {HEADLESS_ENV: "1"}):
+        pm.execute_notebook(
+            nb,
+            str(target),
+            parameters={
+                "profile": profile,
+                "seed": int(seed),
+                "figures_dir": str(figures_dir),
+                "runs_dir": str(runs_dir),
+            },
+            kernel_name=kernel_name,
+            cwd=str(path.parent),
+            progress_bar={"desc": path.stem, "leave": True, "file": sys.stderr} if progress else False,
+            log_output=False,
+            # local sockets instead of TCP: nothing listens on the network, and the kernel does
+            # not warn about unencrypted TCP at every start
+            config=Config({"KernelManager": {"transport": "ipc"}}),
+        )
     return target
 
 
