@@ -67,20 +67,22 @@ paper: venv tex-tools
 paper-check: venv
 	$(BIN)/python -m pdgc_core.publish.paper check $(PAPER_FLAGS)
 
-# the course book from the executed notebooks in build/notebooks (make reproduce first)
+# the course book from the executed notebooks of PROFILE (run first unless there: paper into
+# build/ and figures/, smoke or quick into build/PROFILE/), e.g. make book PROFILE=smoke
 # (BOOK_FLAGS, e.g. "--notebooks /tmp/b/notebooks --out /tmp/book")
 book: venv
-	$(BIN)/python -m pdgc_core.publish.book build $(BOOK_FLAGS)
+	$(BIN)/python -m pdgc_core.publish.book build --profile $(PROFILE) $(BOOK_FLAGS)
 
 book-student: venv
-	$(BIN)/python -m pdgc_core.publish.book build --student $(BOOK_FLAGS)
+	$(BIN)/python -m pdgc_core.publish.book build --student --profile $(PROFILE) $(BOOK_FLAGS)
 
 # headless Chromium opens every chapter; screenshots in build/book-screenshots/
 book-check: venv browser-tools
 	$(BIN)/python -m pdgc_core.publish.book check $(BOOK_FLAGS)
 
+# JupyterLab at the project folder (jupytext pairs and opens the notebooks), the pdgc kernel
 lab: venv
-	$(BIN)/jupyter lab notebooks/
+	$(BIN)/python -m pdgc_core.publish.lab
 
 bench: venv
 	$(BIN)/pdgc bench

@@ -208,6 +208,8 @@ for label, res in (("CMort", calm_cmort), ("CEsc", calm_cesc)):
     print(f"sigma = 0, {label:5s}: best {res.best}  mean reward {res.best_row.mean_reward:.3f}")
 ratio = calm_cmort.best_row.mean_reward / calm_cesc.best_row.mean_reward
 print(f"CMort earns {ratio:.0%} of CEsc without noise")
+if calm_cmort.best[0] == 0:
+    print(f"(on this profile's {len(calm_cmort.table)}-level grid no non-zero rate is safe: refine the grid)")
 
 # %% [markdown] tags=["solution"]
 # With $\sigma = 0$ the tuned CMort rate is no longer tiny, and on the study's 101-point

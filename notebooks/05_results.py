@@ -19,7 +19,8 @@
 # learned policies win, what do they do differently?
 #
 # Every strategy is evaluated on the *same* episodes (common random numbers: the same start
-# jitter and the same weather for every strategy), 100 of them under the `paper` profile.
+# jitter and the same weather for every strategy), as many as the run's profile sets (printed
+# below).
 # We report the *honest* reward of an episode, the total catch plus the near-extinction
 # penalty, and beside it the catch, the penalty, the episode length and the share of
 # episodes that reach 200 years without a near-extinction (the *survival* fraction).
@@ -60,6 +61,7 @@ from pdgc_core.utils.paths import output_dir
 prof = get_profile(profile)
 figs = output_dir(figures_dir)
 tuned = tuned_policies(prof, seed, figs)
+print(f"profile {prof.name}: {prof.eval_episodes} common evaluation episodes per strategy")
 
 # %% [markdown]
 # ## The policies

@@ -78,3 +78,98 @@ def test_train_writes_tensorboard_event_files_only_when_asked(tmp_path):
     assert events and events[0].stat().st_size > 0
     assert cli.main([*base, "--out", str(tmp_path / "plain"), *tiny]) == 0
     assert not list(tmp_path.rglob("plain/**/events.out.tfevents.*"))  # default off
+
+
+def _executed(figures: Path, profile: str = "smoke", seed: int = 0) -> dict:
+    params = {"profile": profile, "seed": seed, "figures_dir": str(figures), "runs_dir": "r"}
+    title = {"cell_type": "markdown", "metadata": {}, "source": "# 1. A chapter\n\ntext"}
+    return {"cells": [title], "metadata": {"papermill": {"parameters": params}}}
+
+
+def test_a_book_page_is_stamped_with_its_run(tmp_path):
+    from pdgc_core.publish import book
+    from pdgc_core.publish.provenance import record_outputs
+
+    figures = tmp_path / "figures"
+    figures.mkdir()
+    (figures / "fig_a.png").write_bytes(b"png")
+    record_outputs(
+        figures, "01_a", ["fig_a.png"], profile="smoke", seed=0, commit="abc123def4567890", since=0
+    )
+    stamp = book.run_stamp(_executed(figures), "01_a")
+    assert stamp["profile"] == "smoke" and stamp["seed"] == 0 and stamp["commit"] == "abc123def4567890"
+    # outputs of another profile's run say nothing about this one's commit
+    assert book.run_stamp(_executed(figures, "quick"), "01_a")["commit"] is None
+    text = book._stamp_markdown(stamp, "01_a", ["01_a.ipynb", "01_a.py"], "https://example.org/o/pdgc")
+    assert "`pdgc reproduce --profile smoke --seed 0`" in text and "`abc123def456`" in text
+    assert "{download}`01_a.py <downloads/01_a.py>`" in text and "{download}`01_a.ipynb" in text
+    assert "(https://example.org/o/pdgc/blob/abc123def4567890/notebooks/01_a.py)" in text
+    assert "blob" not in book._stamp_markdown(stamp, "01_a", [], None)  # no remote: no link
+    nb = book._with_stamp(_executed(figures), text)
+    assert nb["cells"][0]["source"].startswith("# 1.") and "smoke" in nb["cells"][1]["source"]
+
+
+@pytest.mark.parametrize(
+    ("origin", "url"),
+    [
+        ("git@example.org:owner/pdgc.git", "https://example.org/owner/pdgc"),
+        ("https://user:secret@example.org/owner/pdgc.git", "https://example.org/owner/pdgc"),
+        ("/srv/git/pdgc.git", None),
+        (None, None),
+    ],
+)
+def test_the_repository_link_comes_from_origin_or_is_left_out(tmp_path, origin, url):
+    from pdgc_core.publish import book
+
+    subprocess.run(["git", "init", "-q", str(tmp_path)], check=True)
+    if origin:
+        subprocess.run(["git", "-C", str(tmp_path), "remote", "add", "origin", origin], check=True)
+    assert book.repository_url(tmp_path) == url
+
+
+def test_make_book_runs_smoke_and_quick_beside_the_paper_run():
+    from pdgc_core.publish import book
+    from pdgc_core.utils.paths import repo_root
+
+    assert book.run_folder("paper") == (repo_root() / "build", None)
+    assert book.run_folder("smoke") == (
+        repo_root() / "build" / "smoke",
+        repo_root() / "build" / "smoke" / "figures",
+    )
+
+
+def test_widgets_are_live_only_in_a_jupyter_server_kernel(monkeypatch):
+    from pdgc_core.publish import widgets
+
+    class Shell:
+        kernel = object()
+
+    monkeypatch.setattr("IPython.get_ipython", lambda: Shell())
+    monkeypatch.setenv("JPY_SESSION_NAME", "notebooks/01.py")
+    monkeypatch.delenv(widgets.HEADLESS_ENV, raising=False)
+    assert widgets.live_frontend()
+    monkeypatch.setenv(widgets.HEADLESS_ENV, "1")  # what pdgc reproduce's papermill runs see
+    assert not widgets.live_frontend()
+    monkeypatch.delenv(widgets.HEADLESS_ENV)
+    monkeypatch.delenv("JPY_SESSION_NAME")  # nbconvert, a script
+    assert not widgets.live_frontend()
+
+
+def test_a_widget_cell_headless_draws_the_figure_at_the_start_values(monkeypatch, capsys):
+    from pdgc_core import make_model
+    from pdgc_core.publish import widgets
+
+    shown = []
+    monkeypatch.setattr("IPython.display.display", lambda obj: shown.append(obj))
+    monkeypatch.setenv(widgets.HEADLESS_ENV, "1")
+    spec = make_model("model1")
+    knobs = widgets.policy_knobs(spec, "cesc", [0.5])
+    score = widgets.policy_score(spec, "cesc", 50, 0, optimum=2.0)
+    assert widgets.explore(score, knobs, title="Model 1") is None
+    assert len(shown) == 1 and shown[0].axes[0].get_title() == "Model 1 (escapement X 0.500)"
+    from pdgc_core import CEsc, simulate
+
+    truth = simulate(spec, CEsc([0.5]), 50, 0).episodes["reward"].mean()
+    assert f"mean reward {truth:.3f}" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="1 start value"):
+        widgets.policy_knobs(spec, "cmort", [0.1, 0.2])

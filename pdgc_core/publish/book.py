@@ -7,7 +7,16 @@ outputs (nothing is executed here). Before rendering, each notebook is prepared:
   tagged ``paper`` (the numbers they record go to the manuscript, not to students);
 * cells tagged ``solution`` are collapsed: code cells behind a "Show solution code"
   toggle, the text of markdown cells in a dropdown box under the solution's heading; the
-  student edition (``student=True``) drops them.
+  student edition (``student=True``) drops them;
+* under the title, a stamp says what built the page: the profile, seed and commit of its run
+  (papermill's parameters and the provenance manifest of the run's figures folder), with
+  downloads of the executed ``.ipynb`` and the jupytext ``.py`` and, where the checkout has
+  a remote (``git remote get-url origin``) or ``--repository`` names one, a link to the
+  notebook in the repository.
+
+``--profile P`` builds what the book needs first: the notebooks of profile ``P`` run into
+``build/`` (``paper``: with ``figures/``) or ``build/P/`` (``smoke``, ``quick``: with their own
+figures folder there), unless that folder already holds a run of ``P``.
 
 MathJax is served from the book itself (the copy that jupyter-server-mathjax ships), so the
 book reads offline. ``python -m pdgc_core.publish.book [--student]`` builds ``build/book`` (or
@@ -25,10 +34,20 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
+from pdgc_core.publish.provenance import git_output, read_provenance
 from pdgc_core.utils.paths import repo_root
 
-__all__ = ["SOLUTION_TAG", "browse_book", "build_book", "prepare_notebook", "solution_cells"]
+__all__ = [
+    "SOLUTION_TAG",
+    "browse_book",
+    "build_book",
+    "prepare_notebook",
+    "repository_url",
+    "run_stamp",
+    "solution_cells",
+]
 
 SOLUTION_TAG = "solution"
 REMOVED_TAGS = ("parameters", "injected-parameters", "paper")
@@ -40,7 +59,7 @@ html_theme = "sphinx_book_theme"
 html_title = {title!r}
 html_static_path = ["_static"]
 html_css_files = ["pdgc.css"]
-html_theme_options = {{"show_toc_level": 2, "use_download_button": False}}
+html_theme_options = {theme_options!r}
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]
 myst_dmath_double_inline = True  # the notebooks put $$...$$ inside paragraphs
 nb_execution_mode = "off"
@@ -58,12 +77,15 @@ mathjax2_config = {{
     }},
     "HTML-CSS": {{"availableFonts": [], "preferredFont": None, "webFont": "STIX-Web", "imageFont": None}},
 }}
-exclude_patterns = ["_build"]
+exclude_patterns = ["_build", "downloads"]
 suppress_warnings = ["mystnb.unknown_mime_type", "myst.header"]
 """
 CSS = """.cell_output img { max-width: 100%; height: auto; }
 details.hide summary, .toggle-details summary { color: #1a5e8a; font-weight: 600; }
+.admonition.pdgc-stamp { font-size: 0.9em; }
 """
+STAMP_CLASS = "pdgc-stamp"
+DOWNLOADS = "downloads"  # beside the chapters in the book's sources
 
 
 def _tags(cell: dict) -> list[str]:
@@ -88,6 +110,79 @@ def _collapsed_markdown(text: str) -> str:
     label = "Show the approach" if heading else "Show the discussion"
     box = f":::{{admonition}} {label}\n:class: dropdown solution\n\n{body}\n:::\n" if body else ""
     return "\n\n".join(part for part in (heading, box) if part) + "\n"
+
+
+def run_stamp(nb: dict, notebook: str) -> dict[str, Any]:
+    """What built an executed notebook: ``profile`` and ``seed`` (papermill's parameters), and
+    the ``commit`` and ``time`` of its outputs in the figures folder's manifest (when they were
+    written by a run of the same profile and seed)."""
+    params = nb.get("metadata", {}).get("papermill", {}).get("parameters", {})
+    stamp: dict[str, Any] = {"profile": params.get("profile"), "seed": params.get("seed")}
+    stamp.update(commit=None, time=None)
+    figures = params.get("figures_dir")
+    try:
+        entries = read_provenance(figures)["files"] if figures else {}
+    except (OSError, ValueError):
+        entries = {}
+    mine = [
+        e
+        for e in entries.values()
+        if e.get("notebook") == notebook
+        and (e.get("profile"), e.get("seed")) == (stamp["profile"], stamp["seed"])
+    ]
+    if mine:
+        last = max(mine, key=lambda e: str(e.get("time")))
+        stamp.update(commit=last.get("commit"), time=last.get("time"))
+    return stamp
+
+
+def repository_url(root: str | os.PathLike[str] | None = None) -> str | None:
+    """The web address of the checkout's ``origin`` (an ``https`` one, or ``git@host:path``
+    made into one); None without a remote or for a local one."""
+    url = git_output(root or repo_root(), "remote", "get-url", "origin") or ""
+    if url.startswith("git@") and ":" in url:
+        host, path = url[4:].split(":", 1)
+        url = f"https://{host}/{path}"
+    if not url.startswith(("https://", "http://")):
+        return None
+    url = url.split("://", 1)[0] + "://" + url.split("://", 1)[1].split("@")[-1]  # no credentials
+    return url.removesuffix("/").removesuffix(".git")
+
+
+def _stamp_markdown(
+    stamp: dict[str, Any], stem: str, downloads: Sequence[str], repository: str | None
+) -> str:
+    profile, seed, commit = stamp["profile"], stamp["seed"], stamp["commit"]
+    if profile is None:
+        title = "Built from an executed notebook of unknown profile"
+    else:
+        title = f"Built by `pdgc reproduce --profile {profile} --seed {seed}`"
+    lines = [f":::{{admonition}} {title}", f":class: {STAMP_CLASS}", ""]
+    if commit:
+        clean = commit.removesuffix("+dirty")
+        dirty = " with uncommitted changes" if commit.endswith("+dirty") else ""
+        when = f", outputs written {stamp['time'].replace('T', ' ')}" if stamp["time"] else ""
+        lines.append(f"Commit `{clean[:12]}`{dirty}{when}.")
+    else:
+        lines.append("No provenance manifest records this run's commit.")
+    lines.append(
+        f"Every number and figure on this page comes from that run (profile `{profile}`), "
+        "not from the paper's."
+    )
+    links = [f"{{download}}`{name} <{DOWNLOADS}/{name}>`" for name in downloads]
+    if repository and commit:
+        links.append(f"[the notebook in the repository]({repository}/blob/{clean}/notebooks/{stem}.py)")
+    if links:
+        lines += ["", "Download: " + " · ".join(links)]
+    return "\n".join([*lines, ":::", ""])
+
+
+def _with_stamp(nb: dict, text: str) -> dict:
+    """``nb`` with the stamp as a markdown cell after its first (title) cell."""
+    cell = {"cell_type": "markdown", "metadata": {"tags": [STAMP_CLASS]}, "source": text}
+    at = 1 if nb["cells"] and nb["cells"][0]["cell_type"] == "markdown" else 0
+    nb["cells"].insert(at, cell)
+    return nb
 
 
 def prepare_notebook(nb: dict, *, student: bool = False) -> dict:
@@ -119,8 +214,10 @@ def _title(nb: dict, fallback: str) -> str:
     return fallback
 
 
-def _index(chapters: Sequence[tuple[str, str]], student: bool) -> str:
+def _index(chapters: Sequence[tuple[str, str]], student: bool, stamps: Sequence[dict] = ()) -> str:
     edition = "student edition (exercises without solutions)" if student else "with worked solutions"
+    runs = sorted({(str(s["profile"]), str(s["seed"]), str(s["commit"])[:12]) for s in stamps})
+    built = "; ".join(f"profile `{p}`, seed {sd}, commit `{c}`" for p, sd, c in runs)
     lines = [
         "# Pretty darn good control: a course",
         "",
@@ -129,6 +226,7 @@ def _index(chapters: Sequence[tuple[str, str]], student: bool) -> str:
         "computed when the notebooks last ran; the exercises at the end of each chapter use "
         "the `pdgc_core` package.",
         "",
+        *([f"Built from the run of {built}.", ""] if built else []),
         "## Chapters",
         "",
     ]
@@ -148,9 +246,11 @@ def build_book(
     out: str | os.PathLike[str] | None = None,
     *,
     student: bool = False,
+    repository: str | None = None,
     echo=print,
 ) -> Path:
-    """Render the executed notebooks into ``out`` (``index.html`` inside); returns ``out``."""
+    """Render the executed notebooks into ``out`` (``index.html`` inside); returns ``out``.
+    ``repository``: the web address the stamps link to (default: the checkout's origin)."""
     notebooks = Path(notebooks or repo_root() / "build" / "notebooks")
     paths = sorted(notebooks.glob("[0-9][0-9]_*.ipynb"))
     if not paths:
@@ -160,15 +260,28 @@ def build_book(
     src = out.parent / f".{out.name}-src"
     shutil.rmtree(src, ignore_errors=True)
     (src / "_static").mkdir(parents=True)
-    chapters = []
+    repository = repository or repository_url()
+    chapters, stamps = [], []
+    (src / DOWNLOADS).mkdir()
     for path in paths:
         nb = json.loads(path.read_text())
         ready = prepare_notebook(nb, student=student)
+        downloads = [path.name]
+        shutil.copy(path, src / DOWNLOADS / path.name)
+        source = repo_root() / "notebooks" / f"{path.stem}.py"
+        if source.is_file():
+            shutil.copy(source, src / DOWNLOADS / source.name)
+            downloads.append(source.name)
+        stamps.append(run_stamp(nb, path.stem))
+        _with_stamp(ready, _stamp_markdown(stamps[-1], path.stem, downloads, repository))
         (src / path.name).write_text(json.dumps(ready))
         chapters.append((path.stem, _title(nb, path.stem)))
-    (src / "index.md").write_text(_index(chapters, student))
+    (src / "index.md").write_text(_index(chapters, student, stamps))
     title = "pdgc course (student edition)" if student else "pdgc course"
-    (src / "conf.py").write_text(CONF.format(title=title))
+    options: dict[str, Any] = {"show_toc_level": 2, "use_download_button": True}
+    if repository:
+        options.update(repository_url=repository, use_repository_button=True)
+    (src / "conf.py").write_text(CONF.format(title=title, theme_options=options))
     (src / "_static" / "pdgc.css").write_text(CSS)
     shutil.copytree(_mathjax_dir(), src / "_static" / "mathjax")
     t0 = time.perf_counter()
@@ -348,10 +461,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--out", default=None, help="output folder (default: build/book or build/book-student)"
     )
+    parser.add_argument(
+        "--profile", default=None, help="run this profile's notebooks first unless already there (make book)"
+    )
+    parser.add_argument("--repository", default=None, help="web address of the repository (default: origin)")
     args = parser.parse_args(argv)
     try:
         if args.command == "build":
-            build_book(args.notebooks, args.out, student=args.student)
+            notebooks = args.notebooks
+            if notebooks is None and args.profile is not None:
+                notebooks = notebooks_of_profile(args.profile)
+            build_book(notebooks, args.out, student=args.student, repository=args.repository)
             return 0
         edition = "book-student" if args.student else "book"
         book = Path(args.out or repo_root() / "build" / edition)
@@ -363,10 +483,38 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"pdgc book: {p}", file=sys.stderr)
         print(f"pdgc book: {len(taken)} chapters checked, screenshots in {shots}")
         return 1 if problems else 0
-    except (FileNotFoundError, RuntimeError) as err:
+    except (FileNotFoundError, RuntimeError, ValueError) as err:
         print(f"pdgc book: {err}", file=sys.stderr)
         return 1
     return 0
+
+
+def run_folder(profile: str) -> tuple[Path, Path | None]:
+    """Build folder and figures folder (None: the default, figures/) of a profile's run for the
+    book: ``paper`` is the main run (build/, figures/); any other profile runs into build/P/,
+    its figures beside, so that the committed figures stay the paper's."""
+    build = repo_root() / "build"
+    if profile == "paper":
+        return build, None
+    return build / profile, build / profile / "figures"
+
+
+def notebooks_of_profile(profile: str, *, echo=print) -> Path:
+    """The executed notebooks of ``profile``'s run, run first when the folder holds none of it."""
+    from pdgc_core.publish.reproduce import notebook_paths, previous_timings, reproduce
+    from pdgc_core.study.profiles import get_profile
+
+    name = get_profile(profile).name
+    build, figures = run_folder(name)
+    folder = build / "notebooks"
+    have = previous_timings(folder / "timings.json", name)
+    missing = [
+        p.stem for p in notebook_paths() if p.stem not in have or not (folder / f"{p.stem}.ipynb").is_file()
+    ]
+    if missing:
+        echo(f"pdgc book: running the {name} profile's notebooks first ({', '.join(missing)})")
+        reproduce(name, 0, build=build, figures_dir=figures, echo=echo)
+    return folder
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ __all__ = [
     "PROVENANCE",
     "PROVENANCE_FORMAT",
     "git_commit",
+    "git_output",
     "read_provenance",
     "record_outputs",
     "stale_files",
@@ -37,20 +38,21 @@ PROVENANCE_FORMAT = "pdgc-provenance-1"
 _OLD_FORMATS = ("pdgc-manifest-1",)
 
 
+def git_output(root: str | os.PathLike[str], *args: str) -> str | None:
+    """What ``git -C root ARGS`` prints (stripped), None when git fails or is missing."""
+    try:
+        done = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, check=True)
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return done.stdout.strip()
+
+
 def git_commit(root: str | os.PathLike[str]) -> str | None:
     """The commit checked out in ``root`` (``+dirty`` when tracked files differ from it),
     None outside a git checkout."""
-    try:
-        head = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, check=True
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
+    head = git_output(root, "rev-parse", "HEAD")
+    dirty = git_output(root, "status", "--porcelain", "--untracked-files=no")
+    if head is None or dirty is None:
         return None
     return head + ("+dirty" if dirty else "")
 
