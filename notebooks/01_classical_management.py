@@ -163,12 +163,12 @@ for label, policy in policies.items():
 # tuned value instead.)
 
 # %%
-from pdgc_core.publish.widgets import explore, policy_knobs, policy_score
+from pdgc_core.publish.widgets import LABELS, explore, policy_knobs, policy_score
 
 n_knob = 1000  # episodes re-scored at every move of a slider
 for strategy, tuned in (("cesc", cesc_tuning), ("cmort", cmort_tuning)):
     knobs = policy_knobs(spec, strategy, tuned.best)
-    explore(policy_score(spec, strategy, n_knob, seed), knobs, title=f"Model 1, {strategy.upper()}")
+    explore(policy_score(spec, strategy, n_knob, seed), knobs, title=f"Model 1, {LABELS[strategy]}")
 
 # %% [markdown]
 # With two fisheries (Model 3: X and Y compete, Z eats both) each rule has two knobs, one
@@ -180,7 +180,7 @@ m3 = make_model("model3")
 for strategy in ("cesc", "cmort"):
     coarse = tune(m3, strategy, grid=min(prof.grid or 11, 11), episodes=prof.tune_episodes, seed=seed)
     knobs = policy_knobs(m3, strategy, coarse.best)
-    explore(policy_score(m3, strategy, n_knob, seed), knobs, title=f"Model 3, {strategy.upper()}")
+    explore(policy_score(m3, strategy, n_knob, seed), knobs, title=f"Model 3, {LABELS[strategy]}")
 
 # %% [markdown]
 # ## Exercises

@@ -343,13 +343,13 @@ display(
 # in headless runs: the histograms at the tuned values.)
 
 # %%
-from pdgc_core.publish.widgets import explore, policy_knobs, policy_score
+from pdgc_core.publish.widgets import LABELS, explore, policy_knobs, policy_score
 
 m3 = make_model("model3")
 for strategy in ("cesc", "cmort"):
     knobs = policy_knobs(m3, strategy, tuned["model3"][strategy])
     score = policy_score(m3, strategy, 1000, seed, optimum=dp_value["model3"])
-    explore(score, knobs, title=f"Model 3, {strategy.upper()} against the optimum")
+    explore(score, knobs, title=f"Model 3, {LABELS[strategy]} against the optimum")
 
 # %% [markdown]
 # ## Exercises

@@ -86,6 +86,22 @@ def test_books_have_one_chapter_per_notebook(books):
     assert "Exercises" in student
 
 
+def test_the_smoke_book_says_what_built_it_and_prints_its_own_numbers(books, smoke_run):
+    from pdgc_core.publish.provenance import git_commit
+    from pdgc_core.study.profiles import get_profile
+
+    commit = str(git_commit(Path(__file__).resolve().parents[1])).removesuffix("+dirty")[:12]
+    smoke = get_profile("smoke")
+    for stem in (p.stem for p in notebook_paths()):
+        page = (books["book"] / f"{stem}.html").read_text()
+        assert "--profile smoke --seed 0" in page and commit in page, f"{stem}: no stamp of its run"
+        assert f"{stem}.py" in page and f"{stem}.ipynb" in page, f"{stem}: no downloads"
+    results = (books["book"] / "05_results.html").read_text()
+    # the text's episode count is the run's, the one its plots are titled with
+    assert f"{smoke.eval_episodes} common evaluation episodes per strategy" in results
+    assert f"over {smoke.eval_episodes} episodes" in results and "100 of them" not in results
+
+
 @pytest.mark.skipif(shutil.which("latexmk") is None, reason=paper.latexmk_missing_message())
 def test_paper_builds_from_the_smoke_run(smoke_run):
     out = smoke_run / "pdgc.pdf"
@@ -129,6 +145,11 @@ def _browser_ready() -> str | None:
 def test_book_in_a_browser(books, tmp_path):
     problems, shots = book.browse_book(books["book"], tmp_path / "shots")
     assert problems == []
+    kept = Path(__file__).resolve().parents[1] / "build" / "book-screenshots"  # to look at
+    kept.mkdir(parents=True, exist_ok=True)
+    for shot in shots:
+        if shot.stem in ("01_classical_management", "05_results"):
+            shutil.copy(shot, kept / f"smoke-{shot.name}")
     assert len(shots) == len(notebook_paths()) and all(s.stat().st_size > 10_000 for s in shots)
     pages = json.loads((tmp_path / "shots" / "pages.json").read_text())
     for name in SOLVED:

@@ -22,6 +22,7 @@ from pdgc_core.strategies.policies import CEsc, CMort
 
 __all__ = [
     "HEADLESS_ENV",
+    "LABELS",
     "Knob",
     "Readout",
     "explore",
@@ -32,6 +33,7 @@ __all__ = [
 ]
 
 HEADLESS_ENV = "PDGC_HEADLESS"
+LABELS = {"cmort": "CMort", "cesc": "CEsc"}  # the strategies' names in titles
 READOUT_CLASS = "pdgc-readout"  # the browser test reads the numbers from this element
 
 
