@@ -105,8 +105,9 @@ def test_a_book_page_is_stamped_with_its_run(tmp_path):
     assert "{download}`01_a.py <downloads/01_a.py>`" in text and "{download}`01_a.ipynb" in text
     assert "(https://example.org/o/pdgc/blob/abc123def4567890/notebooks/01_a.py)" in text
     assert "blob" not in book._stamp_markdown(stamp, "01_a", [], None)  # no remote: no link
-    nb = book._with_stamp(_executed(figures), text)
-    assert nb["cells"][0]["source"].startswith("# 1.") and "smoke" in nb["cells"][1]["source"]
+    (cell,) = book._with_stamp(_executed(figures), text)["cells"]
+    assert cell["source"].startswith(f"# 1. A chapter\n\n{text}")  # right under the title
+    assert cell["source"].endswith("\ntext")
 
 
 @pytest.mark.parametrize(
@@ -155,7 +156,7 @@ def test_widgets_are_live_only_in_a_jupyter_server_kernel(monkeypatch):
     assert not widgets.live_frontend()
 
 
-def test_a_widget_cell_headless_draws_the_figure_at_the_start_values(monkeypatch, capsys):
+def test_a_widget_cell_headless_draws_the_figure_at_the_start_values(monkeypatch):
     from pdgc_core import make_model
     from pdgc_core.publish import widgets
 
@@ -166,10 +167,12 @@ def test_a_widget_cell_headless_draws_the_figure_at_the_start_values(monkeypatch
     knobs = widgets.policy_knobs(spec, "cesc", [0.5])
     score = widgets.policy_score(spec, "cesc", 50, 0, optimum=2.0)
     assert widgets.explore(score, knobs, title="Model 1") is None
-    assert len(shown) == 1 and shown[0].axes[0].get_title() == "Model 1 (escapement X 0.500)"
+    assert len(shown) == 1
+    title = shown[0].axes[0].get_title()
     from pdgc_core import CEsc, simulate
 
-    truth = simulate(spec, CEsc([0.5]), 50, 0).episodes["reward"].mean()
-    assert f"mean reward {truth:.3f}" in capsys.readouterr().out
+    truth = simulate(spec, CEsc([0.5]), 50, 0).episodes
+    assert title.startswith("Model 1 (escapement X 0.500)\n")
+    assert f"mean reward {truth['reward'].mean():.3f}, survival {truth['survived'].mean():.0%}" in title
     with pytest.raises(ValueError, match="1 start value"):
         widgets.policy_knobs(spec, "cmort", [0.1, 0.2])

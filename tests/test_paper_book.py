@@ -93,13 +93,22 @@ def test_the_smoke_book_says_what_built_it_and_prints_its_own_numbers(books, smo
     commit = str(git_commit(Path(__file__).resolve().parents[1])).removesuffix("+dirty")[:12]
     smoke = get_profile("smoke")
     for stem in (p.stem for p in notebook_paths()):
-        page = (books["book"] / f"{stem}.html").read_text()
-        assert "--profile smoke --seed 0" in page and commit in page, f"{stem}: no stamp of its run"
+        page = _text((books["book"] / f"{stem}.html").read_text())
+        assert "pdgc reproduce --profile smoke --seed 0" in page and commit in page, f"{stem}: no stamp"
         assert f"{stem}.py" in page and f"{stem}.ipynb" in page, f"{stem}: no downloads"
-    results = (books["book"] / "05_results.html").read_text()
-    # the text's episode count is the run's, the one its plots are titled with
-    assert f"{smoke.eval_episodes} common evaluation episodes per strategy" in results
-    assert f"over {smoke.eval_episodes} episodes" in results and "100 of them" not in results
+    results = _text((books["book"] / "05_results.html").read_text())
+    # the text's episode count is the run's, the one the plots' titles are drawn with
+    assert f"profile smoke: {smoke.eval_episodes} common evaluation episodes per strategy" in results
+    assert "100 of them" not in results
+    source = next(nb for nb in _executed(smoke_run) if "over {prof.eval_episodes} episodes" in str(nb))
+    assert source["metadata"]["papermill"]["parameters"]["profile"] == "smoke"
+
+
+def _text(html: str) -> str:
+    """What a page says: its HTML without tags, spaces collapsed."""
+    import re
+
+    return " ".join(re.sub(r"<[^>]+>", " ", html).split())
 
 
 @pytest.mark.skipif(shutil.which("latexmk") is None, reason=paper.latexmk_missing_message())

@@ -178,10 +178,15 @@ def _stamp_markdown(
 
 
 def _with_stamp(nb: dict, text: str) -> dict:
-    """``nb`` with the stamp as a markdown cell after its first (title) cell."""
-    cell = {"cell_type": "markdown", "metadata": {"tags": [STAMP_CLASS]}, "source": text}
-    at = 1 if nb["cells"] and nb["cells"][0]["cell_type"] == "markdown" else 0
-    nb["cells"].insert(at, cell)
+    """``nb`` with the stamp right under its title (the first line of its first cell, when that
+    is a markdown heading), else as a markdown cell at the top."""
+    cells = nb["cells"]
+    first = _source(cells[0]).split("\n", 1) if cells and cells[0]["cell_type"] == "markdown" else [""]
+    if first[0].startswith("# "):
+        rest = first[1] if len(first) > 1 else ""
+        cells[0]["source"] = f"{first[0]}\n\n{text}\n{rest}"
+    else:
+        cells.insert(0, {"cell_type": "markdown", "metadata": {}, "source": text})
     return nb
 
 
@@ -279,8 +284,10 @@ def build_book(
     (src / "index.md").write_text(_index(chapters, student, stamps))
     title = "pdgc course (student edition)" if student else "pdgc course"
     options: dict[str, Any] = {"show_toc_level": 2, "use_download_button": True}
-    if repository:
-        options.update(repository_url=repository, use_repository_button=True)
+    host = repository.split("://", 1)[-1].split("/", 1)[0] if repository else ""
+    provider = next((name for name in ("github", "gitlab", "bitbucket") if name in host), None)
+    if provider:  # the theme's repository button knows only these; the stamps link anyway
+        options.update(repository_url=repository, use_repository_button=True, repository_provider=provider)
     (src / "conf.py").write_text(CONF.format(title=title, theme_options=options))
     (src / "_static" / "pdgc.css").write_text(CSS)
     shutil.copytree(_mathjax_dir(), src / "_static" / "mathjax")

@@ -63,7 +63,7 @@ class Readout:
         mean = float(np.mean(self.rewards))
         line = f"mean reward {mean:.3f}, survival {self.survival:.0%} over {len(self.rewards)} episodes"
         if self.reference is not None:
-            line += f"; {self.reference_label} {self.reference:.3f}: {mean / self.reference:.1%} of it"
+            line += f"; {self.reference_label} {self.reference:.3f}, {mean / self.reference:.1%} of it"
         return line
 
 
@@ -127,7 +127,7 @@ def perturbed_score(
             rewards.append(ep["reward"].to_numpy())
             survived.append(ep["survived"].to_numpy())
         survival = float(np.concatenate(survived).mean())
-        return Readout(np.concatenate(rewards), survival, nominal, "unperturbed")
+        return Readout(np.concatenate(rewards), survival, nominal, "the unperturbed model's mean")
 
     return score
 
@@ -135,12 +135,13 @@ def perturbed_score(
 def _figure(readout: Readout, title: str) -> Any:
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 2.8), layout="constrained")
+    fig, ax = plt.subplots(figsize=(7.6, 3.2), layout="constrained")
     ax.hist(readout.rewards, bins=40, color="#4c72b0", alpha=0.85)
     ax.axvline(float(np.mean(readout.rewards)), color="black", lw=1.5, label="mean")
     if readout.reference is not None:
         ax.axvline(readout.reference, color="#c44e52", lw=1.5, ls="--", label=readout.reference_label)
-    ax.set(xlabel="episode reward", ylabel="episodes", title=title)
+    ax.set(xlabel="episode reward", ylabel="episodes")
+    ax.set_title(title, fontsize=9)
     ax.legend(loc="upper left", fontsize=8)
     return fig
 
@@ -160,8 +161,7 @@ def explore(score: Callable[[dict[str, float]], Readout], knobs: Sequence[Knob],
     described = f"{title} ({', '.join(f'{k.label} {k.value:.3f}' for k in knobs)})"
     if not live_frontend():
         first = score(start)
-        print(first.text())
-        _show(_figure(first, described))
+        _show(_figure(first, f"{described}\n{first.text()}"))  # the numbers beside their plot
         return None
     import ipywidgets as w
     from IPython.display import display
