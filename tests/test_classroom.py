@@ -176,3 +176,15 @@ def test_a_widget_cell_headless_draws_the_figure_at_the_start_values(monkeypatch
     assert f"mean reward {truth['reward'].mean():.3f}, survival {truth['survived'].mean():.0%}" in title
     with pytest.raises(ValueError, match="1 start value"):
         widgets.policy_knobs(spec, "cmort", [0.1, 0.2])
+
+
+def test_a_bad_tensorboard_folder_is_one_error_line_before_any_training(capsys, tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from test_reliability import cli_error
+
+    afile = tmp_path / "file"
+    afile.write_text("x")
+    base = ["train", "model1", "--steps", "64", "--quiet", "--out", tmp_path / "ppo"]
+    assert "--tensorboard" in cli_error(capsys, *base, "--tensorboard", afile)
+    assert "same path" in cli_error(capsys, *base, "--tensorboard", tmp_path / "ppo")
+    assert not (tmp_path / "ppo").exists()

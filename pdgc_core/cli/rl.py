@@ -132,9 +132,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     from pdgc_core.rl.train import ResumeError, train
     from pdgc_core.utils.files import check_output_folder
 
-    check_paths(_outputs(args.out, args.seeds, format_kind(FORMAT)))
+    logs = [Output("--tensorboard", args.tensorboard, FOLDER)]  # None: not given, not checked
+    check_paths(_outputs(args.out, args.seeds, format_kind(FORMAT)) + logs)
     spec = model_from_args(args)
     check_output_folder(args.out, "--out")
+    if args.tensorboard is not None:
+        check_output_folder(args.tensorboard, "--tensorboard")
     _announce_rounding(args)
     if args.seeds is not None:
         from pdgc_core.study.seed_tasks import train_tasks
