@@ -22,7 +22,7 @@ def test_every_notebook_has_an_expected_output_list():
 
 @pytest.mark.slow  # still part of the default run (CI runs it)
 @pytest.mark.parametrize("notebook", sorted(EXPECTED_OUTPUTS))
-def test_notebook_runs_and_writes_its_outputs(notebook, tmp_path):
+def test_notebook_runs_and_writes_its_outputs(notebook, tmp_path, capfd):
     # each notebook gets its own empty figures folder: it must run standalone
     figures, build = tmp_path / "figures", tmp_path / "build"
     (path,) = notebook_paths([notebook])
@@ -30,6 +30,9 @@ def test_notebook_runs_and_writes_its_outputs(notebook, tmp_path):
         path, build / "notebooks", profile="smoke", seed=0, figures_dir=figures, runs_dir=build / "runs"
     )
     assert executed.stat().st_size > 0
+    # the kernel's own log lines reach this process's stderr; a good run has no error line
+    errors = [line for line in capfd.readouterr().err.splitlines() if "] ERROR |" in line]
+    assert not errors, f"{notebook}: the kernel logged {errors}"
     rl = rl_ready("smoke")
     wanted = expected_files(notebook, rl=rl)
     missing = [f for f in wanted if not (figures / f).exists()]

@@ -97,8 +97,30 @@ def run_notebook(
         # local sockets instead of TCP: nothing listens on the network, and the kernel does
         # not warn about unencrypted TCP at every start
         config=Config({"KernelManager": {"transport": "ipc"}}),
+        kernel_manager_class=_quiet_shutdown_manager(),
     )
     return target
+
+
+def _quiet_shutdown_manager() -> type:
+    """A kernel manager that stops a kernel by request only.
+
+    jupyter_client's shutdown first sends SIGINT to the kernel's whole process group, even
+    when every cell has finished. ipykernel logs "KeyboardInterrupt caught in kernel." if it
+    lands while a message is being handled, and the signal also reaches any process a cell
+    started (a sweep's worker pool). A finished notebook has nothing to interrupt, so the
+    shutdown skips it; an interrupt outside shutdown (a cell's timeout) is sent as before, and
+    a kernel that does not stop on request is still killed.
+    """
+    from jupyter_client.manager import AsyncKernelManager
+
+    class QuietShutdownKernelManager(AsyncKernelManager):
+        async def _async_interrupt_kernel(self) -> None:
+            if self.shutting_down:
+                return
+            await super()._async_interrupt_kernel()
+
+    return QuietShutdownKernelManager
 
 
 def reproduce(
