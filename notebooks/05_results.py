@@ -171,6 +171,24 @@ if by_seed:
     )
 print("\n".join(aggregate.seed_dependence_lines(seed_results)))
 
+# %% tags=["paper"]
+# across-seed numbers for the manuscript: per model and learned strategy the mean of the
+# per-seed means with its interval, the worst seed, and the probability of improvement
+if by_seed:
+    word = {"Model 1": "Mone", "Model 2": "Mtwo", "Model 3": "Mthree", "Model 4": "Mfour"}
+    label = {"PPO": "PPO", "PPO+GP": "PPOGP"}
+    seed_numbers = {"SeedCount": (max(len(s) for s in by_seed.values()), "{:d}")}
+    for row in seed_rows[seed_rows["seed"] == "all"].itertuples():
+        name = word[row.Model] + label[row.policy] + "seed"
+        seed_numbers[name + "mean"] = (row.mean_reward, "{:.2f}")
+        seed_numbers[name + "low"] = (row.ci_low, "{:.2f}")
+        seed_numbers[name + "high"] = (row.ci_high, "{:.2f}")
+        seed_numbers[name + "worst"] = (row.worst, "{:.2f}")
+    for row in improvement.itertuples():
+        name = word[row.Model] + label[row.policy] + "over" + row.over
+        seed_numbers[name] = (row.probability, "{:.1f}")
+    record_macros(seed_numbers, source="05_results", figures_dir=figs, profile=prof.name, seed=seed)
+
 # %% [markdown]
 # **How much does the conclusion depend on the seed?** The lines above give, per model, the
 # range of the learned strategies' per-seed means, the worst seed against tuned CMort and

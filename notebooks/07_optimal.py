@@ -81,6 +81,7 @@ from pdgc_core.optimal import OptimalPolicy
 from pdgc_core.optimal.solve import quadrature_text
 from pdgc_core.optimal.validate import start_value
 from pdgc_core.publish import plotting
+from pdgc_core.publish.macros import record_macros
 from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS, evaluate
 from pdgc_core.study.agents import RLUnavailable, rl_policies, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
@@ -222,7 +223,7 @@ plotting.save_table(
     table[["Model", *EVALUATION_COLUMNS, "fraction_of_optimum", "dp_value"]],
     "table_optimal_gap",
     figs,
-    caption=f"Honest mean reward on {n_eval} common episodes (95 % bootstrap intervals), harvest, "
+    caption=f"Honest mean reward on {n_eval} common episodes (95 \\% bootstrap intervals), harvest, "
     "penalty, episode length, survival, "
     "and the mean as a fraction of the optimal (DP) policy's; dp_value is the DP's own expectation.",
 )
@@ -231,6 +232,21 @@ display(table.round(3))
 # %%
 fig = plotting.plot_gap(table, order)
 plotting.save_figure(fig, "fig_optimal_gap", figs)
+
+# %% tags=["paper"]
+# numbers for the manuscript: the optimum's simulated mean, its DP value and survival, and
+# every strategy's mean as a percentage of the optimum
+word = {"Model 1": "Mone", "Model 2": "Mtwo", "Model 3": "Mthree", "Model 4": "Mfour"}
+label = {"CEsc": "CEsc", "CMort": "CMort", "PPO": "PPO", "PPO+GP": "PPOGP", "PPO (time-aware)": "PPOtime"}
+gap_numbers = {"OptimalEpisodes": (n_eval, "{:d}")}
+for row in table.itertuples():
+    if row.policy == OptimalPolicy.label:
+        gap_numbers[word[row.Model] + "Optreward"] = (row.mean_reward, "{:.2f}")
+        gap_numbers[word[row.Model] + "Optdp"] = (row.dp_value, "{:.2f}")
+        gap_numbers[word[row.Model] + "Optsurvival"] = (100 * row.survival, "{:.0f}")
+    else:
+        gap_numbers[word[row.Model] + label[row.policy] + "frac"] = (100 * row.fraction_of_optimum, "{:.1f}")
+record_macros(gap_numbers, source="07_optimal", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %% [markdown]
 # **Reading the table.** The optimal row carries two numbers: the simulated mean of its
@@ -330,6 +346,15 @@ display(
     final.rename(
         columns=lambda c: f"final-step catch, {c}" if c in (OptimalPolicy.label, "CEsc") else c
     ).round(3)
+)
+
+# %% tags=["paper"]
+record_macros(
+    {word[m] + "Optfinalcatch": (v, "{:.2f}") for m, v in final[OptimalPolicy.label].items()},
+    source="07_optimal",
+    figures_dir=figs,
+    profile=prof.name,
+    seed=seed,
 )
 
 # %% [markdown]
