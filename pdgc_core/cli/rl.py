@@ -109,6 +109,39 @@ def add_preset_flags(p: argparse.ArgumentParser) -> None:
         group.add_argument(flag, type=kind, default=argparse.SUPPRESS, help=text, **extra)
 
 
+# the algorithms of pdgc_core.rl.algorithms, named here so that the parser needs no torch
+ALGORITHM_NAMES = ("ppo", "sac", "td3", "tqc", "recurrent-ppo")
+
+
+def _other_fields() -> tuple[Any, ...]:
+    """The fields of the other algorithms' presets that PPO's preset lacks (their own flags)."""
+    from dataclasses import fields
+
+    from pdgc_core.rl.algos.registry import OffPolicyPreset, RecurrentPreset
+
+    ppo = {f.name for f in fields(Preset)}
+    seen: dict[str, Any] = {}
+    for cls in (OffPolicyPreset, RecurrentPreset):
+        for f in fields(cls):
+            if f.name not in ppo and f.name not in seen:
+                seen[f.name] = f
+    return tuple(seen.values())
+
+
+_ALGO_FIELDS: tuple[Any, ...] = ()
+
+
+def _add_algo_flags(p: argparse.ArgumentParser) -> None:
+    """Flags of the fields only SAC, TD3, TQC or RecurrentPPO have (``--buffer-size`` ...)."""
+    global _ALGO_FIELDS
+    _ALGO_FIELDS = _other_fields()
+    group = p.add_argument_group("settings of the other algorithms (--algo sac|td3|tqc|recurrent-ppo)")
+    for f in _ALGO_FIELDS:
+        kind, metavar = _FLAG_TYPES[str(f.type)]
+        group.add_argument("--" + f.name.replace("_", "-"), type=kind, metavar=metavar,
+                           default=argparse.SUPPRESS, help=f.metadata["help"])  # fmt: skip
+
+
 def preset_from_args(args: argparse.Namespace) -> Preset:
     """The preset named by ``--preset`` with the hyperparameter flags given applied."""
     overrides = {f.name: getattr(args, f.name) for f in FLAG_FIELDS if hasattr(args, f.name)}
@@ -128,6 +161,9 @@ def _announce_rounding(args: argparse.Namespace) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    if getattr(args, "algo", "ppo") != "ppo":
+        return _cmd_train_agent(args)
+    _refuse_other_algo_flags(args)
     from pdgc_core.rl.policy import FORMAT
     from pdgc_core.rl.train import ResumeError, train
     from pdgc_core.utils.files import check_output_folder
@@ -172,6 +208,57 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _algo_overrides(args: argparse.Namespace, fields_of: Any) -> dict[str, Any]:
+    given = {f.name for f in (*FLAG_FIELDS, *_ALGO_FIELDS) if hasattr(args, f.name)}
+    known = {f.name for f in fields_of}
+    wrong = sorted(given - known)
+    if wrong:
+        flags = ", ".join("--" + w.replace("_", "-") for w in wrong)
+        raise ValueError(f"--algo {getattr(args, 'algo', 'ppo')} takes no {flags}")
+    return {name: getattr(args, name) for name in sorted(given)}
+
+
+def _refuse_other_algo_flags(args: argparse.Namespace) -> None:
+    """PPO's flags are its preset's; the other algorithms' own flags are refused by name."""
+    from dataclasses import fields
+
+    _algo_overrides(args, fields(Preset))
+
+
+def _cmd_train_agent(args: argparse.Namespace) -> int:
+    """``pdgc train --algo sac|td3|tqc|recurrent-ppo``: :func:`pdgc_core.rl.algorithms.train_agent`."""
+    from dataclasses import fields
+
+    from pdgc_core.rl.algos.registry import AGENT_FORMAT, ALGORITHMS, algorithm_preset
+    from pdgc_core.rl.algos.train import train_agent
+
+    if args.seeds is not None or args.resume:
+        raise ValueError(f"--algo {args.algo} trains one seed into a new folder: drop --seeds and --resume")
+    check_paths([Output("--out", args.out, format_kind(AGENT_FORMAT))])
+    spec = model_from_args(args)
+    preset = algorithm_preset(args.algo, args.preset)
+    preset = algorithm_preset(args.algo, preset, **_algo_overrides(args, fields(type(preset))))
+    result = train_agent(
+        spec,
+        args.algo,
+        args.steps,
+        args.seed,
+        args.out,
+        preset,
+        truncate=args.truncate,
+        time_feature=args.time_feature,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        command=_command_line(),
+    )
+    print(
+        f"{spec.name} ({ALGORITHMS[args.algo].summary}): {result.steps} steps in {result.seconds:.0f} s; "
+        f"best held-out honest reward {result.best_eval_reward:.3f} at {result.best_steps} steps; "
+        f"agent in {result.out_dir}"
+    )
+    return 0
+
+
 def _outputs(out: str, seeds: list[int] | None, kind: str) -> list[Output]:
     """``--out``: the saved folder, or with ``--seeds`` a plain folder of ``seed<S>`` ones."""
     from pdgc_core.study.seed_tasks import seed_dir
@@ -191,8 +278,8 @@ def _check_new_gp_folder(out: Path) -> None:
 
 
 def cmd_smooth(args: argparse.Namespace) -> int:
+    from pdgc_core.rl.algos.agent import load_agent
     from pdgc_core.rl.gp import FIT_PHASES, GP_FORMAT, fit_gp
-    from pdgc_core.rl.policy import PPOPolicy
     from pdgc_core.utils.progress import progress_bar
 
     check_paths(_outputs(args.out, args.seeds, format_kind(GP_FORMAT)), [("--ppo", args.ppo)])
@@ -204,7 +291,7 @@ def cmd_smooth(args: argparse.Namespace) -> int:
         tasks = smooth_tasks(spec, args.seeds, args.ppo, args.out, episodes=args.episodes)
         return _run_seed_tasks(args, tasks, "seed {seed}: PPO+GP policy in {out}")
     _check_new_gp_folder(out)
-    ppo = PPOPolicy.load(args.ppo)
+    ppo = load_agent(args.ppo)  # any algorithm's agent
     if (ppo.spec.key, ppo.spec.variant) != (spec.key, spec.variant):
         raise ValueError(
             f"--ppo {args.ppo} was trained on {ppo.spec.name}, not {spec.name}: "
@@ -247,6 +334,10 @@ def setup_train(p: argparse.ArgumentParser) -> None:
     _add_seed_options(p, "training seed", seeds_help)
     p.add_argument("--out", required=True, metavar="DIR", help="folder for policy, curve, checkpoints")
     p.add_argument("--preset", choices=list(PRESETS), default="default", help="hyperparameters")
+    p.add_argument(
+        "--algo", choices=list(ALGORITHM_NAMES), default="ppo",
+        help="training algorithm (default ppo; the others: preset 'default', no --resume)",
+    )  # fmt: skip
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in DIR")
     p.add_argument("--truncate", action="store_true", help="cut training episodes at 200 steps")
     p.add_argument(
@@ -259,12 +350,15 @@ def setup_train(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_preset_flags(p)
+    _add_algo_flags(p)
     p.set_defaults(func=cmd_train)
 
 
 def setup_smooth(p: argparse.ArgumentParser) -> None:
     add_model_arguments(p)
-    p.add_argument("--ppo", required=True, metavar="DIR", help="a policy folder written by 'pdgc train'")
+    p.add_argument(
+        "--ppo", required=True, metavar="DIR", help="an agent folder written by 'pdgc train' (any --algo)"
+    )
     p.add_argument(
         "--out", required=True, metavar="DIR", help="new folder for the GP policy (not overwritten)"
     )

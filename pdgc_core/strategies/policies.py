@@ -199,6 +199,11 @@ POLICY_KINDS: Mapping[str, PolicyKind] = MappingProxyType(
         "ppo-t": PolicyKind(
             "ppo-t:DIR|pretrained", "pdgc_core.rl.pretrained:build_ppo_t", "PPO that also sees the step t/200"
         ),
+        "agent": PolicyKind(
+            "agent:DIR",
+            "pdgc_core.rl.algos.agent:build_agent",
+            "a trained agent of any algorithm (pdgc train --algo ppo|sac|td3|tqc|recurrent-ppo)",
+        ),
         "optimal": PolicyKind(
             "optimal:DIR|pretrained",
             "pdgc_core.optimal.policy:load_optimal",
@@ -212,7 +217,8 @@ def parse_policy(spec_text: str, model: str | ModelSpec) -> Policy:
     """Build a policy from text ``KIND:ARGS``, one of :data:`POLICY_KINDS`: ``cmort:0.26,0.26``,
     ``cmort:0.26,0.26@0.8`` (80 %), ``cesc:0.38,0.52``, ``precautionary:LOWER,UPPER,FMAX``,
     ``ppo:DIR``, ``ppo:pretrained``, ``gp:DIR``, ``gp:pretrained``, ``ppo-t:pretrained``
-    (time-aware PPO), ``optimal:DIR`` (a ``pdgc optimal`` folder), ``optimal:pretrained``."""
+    (time-aware PPO), ``agent:DIR`` (any algorithm's agent), ``optimal:DIR`` (a ``pdgc
+    optimal`` folder), ``optimal:pretrained``."""
     spec = make_model(model)
     kind, sep, args = str(spec_text).partition(":")
     kind = kind.strip().lower()
