@@ -59,6 +59,10 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
             "fit the Gaussian-process smoothing (PPO+GP) of a PPO policy",
             "pdgc_core.cli.rl:setup_smooth",
         ),
+        "tune-agent": Command(
+            "tune an algorithm's hyperparameters with Optuna (held-out objective, resumable, local or Ray)",
+            "pdgc_core.cli.rl:setup_tune_agent",
+        ),
         "optimal": Command(
             "the optimal policy by stochastic dynamic programming (saved as npz + JSON)",
             "pdgc_core.cli.optimal:setup_optimal",

@@ -370,3 +370,90 @@ def setup_smooth(p: argparse.ArgumentParser) -> None:
         help="PPO episodes that fix the popular windows (default 100)",
     )  # fmt: skip
     p.set_defaults(func=cmd_smooth)
+
+
+# -- pdgc tune-agent (issue 19.3) ---------------------------------------------------------------
+def _fix_value(text: str) -> Any:
+    """A ``--fix`` value: an integer, a number, layer sizes ``64,64``, or a word."""
+    if "," in text:
+        return [int(v) for v in text.split(",") if v.strip()]
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            continue
+    return text
+
+
+def cmd_tune_agent(args: argparse.Namespace) -> int:
+    from pdgc_core.cli.common import print_json
+    from pdgc_core.rl.algos.tune import TuneSettings, tune_agent
+
+    spec = model_from_args(args)
+    if spec.variant or args.param:
+        raise ValueError("tune-agent tunes the models as they are: drop --variant and --param")
+    fixed = {}
+    for item in args.fix:
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip() or not text.strip():
+            raise ValueError(f"--fix needs NAME=VALUE (e.g. n_envs=64), got {item!r}")
+        fixed[name.strip()] = _fix_value(text.strip())
+    settings = TuneSettings(
+        model=spec.key,
+        algo=args.algo,
+        steps=args.steps,
+        seed=args.seed,
+        sampler_seed=args.sampler_seed,
+        eval_every=args.eval_every or 0,
+        eval_episodes=args.eval_episodes,
+        n_startup_trials=args.startup_trials,
+        n_warmup_evals=args.warmup_evals,
+        fixed=fixed,
+    )
+    result = tune_agent(
+        settings, args.trials, args.storage, args.out, workers=args.workers, backend=args.backend,
+        address=args.address, progress=not args.quiet and sys.stderr.isatty(),
+    )  # fmt: skip
+    if args.json:
+        print_json(result)
+    else:
+        print(
+            f"{result['study']}: {result['trials']} trials ({result['complete']} complete, "
+            f"{result['pruned']} pruned, {result['fail']} failed; {result['cpu_s']:.0f} CPU-s); best trial "
+            f"{result['best_trial']}: held-out honest mean {result['best_value']}, "
+            f"agent in {result['best_agent']}"
+        )
+    for key, message in result["failures"].items():
+        sys.stderr.write(f"pdgc: error: {key}: {message}\n")
+    return 0 if not result["failures"] else 1
+
+
+def setup_tune_agent(p: argparse.ArgumentParser) -> None:
+    add_model_arguments(p)
+    p.add_argument("--algo", choices=list(ALGORITHM_NAMES), default="ppo", help="algorithm to tune")
+    p.add_argument("--trials", type=positive_int, required=True, metavar="N", help="trials in all")
+    p.add_argument("--steps", type=positive_int, required=True, metavar="S", help="training steps per trial")
+    p.add_argument(
+        "--storage", required=True, metavar="FILE",
+        help="SQLite file of the study (created, or resumed: the same command continues it)",
+    )  # fmt: skip
+    p.add_argument("--out", metavar="DIR", help="trials' agents and rows (default: FILE's stem + _trials)")
+    p.add_argument("--workers", type=positive_int, default=1, metavar="K", help="trials at once (default 1)")
+    p.add_argument("--backend", choices=["local", "ray"], default="local", help="runner of the trials")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster to join ('auto' or host:port)")
+    p.add_argument("--seed", type=seed_int, default=0, metavar="S", help="training seed of every trial")
+    p.add_argument("--sampler-seed", type=seed_int, default=0, metavar="S", help="seed of the TPE sampler")
+    p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")
+    p.add_argument(
+        "--eval-episodes", type=positive_int, default=100, metavar="N",
+        help="held-out episodes per score (stream 2; default 100)",
+    )  # fmt: skip
+    p.add_argument("--startup-trials", type=positive_int, default=5, metavar="N", help="random trials first")
+    p.add_argument("--warmup-evals", type=int, default=2, metavar="N", help="scores before pruning may stop")
+    p.add_argument(
+        "--fix", action="append", default=[], metavar="NAME=VALUE",
+        help="a preset setting held fixed, not searched (e.g. n_envs=64, net_arch=64,64)",
+    )  # fmt: skip
+    p.add_argument("--json", action="store_true", help="the summary as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_tune_agent)

@@ -207,6 +207,8 @@ def algorithm_preset(algo: str, preset: str | Any = "default", **overrides: Any)
     """The preset of ``algo`` by name (or itself, or its ``to_dict()`` as the task runner passes
     it), with field overrides; PPO's is :func:`pdgc_core.rl.presets.get_preset`'s."""
     row = _algorithm(algo)
+    if "net_arch" in overrides:  # JSON gives a list
+        overrides["net_arch"] = tuple(overrides["net_arch"])
     if algo == "ppo":
         return get_preset(preset, **overrides)
     if isinstance(preset, Mapping):  # every field recorded: a replace of the default
