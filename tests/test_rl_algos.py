@@ -106,3 +106,15 @@ def test_pdgc_train_algo_agent_spec_and_smooth(tmp_path, capsys):
 def test_pdgc_train_refuses_another_algorithms_settings_in_one_line(argv, words, tmp_path, capsys):
     code, _, err = run(capsys, "train", "model1", "--steps", 100, "--out", tmp_path / "x", *argv)
     assert code == 2 and err.count("\n") == 1 and words in err, err
+
+
+def test_the_bench_reports_each_algorithms_training_rate_on_both_vecenvs():
+    from pdgc_core.rl.throughput import algorithm_throughput
+    from pdgc_core.study.speed import _algorithm_lines
+
+    rates = algorithm_throughput("model1", steps=64, n_envs=4, algos=("sac", "recurrent-ppo"))
+    for algo in ("sac", "recurrent-ppo"):
+        r = rates[algo]
+        assert r["vecenv_steps_per_s"] > 0 and r["dummyvecenv_steps_per_s"] > 0 and r["n_envs"] == 4
+    text = "\n".join(_algorithm_lines(rates))
+    assert "VecEnv" in text and "DummyVecEnv" in text and "recurrent-ppo" in text

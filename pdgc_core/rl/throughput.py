@@ -14,7 +14,7 @@ from pdgc_core.core.envs import make_env
 from pdgc_core.rl.presets import Preset, get_preset
 from pdgc_core.rl.vecenv import FisheryVecEnv
 
-__all__ = ["ppo_throughput"]
+__all__ = ["algorithm_throughput", "ppo_throughput"]
 
 
 def _rate(env: VecEnv, steps: int, seed: int, preset: Preset) -> float:
@@ -79,3 +79,50 @@ def ppo_throughput(
         "env_only_dummyvecenv_steps_per_s": round(env_dummy, 1),
         "env_only_speedup": round(env_ours / env_dummy, 2),
     }
+
+
+def algorithm_throughput(
+    model: str = "model3",
+    steps: int = 8_192,
+    n_envs: int = 64,
+    *,
+    algos: tuple[str, ...] = ("ppo", "sac", "td3", "tqc", "recurrent-ppo"),
+    seed: int = 0,
+    quick: bool = False,
+) -> dict[str, dict[str, float]]:
+    """Training steps per second of each algorithm of :mod:`pdgc_core.rl.algos` (its default
+    preset with ``n_envs`` environments; off-policy ones with ``learning_starts=0``, so that
+    their updates are timed too) on :class:`FisheryVecEnv` and on SB3's ``DummyVecEnv`` of
+    the gymnasium env, one after the other in this run, one torch thread."""
+    from pdgc_core.core.models import make_model
+    from pdgc_core.rl.algos.registry import algorithm_preset
+    from pdgc_core.rl.algos.train import build_model
+
+    spec = make_model(model)
+    steps = min(steps, 2_048) if quick else steps
+    out: dict[str, dict[str, float]] = {}
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        for algo in algos:
+            extra = {} if algo in ("ppo", "recurrent-ppo") else {"learning_starts": 0}
+            cfg = algorithm_preset(algo, "default", n_envs=n_envs, **extra)
+            rates = {}
+            for name in ("vecenv", "dummyvecenv"):
+                env = None
+                if name == "dummyvecenv":
+                    env = DummyVecEnv([lambda: make_env(model, symmetric=True, truncate=False)] * n_envs)
+                sb3 = build_model(algo, spec, cfg, seed, vec_env=env)
+                start = time.perf_counter()
+                sb3.learn(steps)
+                rates[name] = sb3.num_timesteps / (time.perf_counter() - start)
+            out[algo] = {
+                "vecenv_steps_per_s": round(rates["vecenv"], 1),
+                "dummyvecenv_steps_per_s": round(rates["dummyvecenv"], 1),
+                "speedup": round(rates["vecenv"] / rates["dummyvecenv"], 2),
+                "n_envs": n_envs,
+                "steps": steps,
+            }
+    finally:
+        torch.set_num_threads(old)
+    return out

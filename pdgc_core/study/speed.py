@@ -63,10 +63,10 @@ def _ppo_throughput(quick: bool) -> dict[str, Any] | None:
     """PPO training throughput (:mod:`pdgc_core.rl.throughput`); None without the RL extra."""
     try:
         with needs_extras("the PPO benchmark"):
-            from pdgc_core.rl.throughput import ppo_throughput
+            from pdgc_core.rl.throughput import algorithm_throughput, ppo_throughput
     except MissingExtra:
         return None
-    return ppo_throughput(quick=quick)
+    return {**ppo_throughput(quick=quick), "algorithms": algorithm_throughput(quick=quick)}
 
 
 def run_bench(
@@ -149,6 +149,24 @@ def _verdict(ok: bool) -> str:
     return "meets target" if ok else "MISSES target"
 
 
+def _algorithm_lines(algos: dict[str, dict[str, float]]) -> list[str]:
+    """Training steps/s of each algorithm, our VecEnv beside SB3's DummyVecEnv (one run)."""
+    if not algos:
+        return []
+    first = next(iter(algos.values()))
+    lines = [
+        "",
+        f"Training throughput by algorithm ({first['n_envs']} environments, {first['steps']} steps):",
+    ]
+    lines.append(f"  {'algorithm':<14} {'VecEnv':>10} {'DummyVecEnv':>12} {'speedup':>8}  (steps/s)")
+    for algo, r in algos.items():
+        lines.append(
+            f"  {algo:<14} {r['vecenv_steps_per_s']:>10,.0f} {r['dummyvecenv_steps_per_s']:>12,.0f} "
+            f"{r['speedup']:>7.2f}x"
+        )
+    return lines
+
+
 def format_report(result: dict[str, Any]) -> str:
     """A readable report of :func:`run_bench`'s dict."""
     m, s, g = result["machine"], result["simulator"], result["grids"]
@@ -184,6 +202,9 @@ def format_report(result: dict[str, Any]) -> str:
         lines.append("PPO throughput: not measured (needs the RL extra: torch and stable-baselines3)")
     else:
         lines.append("PPO throughput:")
+        algos = ppo.get("algorithms") or {}
+        ppo = {k: v for k, v in ppo.items() if k != "algorithms"}
         width = max(len(str(k)) for k in ppo) if ppo else 0
         lines.extend(f"  {k:<{width}}  {v}" for k, v in ppo.items())
+        lines.extend(_algorithm_lines(algos))
     return "\n".join(lines)

@@ -26,10 +26,11 @@ from pdgc_core.utils.checks import check_int
 __all__ = ["AgentResult", "LivePolicy", "actor_weights", "build_model", "live_agent", "train_agent"]
 
 
-def _env(spec: ModelSpec, preset: Any, seed: int, truncate: bool, time_feature: bool) -> Any:
+def _env(spec: ModelSpec, preset: Any, seed: int, truncate: bool, time_feature: bool, env: Any = None) -> Any:
     from stable_baselines3.common.vec_env import VecNormalize
 
-    env: Any = FisheryVecEnv(spec, preset.n_envs, seed=seed, truncate=truncate, time_feature=time_feature)
+    if env is None:
+        env = FisheryVecEnv(spec, preset.n_envs, seed=seed, truncate=truncate, time_feature=time_feature)
     if preset.normalize_reward or preset.normalize_obs:
         env = VecNormalize(
             env, norm_obs=preset.normalize_obs, norm_reward=preset.normalize_reward, gamma=preset.gamma
@@ -38,11 +39,19 @@ def _env(spec: ModelSpec, preset: Any, seed: int, truncate: bool, time_feature: 
 
 
 def build_model(
-    algo: str, spec: ModelSpec, preset: Any, seed: int, *, truncate: bool = False, time_feature: bool = False
+    algo: str,
+    spec: ModelSpec,
+    preset: Any,
+    seed: int,
+    *,
+    truncate: bool = False,
+    time_feature: bool = False,
+    vec_env: Any = None,
 ) -> Any:
-    """The untrained SB3 model of ``algo`` on a :class:`FisheryVecEnv` (normalised as the preset says)."""
+    """The untrained SB3 model of ``algo`` on a :class:`FisheryVecEnv` (normalised as the
+    preset says); ``vec_env``: another VecEnv instead (the speed benchmark's DummyVecEnv)."""
     row = _algorithm(algo)
-    env = _env(spec, preset, seed, truncate, time_feature)
+    env = _env(spec, preset, seed, truncate, time_feature, vec_env)
     if algo in ("ppo", "recurrent-ppo"):
         kwargs = preset.ppo_kwargs()
     else:
