@@ -25,12 +25,12 @@ from pdgc_core.rl.algos.agent import load_agent  # noqa: E402
 from pdgc_core.rl.algos.tune import TuneSettings, _tell, _thresholds, run_trial, tune_agent  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-# two trials of tiny PPO: the first random, the second from TPE (one startup trial)
+# three trials of tiny PPO: two random ones, then one from TPE
 FIX = {"n_envs": 8, "n_steps": 16, "net_arch": [8]}
 SETTINGS = TuneSettings(
-    "model3", "ppo", 256, eval_every=128, eval_episodes=3, n_startup_trials=1, n_warmup_evals=1, fixed=FIX
+    "model3", "ppo", 256, eval_every=128, eval_episodes=3, n_startup_trials=2, n_warmup_evals=1, fixed=FIX
 )
-TRIALS = 2
+TRIALS = 3
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +47,7 @@ def _trials(storage: Path) -> list[tuple[int, str, float | None, dict]]:
 
 def test_the_objective_is_the_kept_agents_held_out_mean_never_the_evaluation_stream(uninterrupted):
     _, result = uninterrupted
-    assert result["complete"] == TRIALS and not result["failures"]
+    assert result["complete"] + result["pruned"] == TRIALS and not result["failures"]
     spec = make_model("model3")
     agent = load_agent(result["best_agent"])
     assert agent.metadata["eval_stream"] == Stream.HELD_OUT
@@ -66,7 +66,7 @@ def test_a_study_killed_with_kill_9_resumes_to_the_same_trials_and_best_trial(un
     argv = [
         sys.executable, "-m", "pdgc_core", "tune-agent", "model3", "--algo", "ppo", "--trials", str(TRIALS),
         "--steps", "256", "--storage", str(storage), "--eval-every", "128", "--eval-episodes", "3",
-        "--startup-trials", "1", "--warmup-evals", "1", "--quiet",
+        "--startup-trials", "2", "--warmup-evals", "1", "--quiet",
         "--fix", "n_envs=8", "--fix", "n_steps=16", "--fix", "net_arch=8,",
     ]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(REPO)}
@@ -76,7 +76,9 @@ def test_a_study_killed_with_kill_9_resumes_to_the_same_trials_and_best_trial(un
     while not first_row.is_file() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
     assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
-    os.kill(proc.pid, signal.SIGKILL)  # the driver, mid-study: its trial 0 is still RUNNING
+    # the driver, mid-study: trial 0 is still RUNNING, trial 1 not asked (a sampler that were
+    # not seeded anew for each trial would now suggest other parameters for it)
+    os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     states = [s for _, s, _, _ in _trials(storage)]
     assert "RUNNING" in states and len(states) < TRIALS + 1

@@ -53,7 +53,8 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
         ),
         "bench": Command("measure simulator and tuning speed", "pdgc_core.cli.core:setup_bench"),
         "train": Command(
-            "train a PPO agent (stable-baselines3), keep the best policy", "pdgc_core.cli.rl:setup_train"
+            "train a DRL agent (PPO; --algo sac, td3, tqc, recurrent-ppo), keep the best policy",
+            "pdgc_core.cli.rl:setup_train",
         ),
         "smooth": Command(
             "fit the Gaussian-process smoothing (PPO+GP) of a PPO policy",
