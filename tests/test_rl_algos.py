@@ -118,3 +118,21 @@ def test_the_bench_reports_each_algorithms_training_rate_on_both_vecenvs():
         assert r["vecenv_steps_per_s"] > 0 and r["dummyvecenv_steps_per_s"] > 0 and r["n_envs"] == 4
     text = "\n".join(_algorithm_lines(rates))
     assert "VecEnv" in text and "DummyVecEnv" in text and "recurrent-ppo" in text
+
+
+def test_agent_spec_reads_a_ppo_folder_too_and_refuses_a_damaged_agent(tmp_path, capsys, one_thread):
+    from pdgc_core.rl.presets import get_preset
+    from pdgc_core.rl.train import train
+
+    spec = make_model("model3")
+    train(spec, 128, 0, tmp_path / "ppo", get_preset("default", n_envs=8, n_steps=16), eval_episodes=2)
+    pop = np.random.default_rng(2).uniform(0.0, 2.0, size=(10, 3))
+    as_agent = parse_policy(f"agent:{tmp_path / 'ppo'}", spec)
+    np.testing.assert_array_equal(as_agent(pop), parse_policy(f"ppo:{tmp_path / 'ppo'}", spec)(pop))
+    preset = algorithm_preset("td3", "default", **TINY["td3"])
+    train_agent(spec, "td3", 64, 0, tmp_path / "td3", preset, eval_episodes=2)
+    weights = tmp_path / "td3" / "agent.pt"
+    weights.write_bytes(weights.read_bytes()[:-8] + b"\0" * 8)
+    code, _, err = run(capsys, "evaluate", "model3", "--policy", f"agent:{tmp_path / 'td3'}", "--episodes", 2)
+    assert code == 2 and err.startswith("pdgc: error:") and err.count("\n") == 1
+    assert "agent.pt" in err

@@ -248,14 +248,14 @@ def _tell(study: Any, frozen: Any, row: dict[str, Any] | None, failure: str | No
         trial.set_user_attr("failure", failure or "no row")
         study.tell(trial, state=TrialState.FAIL)
         return
+    for key in ("cpu_s", "wall_s", "steps", "agent"):
+        trial.set_user_attr(key, row[key])
     for k, value in enumerate(row["values"]):
         if k not in frozen.intermediate_values:  # a resumed driver may have replayed some
             trial.report(value, k)
         if trial.should_prune():
             study.tell(trial, state=TrialState.PRUNED)
             return
-    for key in ("cpu_s", "wall_s", "steps", "agent"):
-        trial.set_user_attr(key, row[key])
     if row["stopped_early"]:
         study.tell(trial, state=TrialState.PRUNED)
     else:
