@@ -122,3 +122,16 @@ def test_a_trial_stops_itself_below_the_launch_time_median(tmp_path):
     row = run_trial("model3", "ppo", FIX, 512, 0, 128, 2, [None, 1e9], str(tmp_path / "t"))
     assert row["stopped_early"] and len(row["values"]) == 2  # stopped at the second score
     assert row["steps"] < 512 and row["objective"] == max(row["values"])
+
+
+def test_a_trial_asked_but_not_yet_described_when_the_driver_stopped_gets_its_settings():
+    from pdgc_core.rl.algos.tune import _complete_ask
+
+    study = _study([[1.0, 2.0], [1.0, 4.0]])
+    trial = study.ask()
+    trial.suggest_categorical("n_minibatches", [1, 2, 4, 8])  # the driver stopped here
+    frozen = study.trials[trial.number]
+    described = _complete_ask(study, SETTINGS, frozen)
+    overrides = described.user_attrs["overrides"]
+    assert overrides["batch_size"] == 128 // frozen.params["n_minibatches"]
+    assert overrides["n_envs"] == 8 and described.user_attrs["thresholds"][1] == 3.0

@@ -223,6 +223,24 @@ def _thresholds(study: Any, settings: TuneSettings) -> list[float | None]:
     return out
 
 
+def _complete_ask(study: Any, settings: TuneSettings, frozen: Any) -> Any:
+    """A trial left RUNNING by a driver stopped between ``ask`` and storing what its task
+    needs: its overrides from its parameters (those not yet suggested are suggested now),
+    its thresholds from the same finished trials (none has finished since it was asked)."""
+    import optuna
+
+    attrs = frozen.user_attrs
+    if "overrides" in attrs and "thresholds" in attrs:
+        return frozen
+    trial = optuna.trial.Trial(study, frozen._trial_id)
+    if "overrides" not in attrs:  # parameters suggested already keep their values
+        study.sampler = _sampler(settings, frozen.number)
+        trial.set_user_attr("overrides", search_space(settings.algo, trial, settings.fixed))
+    if "thresholds" not in attrs:
+        trial.set_user_attr("thresholds", _thresholds(study, settings))
+    return next(t for t in study.get_trials(deepcopy=False) if t.number == frozen.number)
+
+
 def _task(settings: TuneSettings, frozen: Any, out: Path) -> Task:
     key = f"trial{frozen.number:04d}"
     kwargs = {
@@ -320,7 +338,7 @@ def tune_agent(
             running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
         if not running:
             break
-        running = sorted(running, key=lambda t: t.number)
+        running = [_complete_ask(study, settings, t) for t in sorted(running, key=lambda t: t.number)]
         report = run_tasks(
             [_task(settings, t, out) for t in running],
             rows,
