@@ -295,7 +295,6 @@ def tune_agent(
     finished; agents and rows in ``out_dir`` (default: beside the storage, ``<stem>_trials``).
     Returns a summary: the best trial, its parameters and value, the counts and CPU seconds."""
     import optuna
-    from optuna.trial import TrialState
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     trials = check_int(trials, "trials", 1)
@@ -325,10 +324,51 @@ def tune_agent(
         raise ValueError(f"--storage {path} holds a study of other settings ({', '.join(diff)} differ)")
     rows = out / "rows"
     failures: dict[str, str] = {}
+    stop_ray = _start_ray(backend, address, workers)  # once, not once a round
+    try:
+        _run_rounds(study, settings, trials, out, rows, failures, backend, workers, address, progress)
+    finally:
+        stop_ray()
+    return summary(study, failures)
+
+
+def _start_ray(backend: str, address: str | None, workers: int) -> Any:
+    """Join (or start) Ray for the whole study; returns what ends it (nothing to end locally)."""
+    if backend != "ray":
+        return lambda: None
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("the ray backend needs Ray: install the 'distributed' extra") from None
+    if ray.is_initialized():
+        return lambda: None
+    if address is not None:
+        from pdgc_core.utils.runner import check_ray_address
+
+        check_ray_address(address)
+    opts: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+    opts.update({"address": address} if address is not None else {"address": "local", "num_cpus": workers})
+    ray.init(**opts)
+    return ray.shutdown
+
+
+def _run_rounds(
+    study: Any,
+    settings: TuneSettings,
+    trials: int,
+    out: Path,
+    rows: Path,
+    failures: dict[str, str],
+    backend: str,
+    workers: int,
+    address: str | None,
+    progress: bool,
+) -> None:
+    """Ask a round of ``workers`` trials (first those left RUNNING), run them, tell them; again."""
+    from optuna.trial import TrialState
+
     while True:
-        finished = study.get_trials(
-            deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)
-        )
+        finished = study.get_trials(deepcopy=False, states=_finished_states())
         running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
         while len(running) < workers and len(finished) + len(running) < trials:
             study.sampler = _sampler(settings, len(study.trials))
@@ -352,7 +392,6 @@ def tune_agent(
             key = f"trial{frozen.number:04d}"
             row = read_row(rows / f"{key}.json") if (rows / f"{key}.json").is_file() else None
             _tell(study, frozen, row, report.failed.get(key))
-    return summary(study, failures)
 
 
 def summary(study: Any, failures: Mapping[str, str]) -> dict[str, Any]:
