@@ -53,11 +53,16 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
         ),
         "bench": Command("measure simulator and tuning speed", "pdgc_core.cli.core:setup_bench"),
         "train": Command(
-            "train a PPO agent (stable-baselines3), keep the best policy", "pdgc_core.cli.rl:setup_train"
+            "train a DRL agent (PPO; --algo sac, td3, tqc, recurrent-ppo), keep the best policy",
+            "pdgc_core.cli.rl:setup_train",
         ),
         "smooth": Command(
             "fit the Gaussian-process smoothing (PPO+GP) of a PPO policy",
             "pdgc_core.cli.rl:setup_smooth",
+        ),
+        "tune-agent": Command(
+            "tune an algorithm's hyperparameters with Optuna (held-out objective, resumable, local or Ray)",
+            "pdgc_core.cli.rl:setup_tune_agent",
         ),
         "optimal": Command(
             "the optimal policy by stochastic dynamic programming (saved as npz + JSON)",
