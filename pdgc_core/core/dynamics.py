@@ -17,7 +17,16 @@ import numpy as np
 
 from pdgc_core.core.models import ModelSpec
 
-__all__ = ["PARAM_ORDER", "StepOutcome", "flags_of", "growth_parts", "param_table", "step"]
+__all__ = [
+    "PARAM_ORDER",
+    "StepOutcome",
+    "flags_of",
+    "growth_parts",
+    "measured",
+    "param_table",
+    "realised_mortality",
+    "step",
+]
 
 PARAM_ORDER = {
     "may": ("r", "K", "beta", "c", "sigma"),
@@ -94,12 +103,39 @@ def growth_parts(x, y, z, p, flags, t):
     return det_x, det_y, det_z, sx, sy, sz
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def realised_mortality(m, s_i, e):
+    """The mortality a fleet achieves when it aims at ``m``: ``min(m exp(s_i e - s_i^2/2), 1)``.
+
+    ``e`` is a standard normal draw; the factor has mean one (lognormal implementation error).
+    ``s_i = 0`` returns ``m`` itself (bit-identical to no implementation error).
+    """
+    if s_i == 0.0:
+        return m
+    return min(m * np.exp(s_i * e - 0.5 * s_i * s_i), 1.0)
+
+
+def measured(pop: np.ndarray, s_m: float, e: np.ndarray, form: str = "lognormal") -> np.ndarray:
+    """The manager's estimate of ``pop`` under measurement error ``s_m`` (``e`` standard normals).
+
+    ``"lognormal"``: ``pop exp(s_m e - s_m^2/2)`` (positive, unbiased); ``"normal"``:
+    ``max(pop (1 + s_m e), 0)``. ``s_m = 0`` returns ``pop`` itself.
+    """
+    if s_m == 0.0:
+        return pop
+    if form == "normal":
+        return np.maximum(pop * (1.0 + s_m * e), 0.0)
+    return pop * np.exp(s_m * e - 0.5 * s_m * s_m)
+
+
 @numba.njit(cache=True, nogil=True)
-def _kernel(pop, mort, harvested, noise, prm, t, flags, threshold, checked, new, catch, term):
+def _kernel(pop, mort, harvested, noise, prm, t, flags, threshold, checked, new, catch, term, s_i, impl):
     """Each row's year: harvest, growth with noise, near-extinction check.
 
     Rows are ``(copy, episode)`` pairs flattened copy-major, so episode ``e`` of every copy
     reads the same noise and parameters. Releases the GIL: callers may run chunks on threads.
+    ``impl`` (episodes, harvested) holds the implementation error's normals (unread when
+    ``s_i`` is 0).
     """
     n = pop.shape[1]
     n_ep = noise.shape[0]
@@ -113,7 +149,7 @@ def _kernel(pop, mort, harvested, noise, prm, t, flags, threshold, checked, new,
         z = pop[row, 2] if n > 2 else 0.0
         for j in range(harvested.shape[0]):
             s = harvested[j]
-            amount = mort[row, j] * pop[row, s]
+            amount = realised_mortality(mort[row, j], s_i, impl[e, j] if s_i > 0.0 else 0.0) * pop[row, s]
             catch[row, j] = amount
             if s == 0:
                 x = max(x - amount, 0.0)
@@ -158,6 +194,7 @@ def step(
     t: np.ndarray | int,
     spec: ModelSpec,
     noise: np.ndarray,
+    impl: np.ndarray | None = None,
 ) -> StepOutcome:
     """One year for every episode: harvest, growth with noise, near-extinction check.
 
@@ -165,7 +202,9 @@ def step(
     standard normal draws, ``t`` the 0-based step index (scalar or one per episode).
     Harvest takes ``M * pop`` from each harvested species; growth updates all species
     from the same post-harvest values; a checked species at or below ``spec.threshold``
-    ends the episode with a penalty of ``-spec.penalty / (t + 1)``.
+    ends the episode with a penalty of ``-spec.penalty / (t + 1)``. With
+    ``spec.impl_noise > 0``, ``impl`` ``(E, k)`` standard normals make the realised mortality
+    :func:`realised_mortality` of the chosen one (the catch is what was realised).
     """
     n_ep, n = noise.shape
     shape = pop.shape
@@ -183,6 +222,13 @@ def step(
     harvested = np.asarray(spec.harvested, dtype=np.int64)
     noise = np.ascontiguousarray(noise, dtype=float)
     prm = param_table(spec, t)
+    s_i = float(spec.impl_noise)
+    if s_i > 0.0:
+        if impl is None or np.shape(impl) != (n_ep, spec.n_harvested):
+            raise ValueError(f"implementation noise needs impl of shape {(n_ep, spec.n_harvested)}")
+        impl = np.ascontiguousarray(impl, dtype=float)
+    else:
+        impl = np.zeros((1, spec.n_harvested))
     _kernel(
         flat,
         m,
@@ -196,6 +242,8 @@ def step(
         new,
         catch,
         term,
+        s_i,
+        impl,
     )
     term = term.reshape(shape[:-1])
     penalty = np.where(term, -spec.penalty / (np.asarray(t) + 1.0), 0.0)

@@ -35,6 +35,13 @@ Differences from the paper's text:
 * Every species is clipped at zero after growth (the text leaves negative values open).
 * Every reset jitters each species by N(0, 0.02^2) in natural units.
 
+Measurement and implementation noise (Sethi et al. 2005; off by default, issue 20): with
+``obs_noise = s_m > 0`` the manager sees ``N_obs = N exp(s_m e - s_m^2/2)`` per species
+(``obs_form="lognormal"``, unbiased and positive; ``"normal"`` gives ``max(N (1 + s_m e), 0)``);
+with ``impl_noise = s_i > 0`` the realised mortality is ``min(M exp(s_i e' - s_i^2/2), 1)``
+per harvested species. ``e`` and ``e'`` are standard normals from their own streams, so the
+process noise of an episode is the same at every noise level.
+
 Variants (the study's code; each is the three-species system with one change): see
 :data:`VARIANTS`. A species forced abiotically (YABIOTIC) is not a population and is left
 out of the near-extinction check.
@@ -56,6 +63,7 @@ __all__ = [
     "MODELS",
     "VARIANTS",
     "ModelSpec",
+    "check_noise_level",
     "Schedule",
     "list_models",
     "make_model",
@@ -148,6 +156,9 @@ class ModelSpec:
     max_steps: int = STEP_LIMIT
     obs_bound: float = OBS_BOUND
     stationary: bool = True
+    obs_noise: float = 0.0  # s_m: lognormal measurement error of every species' estimate
+    impl_noise: float = 0.0  # s_i: lognormal implementation error of every chosen mortality
+    obs_form: str = "lognormal"  # or "normal": N (1 + s_m e), clipped at 0
     description: str = ""
     overrides: Mapping[str, Any] = field(default_factory=dict)
 
@@ -158,6 +169,11 @@ class ModelSpec:
     @property
     def n_species(self) -> int:
         return len(self.species)
+
+    @property
+    def noisy(self) -> bool:
+        """Whether the manager sees estimates or the harvest misses its target (issue 20)."""
+        return self.obs_noise > 0 or self.impl_noise > 0
 
     @property
     def n_harvested(self) -> int:
@@ -251,6 +267,9 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 
 EPISODE_SETTINGS = ("x0", "init_sd", "threshold", "penalty", "max_steps")
+NOISE_DEFAULTS: dict[str, Any] = {"obs_noise": 0.0, "impl_noise": 0.0, "obs_form": "lognormal"}
+NOISE_SETTINGS = tuple(NOISE_DEFAULTS)
+OBS_FORMS = ("lognormal", "normal")
 
 
 def list_models() -> list[dict[str, Any]]:
@@ -348,15 +367,18 @@ def _build(base: ModelSpec, variant: str | None, noise: str, overrides: Mapping[
     for name, value in overrides.items():
         if name in params:
             params[name] = _check_number(name, value, positive=name in POSITIVE)
-        elif name not in EPISODE_SETTINGS:
-            known = ", ".join(list(params) + list(EPISODE_SETTINGS))
+        elif name not in EPISODE_SETTINGS + NOISE_SETTINGS:
+            known = ", ".join(list(params) + list(EPISODE_SETTINGS) + list(NOISE_SETTINGS))
             raise ValueError(f"unknown parameter {name!r} for {base.name}; known: {known}")
     episode = _episode_settings(base, overrides)
+    episode.update(_noise_settings(overrides))
+    # a noise setting at its default is not recorded: a noiseless model describes itself as before
+    recorded = {k: v for k, v in overrides.items() if not (k in NOISE_DEFAULTS and v == NOISE_DEFAULTS[k])}
     return replace(
         base,
         params=params,
         noise=noise,
-        overrides=dict(overrides, **({"noise": noise} if noise != "multiplicative" else {})),
+        overrides=dict(recorded, **({"noise": noise} if noise != "multiplicative" else {})),
         **episode,
         **changes,
     )
@@ -366,6 +388,28 @@ def spec_from_dict(described: Mapping[str, Any]) -> ModelSpec:
     """The model that a :meth:`ModelSpec.to_dict` describes (a door: its name is looked up)."""
     d = dict(described)
     return make_model(d.pop("model"), d.pop("variant", None), **d)
+
+
+def check_noise_level(name: str, value: Any) -> float:
+    """A noise level ``s``: a number in [0, 1) (``ValueError`` naming ``name`` otherwise)."""
+    s = _check_number(name, value)
+    if s >= 1.0:
+        raise ValueError(f"parameter {name!r} must be in [0, 1), got {s}")
+    return s
+
+
+def _noise_settings(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name in ("obs_noise", "impl_noise"):
+        if name in overrides:
+            out[name] = check_noise_level(name, overrides[name])
+    if "obs_form" in overrides:
+        if overrides["obs_form"] not in OBS_FORMS:
+            raise ValueError(
+                f"parameter 'obs_form' must be one of {', '.join(OBS_FORMS)}, got {overrides['obs_form']!r}"
+            )
+        out["obs_form"] = overrides["obs_form"]
+    return out
 
 
 def _episode_settings(base: ModelSpec, overrides: Mapping[str, Any]) -> dict[str, Any]:
