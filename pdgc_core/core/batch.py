@@ -5,21 +5,36 @@ then a block of standard normal noise, one row per step; longer episodes (traini
 without truncation) draw further blocks. An optional leading ``batch_shape`` replicates
 every episode across many policies (grid tuning), which then share the same random
 streams: common random numbers by construction.
+
+With measurement or implementation noise (``spec.obs_noise``, ``spec.impl_noise``) each
+episode also gets two generators of its own, derived from its generator's seed sequence
+without drawing from it (:func:`noise_generators`): the process noise is the same as
+without them, at every noise level.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from pdgc_core.core.dynamics import measured
 from pdgc_core.core.dynamics import step as dynamics_step
 from pdgc_core.core.models import STEP_LIMIT, ModelSpec
 from pdgc_core.core.streams import Stream
 from pdgc_core.utils.checks import check_int
 
-__all__ = ["BatchStep", "FisheryBatch", "check_mortality", "episode_seeds", "rngs_from_seeds", "total_catch"]
+__all__ = [
+    "BatchStep",
+    "FisheryBatch",
+    "check_mortality",
+    "episode_seeds",
+    "noise_generators",
+    "rngs_from_seeds",
+    "total_catch",
+]
 
 
 class BatchStep(NamedTuple):
@@ -82,8 +97,22 @@ def total_catch(catch: np.ndarray) -> np.ndarray:
     return total
 
 
+def noise_generators(rng: np.random.Generator) -> tuple[np.random.Generator, np.random.Generator]:
+    """The measurement and implementation error generators of the episode that ``rng`` runs.
+
+    A child of ``rng``'s seed sequence (spawning does not advance ``rng``), then spawn keys
+    :attr:`Stream.OBSERVATION` and :attr:`Stream.IMPLEMENTATION` under it: the same episode
+    seed gives the same errors, and a generator reused for another episode gives new ones.
+    """
+    child = rng.bit_generator.seed_seq.spawn(1)[0]
+    keys = [child.spawn_key + (int(s),) for s in (Stream.OBSERVATION, Stream.IMPLEMENTATION)]
+    obs, impl = (np.random.default_rng(np.random.SeedSequence(child.entropy, spawn_key=k)) for k in keys)
+    return obs, impl
+
+
 # what get_state saves besides the generators: key -> attribute
 _STATE_ARRAYS = {"pop": "pop", "t": "t", "noise": "_noise", "block_start": "_block_start"}
+_NOISE_ARRAYS = {"obs_noise": "_obs_noise", "impl_noise": "_impl_noise"}
 
 
 def _generator(state: dict[str, Any]) -> np.random.Generator:
@@ -122,6 +151,10 @@ class FisheryBatch:
         self._noise = np.zeros((e, self._block, n))
         self._block_start = np.zeros(e, dtype=np.int64)
         self._rows = np.arange(e)
+        # measurement noise has one more row: the observation after a block's last step
+        self._obs_noise = np.zeros((e, self._block + 1, n)) if spec.obs_noise > 0 else None
+        self._impl_noise = np.zeros((e, self._block, spec.n_harvested)) if spec.impl_noise > 0 else None
+        self._noise_rngs: list[tuple[np.random.Generator, np.random.Generator] | None] = [None] * e
         self.action_shape = self.batch_shape + (e, self.spec.n_harvested)
 
     def reset(self, rngs: Sequence[np.random.Generator], index: Sequence[int] | None = None) -> None:
@@ -141,23 +174,50 @@ class FisheryBatch:
             self._rngs[i] = rng
             rng.standard_normal(out=jitter[j])
             rng.standard_normal(out=self._noise[i])  # drawn in place: no copies of the block
+            if self.spec.noisy:
+                self._noise_rngs[i] = noise_generators(rng)
+                self._draw_errors(i)
         x0 = np.asarray(self.spec.x0)
         self.pop[..., index, :] = np.maximum(x0 + self.spec.init_sd * jitter, 0.0)
         self._block_start[index] = 0
         self.t[index] = 0
 
+    def _draw_errors(self, i: int) -> None:
+        """Episode ``i``'s next block of measurement and implementation errors."""
+        pair = self._noise_rngs[i]
+        assert pair is not None, "episode stepped before reset"
+        if self._obs_noise is not None:
+            pair[0].standard_normal(out=self._obs_noise[i])
+        if self._impl_noise is not None:
+            pair[1].standard_normal(out=self._impl_noise[i])
+
+    def _arrays(self) -> dict[str, str]:
+        extra = {k: a for k, a in _NOISE_ARRAYS.items() if getattr(self, a) is not None}
+        return {**_STATE_ARRAYS, **extra}
+
     def get_state(self) -> tuple[list[dict[str, Any] | None], dict[str, np.ndarray]]:
         """The episodes in flight: each generator's state (JSON) and copies of the arrays."""
         rngs = [None if g is None else g.bit_generator.state for g in self._rngs]
-        return rngs, {key: getattr(self, attr).copy() for key, attr in _STATE_ARRAYS.items()}
+        arrays = {key: getattr(self, attr).copy() for key, attr in self._arrays().items()}
+        if self.spec.noisy:  # the error generators' states, as arrays of JSON text
+            states = [[] if p is None else [g.bit_generator.state for g in p] for p in self._noise_rngs]
+            arrays["noise_rngs"] = np.array([json.dumps(s) for s in states])
+        return rngs, arrays
 
     def set_state(self, rngs: Sequence[dict[str, Any] | None], arrays: dict[str, np.ndarray]) -> None:
         """Continue the episodes of :meth:`get_state` exactly where they were."""
         if len(rngs) != self.n_episodes:
             raise ValueError(f"saved state has {len(rngs)} episodes, this batch has {self.n_episodes}")
         gens = [None if state is None else _generator(state) for state in rngs]
-        new = {}
-        for key, attr in _STATE_ARRAYS.items():
+        new: dict[str, Any] = {}
+        if self.spec.noisy:
+            if "noise_rngs" not in arrays:
+                raise ValueError("saved state has no measurement/implementation error generators")
+            states = [json.loads(str(s)) for s in np.asarray(arrays["noise_rngs"])]
+            if len(states) != self.n_episodes:
+                raise ValueError(f"saved state has {len(states)} error generators, not {self.n_episodes}")
+            new["_noise_rngs"] = [tuple(_generator(g) for g in p) if p else None for p in states]
+        for key, attr in self._arrays().items():
             now, value = getattr(self, attr), np.asarray(arrays[key])
             if value.shape != now.shape or value.dtype != now.dtype:
                 want, got = f"{now.dtype}{list(now.shape)}", f"{value.dtype}{list(value.shape)}"
@@ -168,9 +228,19 @@ class FisheryBatch:
             setattr(self, attr, value)
 
     @property
+    def estimate(self) -> np.ndarray:
+        """What the manager sees of :attr:`pop` (natural units): ``pop`` itself without
+        measurement error, else its estimate at the current step (the same on every call)."""
+        if self._obs_noise is None:
+            return self.pop
+        offset = np.minimum(self.t - self._block_start, self._block)
+        e = self._obs_noise[self._rows, offset]
+        return measured(self.pop, self.spec.obs_noise, e, self.spec.obs_form)
+
+    @property
     def observation(self) -> np.ndarray:
-        """Population / bound as float32, inside [0, 1] (the agent's view)."""
-        return np.clip(self.pop / self.spec.obs_bound, 0.0, 1.0).astype(np.float32)
+        """Estimated population / bound as float32, inside [0, 1] (the agent's view)."""
+        return np.clip(self.estimate / self.spec.obs_bound, 0.0, 1.0).astype(np.float32)
 
     def observe(self, time_feature: bool = False) -> np.ndarray:
         """:attr:`observation`, with ``time_feature`` the step ``min(t / max_steps, 1)`` appended."""
@@ -187,18 +257,26 @@ class FisheryBatch:
             rng = self._rngs[i]
             assert rng is not None, "episode stepped before reset"
             rng.standard_normal(out=self._noise[i])
+            if self.spec.noisy:
+                self._draw_errors(i)
             self._block_start[i] = self.t[i]
             offset[i] = 0
         if np.all(offset == offset[0]):
             return self._noise[:, offset[0]]
         return self._noise[self._rows, offset]
 
+    def _impl_now(self) -> np.ndarray | None:
+        """This step's implementation-error normals ``(E, k)`` (after :meth:`_noise_now`)."""
+        if self._impl_noise is None:
+            return None
+        return self._impl_noise[self._rows, self.t - self._block_start]
+
     def step(self, mortality: object) -> BatchStep:
         """Advance every episode one year under ``mortality`` (shape ``action_shape``)."""
         m = check_mortality(mortality, self.action_shape)
         # one shared step index (the usual case) keeps per-step parameters scalar
         t = int(self.t[0]) if np.all(self.t == self.t[0]) else self.t
-        outcome = dynamics_step(self.pop, m, t, self.spec, self._noise_now())
+        outcome = dynamics_step(self.pop, m, t, self.spec, self._noise_now(), self._impl_now())
         penalty = outcome.penalty
         self.pop = outcome.pop
         self.t += 1

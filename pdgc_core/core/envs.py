@@ -27,15 +27,20 @@ class FisheryEnv(gym.Env):
     **State**: populations of X (Model 1) or X, Y, Z (Models 2-4) in natural units,
     unharvested around 0.5 to 1.
 
-    **Observation**: ``Box(0, 1, (n_species,), float32)``, population / 4; with
-    ``time_feature=True`` one more entry, the step ``min(t/200, 1)`` (``n_species + 1`` values).
+    **Observation**: ``Box(0, 1, (n_species,), float32)``, the manager's estimate of the
+    population / 4; with ``time_feature=True`` one more entry, the step ``min(t/200, 1)``
+    (``n_species + 1`` values). Without measurement error the estimate is the population;
+    with ``obs_noise=s_m`` it is ``N exp(s_m e - s_m^2/2)`` per species (a POMDP then).
 
     **Action**: ``Box(0, 1, (n_harvested,), float32)``, the fishing mortality M per
     harvested species (X; X and Y in Models 3-4). Finite values outside [0, 1] are clipped;
     NaN or a wrong shape raise ``ValueError``.
 
     **Transition**: harvest ``M X`` (and ``M Y``), then one year of growth with noise
-    (:mod:`pdgc_core.core.models` has the equations), then the near-extinction check.
+    (:mod:`pdgc_core.core.models` has the equations), then the near-extinction check. With
+    ``impl_noise=s_i`` the fleet realises ``min(M exp(s_i e' - s_i^2/2), 1)`` instead of ``M``.
+    ``e`` and ``e'`` are standard normals from their own streams: the process noise of an
+    episode seed is the same at every noise level.
 
     **Reward**: the harvested biomass, plus ``-100/(t+1)`` if any species falls to 0.05 or
     below at step ``t`` (0-based).
@@ -47,11 +52,12 @@ class FisheryEnv(gym.Env):
     (``truncate=False`` lets episodes run until a near-extinction, as in the study's training).
 
     **Info**: ``harvest`` (the step's total catch), ``catch`` (per harvested species),
-    ``penalty``, ``population`` (natural units, after the step) and ``t``.
+    ``penalty``, ``population`` (the true state, natural units, after the step) and ``t``.
 
     **Arguments**: ``model`` (``"model1"`` ... ``"model4"``), ``variant`` (e.g. ``"KFLUC"``),
-    ``noise`` (``"multiplicative"`` or ``"additive"``), ``truncate``, ``time_feature``, and any model
-    parameter by name (``beta=0.28``).
+    ``noise`` (``"multiplicative"`` or ``"additive"``), ``truncate``, ``time_feature``,
+    ``obs_noise`` and ``impl_noise`` (levels in [0, 1), default 0), ``obs_form``
+    (``"lognormal"`` or ``"normal"``), and any model parameter by name (``beta=0.28``).
     """
 
     metadata: dict[str, Any] = {"render_modes": []}

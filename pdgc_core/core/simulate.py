@@ -80,13 +80,15 @@ def rollout(
     timed = is_time_aware(policy)
     for _ in range(spec.max_steps):
         before = batch.pop
-        action = policy(before, batch.t.copy()) if timed else policy(before)
+        seen = batch.estimate  # the policy acts on what the manager observes
+        action = policy(seen, batch.t.copy()) if timed else policy(seen)
         out = batch.step(action)
         # the catch itself, not reward - penalty (that differs by rounding at a penalty)
         step_harvest = total_catch(out.catch)
         if record:
             mortality = np.broadcast_to(np.clip(action, 0, 1), batch.action_shape)
-            frames.append((before, mortality, step_harvest, out.reward, alive.copy()))
+            extra = (seen,) if spec.obs_noise > 0 else ()
+            frames.append((before, mortality, step_harvest, out.reward, alive.copy(), *extra))
         # finite values times a 0/1 mask: same sums as np.where(alive, v, 0), several times faster
         reward += out.reward * alive
         harvest += step_harvest * alive
@@ -104,8 +106,10 @@ def rollout(
 
 
 def _stack(frames: list[tuple[np.ndarray, ...]], spec: ModelSpec) -> dict[str, np.ndarray]:
-    pops, actions, catches, rewards, alive = (np.stack(a) for a in zip(*frames, strict=True))
+    pops, actions, catches, rewards, alive, *seen = (np.stack(a) for a in zip(*frames, strict=True))
     out = {name: pops[..., i] for i, name in enumerate(spec.species)}
+    for estimates in seen:  # with measurement error: the estimates the policy acted on
+        out.update({f"{name}_obs": estimates[..., i] for i, name in enumerate(spec.species)})
     for j, name in enumerate(spec.harvested_names):
         out[f"M_{name}"] = actions[..., j]
     out.update(harvest=catches, reward=rewards, alive=alive)

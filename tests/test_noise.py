@@ -1,0 +1,136 @@
+"""Measurement and implementation noise (issue 20): off is today, on moves only its own part."""
+
+from __future__ import annotations
+
+import hashlib
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import pdgc_core as pc
+from pdgc_core.core.batch import FisheryBatch, episode_seeds, noise_generators, rngs_from_seeds
+from pdgc_core.core.dynamics import measured, realised_mortality
+from pdgc_core.core.models import spec_from_dict
+from pdgc_core.rl.vecenv import FisheryVecEnv
+from pdgc_core.strategies.policies import parse_policy
+
+
+def _digest(values: object) -> str:
+    return hashlib.sha256(np.ascontiguousarray(values, dtype=float).tobytes()).hexdigest()[:16]
+
+
+# digests of the code before noise existed (commit 40b4bc0), same calls
+BEFORE = {
+    ("model1", "cesc:0.5"): ("792c28ac4879b1ec", "a3830a480946c5cc"),
+    ("model3", "cmort:0.27,0.26"): ("4d263f00ed2486c6", "675e476fa43fe5af"),
+    ("model4", "precautionary:0.1,0.6,0.3"): ("80c6887e55dc449e", "be61cb154456f2cb"),
+}
+
+
+@pytest.mark.parametrize(("model", "policy"), list(BEFORE))
+def test_zero_noise_is_bit_identical_to_before(model: str, policy: str) -> None:
+    spec = pc.make_model(model, obs_noise=0.0, impl_noise=0.0)
+    assert spec == pc.make_model(model) and spec.to_dict() == pc.make_model(model).to_dict()
+    r = pc.simulate(spec, parse_policy(policy, spec), 64, seed=3, trajectories=True)
+    assert (_digest(r.episodes.reward), _digest(r.trajectories.X)) == BEFORE[(model, policy)]
+
+
+def test_zero_noise_vecenv_observations_are_bit_identical_to_before() -> None:
+    vec = FisheryVecEnv("model4", 8, seed=5)
+    frames = [vec.reset()]
+    for _ in range(300):
+        vec.step_async(np.full((8, 2), -0.4))
+        frames.append(vec.step_wait()[0])
+    assert _digest(np.array(frames)) == "804f15e9ae4b3676"
+
+
+def _constant(m: float, k: int):
+    return lambda pop: np.full(pop.shape[:-1] + (k,), m)
+
+
+@pytest.mark.parametrize("s_m", [0.05, 0.3])
+def test_measurement_noise_leaves_constant_mortality_trajectories_bit_identical(s_m: float) -> None:
+    plain = pc.simulate("model3", _constant(0.2, 2), 40, seed=2, trajectories=True)
+    spec = pc.make_model("model3", obs_noise=s_m)
+    noisy = pc.simulate(spec, _constant(0.2, 2), 40, seed=2, trajectories=True)
+    for col in ("X", "Y", "Z", "harvest", "reward"):
+        assert np.array_equal(plain.trajectories[col], noisy.trajectories[col])
+    # the policy saw estimates, not the truth
+    assert not np.array_equal(noisy.trajectories["X_obs"], noisy.trajectories["X"])
+
+
+def test_process_noise_is_common_across_noise_levels() -> None:
+    seeds = episode_seeds(0, 6)
+    blocks = []
+    for s in (0.0, 0.1, 0.3):
+        batch = FisheryBatch(pc.make_model("model4", obs_noise=s, impl_noise=s), 6)
+        batch.reset(rngs_from_seeds(seeds))
+        blocks.append((batch.pop.copy(), batch._noise.copy()))
+    for pop, noise in blocks[1:]:
+        assert np.array_equal(pop, blocks[0][0]) and np.array_equal(noise, blocks[0][1])
+
+
+def test_implementation_error_is_the_documented_factor() -> None:
+    spec = pc.make_model("model3", impl_noise=0.3)
+    seeds = episode_seeds(4, 5)
+    batch = FisheryBatch(spec, 5)
+    batch.reset(rngs_from_seeds(seeds))
+    pop = batch.pop.copy()
+    out = batch.step(np.full((5, 2), 0.4))
+    # the first step's normals, drawn independently from the episodes' own generators
+    e = np.array([noise_generators(rng)[1].standard_normal((200, 2))[0] for rng in rngs_from_seeds(seeds)])
+    want = np.minimum(0.4 * np.exp(0.3 * e - 0.045), 1.0) * pop[:, :2]
+    np.testing.assert_allclose(out.catch, want, rtol=1e-12)
+    assert not np.allclose(out.catch, 0.4 * pop[:, :2])
+
+
+def test_realised_mortality_is_unbiased_and_clipped() -> None:
+    e = np.random.default_rng(0).standard_normal(200_000)
+    m = np.array([realised_mortality(0.2, 0.3, v) for v in e[:20_000]])
+    assert abs(m.mean() - 0.2) < 3 * m.std() / np.sqrt(m.size)
+    assert realised_mortality(0.9, 0.5, 3.0) == 1.0 and realised_mortality(0.37, 0.0, 2.0) == 0.37
+    ratio = measured(np.ones(e.size), 0.2, e)
+    assert abs(ratio.mean() - 1.0) < 0.003 and abs(np.log(ratio).std() - 0.2) < 0.002
+    assert np.all(measured(np.ones(3), 0.9, np.array([-5.0, 0.0, 1.0]), "normal") >= 0)
+
+
+def test_env_observes_the_estimate_and_info_has_the_truth() -> None:
+    env = gym.make("pdgc/Model3-v0", obs_noise=0.2, impl_noise=0.1)
+    obs, info = env.reset(seed=0)
+    ratios = []
+    for _ in range(50):
+        obs, _, term, trunc, info = env.step(np.array([0.1, 0.1], dtype=np.float32))
+        ratios.append(obs[:2] * 4.0 / info["population"][:2])
+        if term or trunc:
+            break
+    log_ratio = np.log(np.array(ratios))
+    assert 0.1 < log_ratio.std() < 0.3  # the estimate is off by about s_m = 0.2 in log terms
+
+
+def test_batch_state_round_trip_keeps_the_errors() -> None:
+    spec = pc.make_model("model4", obs_noise=0.1, impl_noise=0.2)
+    a = FisheryBatch(spec, 3, truncate=False)
+    a.reset(rngs_from_seeds(episode_seeds(1, 3)))
+    for _ in range(150):
+        a.step(np.full((3, 2), 0.05))
+    rngs, arrays = a.get_state()
+    b = FisheryBatch(spec, 3, truncate=False)
+    b.set_state(rngs, arrays)
+    for _ in range(120):  # across a block boundary: new errors are drawn alike
+        assert np.array_equal(a.estimate, b.estimate)
+        assert np.array_equal(a.step(np.full((3, 2), 0.05)).catch, b.step(np.full((3, 2), 0.05)).catch)
+
+
+@pytest.mark.parametrize("bad", [1.0, -0.1, float("nan"), "x"])
+def test_bad_noise_levels_are_refused(bad: object) -> None:
+    with pytest.raises(ValueError, match="obs_noise"):
+        pc.make_model("model1", obs_noise=bad)
+    with pytest.raises(ValueError, match="impl_noise"):
+        pc.make_model("model1", impl_noise=bad)
+
+
+def test_noise_levels_survive_to_dict() -> None:
+    spec = pc.make_model("model3", obs_noise=0.1, impl_noise=0.2)
+    again = spec_from_dict(spec.to_dict())
+    assert (again.obs_noise, again.impl_noise) == (0.1, 0.2) and spec.noisy
