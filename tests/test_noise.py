@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 
 import gymnasium as gym
 import numpy as np
@@ -134,3 +135,27 @@ def test_noise_levels_survive_to_dict() -> None:
     spec = pc.make_model("model3", obs_noise=0.1, impl_noise=0.2)
     again = spec_from_dict(spec.to_dict())
     assert (again.obs_noise, again.impl_noise) == (0.1, 0.2) and spec.noisy
+
+
+@pytest.mark.parametrize("command", ["simulate", "evaluate", "tune", "train", "smooth"])
+@pytest.mark.parametrize(
+    ("flag", "value"), [("--obs-noise", "1.0"), ("--impl-noise", "-0.1"), ("--obs-noise", "x")]
+)
+def test_cli_refuses_bad_noise_levels(command: str, flag: str, value: str, capsys) -> None:
+    from pdgc_core.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main([command, "model1", flag, value])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pdgc: error:") and "noise level" in err[0]
+
+
+def test_cli_evaluate_under_noise_differs_and_zero_is_the_default(capsys) -> None:
+    from pdgc_core.cli import main
+
+    means = []
+    for flags in ([], ["--obs-noise", "0", "--impl-noise", "0"], ["--obs-noise", "0.2"]):
+        assert main(["evaluate", "model1", "--policy", "cesc:0.5", "--episodes", "30", "--json", *flags]) == 0
+        means.append(json.loads(capsys.readouterr().out)[0]["mean_reward"])
+    assert means[0] == means[1] != means[2]

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from pdgc_core.core.artifacts import MANIFEST, describe_kind, format_kind, saved_files, saved_kind
-from pdgc_core.core.models import VARIANTS, ModelSpec, make_model
+from pdgc_core.core.models import VARIANTS, ModelSpec, check_noise_level, make_model
 from pdgc_core.utils.checks import grid_int, positive_int, seed_int
 from pdgc_core.utils.files import atomic_write, check_output_file
 
@@ -32,6 +32,7 @@ __all__ = [
     "grid_int",
     "model_from_args",
     "native",
+    "noise_level",
     "parse_params",
     "policy_inputs",
     "positive_int",
@@ -82,10 +83,37 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         help="noise form: multiplicative (the published runs, default) or additive (the paper's text)",
     )
 
+    parser.add_argument(
+        "--obs-noise",
+        type=noise_level,
+        default=0.0,
+        metavar="S",
+        help="measurement error s_m in [0, 1): the manager sees N exp(s_m e - s_m^2/2) (default 0)",
+    )
+    parser.add_argument(
+        "--impl-noise",
+        type=noise_level,
+        default=0.0,
+        metavar="S",
+        help="implementation error s_i in [0, 1): the fleet realises M exp(s_i e - s_i^2/2) (default 0)",
+    )
+
+
+def noise_level(text: str) -> float:
+    """An argparse type: a noise level in [0, 1)."""
+    try:
+        return check_noise_level("noise level", float(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a noise level must be a number in [0, 1), got {text!r}") from None
+
 
 def model_from_args(args: argparse.Namespace) -> ModelSpec:
     """The validated model named by :func:`add_model_arguments`'s options."""
-    return make_model(args.model, args.variant, noise=args.noise, **parse_params(args.param))
+    params = parse_params(args.param)
+    for name in ("obs_noise", "impl_noise"):
+        if getattr(args, name, 0.0):  # the flag wins over --param NAME=...
+            params[name] = getattr(args, name)
+    return make_model(args.model, args.variant, noise=args.noise, **params)
 
 
 def add_episode_arguments(parser: argparse.ArgumentParser, episodes_help: str = "episodes") -> None:

@@ -378,7 +378,9 @@ def fit_gp(
     seeds = episode_seeds(seed, n_episodes, stream=WINDOW_STREAM)
     traj = simulate(spec, ppo_policy, seeds=seeds, trajectories=True).trajectories
     assert traj is not None
-    windows = {s: popular_window(traj[s].to_numpy()) for s in spec.species}
+    # under measurement error the policy acts on estimates: the windows are of what it saw
+    seen = {s: f"{s}_obs" if spec.obs_noise > 0 else s for s in spec.species}
+    windows = {s: popular_window(traj[seen[s]].to_numpy()) for s in spec.species}
     tick(1)
     points, names = grids(spec, windows, n_axis=n_axis, n_window=n_window, n_single=n_single)
     actions = np.asarray(ppo_policy(points), dtype=float)
