@@ -159,3 +159,23 @@ def test_cli_evaluate_under_noise_differs_and_zero_is_the_default(capsys) -> Non
         assert main(["evaluate", "model1", "--policy", "cesc:0.5", "--episodes", "30", "--json", *flags]) == 0
         means.append(json.loads(capsys.readouterr().out)[0]["mean_reward"])
     assert means[0] == means[1] != means[2]
+
+
+def test_vecenv_episodes_with_noise_survive_a_torch_checkpoint() -> None:
+    torch = pytest.importorskip("torch")
+    spec = pc.make_model("model3", obs_noise=0.2, impl_noise=0.2)
+    a, b = FisheryVecEnv(spec, 4, seed=1), FisheryVecEnv(spec, 4, seed=1)
+    a.reset()
+    act = np.full((4, 2), -0.5)
+    for _ in range(30):
+        a.step_async(act)
+        a.step_wait()
+    episodes, arrays = a.get_episodes()
+    tensors = {k: torch.from_numpy(np.array(v, copy=True)) for k, v in arrays.items()}  # as train saves
+    b.set_state(a.get_state())
+    b.set_episodes(episodes, {k: v.numpy() for k, v in tensors.items()})
+    for _ in range(20):
+        a.step_async(act)
+        b.step_async(act)
+        (oa, ra, *_), (ob, rb, *_) = a.step_wait(), b.step_wait()
+        assert np.array_equal(oa, ob) and np.array_equal(ra, rb)

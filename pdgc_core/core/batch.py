@@ -14,7 +14,6 @@ without them, at every noise level.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
@@ -122,6 +121,40 @@ def _generator(state: dict[str, Any]) -> np.random.Generator:
     return gen
 
 
+def _words(value: int) -> list[int]:
+    return [(value >> (32 * k)) & 0xFFFFFFFF for k in range(4)]
+
+
+def _pack(pair: tuple[np.random.Generator, np.random.Generator] | None) -> list[list[int]]:
+    """Two PCG64 states as 11 small integers each (int64 survives a torch checkpoint):
+    state and increment in 32-bit words, the buffered uint32 (flag, value), and 1 for a
+    generator that exists."""
+    if pair is None:
+        return [[0] * 11, [0] * 11]
+    out = []
+    for g in pair:
+        st = g.bit_generator.state
+        words = _words(st["state"]["state"]) + _words(st["state"]["inc"])
+        out.append([*words, st["has_uint32"], st["uinteger"], 1])
+    return out
+
+
+def _unpack(packed: np.ndarray) -> tuple[np.random.Generator, np.random.Generator] | None:
+    if not int(packed[0, 10]):
+        return None
+    gens = []
+    for row in packed:
+        v = [int(x) for x in row]
+        state = {
+            "state": sum(w << (32 * k) for k, w in enumerate(v[:4])),
+            "inc": sum(w << (32 * k) for k, w in enumerate(v[4:8])),
+        }
+        gens.append(
+            _generator({"bit_generator": "PCG64", "state": state, "has_uint32": v[8], "uinteger": v[9]})
+        )
+    return gens[0], gens[1]
+
+
 class FisheryBatch:
     """``n_episodes`` episodes of one model, optionally replicated over ``batch_shape``.
 
@@ -199,9 +232,8 @@ class FisheryBatch:
         """The episodes in flight: each generator's state (JSON) and copies of the arrays."""
         rngs = [None if g is None else g.bit_generator.state for g in self._rngs]
         arrays = {key: getattr(self, attr).copy() for key, attr in self._arrays().items()}
-        if self.spec.noisy:  # the error generators' states, as arrays of JSON text
-            states = [[] if p is None else [g.bit_generator.state for g in p] for p in self._noise_rngs]
-            arrays["noise_rngs"] = np.array([json.dumps(s) for s in states])
+        if self.spec.noisy:  # the error generators' states as numbers (checkpoints hold tensors)
+            arrays["noise_rngs"] = np.array([_pack(p) for p in self._noise_rngs], dtype=np.int64)
         return rngs, arrays
 
     def set_state(self, rngs: Sequence[dict[str, Any] | None], arrays: dict[str, np.ndarray]) -> None:
@@ -213,10 +245,12 @@ class FisheryBatch:
         if self.spec.noisy:
             if "noise_rngs" not in arrays:
                 raise ValueError("saved state has no measurement/implementation error generators")
-            states = [json.loads(str(s)) for s in np.asarray(arrays["noise_rngs"])]
-            if len(states) != self.n_episodes:
-                raise ValueError(f"saved state has {len(states)} error generators, not {self.n_episodes}")
-            new["_noise_rngs"] = [tuple(_generator(g) for g in p) if p else None for p in states]
+            packed = np.asarray(arrays["noise_rngs"])
+            if packed.shape != (self.n_episodes, 2, 11):
+                raise ValueError(
+                    f"saved error generators have shape {packed.shape}, not {(self.n_episodes, 2, 11)}"
+                )
+            new["_noise_rngs"] = [_unpack(p) for p in packed]
         for key, attr in self._arrays().items():
             now, value = getattr(self, attr), np.asarray(arrays[key])
             if value.shape != now.shape or value.dtype != now.dtype:

@@ -1,0 +1,56 @@
+"""The noise sweep (issue 20): tasks, resumable rows, the summary; tiny budgets."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pdgc_core.study.noise import (
+    LEVELS,
+    NoiseSettings,
+    load_noise_table,
+    noise_sweep,
+    noise_tasks,
+    summarise_noise,
+)
+
+TINY = NoiseSettings(eval_episodes=40, tune_episodes=20, tune_grid=11)
+
+
+def test_levels_are_the_issue_design() -> None:
+    assert len(LEVELS) == 9 and LEVELS[0] == (0.0, 0.0)
+    assert sorted({m for m, i in LEVELS if i == 0}) == [0.0, 0.05, 0.1, 0.2, 0.3]
+    assert sorted({i for m, i in LEVELS if m == 0}) == [0.0, 0.05, 0.1, 0.2, 0.3]
+    tasks = noise_tasks()
+    assert len(tasks) == 3 * 9 * 7 and len({t.key for t in tasks}) == len(tasks)
+
+
+def test_sweep_rows_resume_and_summarise(tmp_path) -> None:
+    levels = [(0.0, 0.0), (0.2, 0.0), (0.0, 0.2)]
+    kw = dict(
+        models=["model1"], levels=levels, strategies=["cesc", "cesc_fixed"], settings=TINY, progress=False
+    )
+    report = noise_sweep(tmp_path, **kw)
+    assert report.ok and len(report.done) == 6
+    again = noise_sweep(tmp_path, **kw)  # resumable: nothing runs twice
+    assert again.done == [] and len(again.skipped) == 6
+    table = summarise_noise(load_noise_table(tmp_path))
+    by = table.set_index(["strategy", "obs_noise", "impl_noise"])
+    # without noise, re-tuning and not re-tuning are the same rule on the same episodes
+    assert by.loc[("cesc", 0.0, 0.0), "mean_reward"] == by.loc[("cesc_fixed", 0.0, 0.0), "mean_reward"]
+    assert by.loc[("cesc", 0.0, 0.0), "loss"] == 0.0
+    # re-tuned under the noise it is scored in, CEsc does at least as well as the noiseless tuning
+    # on the tuning episodes; on these evaluation episodes the gap is large at s_m = 0.2
+    assert by.loc[("cesc", 0.2, 0.0), "mean_reward"] > by.loc[("cesc_fixed", 0.2, 0.0), "mean_reward"]
+    row = json.loads((tmp_path / "model1_m0.20_i0.00_cesc.json").read_text())
+    assert row["cpu_seconds"] > 0 and "param_E_X" in row
+
+
+def test_sweep_refuses_a_folder_of_other_settings(tmp_path) -> None:
+    noise_sweep(
+        tmp_path, models=["model1"], levels=[(0.0, 0.0)], strategies=["cmort"], settings=TINY, progress=False
+    )
+    other = NoiseSettings(eval_episodes=41, tune_episodes=20, tune_grid=11)
+    with pytest.raises(ValueError, match="other settings"):
+        noise_sweep(tmp_path, models=["model1"], levels=[(0.0, 0.0)], settings=other, progress=False)
