@@ -179,3 +179,65 @@ def test_vecenv_episodes_with_noise_survive_a_torch_checkpoint() -> None:
         b.step_async(act)
         (oa, ra, *_), (ob, rb, *_) = a.step_wait(), b.step_wait()
         assert np.array_equal(oa, ob) and np.array_equal(ra, rb)
+
+
+def test_vecenv_stack_shows_the_last_k_observations() -> None:
+    spec = pc.make_model("model1", obs_noise=0.2)
+    single = FisheryVecEnv(spec, 3, seed=2, truncate=True)
+    stacked = FisheryVecEnv(spec, 3, seed=2, truncate=True, stack=3)
+    o1 = single.reset()
+    hist = [[o1[e]] * 3 for e in range(3)]  # each env's last three single observations
+    assert np.array_equal(stacked.reset(), np.array([np.concatenate(h) for h in hist]))
+    act = np.full((3, 1), 0.6)  # heavy fishing: episodes end and restart within the run
+    restarts = 0
+    for _ in range(80):
+        single.step_async(act)
+        stacked.step_async(act)
+        o1, _, d1, i1 = single.step_wait()
+        o3, _, d3, i3 = stacked.step_wait()
+        assert np.array_equal(d1, d3)
+        for e in range(3):
+            if d1[e]:
+                restarts += 1
+                final = hist[e][1:] + [i1[e]["terminal_observation"]]
+                assert np.array_equal(i3[e]["terminal_observation"], np.concatenate(final))
+                hist[e] = [o1[e]] * 3
+            else:
+                hist[e] = hist[e][1:] + [o1[e]]
+            assert np.array_equal(o3[e], np.concatenate(hist[e]))
+    assert restarts > 0
+
+
+def test_stacked_ppo_policy_keeps_its_history_per_episode() -> None:
+    pytest.importorskip("torch")
+    import torch
+
+    from pdgc_core.rl.policy import PPOPolicy
+
+    torch.manual_seed(0)
+    spec = pc.make_model("model1")
+    net = {
+        "mlp_extractor.policy_net.0.weight": torch.randn(4, 3),
+        "mlp_extractor.policy_net.0.bias": torch.zeros(4),
+        "action_net.weight": torch.randn(1, 4),
+        "action_net.bias": torch.zeros(1),
+    }
+    policy = PPOPolicy(net, spec, metadata={"stack": 3})
+    assert policy.time_aware
+    pops = [np.array([[0.5], [0.6]]), np.array([[0.4], [0.7]]), np.array([[0.3], [0.2]])]
+    got = [policy(p, np.array([t, t])) for t, p in enumerate(pops)]
+    obs = [np.clip(p / 4.0, 0, 1).astype(np.float32) for p in pops]
+
+    def direct(*views: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            a = policy.net(torch.from_numpy(np.concatenate(views, axis=1))).numpy()
+        return np.clip((np.clip(a, -1, 1) + 1) / 2, 0, 1)
+
+    np.testing.assert_allclose(got[0], direct(obs[0], obs[0], obs[0]), rtol=1e-6)
+    np.testing.assert_allclose(got[2], direct(obs[0], obs[1], obs[2]), rtol=1e-6)
+    # episode 1 restarts at t = 0: its history is its new observation only
+    again = policy(pops[0], np.array([3, 0]))
+    np.testing.assert_allclose(again[1], direct(obs[0], obs[0], obs[0])[1], rtol=1e-6)
+    np.testing.assert_allclose(again[0], direct(obs[1], obs[2], obs[0])[0], rtol=1e-6)
+    with pytest.raises(ValueError, match="policy\\(pop, t\\)"):
+        policy(pops[0])

@@ -145,6 +145,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         chosen = args.preset if preset == get_preset(args.preset) else preset.to_dict()  # JSON for the runner
         options = {"preset": chosen, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
         options["time_feature"] = args.time_feature
+        if args.stack > 1:
+            options["stack"] = args.stack
         tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
         line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
         return _run_seed_tasks(args, tasks, line)
@@ -158,6 +160,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             resume=args.resume,
             truncate=args.truncate,
             time_feature=args.time_feature,
+            stack=args.stack,
             progress=not args.quiet and sys.stderr.isatty(),
             eval_every=args.eval_every,
             eval_episodes=args.eval_episodes,
@@ -252,6 +255,10 @@ def setup_train(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--time-feature", action="store_true", help="show the agent the step t/200 too (a time-aware agent)"
     )
+    p.add_argument(
+        "--stack", type=positive_int, default=1, metavar="K",
+        help="show the agent its last K observations (the filtering learner under --obs-noise; default 1)",
+    )  # fmt: skip
     p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")
     p.add_argument(
         "--eval-episodes", type=positive_int, default=500, metavar="N",

@@ -108,7 +108,9 @@ class PPOPolicy:
     [-1, 1], ``M = (a + 1) / 2``: exactly what SB3's ``predict(deterministic=True)`` does
     through :class:`~pdgc_core.rl.vecenv.FisheryVecEnv`. A policy trained with the time
     feature (``metadata["time_feature"]``) is time-aware: it is called as ``policy(pop, t)``
-    and sees ``min(t/200, 1)`` after the populations.
+    and sees ``min(t/200, 1)`` after the populations. A policy trained on stacked
+    observations (``metadata["stack"] = k``) sees its last ``k`` observations: it keeps them
+    between calls, is time-aware too, and starts an episode's history where ``t == 0``.
     """
 
     label = "PPO"
@@ -131,16 +133,21 @@ class PPOPolicy:
         except (KeyError, RuntimeError) as err:
             raise ValueError(f"weights do not hold an SB3 actor-critic policy: {err}") from None
         self.metadata = dict(metadata or {})
-        self.time_aware = bool(self.metadata.get("time_feature", False))
-        if self.time_aware:
+        self.sees_time = bool(self.metadata.get("time_feature", False))
+        self.stack = int(self.metadata.get("stack", 1))
+        self.time_aware = self.sees_time or self.stack > 1
+        if self.sees_time:
             self.label = "PPO (time-aware)"
+        if self.stack > 1:
+            self.label = f"PPO (last {self.stack} observations)"
+        self._history: np.ndarray | None = None
         n_in, n_out = self.net[0].in_features, self.net[-1].out_features
-        n_obs = self.spec.n_species + int(self.time_aware)
+        n_obs = (self.spec.n_species + int(self.sees_time)) * self.stack
         if (n_in, n_out) != (n_obs, self.spec.n_harvested):
             what = "inputs" if self.time_aware else "populations"
             raise ValueError(
                 f"policy maps {n_in} {what} to {n_out} mortalities; {self.spec.name} needs "
-                f"{n_obs} -> {self.spec.n_harvested}" + (" (populations and time)" if self.time_aware else "")
+                f"{n_obs} -> {self.spec.n_harvested}" + (" (populations and time)" if self.sees_time else "")
             )
         self.obs_norm = obs_norm
         if obs_norm is not None:
@@ -154,12 +161,16 @@ class PPOPolicy:
         if pop.shape[-1:] != (self.spec.n_species,):
             raise ValueError(f"populations have shape {pop.shape}; last axis must be {self.spec.n_species}")
         obs = np.clip(pop.reshape(-1, pop.shape[-1]) / self.spec.obs_bound, 0.0, 1.0).astype(np.float32)
-        if self.time_aware:
-            if t is None:
-                raise ValueError("this PPO policy sees the time: call it as policy(pop, t)")
-            steps = np.broadcast_to(np.asarray(t, dtype=float), pop.shape[:-1]).reshape(-1, 1)
+        if self.time_aware and t is None:
+            raise ValueError("this PPO policy sees the time or its history: call it as policy(pop, t)")
+        steps = (
+            None if t is None else np.broadcast_to(np.asarray(t, dtype=float), pop.shape[:-1]).reshape(-1, 1)
+        )
+        if self.sees_time:
             clock = np.minimum(steps / self.spec.max_steps, 1.0).astype(np.float32)
             obs = np.concatenate([obs, clock], axis=1)
+        if self.stack > 1:
+            obs = self._stacked(obs, steps[:, 0] == 0)
         if self.obs_norm is not None:  # as SB3's VecNormalize: float64 arithmetic, then float32
             clip = float(self.obs_norm["clip"])
             obs = np.clip((obs - self._mean) / self._scale, -clip, clip).astype(np.float32)
@@ -167,6 +178,20 @@ class PPOPolicy:
             a = self.net(torch.from_numpy(obs)).numpy()
         m = action_to_mortality(np.clip(a, -1.0, 1.0)).astype(float)
         return np.clip(m, 0.0, 1.0).reshape(pop.shape[:-1] + (self.spec.n_harvested,))
+
+    def _stacked(self, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """``obs`` appended to the kept history (rows at ``t == 0`` start afresh), flattened."""
+        h = self._history
+        if h is None or h.shape[0] != obs.shape[0]:
+            if not starts.all():
+                raise ValueError("a policy on stacked observations must see every episode from t = 0")
+            h = np.empty((obs.shape[0], self.stack, obs.shape[1]), dtype=np.float32)
+        else:
+            h[:, :-1] = h[:, 1:]
+        h[:, -1] = obs
+        h[starts] = obs[starts, None, :]
+        self._history = h
+        return h.reshape(obs.shape[0], -1).copy()
 
     @classmethod
     def load(cls, folder: str | Path, spec: ModelSpec | None = None) -> PPOPolicy:

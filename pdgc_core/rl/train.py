@@ -101,9 +101,17 @@ def evaluate_held_out(spec: ModelSpec, policy: Any, seed: int, n_episodes: int) 
 
 
 def _build(
-    spec: ModelSpec, preset: Preset, seed: int, truncate: bool, tb: str | None, time_feature: bool = False
+    spec: ModelSpec,
+    preset: Preset,
+    seed: int,
+    truncate: bool,
+    tb: str | None,
+    time_feature: bool = False,
+    stack: int = 1,
 ) -> PPO:
-    env: VecEnv = FisheryVecEnv(spec, preset.n_envs, seed=seed, truncate=truncate, time_feature=time_feature)
+    env: VecEnv = FisheryVecEnv(
+        spec, preset.n_envs, seed=seed, truncate=truncate, time_feature=time_feature, stack=stack
+    )
     if preset.normalize_reward or preset.normalize_obs:
         env = VecNormalize(
             env, norm_obs=preset.normalize_obs, norm_reward=preset.normalize_reward, gamma=preset.gamma
@@ -133,7 +141,8 @@ def _obs_norm(model: PPO) -> dict[str, Any] | None:
 
 
 def _live_policy(model: PPO, spec: ModelSpec) -> PPOPolicy:
-    meta = {"time_feature": _fisher_env(model).time_feature}
+    fisher = _fisher_env(model)
+    meta = {"time_feature": fisher.time_feature, **({"stack": fisher.stack} if fisher.stack > 1 else {})}
     return PPOPolicy(model.policy.state_dict(), spec, obs_norm=_obs_norm(model), metadata=meta)
 
 
@@ -429,11 +438,18 @@ IDENTITY = {
     "truncate": "truncation",
     "eval_episodes": "held-out episodes",
     "time_feature": "time feature",
+    "stack": "stacked observations",
 }
 
 
 def run_identity(
-    spec: ModelSpec, cfg: Preset, seed: int, truncate: bool, eval_episodes: int, time_feature: bool = False
+    spec: ModelSpec,
+    cfg: Preset,
+    seed: int,
+    truncate: bool,
+    eval_episodes: int,
+    time_feature: bool = False,
+    stack: int = 1,
 ) -> dict[str, Any]:
     """The settings that define a training run, as JSON values (compared on resume)."""
     ident = {
@@ -445,6 +461,8 @@ def run_identity(
         "eval_episodes": int(eval_episodes),
         "time_feature": bool(time_feature),
     }
+    if stack > 1:  # recorded only when used: earlier runs' identities stay as they were
+        ident["stack"] = int(stack)
     return json.loads(json.dumps(ident))
 
 
@@ -490,17 +508,19 @@ def _check_same_run(out: Path, ckpt: Path, identity: dict[str, Any]) -> None:
         raise ValueError(f"cannot resume {out}: it records neither its model nor its seed")
     diffs = []
     for key, words in IDENTITY.items():
-        if key not in recorded:
+        if key not in recorded and key not in identity:
             continue
         if key == "hyperparameters" and complete_hyperparameters(recorded[key]) == identity[key]:
             continue  # the same, apart from fields added since (at their defaults)
-        if recorded[key] != identity[key]:
+        if recorded.get(key) != identity.get(key):
             if key == "hyperparameters":
                 old, new = recorded[key], identity[key]
                 keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
                 diffs.append(f"{words} {', '.join(keys)} differ")
             else:
-                diffs.append(f"{words} {_describe(key, recorded[key])}, not {_describe(key, identity[key])}")
+                diffs.append(
+                    f"{words} {_describe(key, recorded.get(key))}, not {_describe(key, identity.get(key))}"
+                )
     if diffs:
         raise ResumeError(
             f"cannot resume {out}: it was trained with other settings ({'; '.join(diffs)}); "
@@ -518,6 +538,7 @@ def train(
     resume: bool = False,
     truncate: bool = False,
     time_feature: bool = False,
+    stack: int = 1,
     progress: bool = False,
     eval_every: int | None = None,
     eval_episodes: int = 500,
@@ -531,7 +552,8 @@ def train(
     ``resume=True`` training continues from the newest checkpoint in ``out_dir`` until ``steps``
     in total; the preset, truncation and time feature must be the ones recorded there.
     ``time_feature=True`` shows the agent ``min(t/200, 1)`` besides the populations (a
-    time-aware policy, see :mod:`pdgc_core.rl.vecenv`). ``callback`` is an extra SB3
+    time-aware policy, see :mod:`pdgc_core.rl.vecenv`); ``stack=k`` shows it its last ``k``
+    observations (the filtering learner under measurement error). ``callback`` is an extra SB3
     callback (tests use it to interrupt a run).
     """
     spec = make_model(model)
@@ -551,7 +573,8 @@ def train(
             f"{out} already holds a training run; continue it with resume=True or use a new folder",
             f"{out} already holds a training run; continue it with --resume or use a new folder",
         )
-    identity = run_identity(spec, cfg, seed, truncate, eval_episodes, time_feature)
+    stack = check_int(stack, "stack", 1)
+    identity = run_identity(spec, cfg, seed, truncate, eval_episodes, time_feature, stack)
     if resume:
         _check_same_run(out, ckpts[-1], identity)
     eval_every = check_int(eval_every, "eval_every", 1) if eval_every is not None else None
@@ -563,7 +586,8 @@ def train(
         "command": command
         or f"pdgc train {spec.key} --steps {steps} --seed {seed} --out {out} --preset {cfg.name}"
         + (" --truncate" if truncate else "")
-        + (" --time-feature" if time_feature else ""),
+        + (" --time-feature" if time_feature else "")
+        + (f" --stack {stack}" if stack > 1 else ""),
     }
     out.mkdir(parents=True, exist_ok=True)
     old_threads = torch.get_num_threads()
@@ -571,7 +595,7 @@ def train(
     t0 = time.perf_counter()
     try:
         tb = str(out / "tb") if _has_tensorboard() else None
-        ppo = _build(spec, cfg, seed, truncate, tb, time_feature)
+        ppo = _build(spec, cfg, seed, truncate, tb, time_feature, stack)
         rows: list[dict[str, Any]] = []
         run = {"spec": spec, "seed": seed, "out": out, "meta": meta, "eval_every": eval_every}
         run["identity"] = identity

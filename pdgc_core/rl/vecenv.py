@@ -32,6 +32,15 @@ Time-aware agents
 ``FisheryEnv(time_feature=True)``). The horizon is then part of what the agent sees, so
 with ``truncate=True`` the cut at 200 steps is the true end of the finite-horizon task:
 it is not reported as ``TimeLimit.truncated`` and PPO does not bootstrap past it.
+
+Stacked observations (the filtering learner)
+--------------------------------------------
+``stack=k`` shows the agent its last ``k`` observations, oldest first (an episode's first
+observation repeated at its start). Under measurement error (``spec.obs_noise``) a feed-forward
+policy on the last ``k`` estimates can average out part of the error, as a filter would; it
+is the learner chosen for issue 20 over sb3-contrib's RecurrentPPO because it keeps the
+batched VecEnv and PPO's cost per step (an LSTM policy costs several times more per step on
+two cores and cannot use one numba call for all environments' histories).
 """
 
 from __future__ import annotations
@@ -98,14 +107,18 @@ class FisheryVecEnv(VecEnv):
         seed: int = 0,
         truncate: bool = False,
         time_feature: bool = False,
+        stack: int = 1,
     ) -> None:
         n_envs = check_int(n_envs, "n_envs", 1)
+        self.stack = check_int(stack, "stack (observations shown)", 1)
         self.spec_model = make_model(model)
         self.truncate = bool(truncate)
         self.time_feature = bool(time_feature)
         self.batch = FisheryBatch(self.spec_model, int(n_envs), truncate=self.truncate)
         n, k = self.spec_model.n_species, self.spec_model.n_harvested
-        obs_space = spaces.Box(0.0, 1.0, shape=(n + int(self.time_feature),), dtype=np.float32)
+        n_obs = n + int(self.time_feature)
+        self._history = np.zeros((int(n_envs), self.stack, n_obs), dtype=np.float32)
+        obs_space = spaces.Box(0.0, 1.0, shape=(n_obs * self.stack,), dtype=np.float32)
         act_space = spaces.Box(-1.0, 1.0, shape=(k,), dtype=np.float32)
         self._views = [_EnvView(self, i) for i in range(int(n_envs))]
         super().__init__(int(n_envs), obs_space, act_space)
@@ -164,6 +177,8 @@ class FisheryVecEnv(VecEnv):
         """The episodes in flight, for an exact resume: JSON (generator states, seeds) and arrays."""
         rngs, arrays = self.batch.get_state()
         arrays.update(returns=self._returns.copy(), lengths=self._lengths.copy())
+        if self.stack > 1:
+            arrays["history"] = self._history.copy()
         return {"rngs": rngs, "current_seeds": list(self.current_seeds)}, arrays
 
     def set_episodes(self, state: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
@@ -176,6 +191,11 @@ class FisheryVecEnv(VecEnv):
             or lengths.shape != self._lengths.shape
         ):
             raise ValueError(f"saved episodes are not for {self.num_envs} envs")
+        if self.stack > 1:
+            history = np.asarray(arrays.get("history", np.empty(0)))
+            if history.shape != self._history.shape:
+                raise ValueError(f"saved episodes hold no history of {self.stack} observations per env")
+            self._history = history.astype(np.float32)
         self.batch.set_state(state["rngs"], arrays)
         self.current_seeds = seeds
         self._returns = returns.astype(float)
@@ -188,7 +208,17 @@ class FisheryVecEnv(VecEnv):
         self._lengths[:] = 0
         self._reset_seeds()
         self._reset_options()
-        return self.batch.observe(self.time_feature)
+        return self._stacked(self.batch.observe(self.time_feature), np.arange(self.num_envs))
+
+    def _stacked(self, obs: np.ndarray, started: np.ndarray | None = None) -> np.ndarray:
+        """``obs`` appended to each env's history (``started`` envs: the history is ``obs``)."""
+        if self.stack == 1:
+            return obs
+        self._history[:, :-1] = self._history[:, 1:]
+        self._history[:, -1] = obs
+        if started is not None and len(started):
+            self._history[started] = obs[started, None, :]
+        return self._history.reshape(self.num_envs, -1).copy()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
@@ -202,7 +232,7 @@ class FisheryVecEnv(VecEnv):
             raise ValueError(f"actions have shape {self._actions.shape}; expected ({self.num_envs}, {k})")
         self._actions = None
         out = self.batch.step(action_to_mortality(actions))
-        obs = self.batch.observe(self.time_feature)
+        obs = self._stacked(self.batch.observe(self.time_feature))
         dones = out.terminated | out.truncated
         rewards = out.reward.astype(np.float32)
         self._returns += out.reward
@@ -233,6 +263,9 @@ class FisheryVecEnv(VecEnv):
             self._returns[finished] = 0.0
             self._lengths[finished] = 0
             obs = self.batch.observe(self.time_feature)
+            if self.stack > 1:  # the finished envs' histories restart; the others keep theirs
+                self._history[finished] = obs[finished, None, :]
+                obs = self._history.reshape(self.num_envs, -1).copy()
         return obs, rewards, dones, infos
 
     def close(self) -> None:

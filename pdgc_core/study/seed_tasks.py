@@ -64,6 +64,7 @@ def train_seed(
     eval_episodes: int = 500,
     command: str | None = None,
     time_feature: bool = False,
+    stack: int = 1,
 ) -> dict[str, Any]:
     """Train (or finish training) seed ``seed`` into ``out``; returns a JSON row."""
     from pdgc_core.rl.train import train
@@ -84,6 +85,7 @@ def train_seed(
         resume=resume,
         truncate=truncate,
         time_feature=time_feature,
+        stack=stack,
         eval_every=eval_every,
         eval_episodes=eval_episodes,
         command=command,
