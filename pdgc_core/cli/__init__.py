@@ -71,6 +71,10 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
             "stability analysis (Sec. 4): perturbed Model 4, CEsc vs PPO vs PPO+GP, local or on Ray",
             "pdgc_core.cli.stability:setup_stability",
         ),
+        "noise": Command(
+            "noise sweep (issue 20): every strategy under measurement or implementation error",
+            "pdgc_core.cli.noise:setup_noise",
+        ),
     }
 )
 

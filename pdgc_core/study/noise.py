@@ -88,12 +88,13 @@ class NoiseSettings:
     tune_episodes: int = 100
     tune_grid: int | None = None  # None: the study's grids (101 or 51 x 51; 11 for precautionary)
     train_steps: int = 300_000
+    train_eval_episodes: int = 100  # held-out episodes per score while training (keeps the best)
     preset: str = "default"
     stack: int = 4  # estimates the filtering learner sees
     dp_grid: tuple[int, ...] | None = None  # None: the DP's default grid
 
     def __post_init__(self) -> None:
-        for name in ("eval_episodes", "tune_episodes", "train_steps", "stack"):
+        for name in ("eval_episodes", "tune_episodes", "train_steps", "train_eval_episodes", "stack"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -123,6 +124,7 @@ def _policy_for(strategy: str, spec: Any, settings: NoiseSettings, seed: int) ->
             extra["stack"] = settings.stack
         with tempfile.TemporaryDirectory() as tmp:
             folder = Path(tmp) / "ppo"
+            extra["eval_episodes"] = settings.train_eval_episodes
             result = train(spec, settings.train_steps, seed, folder, settings.preset, **extra)
             policy = result.policy  # loaded from the folder before it goes
         return policy, {"train_steps": int(result.steps), "best_steps": int(result.best_steps)}
