@@ -183,6 +183,30 @@ def optimal_gap(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
         assert beyond.empty, f"{model}: {beyond['policy'].tolist()} beat the optimum beyond sampling error"
 
 
+def noise(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(
+        table,
+        ["Model", "strategy", "s_m", "s_i", "mean_reward", "ci_low", "ci_high", "survival", "loss", "rank"],
+    )
+    _finite(table, "s_m", "s_i", "mean_reward", "ci_low", "ci_high")
+    _within(table, "ci_low", "mean_reward", "ci_high")
+    _fraction(table, "survival")
+    assert ((table["s_m"] == 0) | (table["s_i"] == 0)).all(), "a level with both errors at once"
+    assert table["s_m"].between(0, 1).all() and table["s_i"].between(0, 1).all()
+    _one_row_each(
+        table,
+        ["Model", "strategy", "s_m", "s_i"],
+        set(zip(table["Model"], table["strategy"], table["s_m"], table["s_i"], strict=True)),
+    )
+    zero = table[(table["s_m"] == 0) & (table["s_i"] == 0)]
+    assert np.allclose(zero["loss"], 0.0), "a strategy's loss without noise must be zero"
+    # without noise, CEsc tuned without noise is CEsc: the same rule on the same episodes
+    for _, rows in zero.groupby("Model"):
+        by = rows.set_index("strategy")["mean_reward"]
+        if {"CEsc", "CEsc (tuned without noise)"} <= set(by.index):
+            assert by["CEsc"] == by["CEsc (tuned without noise)"]
+
+
 TABLE_CHECKS: dict[str, Callable[[pd.DataFrame, Profile, bool], None]] = {
     "table_models.csv": models_table,
     "table_mdp.csv": mdp_table,
@@ -192,6 +216,7 @@ TABLE_CHECKS: dict[str, Callable[[pd.DataFrame, Profile, bool], None]] = {
     "table_probability_of_improvement.csv": probability_of_improvement,
     "table_stability.csv": stability,
     "table_optimal_gap.csv": optimal_gap,
+    "table_noise.csv": noise,
 }
 
 

@@ -54,3 +54,14 @@ def test_sweep_refuses_a_folder_of_other_settings(tmp_path) -> None:
     other = NoiseSettings(eval_episodes=41, tune_episodes=20, tune_grid=11)
     with pytest.raises(ValueError, match="other settings"):
         noise_sweep(tmp_path, models=["model1"], levels=[(0.0, 0.0)], settings=other, progress=False)
+
+
+def test_optimal_under_implementation_error_waits_for_a_dp_that_handles_it() -> None:
+    import importlib
+
+    from pdgc_core.study.noise import run_noise_task
+
+    if getattr(importlib.import_module("pdgc_core.optimal.solve"), "HANDLES_IMPL_NOISE", False):
+        pytest.skip("this checkout's DP takes the expectation over the action noise")
+    with pytest.raises(ValueError, match="ignores implementation error"):
+        run_noise_task(model="model1", obs_noise=0.0, impl_noise=0.1, strategy="optimal", settings={})

@@ -46,6 +46,7 @@ NOTEBOOKS: Mapping[str, str] = MappingProxyType(
         "05_results": "Sec. 5, Apps. A-B",
         "06_stability": "Sec. 4 (stability analysis), Sec. 5.2",
         "07_optimal": "beyond the study: the optimum by dynamic programming",
+        "09_noise": "beyond the study: noisy stock estimates and imperfect harvests (issue 20)",
     }
 )
 
@@ -238,6 +239,18 @@ OUTPUTS: tuple[Output, ...] = (
         "figure",
         "07_optimal",
         "the optimal escapement of X and Y against the predator Z (Models 3, 4) beside CEsc",
+    ),
+    Output(
+        "table_noise",
+        "table",
+        "09_noise",
+        "each strategy's mean reward and survival under measurement or implementation error",
+    ),
+    Output(
+        "fig_noise",
+        "figure",
+        "09_noise",
+        "mean reward against measurement error and against implementation error, per strategy and model",
     ),
 )
 

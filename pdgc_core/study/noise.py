@@ -25,6 +25,7 @@ Strategies (:data:`STRATEGIES`):
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import math
 import os
@@ -130,6 +131,16 @@ def _policy_for(strategy: str, spec: Any, settings: NoiseSettings, seed: int) ->
         return policy, {"train_steps": int(result.steps), "best_steps": int(result.best_steps)}
     if strategy == "optimal":
         from pdgc_core.optimal import OptimalPolicy, solve
+
+        solver = importlib.import_module(
+            "pdgc_core.optimal.solve"
+        )  # the module (the package exports the function)
+        if spec.impl_noise > 0 and not getattr(solver, "HANDLES_IMPL_NOISE", False):
+            # a row made by a DP that ignores the action noise would be mislabelled as the optimum
+            raise ValueError(
+                "the DP of this checkout ignores implementation error (pdgc_core.optimal.solve."
+                "HANDLES_IMPL_NOISE is not set): this task waits for it"
+            )
 
         # measurement error: the certainty-equivalent policy, the optimum of the model without it
         target = make_model(spec, obs_noise=0.0)
