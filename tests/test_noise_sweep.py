@@ -65,3 +65,29 @@ def test_optimal_under_implementation_error_waits_for_a_dp_that_handles_it() -> 
         pytest.skip("this checkout's DP takes the expectation over the action noise")
     with pytest.raises(ValueError, match="ignores implementation error"):
         run_noise_task(model="model1", obs_noise=0.0, impl_noise=0.1, strategy="optimal", settings={})
+
+
+def test_pdgc_noise_refuses_bad_levels_in_one_line(capsys) -> None:
+    from pdgc_core.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["noise", "--out", "x", "--levels", "0", "1.5"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pdgc: error:") and "noise level" in err[0]
+
+
+def test_pdgc_noise_runs_and_resumes(tmp_path, capsys) -> None:
+    from pdgc_core.cli import main
+
+    args = ["noise", "--out", str(tmp_path), "--models", "model1", "--levels", "0", "--strategies", "cmort"]
+    args += ["--episodes", "20", "--tune-episodes", "10", "--quiet"]
+    assert main(args) == 0 and "1 done" in capsys.readouterr().out
+    assert main(args) == 0 and "1 already there" in capsys.readouterr().out
+
+
+def test_a_stability_sweep_folder_is_refused(tmp_path) -> None:
+    (tmp_path / "_sweep.json").write_text("{}")
+    with pytest.raises(ValueError, match="stability sweep"):
+        noise_sweep(tmp_path, models=["model1"], levels=[(0.0, 0.0)], strategies=["cmort"], settings=TINY)
+    assert not (tmp_path / "_noise_sweep.json").exists()

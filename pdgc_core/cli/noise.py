@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from pdgc_core.cli.common import noise_level, positive_int, seed_int
+from pdgc_core.cli.common import FOLDER, Output, check_paths, noise_level, positive_int, seed_int
 from pdgc_core.utils.runner import BACKENDS
 
 __all__ = ["cmd_noise", "setup_noise"]
@@ -17,7 +17,12 @@ __all__ = ["cmd_noise", "setup_noise"]
 
 def cmd_noise(args: argparse.Namespace) -> int:
     from pdgc_core.study.noise import NoiseSettings, noise_levels, noise_sweep
+    from pdgc_core.utils.files import check_output_folder
 
+    check_paths([Output("--out", args.out, FOLDER)])
+    check_output_folder(args.out, "--out")
+    if args.backend == "local" and args.address:
+        raise ValueError("--address is for --backend ray")
     settings = NoiseSettings(
         seed=args.seed,
         eval_episodes=args.episodes,

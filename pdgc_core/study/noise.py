@@ -69,6 +69,7 @@ LABELS = {
     "optimal": "Optimal (DP; CE under measurement error)",
 }
 SCHEMA = 1
+SWEEP_FILE = "_noise_sweep.json"  # not the stability sweep's _sweep.json: the two kinds stay apart
 
 
 def noise_levels(values: Sequence[float] = NOISE_VALUES) -> list[tuple[float, float]]:
@@ -248,13 +249,15 @@ def noise_sweep(
     progress: bool = True,
 ) -> RunReport:
     """Run every missing task of the sweep into ``out_dir`` (resumable: rows there are kept
-    when they are this sweep's). ``_sweep.json`` records the settings; another sweep's
+    when they are this sweep's). ``_noise_sweep.json`` records the settings; another sweep's
     folder is refused."""
     from pdgc_core.utils.files import atomic_write
 
     settings = settings or NoiseSettings()
     out = Path(out_dir)
-    meta = out / "_sweep.json"
+    meta = out / SWEEP_FILE
+    if (out / "_sweep.json").is_file():
+        raise ValueError(f"{out} holds a stability sweep (_sweep.json); give the noise sweep its own folder")
     mine = {"kind": "pdgc noise sweep", "schema": SCHEMA, "settings": asdict(settings)}
     mine = json.loads(json.dumps(mine))
     if meta.is_file():
