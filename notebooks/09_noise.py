@@ -81,9 +81,9 @@ missing_rl = rl_status()
 # %% [markdown]
 # ## The two formulas, once
 #
-# An estimate under $s_m = 0.2$ is off by about 20 % either way, and its mean is the truth;
-# an aimed mortality of 0.2 under $s_i = 0.2$ is realised between about 0.13 and 0.30 in
-# nine years out of ten.
+# Under $s_m = 0.2$ an estimate of a stock of 0.6 falls between about 0.42 and 0.82 in nine
+# years out of ten, and its mean is the truth; an aimed mortality of 0.2 under $s_i = 0.2$ is
+# realised between about 0.14 and 0.27.
 
 # %%
 rng = np.random.default_rng(seed)
@@ -130,7 +130,7 @@ print("what the manager saw differs:", not np.array_equal(noisy["X_obs"], noisy[
 
 # %%
 if prof.name == "smoke":
-    strategies = ["cesc", "cesc_fixed", "cmort", "precautionary", "optimal"]
+    strategies = ["cesc", "cesc_fixed", "cmort", "precautionary"]
     strategies += [] if missing_rl else ["ppo", "ppo_stack"]
     tiny = NoiseSettings(
         seed=seed, eval_episodes=60, tune_episodes=20, tune_grid=11, train_steps=4096, train_eval_episodes=10,
@@ -139,6 +139,13 @@ if prof.name == "smoke":
     rows_dir = Path(runs_dir or figs) / "noise"
     report = noise_sweep(
         rows_dir, models=["model1"], levels=noise_levels([0.0, 0.2]), strategies=strategies, settings=tiny,
+        workers=1, progress=False,
+    )  # fmt: skip
+    print(report)
+    # the optimum under measurement error only: under implementation error it needs a DP that
+    # takes the expectation over the action noise (the task refuses otherwise)
+    report = noise_sweep(
+        rows_dir, models=["model1"], levels=noise_levels([0.0, 0.2])[:2], strategies=["optimal"], settings=tiny,
         workers=1, progress=False,
     )  # fmt: skip
     print(report)
