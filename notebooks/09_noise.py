@@ -265,6 +265,13 @@ ppo_steps = (
     table.loc[table["strategy"] == "ppo", "train_steps"] if "train_steps" in table else pd.Series(dtype=float)
 )
 numbers["NoisePPOSteps"] = (int(ppo_steps.iloc[0]) if len(ppo_steps) else 0, "{:,d}")
+# Model 1 at the strongest measurement error in the table: each strategy's mean reward
+high = float(table.loc[table["impl_noise"] == 0, "obs_noise"].max())
+at_high = table[(table["model"] == "model1") & (table["obs_noise"] == high) & (table["impl_noise"] == 0)]
+at_high = at_high.set_index("strategy")["mean_reward"]
+numbers["NoiseHighLevel"] = (high, "{:g}")
+for key, macro in (("cesc", "CEsc"), ("precautionary", "Prec"), ("ppo", "PPO"), ("optimal", "Opt")):
+    numbers[f"NoiseMOneHigh{macro}"] = (float(at_high.get(key, np.nan)), "{:.2f}")
 record_macros(numbers, source="09_noise", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %% [markdown]
