@@ -241,3 +241,16 @@ def test_stacked_ppo_policy_keeps_its_history_per_episode() -> None:
     np.testing.assert_allclose(again[0], direct(obs[1], obs[2], obs[0])[0], rtol=1e-6)
     with pytest.raises(ValueError, match="policy\\(pop, t\\)"):
         policy(pops[0])
+
+
+def test_stacked_training_resumes_and_refuses_another_stack(tmp_path) -> None:
+    pytest.importorskip("stable_baselines3")
+    from pdgc_core.rl.train import ResumeError, train
+
+    spec = pc.make_model("model1", obs_noise=0.2)
+    out = tmp_path / "run"
+    train(spec, 8192, 0, out, stack=2, eval_episodes=5)
+    with pytest.raises(ResumeError, match="stacked observations"):
+        train(spec, 16384, 0, out, resume=True, stack=3, eval_episodes=5)
+    done = train(spec, 16384, 0, out, resume=True, stack=2, eval_episodes=5)
+    assert done.steps >= 16384 and done.policy.stack == 2
