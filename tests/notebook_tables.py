@@ -198,7 +198,12 @@ def noise(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
         ["Model", "strategy", "s_m", "s_i"],
         set(zip(table["Model"], table["strategy"], table["s_m"], table["s_i"], strict=True)),
     )
+    assert set(table["Model"]) <= {"Model 1", "Model 3", "Model 4"}, f"models {set(table['Model'])}"
     zero = table[(table["s_m"] == 0) & (table["s_i"] == 0)]
+    groups = set(zip(table["Model"], table["strategy"], strict=True))
+    assert set(zip(zero["Model"], zero["strategy"], strict=True)) == groups, (
+        "a strategy without its noiseless row"
+    )
     assert np.allclose(zero["loss"], 0.0), "a strategy's loss without noise must be zero"
     # without noise, CEsc tuned without noise is CEsc: the same rule on the same episodes
     for _, rows in zero.groupby("Model"):
