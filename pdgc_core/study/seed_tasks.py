@@ -65,6 +65,7 @@ def train_seed(
     command: str | None = None,
     time_feature: bool = False,
     tensorboard: str | None = None,
+    stack: int = 1,
 ) -> dict[str, Any]:
     """Train (or finish training) seed ``seed`` into ``out``; returns a JSON row. ``tensorboard``:
     a folder whose ``seed<S>`` gets this seed's TensorBoard logs."""
@@ -86,6 +87,7 @@ def train_seed(
         resume=resume,
         truncate=truncate,
         time_feature=time_feature,
+        stack=stack,
         eval_every=eval_every,
         eval_episodes=eval_episodes,
         command=command,

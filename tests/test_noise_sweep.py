@@ -1,0 +1,93 @@
+"""The noise sweep (issue 20): tasks, resumable rows, the summary; tiny budgets."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pdgc_core.study.noise import (
+    LEVELS,
+    NoiseSettings,
+    load_noise_table,
+    noise_sweep,
+    noise_tasks,
+    summarise_noise,
+)
+
+TINY = NoiseSettings(eval_episodes=40, tune_episodes=20, tune_grid=11)
+
+
+def test_levels_are_the_issue_design() -> None:
+    assert len(LEVELS) == 9 and LEVELS[0] == (0.0, 0.0)
+    assert sorted({m for m, i in LEVELS if i == 0}) == [0.0, 0.05, 0.1, 0.2, 0.3]
+    assert sorted({i for m, i in LEVELS if m == 0}) == [0.0, 0.05, 0.1, 0.2, 0.3]
+    tasks = noise_tasks()
+    assert len(tasks) == 3 * 9 * 7 and len({t.key for t in tasks}) == len(tasks)
+
+
+def test_sweep_rows_resume_and_summarise(tmp_path) -> None:
+    levels = [(0.0, 0.0), (0.2, 0.0), (0.0, 0.2)]
+    kw = dict(
+        models=["model1"], levels=levels, strategies=["cesc", "cesc_fixed"], settings=TINY, progress=False
+    )
+    report = noise_sweep(tmp_path, **kw)
+    assert report.ok and len(report.done) == 6
+    again = noise_sweep(tmp_path, **kw)  # resumable: nothing runs twice
+    assert again.done == [] and len(again.skipped) == 6
+    table = summarise_noise(load_noise_table(tmp_path))
+    by = table.set_index(["strategy", "obs_noise", "impl_noise"])
+    # without noise, re-tuning and not re-tuning are the same rule on the same episodes
+    assert by.loc[("cesc", 0.0, 0.0), "mean_reward"] == by.loc[("cesc_fixed", 0.0, 0.0), "mean_reward"]
+    assert by.loc[("cesc", 0.0, 0.0), "loss"] == 0.0
+    # re-tuned under the noise it is scored in, CEsc does at least as well as the noiseless tuning
+    # on the tuning episodes; on these evaluation episodes the gap is large at s_m = 0.2
+    assert by.loc[("cesc", 0.2, 0.0), "mean_reward"] > by.loc[("cesc_fixed", 0.2, 0.0), "mean_reward"]
+    row = json.loads((tmp_path / "model1_m0.20_i0.00_cesc.json").read_text())
+    assert row["cpu_seconds"] > 0 and "param_E_X" in row
+
+
+def test_sweep_refuses_a_folder_of_other_settings(tmp_path) -> None:
+    noise_sweep(
+        tmp_path, models=["model1"], levels=[(0.0, 0.0)], strategies=["cmort"], settings=TINY, progress=False
+    )
+    other = NoiseSettings(eval_episodes=41, tune_episodes=20, tune_grid=11)
+    with pytest.raises(ValueError, match="other settings"):
+        noise_sweep(tmp_path, models=["model1"], levels=[(0.0, 0.0)], settings=other, progress=False)
+
+
+def test_optimal_under_implementation_error_waits_for_a_dp_that_handles_it() -> None:
+    import importlib
+
+    from pdgc_core.study.noise import run_noise_task
+
+    if getattr(importlib.import_module("pdgc_core.optimal.solve"), "HANDLES_IMPL_NOISE", False):
+        pytest.skip("this checkout's DP takes the expectation over the action noise")
+    with pytest.raises(ValueError, match="ignores implementation error"):
+        run_noise_task(model="model1", obs_noise=0.0, impl_noise=0.1, strategy="optimal", settings={})
+
+
+def test_pdgc_noise_refuses_bad_levels_in_one_line(capsys) -> None:
+    from pdgc_core.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["noise", "--out", "x", "--levels", "0", "1.5"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pdgc: error:") and "noise level" in err[0]
+
+
+def test_pdgc_noise_runs_and_resumes(tmp_path, capsys) -> None:
+    from pdgc_core.cli import main
+
+    args = ["noise", "--out", str(tmp_path), "--models", "model1", "--levels", "0", "--strategies", "cmort"]
+    args += ["--episodes", "20", "--tune-episodes", "10", "--quiet"]
+    assert main(args) == 0 and "1 done" in capsys.readouterr().out
+    assert main(args) == 0 and "1 already there" in capsys.readouterr().out
+
+
+def test_a_stability_sweep_folder_is_refused(tmp_path) -> None:
+    (tmp_path / "_sweep.json").write_text("{}")
+    with pytest.raises(ValueError, match="stability sweep"):
+        noise_sweep(tmp_path, models=["model1"], levels=[(0.0, 0.0)], strategies=["cmort"], settings=TINY)
+    assert not (tmp_path / "_noise_sweep.json").exists()
