@@ -1,7 +1,14 @@
 """The optimal (DP) policy: refinement, DP value against simulation, and every strategy's gap.
 
 Usage: ``python benchmarks/optimal_validation.py [--models model1,...] [--episodes 1000]
-[--tuned figures/tuned_policies.json] [--out DIR] [--default-only] [--no-learned]``
+[--tuned figures/tuned_policies.json] [--out DIR] [--default-only] [--no-learned]
+[--speed-only]``
+
+First (``--speed``, on by default; ``--speed-only`` stops after it): the 3-species solve at
+the default grid, exact expectation, by the reference solver and by the fast one in the
+same run: wall and CPU seconds of each, the load average, and the largest differences of
+``V_0`` and of the post-decision values, and how often the greedy decision differs
+(``speed.csv``).
 
 For each model: solve on each grid of :data:`REFINE` (the last is the default), report run
 time, memory, the DP's value ``V_0`` at the evaluation's start states and the simulated
@@ -16,6 +23,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +32,7 @@ import pandas as pd
 
 from pdgc_core.core.simulate import simulate
 from pdgc_core.optimal import OptimalPolicy, solve
+from pdgc_core.optimal.solve import FAST_TOLERANCE
 from pdgc_core.optimal.validate import start_value
 from pdgc_core.strategies.evaluate import evaluate
 from pdgc_core.strategies.policies import CEsc, CMort
@@ -38,6 +48,33 @@ REFINE = {
 }
 
 
+def speed(model: str = "model3", episodes: int = 200, seed: int = 0) -> dict:
+    """Reference and fast solver on the default grid in one run: times and differences."""
+    solve(model, (9, 9, 9), 0, method="reference")  # compile both outside the timing
+    solve(model, (9, 9, 9), 0, method="fast")
+    row: dict = {"model": model, "grid": "41x41x61", "load_before": round(os.getloadavg()[0], 2)}
+    sols = {}
+    for method in ("reference", "fast"):
+        cpu = time.process_time()
+        sols[method] = solve(model, None, 0, method=method)
+        row[f"{method}_s"] = round(sols[method].seconds, 1)
+        row[f"{method}_cpu_s"] = round(time.process_time() - cpu, 1)
+    row["load_after"] = round(os.getloadavg()[0], 2)
+    ref, fast = sols["reference"], sols["fast"]
+    scale = float(np.abs(ref.v0).max())
+    row["max_dv0"] = float(np.abs(fast.v0 - ref.v0).max())
+    row["max_dw"] = float(np.abs(fast.w.astype(float) - ref.w).max())
+    row["tolerance"] = FAST_TOLERANCE * scale
+    # the greedy decisions at the evaluation's visited states: same mortality?
+    traj = simulate(model, OptimalPolicy(ref), episodes, seed, trajectories=True).trajectories
+    pop = traj[list(ref.spec.species)].to_numpy()
+    t = traj["t"].to_numpy()
+    m_ref, m_fast = OptimalPolicy(ref)(pop, t), OptimalPolicy(fast)(pop, t)
+    row["decisions_differ"] = float(np.mean(np.any(np.abs(m_ref - m_fast) > 1e-9, axis=-1)))
+    row["max_dm"] = float(np.abs(m_ref - m_fast).max())
+    return row
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--models", default="model1,model2,model3,model4")
@@ -47,9 +84,17 @@ def main() -> None:
     ap.add_argument("--out", default="build/optimal_validation")
     ap.add_argument("--no-learned", action="store_true", help="only the optimum and the classical rules")
     ap.add_argument("--default-only", action="store_true", help="solve on the default grid only")
+    ap.add_argument("--no-speed", action="store_true", help="skip the reference-against-fast timing")
+    ap.add_argument("--speed-only", action="store_true", help="only the reference-against-fast timing")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if not args.no_speed:
+        row = speed()
+        print(json.dumps(row), flush=True)
+        pd.DataFrame([row]).to_csv(out / "speed.csv", index=False)
+        if args.speed_only:
+            return
     tuned = json.loads(Path(args.tuned).read_text())["models"]
     rows, evaluations, dp = [], {}, {}
     for model in args.models.split(","):

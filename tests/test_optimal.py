@@ -20,8 +20,10 @@ from pdgc_core.optimal.kernels import (
     backward_3d_product,
     below,
     exact_axis_weights,
+    normal_at,
+    normal_table,
 )
-from pdgc_core.optimal.solve import gauss_hermite, make_grids
+from pdgc_core.optimal.solve import FAST_TOLERANCE, gauss_hermite, make_grids
 from pdgc_core.optimal.validate import start_states, start_value
 from pdgc_core.strategies.policies import CEsc, parse_policy
 
@@ -120,6 +122,30 @@ def test_exact_axis_weights_are_the_gaussian_integral_of_the_interpolant(det, sc
     if check:
         mean = det * (cdf(SPAN) - cdf(za)) + scale * (pdf1(za) - pdf1(SPAN))
         assert full @ grid == pytest.approx(mean, rel=1e-8)
+
+
+def test_normal_table_is_the_normal_cdf_and_density():
+    tab = normal_table()
+    z = np.linspace(-9.5, 9.5, 20_011)
+    got = np.array([normal_at(tab, v) for v in z])
+    cdf = np.array([0.5 * math.erfc(-v / math.sqrt(2)) for v in z])
+    pdf = np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)
+    assert np.abs(got[:, 0] - cdf).max() < 3e-12
+    assert np.abs(got[:, 1] - pdf).max() < 3e-12
+
+
+@pytest.mark.parametrize(("model", "variant"), [("model3", None), ("model4", None), ("model2", "KLIMIT")])
+def test_fast_exact_solver_matches_the_reference(model, variant):
+    # the whole backward induction (200 steps) on a small grid: backward_3d_fast against the
+    # straightforward backward_3d, within the stated tolerance relative to the largest value
+    spec = make_model(model, variant)
+    ref = solve(spec, (11, 12, 14), 0, method="reference")
+    fast = solve(spec, (11, 12, 14), 0, method="fast")
+    scale = np.abs(ref.v0).max()
+    assert np.abs(fast.v0 - ref.v0).max() <= FAST_TOLERANCE * scale
+    assert np.abs(fast.w.astype(float) - ref.w).max() <= FAST_TOLERANCE * scale + 1e-5  # w is float32
+    with pytest.raises(ValueError, match="method must be one of"):
+        solve(spec, (11, 12, 14), 0, method="quick")
 
 
 def test_gauss_hermite_weights_converge_to_the_exact_ones():

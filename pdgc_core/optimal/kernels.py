@@ -155,6 +155,13 @@ def _npdf(z):
     return math.exp(-0.5 * z * z) * INV_SQRT2PI
 
 
+@numba.njit(cache=True, inline="always")
+def _cell_split(grid, c, pm, m1):
+    """The interpolant's split of a cell's mass ``pm`` (mean level ``m1 / pm``) onto its two ends."""
+    h = grid[c + 1] - grid[c]
+    return (grid[c + 1] * pm - m1) / h, (m1 - grid[c] * pm) / h
+
+
 @numba.njit(cache=True)
 def exact_axis_weights(grid, det, scale, check, threshold, idx, wt):
     """As :func:`axis_weights` with the Gaussian integral done exactly, not by nodes.
@@ -200,9 +207,7 @@ def exact_axis_weights(grid, det, scale, check, threshold, idx, wt):
         zb = (b - det) / scale
         pm = _ncdf(zb) - _ncdf(za)
         m1 = det * pm + scale * (_npdf(za) - _npdf(zb))  # E[level; level in (a, b)]
-        h = grid[c + 1] - grid[c]
-        wl = (grid[c + 1] * pm - m1) / h
-        wr = (m1 - grid[c] * pm) / h
+        wl, wr = _cell_split(grid, c, pm, m1)
         wt[c - first] += wl
         wt[c - first + 1] += wr
         mass += wl + wr
@@ -444,3 +449,146 @@ def policy_3d(gx, gy, gz, w_all, t, pop, two, out):
         out[e, 0] = max(1.0 - a / x, 0.0) if x > 0.0 else 0.0
         if two:
             out[e, 1] = max(1.0 - b / y, 0.0) if y > 0.0 else 0.0
+
+
+# the fast solver's normal CDF and density: a table on [-NORMAL_Z, NORMAL_Z] with step
+# 1/NORMAL_STEPS, read by cubic Hermite interpolation (derivatives known exactly); beyond it
+# 0 or 1. Error at most 3e-12 (tests/test_optimal.py), against 40 ns of erfc and exp a point.
+NORMAL_Z = 8.5
+NORMAL_STEPS = 256
+
+
+def normal_table() -> np.ndarray:
+    """``(n, 2)``: the standard normal CDF and density at ``-NORMAL_Z + k / NORMAL_STEPS``."""
+    z = np.linspace(-NORMAL_Z, NORMAL_Z, int(2 * NORMAL_Z * NORMAL_STEPS) + 1)
+    cdf = np.array([0.5 * math.erfc(-v / SQRT2) for v in z])
+    return np.stack([cdf, np.exp(-0.5 * z * z) * INV_SQRT2PI], axis=1)
+
+
+@numba.njit(cache=True, inline="always")
+def normal_at(tab, z):
+    """``(Phi(z), phi(z))`` from :func:`normal_table` by cubic Hermite interpolation."""
+    u = (z + NORMAL_Z) * NORMAL_STEPS
+    if u <= 0.0:
+        return 0.0, 0.0
+    n = tab.shape[0]
+    if u >= n - 1:
+        return 1.0, 0.0
+    k = int(u)
+    s = u - k
+    h = 1.0 / NORMAL_STEPS
+    z0 = -NORMAL_Z + k * h
+    f0, d0 = tab[k, 0], tab[k, 1]
+    f1, d1 = tab[k + 1, 0], tab[k + 1, 1]
+    s2 = s * s
+    s3 = s2 * s
+    h00 = 2.0 * s3 - 3.0 * s2 + 1.0
+    h10 = s3 - 2.0 * s2 + s
+    h01 = -2.0 * s3 + 3.0 * s2
+    h11 = s3 - s2
+    cdf = h00 * f0 + h10 * h * d0 + h01 * f1 + h11 * h * d1
+    pdf = h00 * d0 - h10 * h * z0 * d0 + h01 * d1 - h11 * h * (z0 + h) * d1  # phi' = -z phi
+    return cdf, pdf
+
+
+@numba.njit(cache=True, inline="always")
+def exact_axis_block(grid, det, scale, check, threshold, tab, wt):
+    """:func:`exact_axis_weights` as a block: returns ``(first, m, mass)``, the weights of
+    grid points ``first .. first + m - 1`` in ``wt[:m]``.
+
+    The same formulas, with the normal CDF and density from the table ``tab``
+    (:func:`normal_at`), each cell boundary's computed once, not once for each of the two
+    cells that share it.
+    """
+    n = grid.shape[0]
+    if scale <= 0.0:
+        v = max(det, 0.0)
+        if check and v <= threshold:
+            return 0, 0, 0.0
+        c, f = locate(grid, v)
+        wt[0], wt[1] = 1.0 - f, f
+        return c, 2, 1.0
+    lo = det - SPAN * scale
+    if check:
+        lo = max(lo, threshold)
+    hi = det + SPAN * scale
+    if hi <= lo:
+        return 0, 0, 0.0
+    first, _ = locate(grid, max(lo, grid[0]))
+    last, _ = locate(grid, min(hi, grid[n - 1]))
+    m = last - first + 2
+    for p in range(m):
+        wt[p] = 0.0
+    mass = 0.0
+    if lo < grid[0]:  # levels below the first point (a clamp to 0 included) count as it
+        pm = normal_at(tab, (grid[0] - det) / scale)[0] - normal_at(tab, (lo - det) / scale)[0]
+        wt[0] += pm
+        mass += pm
+    prev = np.nan  # the last upper boundary, with its CDF and density
+    cdf_b = 0.0
+    pdf_b = 0.0
+    for c in range(first, last + 1):
+        a = max(grid[c], lo)
+        b = min(grid[c + 1], hi)
+        if b <= a:
+            continue
+        if a == prev:
+            cdf_a, pdf_a = cdf_b, pdf_b
+        else:
+            cdf_a, pdf_a = normal_at(tab, (a - det) / scale)
+        cdf_b, pdf_b = normal_at(tab, (b - det) / scale)
+        prev = b
+        pm = cdf_b - cdf_a
+        m1 = det * pm + scale * (pdf_a - pdf_b)  # E[level; level in (a, b)]
+        wl, wr = _cell_split(grid, c, pm, m1)
+        wt[c - first] += wl
+        wt[c - first + 1] += wr
+        mass += wl + wr
+    if hi > grid[n - 1]:  # levels above the last point count as it
+        top = normal_at(tab, (hi - det) / scale)[0]
+        pm = top - normal_at(tab, (max(lo, grid[n - 1]) - det) / scale)[0]
+        wt[m - 1] += pm
+        mass += pm
+    return first, m, mass
+
+
+@numba.njit(cache=True, parallel=True)
+def backward_3d_fast(gx, gy, gz, v_next, prm, flags, t, threshold, checked, pen, tab, w_out):
+    """:func:`backward_3d` with the exact expectation (no nodes), organised for speed.
+
+    The exact weights of an axis cover a contiguous run of grid points
+    (:func:`exact_axis_block`), so the contraction is a dense block: the X and Y weights
+    are applied first as ``col[s] += w_x w_y v[., ., s]`` along Z (contiguous, no
+    dependency between the terms, so SIMD), then one dot product with the Z weights.
+    Values differ from :func:`backward_3d` by rounding and the table's error
+    (``tests/test_optimal.py`` bounds it). ``v_next`` may be float32 or float64.
+    """
+    nx, ny, nz = gx.shape[0], gy.shape[0], gz.shape[0]
+    for flat in numba.prange(nx * ny):
+        i = flat // ny
+        j = flat % ny
+        wx = np.empty(nx + 1)
+        wy = np.empty(ny + 1)
+        wz = np.empty(nz + 1)
+        col = np.empty(nz + 1)
+        for k in range(nz):
+            dx, dy, dz, sx, sy, sz = growth_parts(gx[i], gy[j], gz[k], prm, flags, t)
+            survive = survival_3d(dx, dy, dz, sx, sy, sz, threshold, checked)
+            fx, mx, px = exact_axis_block(gx, dx, sx, checked[0], threshold, tab, wx)
+            fy, my, py = exact_axis_block(gy, dy, sy, checked[1], threshold, tab, wy)
+            fz, mz, pz = exact_axis_block(gz, dz, sz, checked[2], threshold, tab, wz)
+            wsum = px * py * pz
+            acc = 0.0
+            if wsum > 0.0:
+                for s in range(mz):
+                    col[s] = 0.0
+                for p in range(mx):
+                    for r in range(my):
+                        wpr = wx[p] * wy[r]
+                        row = v_next[fx + p, fy + r, fz : fz + mz]
+                        for s in range(mz):
+                            col[s] += wpr * row[s]
+                for s in range(mz):
+                    acc += wz[s] * col[s]
+            cont = survive * acc / wsum if wsum > 0.0 else 0.0
+            w_out[i, j, k] = (1.0 - survive) * pen + cont

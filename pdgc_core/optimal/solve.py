@@ -37,17 +37,20 @@ from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.optimal.kernels import (
     backward_1d,
     backward_3d,
+    backward_3d_fast,
     backward_3d_product,
     harvest_max_1d,
     harvest_max_3d,
     interp1,
     interp3,
+    normal_table,
 )
 
 __all__ = [
     "DEFAULT_GRID",
     "DEFAULT_NODES",
     "MAX_THREADS",
+    "METHODS",
     "Solution",
     "default_nodes",
     "gauss_hermite",
@@ -170,6 +173,13 @@ class Solution:
 
 
 RULES = {"factorised": backward_3d, "product": backward_3d_product}
+# how Models 2-4 take the exact expectation (nodes = 0): "fast" (backward_3d_fast: a table of
+# the normal CDF, dense-block contraction) or "reference" (backward_3d: the straightforward
+# computation, kept to check the fast one; values agree to FAST_TOLERANCE)
+METHODS = ("fast", "reference")
+# |V_fast - V_reference| / max |V| bound: the table's error (3e-13 on the CDF) and reordered
+# sums give 1e-10 per step (measured: 5e-11 at 41x41x61); 200 steps add up to 1e-8
+FAST_TOLERANCE = 1e-8
 
 
 def _check_spec(spec: ModelSpec) -> None:
@@ -187,6 +197,7 @@ def solve(
     threads: int = MAX_THREADS,
     progress: Callable[[int], None] | None = None,
     rule: str = "factorised",
+    method: str = "fast",
 ) -> Solution:
     """Backward induction over ``spec.max_steps`` steps; see the module docstring.
 
@@ -194,10 +205,16 @@ def solve(
     exact expectation of the interpolant; default :data:`DEFAULT_NODES`);
     ``threads``: numba threads (at most :data:`MAX_THREADS`); ``progress(1)`` after each step;
     ``rule``: how Models 2-4 sum the product rule, ``"factorised"`` (per-axis weights, one
-    contraction) or ``"product"`` (every node triple; the slower reference, same values).
+    contraction) or ``"product"`` (every node triple; the slower reference, same values);
+    ``method``: the exact expectation of Models 2-4 (``nodes = 0``) by ``"fast"``
+    (:func:`~pdgc_core.optimal.kernels.backward_3d_fast`) or ``"reference"`` (the
+    straightforward :func:`~pdgc_core.optimal.kernels.backward_3d`); they agree to
+    :data:`FAST_TOLERANCE` relative to the largest value.
     """
     if rule not in RULES:
         raise ValueError(f"rule must be one of {', '.join(RULES)}, got {rule!r}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     spec = make_model(model)
     _check_spec(spec)
     nodes = default_nodes(spec) if nodes is None else int(nodes)
@@ -214,6 +231,8 @@ def solve(
     shape = tuple(g.size for g in grids)
     flags = flags_of(spec)
     checked = np.array([i in spec.checked for i in range(spec.n_species)] + [False] * (3 - spec.n_species))
+    tab = normal_table()
+    fast = method == "fast" and nodes == 0 and len(grids) == 3
     old = numba.get_num_threads()
     numba.set_num_threads(max(1, min(int(threads), MAX_THREADS, numba.config.NUMBA_NUM_THREADS)))
     t0 = time.perf_counter()
@@ -230,7 +249,10 @@ def solve(
                 harvest_max_1d(grids[0], w, v)
             else:
                 gx, gy, gz = grids
-                RULES[rule](gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, xi, wq, w)
+                if fast:
+                    backward_3d_fast(gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, tab, w)
+                else:
+                    RULES[rule](gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, xi, wq, w)
                 harvest_max_3d(gx, gy, w, spec.n_harvested == 2, v)
             w_all[t] = w
             if progress is not None:
