@@ -10,6 +10,11 @@ same run: wall and CPU seconds of each, the load average, and the largest differ
 ``V_0`` and of the post-decision values, and how often the greedy decision differs
 (``speed.csv``).
 
+``--impl-noise S1,S2,...``: for each model of ``--models`` and each implementation-error
+level, the DP under that error on the default grid (``--impl-grid`` overrides it for the
+3-species models), its value against its policy's simulated mean under the same error
+(``impl_noise.csv``); the level 0 row is the grid error the others are judged by.
+
 For each model: solve on each grid of :data:`REFINE` (the last is the default), report run
 time, memory, the DP's value ``V_0`` at the evaluation's start states and the simulated
 mean of the policy on ``--episodes`` episodes (seed 0, honest reward). Then score the
@@ -75,6 +80,36 @@ def speed(model: str = "model3", episodes: int = 200, seed: int = 0) -> dict:
     return row
 
 
+def impl_noise_check(model: str, levels: list[float], episodes: int, seed: int, grid=None) -> list[dict]:
+    """DP value against simulated mean under implementation error, one row a level."""
+    from pdgc_core.core.models import make_model
+
+    rows = []
+    for s_i in levels:
+        spec = make_model(model, impl_noise=s_i)
+        cpu = time.process_time()
+        sol = solve(spec, grid)
+        solve_cpu = time.process_time() - cpu
+        ep = simulate(spec, OptimalPolicy(sol), episodes, seed).episodes["reward"]
+        dp_value = start_value(sol, episodes, seed)
+        row = {
+            "model": model,
+            "impl_noise": s_i,
+            "grid": "x".join(map(str, sol.grid_shape)),
+            "impl_nodes": sol.impl_nodes,
+            "solve_s": round(sol.seconds, 1),
+            "solve_cpu_s": round(solve_cpu, 1),
+            "load": round(os.getloadavg()[0], 2),
+            "dp_value": dp_value,
+            "simulated": float(ep.mean()),
+            "se": float(ep.std(ddof=1) / np.sqrt(len(ep))),
+        }
+        row["gap_in_se"] = (row["simulated"] - dp_value) / row["se"]
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--models", default="model1,model2,model3,model4")
@@ -85,6 +120,8 @@ def main() -> None:
     ap.add_argument("--no-learned", action="store_true", help="only the optimum and the classical rules")
     ap.add_argument("--default-only", action="store_true", help="solve on the default grid only")
     ap.add_argument("--no-speed", action="store_true", help="skip the reference-against-fast timing")
+    ap.add_argument("--impl-noise", default="", help="implementation-error levels to check, e.g. 0,0.1,0.2")
+    ap.add_argument("--impl-grid", default="", help="3-species grid for --impl-noise, e.g. 21x21x31")
     ap.add_argument("--speed-only", action="store_true", help="only the reference-against-fast timing")
     args = ap.parse_args()
     out = Path(args.out)
@@ -95,6 +132,16 @@ def main() -> None:
         pd.DataFrame([row]).to_csv(out / "speed.csv", index=False)
         if args.speed_only:
             return
+    if args.impl_noise:
+        levels = [float(v) for v in args.impl_noise.split(",")]
+        rows = []
+        for model in args.models.split(","):
+            grid = None
+            if args.impl_grid and model != "model1":
+                grid = tuple(int(n) for n in args.impl_grid.split("x"))
+            rows += impl_noise_check(model, levels, args.episodes, args.seed, grid)
+        pd.DataFrame(rows).to_csv(out / "impl_noise.csv", index=False)
+        return
     tuned = json.loads(Path(args.tuned).read_text())["models"]
     rows, evaluations, dp = [], {}, {}
     for model in args.models.split(","):

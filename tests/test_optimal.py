@@ -315,3 +315,92 @@ def test_cached_solve_is_redone_when_the_default_quadrature_differs(tmp_path, mo
 
     monkeypatch.setattr(report, "solve", no_solve)
     assert report.solve_cached(spec, (8, 8, 8), 0, tmp_path).solution.nodes == 0
+
+
+# -- implementation error --------------------------------------------------------------------
+
+
+def _aims(grid, s_i, n):
+    from pdgc_core.optimal.solve import _aim_table
+
+    return _aim_table(grid, s_i, n)
+
+
+def test_noisy_harvest_without_noise_is_the_running_maximum():
+    from pdgc_core.optimal.kernels import harvest_max_1d, harvest_max_3d, harvest_noisy_1d, harvest_noisy_3d
+
+    rng = np.random.default_rng(3)
+    g = make_grids(make_model("model1"), (40,))[0]
+    w = rng.uniform(-5, 5, g.size)
+    out = [np.empty(g.size), np.empty(g.size)]
+    harvest_max_1d(g, w, out[0])
+    harvest_noisy_1d(g, w, *_aims(g, 0.0, 3), out[1])
+    np.testing.assert_allclose(out[1], out[0], rtol=0, atol=1e-12)
+    gx, gy, _ = make_grids(make_model("model3"), (9, 10, 8))
+    w3 = rng.uniform(-5, 5, (9, 10, 8))
+    for two in (True, False):
+        o = [np.empty_like(w3), np.empty_like(w3)]
+        harvest_max_3d(gx, gy, w3, two, o[0])
+        harvest_noisy_3d(w3, two, *_aims(gx, 0.0, 3), *_aims(gy, 0.0, 3), o[1])
+        np.testing.assert_allclose(o[1], o[0], rtol=0, atol=1e-12)
+
+
+def test_noisy_harvest_3d_is_the_expectation_written_out():
+    # every state, every aim, every pair of nodes: catch + W at the realised levels
+    from pdgc_core.core.dynamics import realised_mortality
+    from pdgc_core.optimal.kernels import harvest_noisy_3d, interp3
+
+    s_i, n = 0.3, 4
+    gx, gy, gz = make_grids(make_model("model3"), (8, 9, 8))
+    w = np.random.default_rng(5).uniform(-5, 5, (8, 9, 8))
+    got = np.empty_like(w)
+    harvest_noisy_3d(w, True, *_aims(gx, s_i, n), *_aims(gy, s_i, n), got)
+    e, we = gauss_hermite(n)
+    for i, j, k in np.ndindex(w.shape):
+        best = -np.inf
+        for a in range(i + 1):
+            for b in range(j + 1):
+                mx = 1 - gx[a] / gx[i] if gx[i] > 0 else 0.0
+                my = 1 - gy[b] / gy[j] if gy[j] > 0 else 0.0
+                val = 0.0
+                for q in range(n):
+                    for r in range(n):
+                        rx, ry = realised_mortality(mx, s_i, e[q]), realised_mortality(my, s_i, e[r])
+                        post = interp3(gx, gy, gz, w, gx[i] * (1 - rx), gy[j] * (1 - ry), gz[k])
+                        val += we[q] * we[r] * (gx[i] * rx + gy[j] * ry + post)
+                best = max(best, val)
+        assert got[i, j, k] == pytest.approx(best, abs=1e-10)
+
+
+def test_zero_implementation_error_gives_todays_values_bit_identically():
+    a = solve(make_model("model3", impl_noise=0.0), (8, 8, 9), 0)
+    b = solve("model3", (8, 8, 9), 0)
+    assert a.impl_nodes == 0 and np.array_equal(a.v0, b.v0) and np.array_equal(a.w, b.w)
+
+
+def test_dp_value_under_implementation_error_matches_the_simulated_mean():
+    # Model 1 with s_i = 0.3: the DP's value and its policy's simulated mean under the same
+    # error agree within 3 standard errors plus the grid error of the noiseless check (0.01)
+    spec = make_model("model1", impl_noise=0.3)
+    sol = solve(spec, (401,), 16)
+    assert sol.impl_nodes == 16
+    ep = simulate(spec, OptimalPolicy(sol), 1000, seed=0).episodes["reward"]
+    se = ep.std(ddof=1) / np.sqrt(len(ep))
+    assert abs(start_value(sol, 1000, 0) - ep.mean()) < 3 * se + 0.01
+    # the error costs something: below the noiseless optimum
+    assert start_value(sol, 1000, 0) < start_value(solve("model1", (401,), 16), 1000, 0)
+
+
+def test_three_species_dp_under_implementation_error_saves_and_loads(tmp_path):
+    spec = make_model("model3", impl_noise=0.2)
+    sol = solve(spec, (8, 8, 9), 0, impl_nodes=4)
+    base = solve("model3", (8, 8, 9), 0)
+    assert np.all(sol.v0 <= base.v0 + 1e-9) and sol.v0.max() < base.v0.max()
+    policy = OptimalPolicy(sol)
+    policy.save(tmp_path / "opt")
+    loaded = OptimalPolicy.load(tmp_path / "opt")
+    assert loaded.solution.impl_nodes == 4 and loaded.spec.impl_noise == 0.2
+    pop = start_states(spec, 20, 0)
+    m = loaded(pop, 5)
+    np.testing.assert_array_equal(m, policy(pop, 5))
+    assert m.shape == (20, 2) and np.all((m >= 0) & (m <= 1))

@@ -12,7 +12,7 @@ import math
 import numba
 import numpy as np
 
-from pdgc_core.core.dynamics import growth_parts
+from pdgc_core.core.dynamics import growth_parts, realised_mortality
 
 SQRT2 = math.sqrt(2.0)
 INV_SQRT2PI = 1.0 / math.sqrt(2.0 * math.pi)
@@ -427,15 +427,19 @@ def decide_3d(gx, gy, gz, w, x, y, z, two):
 
 
 @numba.njit(cache=True, parallel=True)
-def policy_1d(g, w_all, t, x, out):
-    """Mortality for each episode ``e`` at step ``t[e]`` (Model 1)."""
+def policy_1d(g, w_all, t, x, s_i, nodes, weights, out):
+    """Mortality for each episode ``e`` at step ``t[e]`` (Model 1); with implementation
+    error ``s_i > 0`` and its ``nodes``, the decision takes the expectation over it."""
     last = w_all.shape[0] - 1
     for e in numba.prange(x.shape[0]):
         xe = x[e]
         if xe <= 0.0:
             out[e] = 0.0
             continue
-        a = decide_1d(g, w_all[min(t[e], last)], xe)
+        if s_i > 0.0 and nodes.shape[0] > 0:
+            a = decide_noisy_1d(g, w_all[min(t[e], last)], xe, s_i, nodes, weights)
+        else:
+            a = decide_1d(g, w_all[min(t[e], last)], xe)
         out[e] = max(1.0 - a / xe, 0.0)
 
 
@@ -592,3 +596,165 @@ def backward_3d_fast(gx, gy, gz, v_next, prm, flags, t, threshold, checked, pen,
                     acc += wz[s] * col[s]
             cont = survive * acc / wsum if wsum > 0.0 else 0.0
             w_out[i, j, k] = (1.0 - survive) * pen + cont
+
+
+# -- implementation error: the harvest step and the decision take the expectation over it ----
+# Aiming at the post-harvest level ``a`` from ``s`` is mortality ``M = 1 - a / s``; the fleet
+# realises ``M' = realised_mortality(M, s_i, e)``, catches ``s M'`` and leaves ``s (1 - M')``.
+# The expectation over ``e`` is a Gauss-Hermite rule; the post-decision values ``W_t`` (of
+# the realised level) are unchanged, only the maximisation over the aim sees the noise.
+
+
+@numba.njit(cache=True, inline="always")
+def aim_nodes(grid, s, a, s_i, nodes, weights, idx, wt):
+    """Grid weights of the realised level when aiming at ``a`` from ``s`` (``2 len(nodes)``
+    entries in ``idx``/``wt``, repeats allowed), and the expected catch."""
+    m = 1.0 - a / s if s > 0.0 else 0.0
+    catch = 0.0
+    for q in range(nodes.shape[0]):
+        mr = realised_mortality(m, s_i, nodes[q])
+        catch += weights[q] * s * mr
+        c, f = locate(grid, s * (1.0 - mr))
+        idx[2 * q], wt[2 * q] = c, weights[q] * (1.0 - f)
+        idx[2 * q + 1], wt[2 * q + 1] = c + 1, weights[q] * f
+    return catch
+
+
+@numba.njit(cache=True, parallel=True)
+def aim_table(grid, s_i, nodes, weights, idx, wt, catch):
+    """:func:`aim_nodes` for every state ``grid[i]`` and aim ``grid[a]``, ``a < i``."""
+    for i in numba.prange(grid.shape[0]):
+        for a in range(i):
+            catch[i, a] = aim_nodes(grid, grid[i], grid[a], s_i, nodes, weights, idx[i, a], wt[i, a])
+
+
+@numba.njit(cache=True, parallel=True)
+def harvest_noisy_1d(g, w, idx, wt, catch, v_out):
+    """Model 1's ``V(g_i) = max_a E[catch + W(realised level)]`` over aims ``g_a <= g_i``
+    (``a = i``: no harvest, no noise), from :func:`aim_table`."""
+    for i in numba.prange(g.shape[0]):
+        best = w[i]
+        for a in range(i):
+            val = catch[i, a]
+            for r in range(idx.shape[2]):
+                val += wt[i, a, r] * w[idx[i, a, r]]
+            best = max(best, val)
+        v_out[i] = best
+
+
+@numba.njit(cache=True, parallel=True)
+def harvest_noisy_3d(w, two, ix, wx, cx, iy, wy, cy, v_out):
+    """:func:`harvest_max_3d` under implementation error: for each ``(i, j, k)`` the best
+    aim ``(a <= i, b <= j)`` (``b = j`` unless ``two``) of ``E[catch + W]``, the X and Y
+    errors independent (a product rule, summed per axis)."""
+    nx, ny, nz = w.shape
+    nq = ix.shape[2]
+    for k in numba.prange(nz):
+        # u[i, a, r] = E over X's error of W(., gy[r], gz[k]) when aiming at a from i
+        u = np.empty((nx, nx, ny))
+        for i in range(nx):
+            for a in range(i + 1):
+                for r in range(ny):
+                    if a == i:
+                        u[i, a, r] = w[i, r, k]
+                        continue
+                    acc = 0.0
+                    for q in range(nq):
+                        acc += wx[i, a, q] * w[ix[i, a, q], r, k]
+                    u[i, a, r] = acc
+        for i in range(nx):
+            for j in range(ny):
+                best = -np.inf
+                for a in range(i + 1):
+                    ca = cx[i, a] if a < i else 0.0
+                    if not two:
+                        best = max(best, ca + u[i, a, j])
+                        continue
+                    for b in range(j + 1):
+                        if b == j:
+                            val = ca + u[i, a, j]
+                        else:
+                            val = ca + cy[j, b]
+                            for q in range(nq):
+                                val += wy[j, b, q] * u[i, a, iy[j, b, q]]
+                        best = max(best, val)
+                v_out[i, j, k] = best
+
+
+@numba.njit(cache=True)
+def decide_noisy_1d(g, w, x, s_i, nodes, weights):
+    """Model 1's best aim ``a <= x`` under implementation error: grid points below ``x``, or
+    ``x`` itself (no harvest), each scored by ``E[catch + W]`` at ``x``."""
+    nq = nodes.shape[0]
+    idx = np.empty(2 * nq, dtype=np.int64)
+    wt = np.empty(2 * nq)
+    best_a = x
+    best = interp1(g, w, x)
+    for i in range(g.shape[0]):
+        if g[i] >= x:
+            break
+        val = aim_nodes(g, x, g[i], s_i, nodes, weights, idx, wt)
+        for r in range(2 * nq):
+            val += wt[r] * w[idx[r]]
+        if val > best:
+            best, best_a = val, g[i]
+    return best_a
+
+
+@numba.njit(cache=True, inline="always")
+def _aims_below(grid, level, n, s_i, nodes, weights):
+    """:func:`aim_nodes` for aims ``grid[:n]`` and, last, ``level`` itself (no harvest)."""
+    nq = nodes.shape[0]
+    idx = np.empty((n + 1, 2 * nq), dtype=np.int64)
+    wt = np.empty((n + 1, 2 * nq))
+    catch = np.empty(n + 1)
+    for a in range(n + 1):
+        target = grid[a] if a < n else level
+        catch[a] = aim_nodes(grid, level, target, s_i, nodes, weights, idx[a], wt[a])
+    return idx, wt, catch
+
+
+@numba.njit(cache=True)
+def decide_noisy_3d(gx, gy, gz, w, x, y, z, two, s_i, nodes, weights):
+    """:func:`decide_3d` under implementation error: aims at grid points below ``x`` (and
+    ``y`` where ``two``) or the level itself, each scored by ``E[catch + W]`` with ``W``
+    interpolated in Z."""
+    k, fz = locate(gz, z)
+    nx, ny = gx.shape[0], gy.shape[0]
+    nq = nodes.shape[0]
+    wz = (1.0 - fz) * w[:, :, k] + fz * w[:, :, k + 1]
+    # aim ``n`` of each axis: grid points below the level, the last one the level itself
+    na = 0
+    while na < nx and gx[na] < x:
+        na += 1
+    nb = 0
+    if two:
+        while nb < ny and gy[nb] < y:
+            nb += 1
+    ax, awx, acx = _aims_below(gx, x, na, s_i, nodes, weights)
+    ay, awy, acy = _aims_below(gy, y, nb, s_i, nodes, weights)
+    best = -np.inf
+    best_a, best_b = x, y
+    for a in range(na + 1):
+        for b in range(nb + 1):
+            val = acx[a] + acy[b]
+            for p in range(2 * nq):
+                for r in range(2 * nq):
+                    val += awx[a, p] * awy[b, r] * wz[ax[a, p], ay[b, r]]
+            if val > best:
+                best = val
+                best_a = gx[a] if a < na else x
+                best_b = gy[b] if b < nb else y
+    return best_a, best_b
+
+
+@numba.njit(cache=True, parallel=True)
+def policy_noisy_3d(gx, gy, gz, w_all, t, pop, two, s_i, nodes, weights, out):
+    """Mortalities ``out[e, :]`` at step ``t[e]`` under implementation error (Models 2-4)."""
+    last = w_all.shape[0] - 1
+    for e in numba.prange(pop.shape[0]):
+        x, y, z = pop[e, 0], pop[e, 1], pop[e, 2]
+        a, b = decide_noisy_3d(gx, gy, gz, w_all[min(t[e], last)], x, y, z, two, s_i, nodes, weights)
+        out[e, 0] = max(1.0 - a / x, 0.0) if x > 0.0 else 0.0
+        if two:
+            out[e, 1] = max(1.0 - b / y, 0.0) if y > 0.0 else 0.0

@@ -25,8 +25,8 @@ from pdgc_core.core.artifacts import (
     write_folder,
 )
 from pdgc_core.core.models import ModelSpec
-from pdgc_core.optimal.kernels import policy_1d, policy_3d
-from pdgc_core.optimal.solve import Solution
+from pdgc_core.optimal.kernels import policy_1d, policy_3d, policy_noisy_3d
+from pdgc_core.optimal.solve import Solution, gauss_hermite
 from pdgc_core.utils.files import sha256_bytes, sha256_file
 
 __all__ = ["ARRAYS", "FORMAT", "META", "OptimalPolicy", "load_optimal"]
@@ -69,14 +69,21 @@ class OptimalPolicy:
             steps = np.ascontiguousarray(np.broadcast_to(tt, pop.shape[:-1]).reshape(-1))
         if np.any(steps < 0):
             raise ValueError("time steps must be non-negative")
+        s_i, n_impl = float(self.spec.impl_noise), self.solution.impl_nodes
+        noisy = (s_i, *gauss_hermite(n_impl)) if s_i > 0.0 and n_impl > 0 else ()
         if n == 1:
             out = np.empty(flat.shape[0])
-            policy_1d(self._grids[0], self._w, steps, flat[:, 0].copy(), out)
+            policy_1d(
+                self._grids[0], self._w, steps, flat[:, 0].copy(), *(noisy or (0.0, *gauss_hermite(1))), out
+            )
             out = out[:, None]
         else:
             out = np.zeros((flat.shape[0], k))
             gx, gy, gz = self._grids
-            policy_3d(gx, gy, gz, self._w, steps, flat, k == 2, out)
+            if noisy:
+                policy_noisy_3d(gx, gy, gz, self._w, steps, flat, k == 2, *noisy, out)
+            else:
+                policy_3d(gx, gy, gz, self._w, steps, flat, k == 2, out)
         return out.reshape(pop.shape[:-1] + (k,))
 
     # -- files -------------------------------------------------------------------------------
@@ -95,6 +102,7 @@ class OptimalPolicy:
             "model_spec": self.spec.to_dict(),
             "grid": list(sol.grid_shape),
             "nodes": sol.nodes,
+            **({"impl_nodes": sol.impl_nodes} if sol.impl_nodes else {}),
             "steps": int(self._w.shape[0]),
             "solve_seconds": round(sol.seconds, 3),
             "memory_mb": round(sol.nbytes / 1e6, 2),
@@ -131,7 +139,15 @@ class OptimalPolicy:
             raise ValueError(f"cannot read {folder / ARRAYS}: {err}") from None
         if w.shape != (spec.max_steps, *(g.size for g in grids)) or v0.shape != w.shape[1:]:
             raise ValueError(f"{folder / ARRAYS}: values of shape {w.shape} do not fit the grids")
-        sol = Solution(spec, grids, w, v0, int(meta.get("nodes", 0)), float(meta.get("solve_seconds", 0.0)))
+        sol = Solution(
+            spec,
+            grids,
+            w,
+            v0,
+            int(meta.get("nodes", 0)),
+            float(meta.get("solve_seconds", 0.0)),
+            int(meta.get("impl_nodes", 0)),
+        )
         return cls(sol, meta)
 
 

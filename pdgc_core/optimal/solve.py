@@ -35,12 +35,15 @@ from pdgc_core.core.dynamics import flags_of, param_table
 from pdgc_core.core.memory import check_fits, dp_bytes
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.optimal.kernels import (
+    aim_table,
     backward_1d,
     backward_3d,
     backward_3d_fast,
     backward_3d_product,
     harvest_max_1d,
     harvest_max_3d,
+    harvest_noisy_1d,
+    harvest_noisy_3d,
     interp1,
     interp3,
     normal_table,
@@ -49,6 +52,8 @@ from pdgc_core.optimal.kernels import (
 __all__ = [
     "DEFAULT_GRID",
     "DEFAULT_NODES",
+    "HANDLES_IMPL_NOISE",
+    "IMPL_NODES",
     "MAX_THREADS",
     "METHODS",
     "Solution",
@@ -60,6 +65,12 @@ __all__ = [
 ]
 
 MAX_THREADS = 2
+# solve takes the expectation over the implementation error (spec.impl_noise): the noise
+# sweep (pdgc_core/study/noise.py) refuses to label a DP row the optimum without it
+HANDLES_IMPL_NOISE = True
+# Gauss-Hermite nodes over the implementation error's normal when the process noise has the
+# exact expectation (nodes = 0); otherwise as many as the process noise gets
+IMPL_NODES = 16
 # points per species axis: Model 1 one axis; Models 2-4 X, Y, Z
 DEFAULT_GRID = {"model1": (801,), "three_species": (41, 41, 61)}
 # Gauss-Hermite nodes per shock; 0: the exact Gaussian expectation of the interpolated value
@@ -151,6 +162,7 @@ class Solution:
     v0: np.ndarray  # (*grid shape) float64: value before harvest at step 0
     nodes: int
     seconds: float
+    impl_nodes: int = 0  # Gauss-Hermite nodes over the implementation error (0: none)
 
     def value(self, pop: np.ndarray) -> np.ndarray:
         """``V_0`` interpolated at start states ``pop`` (..., n_species)."""
@@ -198,6 +210,7 @@ def solve(
     progress: Callable[[int], None] | None = None,
     rule: str = "factorised",
     method: str = "fast",
+    impl_nodes: int | None = None,
 ) -> Solution:
     """Backward induction over ``spec.max_steps`` steps; see the module docstring.
 
@@ -209,7 +222,12 @@ def solve(
     ``method``: the exact expectation of Models 2-4 (``nodes = 0``) by ``"fast"``
     (:func:`~pdgc_core.optimal.kernels.backward_3d_fast`) or ``"reference"`` (the
     straightforward :func:`~pdgc_core.optimal.kernels.backward_3d`); they agree to
-    :data:`FAST_TOLERANCE` relative to the largest value.
+    :data:`FAST_TOLERANCE` relative to the largest value; ``impl_nodes``: Gauss-Hermite
+    nodes over the implementation error when ``spec.impl_noise > 0`` (default: ``nodes``,
+    or :data:`IMPL_NODES` with the exact expectation). The implementation error changes
+    only the maximisation: ``V_t(s) = max_a E_e[s M' + W_t(s (1 - M'))]`` with the
+    realised mortality ``M' = realised_mortality(1 - a / s, s_i, e)``. ``spec.obs_noise``
+    is ignored (the certainty-equivalent policy applies this solution to the estimate).
     """
     if rule not in RULES:
         raise ValueError(f"rule must be one of {', '.join(RULES)}, got {rule!r}")
@@ -228,6 +246,11 @@ def solve(
     )
     xi, wq = gauss_hermite(nodes) if nodes else (np.empty(0), np.empty(0))
     grids = make_grids(spec, sizes)
+    s_i = float(spec.impl_noise)
+    impl_nodes = 0 if s_i == 0.0 else (impl_nodes or nodes or IMPL_NODES)
+    if impl_nodes < 0:
+        raise ValueError(f"impl_nodes must be positive, got {impl_nodes}")
+    aims = [_aim_table(g, s_i, impl_nodes) for g in grids[:2]] if impl_nodes else []
     shape = tuple(g.size for g in grids)
     flags = flags_of(spec)
     checked = np.array([i in spec.checked for i in range(spec.n_species)] + [False] * (3 - spec.n_species))
@@ -246,14 +269,20 @@ def solve(
             thr = float(spec.threshold)
             if len(grids) == 1:
                 backward_1d(grids[0], v, prm, flags, float(t), thr, pen, xi, wq, w)
-                harvest_max_1d(grids[0], w, v)
+                if aims:
+                    harvest_noisy_1d(grids[0], w, *aims[0], v)
+                else:
+                    harvest_max_1d(grids[0], w, v)
             else:
                 gx, gy, gz = grids
                 if fast:
                     backward_3d_fast(gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, tab, w)
                 else:
                     RULES[rule](gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, xi, wq, w)
-                harvest_max_3d(gx, gy, w, spec.n_harvested == 2, v)
+                if aims:
+                    harvest_noisy_3d(w, spec.n_harvested == 2, *aims[0], *aims[1], v)
+                else:
+                    harvest_max_3d(gx, gy, w, spec.n_harvested == 2, v)
             w_all[t] = w
             if progress is not None:
                 progress(1)
@@ -262,7 +291,19 @@ def solve(
     seconds = time.perf_counter() - t0
     if not np.all(np.isfinite(v)):
         raise RuntimeError("the dynamic programme produced non-finite values")
-    return Solution(spec, grids, w_all, v.copy(), nodes, seconds)
+    return Solution(spec, grids, w_all, v.copy(), nodes, seconds, impl_nodes)
+
+
+def _aim_table(grid: np.ndarray, s_i: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`~pdgc_core.optimal.kernels.aim_table` of one axis: grid indices and weights
+    of the realised level, and the expected catch, for every (state, aim below it)."""
+    e, we = gauss_hermite(n)
+    size = grid.size
+    idx = np.zeros((size, size, 2 * n), dtype=np.int64)
+    wt = np.zeros((size, size, 2 * n))
+    catch = np.zeros((size, size))
+    aim_table(grid, s_i, e, we, idx, wt, catch)
+    return idx, wt, catch
 
 
 def quadrature_text(nodes: int) -> str:
