@@ -190,7 +190,8 @@ RULES = {"factorised": backward_3d, "product": backward_3d_product}
 # computation, kept to check the fast one; values agree to FAST_TOLERANCE)
 METHODS = ("fast", "reference")
 # |V_fast - V_reference| / max |V| bound: the table's error (3e-13 on the CDF) and reordered
-# sums give 1e-10 per step (measured: 5e-11 at 41x41x61); 200 steps add up to 1e-8
+# sums give 1e-10 per step at most; 200 steps add up to 1e-8 (measured on Model 3's whole
+# 41x41x61 solve: 3.4e-11 on V_0, max 76, and the same greedy decisions on 200 episodes)
 FAST_TOLERANCE = 1e-8
 
 
