@@ -88,6 +88,17 @@ def model_from_args(args: argparse.Namespace) -> ModelSpec:
     return make_model(args.model, args.variant, noise=args.noise, **parse_params(args.param))
 
 
+def strength(text: str) -> float:
+    """A perturbation strength (argparse type): a number in [0, 1)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not (0 <= value < 1):
+        raise argparse.ArgumentTypeError(f"a strength is a number in [0, 1), got {text!r}")
+    return value
+
+
 def add_episode_arguments(parser: argparse.ArgumentParser, episodes_help: str = "episodes") -> None:
     """``--episodes N`` (default 100) and ``--seed S`` (default 0)."""
     parser.add_argument("--episodes", type=positive_int, default=100, metavar="N", help=episodes_help)

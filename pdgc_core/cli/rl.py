@@ -22,6 +22,7 @@ from pdgc_core.cli.common import (
     model_from_args,
     positive_int,
     seed_int,
+    strength,
 )
 from pdgc_core.rl.presets import ACTIVATIONS, FLAG_FIELDS, PRESETS, Preset, field_range, get_preset
 
@@ -133,6 +134,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     from pdgc_core.utils.files import check_output_folder
 
     check_paths(_outputs(args.out, args.seeds, format_kind(FORMAT)))
+    if args.curriculum and args.randomise is None:
+        raise ValueError("--curriculum raises the strength of --randomise SIGMA: give it too")
     spec = model_from_args(args)
     check_output_folder(args.out, "--out")
     _announce_rounding(args)
@@ -145,6 +148,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         chosen = args.preset if preset == get_preset(args.preset) else preset.to_dict()  # JSON for the runner
         options = {"preset": chosen, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
         options["time_feature"] = args.time_feature
+        if args.randomise is not None:
+            options.update(randomise=args.randomise, curriculum=args.curriculum)
         tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
         line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
         return _run_seed_tasks(args, tasks, line)
@@ -158,6 +163,8 @@ def cmd_train(args: argparse.Namespace) -> int:
             resume=args.resume,
             truncate=args.truncate,
             time_feature=args.time_feature,
+            randomise=args.randomise,
+            curriculum=args.curriculum,
             progress=not args.quiet and sys.stderr.isatty(),
             eval_every=args.eval_every,
             eval_episodes=args.eval_episodes,
@@ -251,6 +258,13 @@ def setup_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--truncate", action="store_true", help="cut training episodes at 200 steps")
     p.add_argument(
         "--time-feature", action="store_true", help="show the agent the step t/200 too (a time-aware agent)"
+    )
+    p.add_argument(
+        "--randomise", type=strength, metavar="SIGMA",
+        help="train across models: each episode on its own model perturbed at strength SIGMA (as Sec. 4)",
+    )  # fmt: skip
+    p.add_argument(
+        "--curriculum", action="store_true", help="raise the --randomise strength from 0 over half the steps"
     )
     p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")
     p.add_argument(

@@ -11,7 +11,7 @@ import argparse
 import sys
 from typing import Any
 
-from pdgc_core.cli.common import FOLDER, Output, check_paths, grid_int, positive_int, seed_int
+from pdgc_core.cli.common import FOLDER, Output, check_paths, grid_int, positive_int, seed_int, strength
 from pdgc_core.utils.files import check_output_folder
 from pdgc_core.utils.runner import BACKENDS
 
@@ -96,19 +96,9 @@ def cmd_stability(args: argparse.Namespace) -> int:
     return 1 if report.failed else 0
 
 
-def _strength(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not (0 <= value < 1):
-        raise argparse.ArgumentTypeError(f"a strength is a number in [0, 1), got {text!r}")
-    return value
-
-
 def setup_stability(p: argparse.ArgumentParser) -> None:
     """The arguments of ``pdgc stability``."""
-    p.add_argument("--strengths", type=_strength, nargs="+", metavar="SIGMA", help="e.g. 0.04 0.08 0.12")
+    p.add_argument("--strengths", type=strength, nargs="+", metavar="SIGMA", help="e.g. 0.04 0.08 0.12")
     p.add_argument("--sets", type=positive_int, metavar="N", help="parameter sets per strength")
     p.add_argument("--train-steps", type=positive_int, metavar="S", help="PPO steps (default 1200000)")
     p.add_argument("--out", metavar="DIR", help="one <strength>_<set>.json row per finished task (resumable)")

@@ -14,12 +14,21 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from pdgc_core.core.dynamics import PARAM_ORDER
 from pdgc_core.core.dynamics import step as dynamics_step
 from pdgc_core.core.models import STEP_LIMIT, ModelSpec
 from pdgc_core.core.streams import Stream
 from pdgc_core.utils.checks import check_int
 
-__all__ = ["BatchStep", "FisheryBatch", "check_mortality", "episode_seeds", "rngs_from_seeds", "total_catch"]
+__all__ = [
+    "BatchStep",
+    "FisheryBatch",
+    "check_mortality",
+    "episode_seeds",
+    "param_row",
+    "rngs_from_seeds",
+    "total_catch",
+]
 
 
 class BatchStep(NamedTuple):
@@ -82,6 +91,12 @@ def total_catch(catch: np.ndarray) -> np.ndarray:
     return total
 
 
+def param_row(spec: ModelSpec, values: dict[str, float] | None = None) -> np.ndarray:
+    """One ``(1, P)`` row of ``spec``'s parameters before schedules, ``values`` replacing some."""
+    merged = {**spec.params, **(values or {})}
+    return np.array([[float(merged[k]) for k in PARAM_ORDER[spec.growth]]])
+
+
 # what get_state saves besides the generators: key -> attribute
 _STATE_ARRAYS = {"pop": "pop", "t": "t", "noise": "_noise", "block_start": "_block_start"}
 
@@ -122,6 +137,7 @@ class FisheryBatch:
         self._noise = np.zeros((e, self._block, n))
         self._block_start = np.zeros(e, dtype=np.int64)
         self._rows = np.arange(e)
+        self.params: np.ndarray | None = None  # per-episode parameters (set_params), else spec's
         self.action_shape = self.batch_shape + (e, self.spec.n_harvested)
 
     def reset(self, rngs: Sequence[np.random.Generator], index: Sequence[int] | None = None) -> None:
@@ -145,6 +161,14 @@ class FisheryBatch:
         self.pop[..., index, :] = np.maximum(x0 + self.spec.init_sd * jitter, 0.0)
         self._block_start[index] = 0
         self.t[index] = 0
+
+    def set_params(self, index: Sequence[int], rows: np.ndarray) -> None:
+        """Give episodes ``index`` their own parameter values (``(len(index), P)``, in
+        :data:`~pdgc_core.core.dynamics.PARAM_ORDER`, before schedules); the others keep theirs,
+        at first the model's own."""
+        if self.params is None:
+            self.params = np.repeat(param_row(self.spec), self.n_episodes, axis=0)
+        self.params[np.asarray(index, dtype=np.int64)] = rows
 
     def get_state(self) -> tuple[list[dict[str, Any] | None], dict[str, np.ndarray]]:
         """The episodes in flight: each generator's state (JSON) and copies of the arrays."""
@@ -198,7 +222,7 @@ class FisheryBatch:
         m = check_mortality(mortality, self.action_shape)
         # one shared step index (the usual case) keeps per-step parameters scalar
         t = int(self.t[0]) if np.all(self.t == self.t[0]) else self.t
-        outcome = dynamics_step(self.pop, m, t, self.spec, self._noise_now())
+        outcome = dynamics_step(self.pop, m, t, self.spec, self._noise_now(), self.params)
         penalty = outcome.penalty
         self.pop = outcome.pop
         self.t += 1

@@ -17,7 +17,15 @@ import numpy as np
 
 from pdgc_core.core.models import ModelSpec
 
-__all__ = ["PARAM_ORDER", "StepOutcome", "flags_of", "growth_parts", "param_table", "step"]
+__all__ = [
+    "PARAM_ORDER",
+    "StepOutcome",
+    "episode_param_table",
+    "flags_of",
+    "growth_parts",
+    "param_table",
+    "step",
+]
 
 PARAM_ORDER = {
     "may": ("r", "K", "beta", "c", "sigma"),
@@ -152,12 +160,25 @@ def param_table(spec: ModelSpec, t: np.ndarray | int) -> np.ndarray:
     return np.ascontiguousarray(np.stack(cols, axis=1))
 
 
+def episode_param_table(spec: ModelSpec, base: np.ndarray, t: np.ndarray | int) -> np.ndarray:
+    """Parameter rows in kernel order, one per episode, from per-episode values before the
+    schedules (``base``, ``(E, P)`` in :data:`PARAM_ORDER`): ``spec``'s schedules applied to
+    each row at its step, as :meth:`ModelSpec.params_at` does for one model."""
+    names = PARAM_ORDER[spec.growth]
+    table = np.array(base, dtype=float, copy=True)
+    for s in spec.schedules:
+        j = names.index(s.param)
+        table[:, j] = s(table[:, j], t)
+    return np.ascontiguousarray(table)
+
+
 def step(
     pop: np.ndarray,
     mortality: np.ndarray,
     t: np.ndarray | int,
     spec: ModelSpec,
     noise: np.ndarray,
+    params: np.ndarray | None = None,
 ) -> StepOutcome:
     """One year for every episode: harvest, growth with noise, near-extinction check.
 
@@ -165,7 +186,8 @@ def step(
     standard normal draws, ``t`` the 0-based step index (scalar or one per episode).
     Harvest takes ``M * pop`` from each harvested species; growth updates all species
     from the same post-harvest values; a checked species at or below ``spec.threshold``
-    ends the episode with a penalty of ``-spec.penalty / (t + 1)``.
+    ends the episode with a penalty of ``-spec.penalty / (t + 1)``. ``params`` (optional,
+    ``(E, P)``) gives each episode its own parameter values (:func:`episode_param_table`).
     """
     n_ep, n = noise.shape
     shape = pop.shape
@@ -182,7 +204,11 @@ def step(
     term = np.empty(flat.shape[0], dtype=np.bool_)
     harvested = np.asarray(spec.harvested, dtype=np.int64)
     noise = np.ascontiguousarray(noise, dtype=float)
-    prm = param_table(spec, t)
+    if params is None:
+        prm = param_table(spec, t)
+    else:
+        prm = episode_param_table(spec, params, t)
+        tt = np.ascontiguousarray(np.broadcast_to(tt, (n_ep,)))  # the kernel reads t per episode
     _kernel(
         flat,
         m,

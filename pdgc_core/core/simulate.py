@@ -62,8 +62,10 @@ def rollout(
     *,
     batch_shape: tuple[int, ...] = (),
     record: bool = False,
+    params: np.ndarray | None = None,
 ) -> Rollout:
-    """Run ``policy`` on one episode per seed (replicated over ``batch_shape``) to the end.
+    """Run ``policy`` on one episode per seed (replicated over ``batch_shape``) to the end;
+    ``params`` optionally gives each episode its own parameters (``FisheryBatch.set_params``).
 
     The engine under :func:`simulate`, tuning and training: it takes the resolved
     :class:`ModelSpec` (public functions resolve a name once with ``make_model``)."""
@@ -71,6 +73,8 @@ def rollout(
         raise TypeError(f"rollout needs a ModelSpec (resolve names with make_model), got {spec!r}")
     batch = FisheryBatch(spec, len(seeds), batch_shape=batch_shape)
     batch.reset(rngs_from_seeds(seeds))
+    if params is not None:
+        batch.set_params(range(len(seeds)), params)
     shape = batch.batch_shape + (batch.n_episodes,)
     alive = np.ones(shape, dtype=bool)
     extinct = np.zeros(shape, dtype=bool)

@@ -18,6 +18,7 @@ class Stream(IntEnum):
     TRAINING = 1  # training episodes (FisheryVecEnv)
     HELD_OUT = 2  # held-out scores during training
     WINDOWS = 2  # the GP's popular windows (PPO-managed episodes): held-out, never scored
+    RANDOMISE = 6  # training across models: spawn key of a training episode's parameter set
     PERTURBATION = 7  # stability: spawn key (7, strength in millionths, set) of one set's seeds
     STABILITY_BOOTSTRAP = 98  # stability: paired resamples of the DRL - CEsc differences
     BOOTSTRAP = 99  # bootstrap resamples of an evaluation

@@ -55,6 +55,7 @@ from pdgc_core.rl.filenames import PPO_META, PPO_WEIGHTS
 from pdgc_core.rl.policy import FORMAT as POLICY_FORMAT
 from pdgc_core.rl.policy import PPOPolicy, check_weights, save_policy
 from pdgc_core.rl.presets import Preset, complete_hyperparameters, get_preset
+from pdgc_core.rl.randomise import CURRICULUM_SHARE, Randomisation, episode_params
 from pdgc_core.rl.vecenv import FisheryVecEnv
 from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.files import atomic_write
@@ -90,9 +91,14 @@ class TrainResult:
         return PPOPolicy.load(self.out_dir, self.spec)
 
 
-def evaluate_held_out(spec: ModelSpec, policy: Any, seed: int, n_episodes: int) -> dict[str, float]:
-    """Honest mean reward, survival and length on held-out episodes (seed stream 2)."""
-    r = rollout(spec, policy, episode_seeds(seed, n_episodes, stream=HELD_OUT_STREAM))
+def evaluate_held_out(
+    spec: ModelSpec, policy: Any, seed: int, n_episodes: int, randomise: Randomisation | None = None
+) -> dict[str, float]:
+    """Honest mean reward, survival and length on held-out episodes (seed stream 2); with
+    ``randomise``, each on its own model perturbed at the target strength."""
+    seeds = episode_seeds(seed, n_episodes, stream=HELD_OUT_STREAM)
+    params = None if randomise is None else episode_params(spec, randomise.sigma, seeds)
+    r = rollout(spec, policy, seeds, params=params)
     return {
         "eval_mean_reward": float(r.reward.mean()),
         "eval_survival": float(r.survived.mean()),
@@ -101,9 +107,17 @@ def evaluate_held_out(spec: ModelSpec, policy: Any, seed: int, n_episodes: int) 
 
 
 def _build(
-    spec: ModelSpec, preset: Preset, seed: int, truncate: bool, tb: str | None, time_feature: bool = False
+    spec: ModelSpec,
+    preset: Preset,
+    seed: int,
+    truncate: bool,
+    tb: str | None,
+    time_feature: bool = False,
+    randomise: Randomisation | None = None,
 ) -> PPO:
-    env: VecEnv = FisheryVecEnv(spec, preset.n_envs, seed=seed, truncate=truncate, time_feature=time_feature)
+    env: VecEnv = FisheryVecEnv(
+        spec, preset.n_envs, seed=seed, truncate=truncate, time_feature=time_feature, randomise=randomise
+    )
     if preset.normalize_reward or preset.normalize_obs:
         env = VecNormalize(
             env, norm_obs=preset.normalize_obs, norm_reward=preset.normalize_reward, gamma=preset.gamma
@@ -378,7 +392,7 @@ class _Trainer(BaseCallback):
         self.last_eval = model.num_timesteps
         spec = run["spec"]
         policy = _live_policy(model, spec)
-        scores = evaluate_held_out(spec, policy, run["seed"], run["eval_episodes"])
+        scores = evaluate_held_out(spec, policy, run["seed"], run["eval_episodes"], run["randomise"])
         eps = [e["r"] for e in model.ep_info_buffer] if model.ep_info_buffer else []
         lens = [e["l"] for e in model.ep_info_buffer] if model.ep_info_buffer else []
         if scores["eval_mean_reward"] > run["best"]:
@@ -429,13 +443,21 @@ IDENTITY = {
     "truncate": "truncation",
     "eval_episodes": "held-out episodes",
     "time_feature": "time feature",
+    "randomise": "randomisation",
 }
 
 
 def run_identity(
-    spec: ModelSpec, cfg: Preset, seed: int, truncate: bool, eval_episodes: int, time_feature: bool = False
+    spec: ModelSpec,
+    cfg: Preset,
+    seed: int,
+    truncate: bool,
+    eval_episodes: int,
+    time_feature: bool = False,
+    randomise: Randomisation | None = None,
 ) -> dict[str, Any]:
-    """The settings that define a training run, as JSON values (compared on resume)."""
+    """The settings that define a training run, as JSON values (compared on resume); a run
+    across models records its ``randomise``."""
     ident = {
         "model_spec": spec.to_dict(),
         "seed": int(seed),
@@ -445,6 +467,8 @@ def run_identity(
         "eval_episodes": int(eval_episodes),
         "time_feature": bool(time_feature),
     }
+    if randomise is not None:
+        ident["randomise"] = randomise.to_dict()
     return json.loads(json.dumps(ident))
 
 
@@ -518,6 +542,8 @@ def train(
     resume: bool = False,
     truncate: bool = False,
     time_feature: bool = False,
+    randomise: float | None = None,
+    curriculum: bool = False,
     progress: bool = False,
     eval_every: int | None = None,
     eval_episodes: int = 500,
@@ -531,14 +557,18 @@ def train(
     ``resume=True`` training continues from the newest checkpoint in ``out_dir`` until ``steps``
     in total; the preset, truncation and time feature must be the ones recorded there.
     ``time_feature=True`` shows the agent ``min(t/200, 1)`` besides the populations (a
-    time-aware policy, see :mod:`pdgc_core.rl.vecenv`). ``callback`` is an extra SB3
-    callback (tests use it to interrupt a run).
+    time-aware policy, see :mod:`pdgc_core.rl.vecenv`). ``randomise=sigma`` trains across
+    models: every episode on its own model perturbed at strength ``sigma``, and the kept
+    policy is the best on held-out episodes perturbed alike; ``curriculum`` raises the
+    strength from 0 to ``sigma`` over the first half of ``steps`` (:mod:`pdgc_core.rl.randomise`).
+    ``callback`` is an extra SB3 callback (tests use it to interrupt a run).
     """
     spec = make_model(model)
     steps = check_int(steps, "steps", 1)
     seed = check_int(seed, "seed")
     eval_episodes = check_int(eval_episodes, "eval_episodes", 1)
     cfg = get_preset(preset)
+    across = _randomisation(randomise, curriculum, steps)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out} exists and is not a folder")
@@ -551,7 +581,7 @@ def train(
             f"{out} already holds a training run; continue it with resume=True or use a new folder",
             f"{out} already holds a training run; continue it with --resume or use a new folder",
         )
-    identity = run_identity(spec, cfg, seed, truncate, eval_episodes, time_feature)
+    identity = run_identity(spec, cfg, seed, truncate, eval_episodes, time_feature, across)
     if resume:
         _check_same_run(out, ckpts[-1], identity)
     eval_every = check_int(eval_every, "eval_every", 1) if eval_every is not None else None
@@ -563,7 +593,9 @@ def train(
         "command": command
         or f"pdgc train {spec.key} --steps {steps} --seed {seed} --out {out} --preset {cfg.name}"
         + (" --truncate" if truncate else "")
-        + (" --time-feature" if time_feature else ""),
+        + (" --time-feature" if time_feature else "")
+        + (f" --randomise {across.sigma:g}" if across is not None else "")
+        + (" --curriculum" if curriculum else ""),
     }
     out.mkdir(parents=True, exist_ok=True)
     old_threads = torch.get_num_threads()
@@ -571,10 +603,10 @@ def train(
     t0 = time.perf_counter()
     try:
         tb = str(out / "tb") if _has_tensorboard() else None
-        ppo = _build(spec, cfg, seed, truncate, tb, time_feature)
+        ppo = _build(spec, cfg, seed, truncate, tb, time_feature, across)
         rows: list[dict[str, Any]] = []
         run = {"spec": spec, "seed": seed, "out": out, "meta": meta, "eval_every": eval_every}
-        run["identity"] = identity
+        run["identity"], run["randomise"] = identity, across
         run.update(eval_episodes=eval_episodes, best=-math.inf, best_steps=0, last_eval=0, wall_before=0.0)
         if resume:
             state = _load_checkpoint(ppo, ckpts[-1])
@@ -598,6 +630,15 @@ def train(
     _finish_metadata(out, int(ppo.num_timesteps), rows)
     curve = pd.DataFrame(rows, columns=CURVE_COLUMNS).astype(float)
     return TrainResult(out, int(ppo.num_timesteps), run["best"], run["best_steps"], seconds, curve, spec)
+
+
+def _randomisation(sigma: float | None, curriculum: bool, steps: int) -> Randomisation | None:
+    """The run's :class:`Randomisation` (None: the nominal model only)."""
+    if sigma is None:
+        if curriculum:
+            raise ValueError("a curriculum needs a randomisation strength (randomise=sigma)")
+        return None
+    return Randomisation(sigma, int(CURRICULUM_SHARE * steps) if curriculum else 0)
 
 
 def _finish_metadata(out: Path, total: int, rows: list[dict[str, Any]]) -> None:

@@ -32,6 +32,11 @@ Time-aware agents
 ``FisheryEnv(time_feature=True)``). The horizon is then part of what the agent sees, so
 with ``truncate=True`` the cut at 200 steps is the true end of the finite-horizon task:
 it is not reported as ``TimeLimit.truncated`` and PPO does not bootstrap past it.
+
+Training across models
+----------------------
+``randomise=Randomisation(sigma)`` runs every episode on its own perturbed model, drawn
+from the episode's seed at each episode start (:mod:`pdgc_core.rl.randomise`).
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from pdgc_core.core.batch import FisheryBatch, episode_seeds, rngs_from_seeds
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.streams import Stream
+from pdgc_core.rl.randomise import Randomisation, episode_params
 from pdgc_core.utils.checks import check_int
 
 __all__ = ["TRAINING_STREAM", "FisheryVecEnv", "action_to_mortality"]
@@ -98,8 +104,11 @@ class FisheryVecEnv(VecEnv):
         seed: int = 0,
         truncate: bool = False,
         time_feature: bool = False,
+        randomise: Randomisation | None = None,
     ) -> None:
         n_envs = check_int(n_envs, "n_envs", 1)
+        self.randomise = randomise  # a perturbed model per episode (pdgc_core.rl.randomise)
+        self.steps_done = 0  # environment steps, for a curriculum's strength
         self.spec_model = make_model(model)
         self.truncate = bool(truncate)
         self.time_feature = bool(time_feature)
@@ -121,6 +130,7 @@ class FisheryVecEnv(VecEnv):
         self.base_seed = int(seed)
         self.episodes_started = np.zeros(self.num_envs, dtype=np.int64)
         self.current_seeds = [0] * self.num_envs
+        self.episode_sigmas = [0.0] * self.num_envs
         self._seed_cache: list[int] = []
 
     def _seed_of(self, env: int, k: int) -> int:
@@ -138,8 +148,16 @@ class FisheryVecEnv(VecEnv):
             self.current_seeds[i] = s
             seeds.append(s)
         self.batch.reset(rngs_from_seeds(seeds), index=index)
+        if self.randomise is not None:
+            self._perturb(index, [self.randomise.sigma_at(self.steps_done)] * len(seeds))
         for i in index:
             self.reset_infos[i] = {"population": self.batch.pop[i].copy(), "t": 0}
+
+    def _perturb(self, index: Sequence[int], sigmas: Sequence[float]) -> None:
+        """Episodes ``index`` on models perturbed at ``sigmas``, drawn from their seeds."""
+        for i, sigma in zip(index, sigmas, strict=True):
+            self.episode_sigmas[i] = float(sigma)
+            self.batch.set_params([i], episode_params(self.spec_model, sigma, [self.current_seeds[i]]))
 
     def seed(self, seed: int | None = None) -> list[int | None]:
         """Restart the episode-seed sequences from ``seed`` at the next ``reset()``."""
@@ -150,7 +168,10 @@ class FisheryVecEnv(VecEnv):
 
     def get_state(self) -> dict[str, Any]:
         """JSON-friendly position in the seed sequences (for checkpoints)."""
-        return {"base_seed": self.base_seed, "episodes_started": self.episodes_started.tolist()}
+        state = {"base_seed": self.base_seed, "episodes_started": self.episodes_started.tolist()}
+        if self.randomise is not None:
+            state["steps_done"] = int(self.steps_done)
+        return state
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Continue the seed sequences of :meth:`get_state` (episodes restart at ``reset``)."""
@@ -159,12 +180,16 @@ class FisheryVecEnv(VecEnv):
             raise ValueError(f"saved state is for {started.size} envs, this VecEnv has {self.num_envs}")
         self._set_seed(int(state["base_seed"]))
         self.episodes_started = started
+        self.steps_done = int(state.get("steps_done", 0))
 
     def get_episodes(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """The episodes in flight, for an exact resume: JSON (generator states, seeds) and arrays."""
         rngs, arrays = self.batch.get_state()
         arrays.update(returns=self._returns.copy(), lengths=self._lengths.copy())
-        return {"rngs": rngs, "current_seeds": list(self.current_seeds)}, arrays
+        episodes = {"rngs": rngs, "current_seeds": list(self.current_seeds)}
+        if self.randomise is not None:
+            episodes["sigmas"] = list(self.episode_sigmas)
+        return episodes, arrays
 
     def set_episodes(self, state: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
         """Continue the episodes of :meth:`get_episodes` mid-way (after :meth:`set_state`)."""
@@ -180,6 +205,8 @@ class FisheryVecEnv(VecEnv):
         self.current_seeds = seeds
         self._returns = returns.astype(float)
         self._lengths = lengths.astype(np.int64)
+        if self.randomise is not None:  # the models of the episodes in flight, from their seeds
+            self._perturb(range(self.num_envs), [float(v) for v in state["sigmas"]])
 
     # -- stepping --------------------------------------------------------------------------
     def reset(self) -> np.ndarray:
@@ -202,6 +229,7 @@ class FisheryVecEnv(VecEnv):
             raise ValueError(f"actions have shape {self._actions.shape}; expected ({self.num_envs}, {k})")
         self._actions = None
         out = self.batch.step(action_to_mortality(actions))
+        self.steps_done += self.num_envs
         obs = self.batch.observe(self.time_feature)
         dones = out.terminated | out.truncated
         rewards = out.reward.astype(np.float32)

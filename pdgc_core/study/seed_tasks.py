@@ -64,6 +64,8 @@ def train_seed(
     eval_episodes: int = 500,
     command: str | None = None,
     time_feature: bool = False,
+    randomise: float | None = None,
+    curriculum: bool = False,
 ) -> dict[str, Any]:
     """Train (or finish training) seed ``seed`` into ``out``; returns a JSON row."""
     from pdgc_core.rl.train import train
@@ -84,6 +86,8 @@ def train_seed(
         resume=resume,
         truncate=truncate,
         time_feature=time_feature,
+        randomise=randomise,
+        curriculum=curriculum,
         eval_every=eval_every,
         eval_episodes=eval_episodes,
         command=command,

@@ -21,7 +21,7 @@ import os
 import tempfile
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +31,7 @@ import pandas as pd
 
 from pdgc_core.core.artifacts import read_json
 from pdgc_core.core.models import MODELS, ModelSpec, make_model
+from pdgc_core.core.perturb import DYNAMIC_PARAMS, perturb, perturbed_model
 from pdgc_core.core.streams import Stream
 from pdgc_core.strategies.evaluate import bootstrap_ci, evaluate
 from pdgc_core.strategies.tuning import tune
@@ -45,6 +46,7 @@ __all__ = [
     "SweepMismatch",
     "SweepRows",
     "SweepSettings",
+    "checked_rows",
     "load_sweep",
     "load_table",
     "perturb",
@@ -61,27 +63,6 @@ __all__ = [
     "sweep_settings",
     "task_key",
 ]
-
-# The parameters of the paper's equations; noise strengths and alpha stay fixed.
-DYNAMIC_PARAMS = {
-    "may": ("r", "K", "beta", "c"),
-    "three_species": ("r_X", "K_X", "r_Y", "K_Y", "beta", "c", "c_XY", "b", "D", "d_Z"),
-}
-
-
-def perturb(spec: ModelSpec, sigma_param: float, rng: np.random.Generator) -> dict[str, float]:
-    """One perturbed parameter set. A factor ``1 + g`` at or below zero (a 5-sigma event
-    at sigma 0.2) is redrawn, since a negative rate or capacity is no model at all."""
-    if not np.isfinite(sigma_param) or sigma_param < 0:
-        raise ValueError(f"sigma_param must be a finite number >= 0, got {sigma_param!r}")
-    out = {}
-    for name in DYNAMIC_PARAMS[spec.growth]:
-        factor = 0.0
-        while factor <= 0.0:
-            factor = 1.0 + sigma_param * rng.standard_normal()
-        out[name] = spec.params[name] * factor
-    return out
-
 
 SWEEP_FILE = "_sweep.json"  # the sweep's settings, beside its rows (no task key starts with _)
 TASK_FN = "pdgc_core.study.stability:run_set"
@@ -214,7 +195,7 @@ def run_set(
     settings = SweepSettings(**{**given, "model": base.key})
     rng, run_seed = set_seeds(sigma_param, set, seed)
     params = perturb(base, float(sigma_param), rng)
-    spec = make_model(base, **params)  # a change of the resolved model, no name looked up
+    spec = perturbed_model(base, params)  # a change of the resolved model, no name looked up
     clock = {}
     tuned = tune(spec, "cesc", grid=tune_grid, episodes=tune_episodes, seed=run_seed, n_jobs=1)
     clock["tune"] = time.perf_counter() - t0
@@ -437,6 +418,18 @@ def load_sweep(out_dir: str | os.PathLike[str]) -> SweepRows:
     if not paths:
         raise ValueError(f"no finished stability rows in {out_dir}")
     settings = sweep_settings(out_dir, checked=True)
+    rows, left_out = checked_rows(paths, lambda row, key: row_problem(row, key, settings))
+    if not rows:
+        raise ValueError(f"no stability rows in {out_dir} belong to its sweep: {_said(left_out)}")
+    table = pd.DataFrame(rows).sort_values(["sigma_param", "set"]).reset_index(drop=True)
+    return SweepRows(settings, table, left_out)
+
+
+def checked_rows(
+    paths: Sequence[Path], problem: Callable[[Any, str], str | None]
+) -> tuple[list[dict[str, Any]], dict[str, str]]:
+    """The rows in ``paths`` that belong (``problem(row, key)`` is None) and, by file name, why
+    the others do not."""
     rows, left_out = [], {}
     for path in paths:
         try:
@@ -444,15 +437,12 @@ def load_sweep(out_dir: str | os.PathLike[str]) -> SweepRows:
         except ValueError as err:
             left_out[path.name] = str(err)
             continue
-        why = row_problem(row, path.stem, settings)
+        why = problem(row, path.stem)
         if why is None:
             rows.append(row)
         else:
             left_out[path.name] = why
-    if not rows:
-        raise ValueError(f"no stability rows in {out_dir} belong to its sweep: {_said(left_out)}")
-    table = pd.DataFrame(rows).sort_values(["sigma_param", "set"]).reset_index(drop=True)
-    return SweepRows(settings, table, left_out)
+    return rows, left_out
 
 
 def _said(left_out: dict[str, str], most: int = 3) -> str:
