@@ -1,0 +1,318 @@
+"""When the model is wrong (issue 21): every strategy on each perturbed set of the stability design.
+
+The stability sweep (:mod:`pdgc_core.study.stability`) retrains and retunes on each perturbed
+Model 4, so it measures what perfect knowledge of the model buys. A manager never has it:
+here each of the sweep's sets is the true ecosystem, and the strategies are the ones a
+manager would bring to it:
+
+* ``CEsc0``, ``CMort0``, ``PPO0``, ``PPO0+GP``: tuned or trained on the nominal Model 4 and
+  applied unchanged (the shipped agents of the median seed, the paper's tuned rules);
+* ``robust``, ``robust+GP``: the agent trained across models at the set's strength
+  (``pdgc train model4 --randomise SIGMA``, shipped in ``pdgc_core/pretrained/model4/robust``),
+  trained once, not per set, and its GP smoothing;
+* ``CEsc``: the sweep's own per-set CEsc, re-scored from the escapements its row records,
+  so that every difference to it is paired on the same episodes; the row's per-set PPO and
+  PPO+GP means are copied beside them (``set_PPO``, ``set_PPO+GP``).
+
+All are scored on the sweep row's own 100 evaluation episodes (``run_seed + 1``). One task
+per set, all strategies in it (:func:`run_robust_set`): the strategies share the set's model
+and episodes, each evaluation takes well under a second, and the paired differences need the
+per-episode scores of all of them, which a row per (set, strategy) would have to store.
+Rows go to ``DIR/<key>.json`` (the sweep's keys) through the resumable runner, local or Ray.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pdgc_core.core.artifacts import read_json
+from pdgc_core.core.models import make_model
+from pdgc_core.core.perturb import perturb, perturbed_model
+from pdgc_core.core.streams import Stream
+from pdgc_core.strategies.evaluate import bootstrap_ci, evaluate
+from pdgc_core.strategies.policies import CEsc, CMort
+from pdgc_core.study.stability import STUDY_SIGMAS, checked_rows, load_sweep, set_seeds, task_key
+from pdgc_core.utils.checks import check_int
+from pdgc_core.utils.files import atomic_write, sha256_bytes
+from pdgc_core.utils.runner import RunReport, Task, host, row_paths, run_tasks
+
+__all__ = [
+    "MISAPPLIED",
+    "ROBUST_DIR",
+    "ROBUST_SCHEMA",
+    "RobustSettings",
+    "load_robust",
+    "robust_agent_dir",
+    "robust_sweep",
+    "robust_tasks",
+    "run_robust_set",
+    "summarise_robust",
+]
+
+ROBUST_SCHEMA = "pdgc-robust-row-1"
+ROBUST_FILE = "_robust.json"
+TASK_FN = "pdgc_core.study.robust:run_robust_set"
+ROBUST_DIR = Path(__file__).resolve().parent.parent / "pretrained" / "model4" / "robust"
+MISAPPLIED = ("CEsc0", "CMort0", "PPO0", "PPO0+GP")  # tuned or trained on the nominal model
+STRATEGIES = ("CEsc", *MISAPPLIED, "robust", "robust+GP")
+SET_COPIED = ("CEsc", "PPO", "PPO+GP")  # the sweep row's per-set means, copied as set_<label>
+
+
+def robust_agent_dir(sigma: float, base: str | os.PathLike[str] | None = None) -> Path:
+    """Folder of the robust agent trained at strength ``sigma`` (``ppo/`` and ``gp/`` in it)."""
+    return Path(base if base is not None else ROBUST_DIR) / f"sigma{float(sigma):.2f}"
+
+
+@dataclass(frozen=True)
+class RobustSettings:
+    """What every row of a robust evaluation is made with (``_robust.json``'s ``settings``).
+
+    The nominal rules are the paper's, tuned on Model 4 (``figures/tuned_policies.json``,
+    paper profile, seed 0); ``ppo_seed`` is the shipped agent of the median training seed
+    (``ppo:pretrained``); ``agents`` the folder of robust agents (None: the shipped ones)."""
+
+    sweep_seed: int = 0
+    eval_episodes: int = 100
+    cesc: tuple[float, float] = (0.44, 0.46)
+    cmort: tuple[float, float] = (0.14, 0.27)
+    ppo_seed: int = 1
+    agents: str | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sweep_seed", check_int(self.sweep_seed, "sweep_seed", 0))
+        object.__setattr__(self, "eval_episodes", check_int(self.eval_episodes, "eval_episodes", 2))
+        object.__setattr__(self, "ppo_seed", check_int(self.ppo_seed, "ppo_seed", 0))
+        for name in ("cesc", "cmort"):
+            value = tuple(float(v) for v in getattr(self, name))
+            if len(value) != 2 or not all(0 <= v <= 1 for v in value):
+                raise ValueError(f"{name} must be two numbers in [0, 1], got {getattr(self, name)!r}")
+            object.__setattr__(self, name, value)
+        if self.agents is not None and not isinstance(self.agents, str):
+            raise ValueError(f"agents must be a folder's path, got {self.agents!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+    def digest(self) -> str:
+        return _sha(self.to_dict())[:16]
+
+
+def _sha(data: Any) -> str:
+    return sha256_bytes(json.dumps(data, sort_keys=True, separators=(",", ":")).encode())
+
+
+def run_robust_set(
+    *, sigma_param: float, set: int, set_row: dict[str, Any], settings: dict[str, Any]
+) -> dict[str, Any]:
+    """One task: score every strategy on the perturbed set of the sweep row ``set_row`` (its
+    model regenerated from its seeds and checked against the parameters it records)."""
+    from pdgc_core.rl.gp import GPPolicy
+    from pdgc_core.rl.policy import PPOPolicy
+    from pdgc_core.rl.pretrained import load_pretrained
+
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    cfg = RobustSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in settings.items()})
+    base = make_model("model4")
+    rng, run_seed = set_seeds(sigma_param, set, cfg.sweep_seed)
+    params = perturb(base, float(sigma_param), rng)
+    recorded = {k[6:]: v for k, v in set_row.items() if k.startswith("param_")}
+    if run_seed != set_row["run_seed"] or params != recorded:
+        raise ValueError(f"{task_key(sigma_param, set)}: the set's seeds do not give the row's parameters")
+    spec = perturbed_model(base, params)
+    agent = robust_agent_dir(sigma_param, cfg.agents)
+    policies = {
+        "CEsc": CEsc(np.array([set_row["cesc_E_X"], set_row["cesc_E_Y"]]), base.harvested),
+        "CEsc0": CEsc(np.array(cfg.cesc), base.harvested),
+        "CMort0": CMort(np.array(cfg.cmort)),
+        "PPO0": load_pretrained(base, "ppo", cfg.ppo_seed),
+        "PPO0+GP": load_pretrained(base, "gp", cfg.ppo_seed),
+        "robust": PPOPolicy.load(agent / "ppo", base),
+        "robust+GP": GPPolicy.load(agent / "gp", base),
+    }
+    ev = evaluate(spec, policies, cfg.eval_episodes, seed=run_seed + 1)
+    row: dict[str, Any] = {"sigma_param": float(sigma_param), "set": int(set), "run_seed": run_seed}
+    row.update({f"set_{label}": float(set_row[label]) for label in SET_COPIED})
+    summary = ev.summary.set_index("policy")
+    for label in STRATEGIES:
+        r = summary.loc[label]
+        row[label] = float(r["mean_reward"])
+        row[f"{label}_ci_low"], row[f"{label}_ci_high"] = float(r["ci_low"]), float(r["ci_high"])
+        row[f"{label}_survival"] = float(r["survival"])
+    scores = ev.episodes.pivot(index="episode", columns="policy", values="score")
+    boot = np.random.default_rng(np.random.SeedSequence(run_seed, spawn_key=(Stream.STABILITY_BOOTSTRAP,)))
+    idx = boot.integers(0, cfg.eval_episodes, size=(2000, cfg.eval_episodes))
+    pairs = [(label, "CEsc") for label in STRATEGIES[1:]] + [("robust", "PPO0"), ("robust+GP", "PPO0+GP")]
+    for label, other in pairs:
+        d = (scores[label] - scores[other]).to_numpy()
+        lo, hi = bootstrap_ci(d, idx)
+        name = f"diff_{label}" if other == "CEsc" else f"diff_{label}_vs_{other}"
+        row[name], row[f"{name}_ci_low"], row[f"{name}_ci_high"] = float(d.mean()), lo, hi
+    row.update(
+        agent=str(agent.relative_to(ROBUST_DIR.parent)) if cfg.agents is None else str(agent),
+        seconds=round(time.perf_counter() - t0, 3),
+        cpu_seconds=round(time.process_time() - cpu0, 3),
+        host=host(),
+    )
+    return _seal(row, cfg)
+
+
+def _seal(row: dict[str, Any], settings: RobustSettings) -> dict[str, Any]:
+    row = {k: v for k, v in row.items() if k != "checksum"}
+    row.update(
+        key=task_key(row["sigma_param"], row["set"]), schema=ROBUST_SCHEMA, settings_digest=settings.digest()
+    )
+    return {**row, "checksum": _sha(row)}
+
+
+def _row_problem(row: Any, key: str, settings: RobustSettings) -> str | None:
+    """Why ``row`` (from ``<key>.json``) is not a row of this evaluation (None: it is)."""
+    if not isinstance(row, dict):
+        return f"not a JSON object but {type(row).__name__}"
+    if row.get("schema") != ROBUST_SCHEMA:
+        return f"schema {row.get('schema')!r}, not {ROBUST_SCHEMA!r}"
+    if row.get("key") != key:
+        return f"key {row.get('key')!r} in the row"
+    if row.get("settings_digest") != settings.digest():
+        return "written with other settings"
+    if row.get("checksum") != _sha({k: v for k, v in row.items() if k != "checksum"}):
+        return "its checksum does not match its contents (edited after it was written)"
+    return None
+
+
+def robust_tasks(
+    stability_dir: str | os.PathLike[str],
+    settings: RobustSettings,
+    sigmas: Sequence[float] = STUDY_SIGMAS,
+    n_sets: int | None = None,
+) -> list[Task]:
+    """One task per set of the sweep in ``stability_dir`` at ``sigmas`` (its first ``n_sets``
+    sets at each, default all); each carries its sweep row's numbers."""
+    sweep = load_sweep(stability_dir)
+    if sweep.settings.seed != settings.sweep_seed:
+        raise ValueError(
+            f"{stability_dir} is the sweep of seed {sweep.settings.seed}, not {settings.sweep_seed}"
+        )
+    if settings.eval_episodes > sweep.settings.eval_episodes:
+        raise ValueError(
+            f"the sweep scored {sweep.settings.eval_episodes} episodes per set; "
+            f"eval_episodes {settings.eval_episodes} would leave its common episodes"
+        )
+    table = sweep.table
+    tasks = []
+    for s in sigmas:
+        rows = table[np.isclose(table["sigma_param"], float(s))].sort_values("set")
+        if rows.empty:
+            raise ValueError(f"{stability_dir} has no sets at strength {s}")
+        if n_sets is not None:
+            rows = rows.head(check_int(n_sets, "n_sets", 1))
+        for record in rows.to_dict("records"):
+            needed = ["run_seed", "cesc_E_X", "cesc_E_Y", *SET_COPIED]
+            set_row = {k: v for k, v in record.items() if k in needed or k.startswith("param_")}
+            kwargs = {"sigma_param": float(s), "set": int(record["set"])}
+            tasks.append(
+                Task(
+                    task_key(s, record["set"]),
+                    TASK_FN,
+                    {**kwargs, "set_row": set_row, "settings": settings.to_dict()},
+                )
+            )
+    return tasks
+
+
+def robust_sweep(
+    out_dir: str | os.PathLike[str],
+    stability_dir: str | os.PathLike[str],
+    settings: RobustSettings | None = None,
+    sigmas: Sequence[float] = STUDY_SIGMAS,
+    n_sets: int | None = None,
+    *,
+    backend: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: bool = True,
+) -> RunReport:
+    """Run (or resume) the evaluation into ``out_dir``: one ``<key>.json`` row per set;
+    a folder made with other settings is refused, a row that does not belong is run again."""
+    settings = settings or RobustSettings()
+    for s in sigmas:
+        agent = robust_agent_dir(s, settings.agents)
+        if not (agent / "ppo").is_dir() or not (agent / "gp").is_dir():
+            raise ValueError(f"no robust agent for strength {s} in {agent} (ppo/ and gp/)")
+    tasks = robust_tasks(stability_dir, settings, sigmas, n_sets)
+    out = Path(out_dir)
+    recorded = out / ROBUST_FILE
+    if recorded.exists():
+        data = read_json(recorded)
+        if data.get("task") != TASK_FN or data.get("settings") != settings.to_dict():
+            raise ValueError(f"{out} holds a robust evaluation with other settings; choose another folder")
+    else:
+        text = json.dumps({"task": TASK_FN, "settings": settings.to_dict()}, indent=2)
+        atomic_write(recorded, lambda p: p.write_text(text + "\n"))
+    run = {"backend": backend, "workers": workers, "address": address, "progress": progress}
+    return run_tasks(tasks, out, reject=lambda t, row: _row_problem(row, t.key, settings), **run)
+
+
+def load_robust(out_dir: str | os.PathLike[str]) -> tuple[pd.DataFrame, dict[str, str]]:
+    """The rows of a robust evaluation folder that belong to it, sorted, and those left out."""
+    path = Path(out_dir) / ROBUST_FILE
+    if not path.is_file():
+        raise ValueError(f"{out_dir} is not a robust evaluation folder: it has no {ROBUST_FILE}")
+    raw = read_json(path).get("settings")
+    if not isinstance(raw, dict):
+        raise ValueError(f"{path}: no settings")
+    settings = RobustSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()})
+    rows, left_out = checked_rows(row_paths(out_dir), lambda row, key: _row_problem(row, key, settings))
+    if not rows:
+        raise ValueError(f"no robust rows in {out_dir}")
+    return pd.DataFrame(rows).sort_values(["sigma_param", "set"]).reset_index(drop=True), left_out
+
+
+def _paired(d: np.ndarray, seed: int, n_boot: int = 2000) -> tuple[float, float, float]:
+    """Mean of per-set differences and its percentile bootstrap interval over sets."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(Stream.STABILITY_BOOTSTRAP,)))
+    lo, hi = bootstrap_ci(d, rng.integers(0, len(d), size=(n_boot, len(d))))
+    return float(d.mean()), lo, hi
+
+
+def summarise_robust(table: pd.DataFrame) -> pd.DataFrame:
+    """Per strength: each strategy's mean and standard deviation over sets of its reward and
+    of its difference to per-set CEsc, its mean survival; the robust agent against the
+    nominal PPO and CEsc (mean per-set difference and a paired bootstrap interval over sets);
+    the share of the per-set PPO advantage (over per-set CEsc) that the robust agent keeps; and
+    the sets where every misapplied rule collapses (survival below one half)."""
+    out = []
+    for sigma, g in table.groupby("sigma_param"):
+        rec: dict[str, Any] = {"sigma_param": sigma, "sets": len(g)}
+        for label in (*STRATEGIES, "set_PPO", "set_PPO+GP"):
+            rec[f"{label}_mean"], rec[f"{label}_sd"] = g[label].mean(), g[label].std()
+            rec[f"{label}_minus_CEsc_mean"] = (g[label] - g["CEsc"]).mean()
+            rec[f"{label}_minus_CEsc_sd"] = (g[label] - g["CEsc"]).std()
+            if f"{label}_survival" in g:
+                rec[f"{label}_survival"] = g[f"{label}_survival"].mean()
+        key = round(sigma * 1_000_000)
+        for other in ("PPO0", "CEsc0"):
+            m, lo, hi = _paired((g["robust"] - g[other]).to_numpy(), key)
+            rec[f"robust_vs_{other}"], rec[f"robust_vs_{other}_ci_low"], rec[f"robust_vs_{other}_ci_high"] = (
+                m,
+                lo,
+                hi,
+            )
+        gain = (g["set_PPO"] - g["CEsc"]).mean()  # the per-set PPO advantage of the stability analysis
+        rec["share_kept"] = (g["robust"] - g["CEsc"]).mean() / gain if gain > 0 else float("nan")
+        collapsed = np.logical_and.reduce([g[f"{s}_survival"] < 0.5 for s in MISAPPLIED])
+        rec["all_misapplied_collapse"] = int(collapsed.sum())
+        rec["robust_survives_there"] = (
+            float(g.loc[collapsed, "robust_survival"].mean()) if collapsed.any() else float("nan")
+        )
+        out.append(rec)
+    return pd.DataFrame(out)

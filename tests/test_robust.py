@@ -1,0 +1,139 @@
+"""When the model is wrong: every strategy on the committed stability sets, on the sweep's own
+episodes; rows the same on local workers and a two-node Ray cluster; reruns skip; the summary."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from pdgc_core.rl import get_preset, train
+from pdgc_core.rl.gp import fit_gp
+from pdgc_core.study.robust import (
+    RobustSettings,
+    load_robust,
+    robust_agent_dir,
+    robust_sweep,
+    summarise_robust,
+)
+from pdgc_core.utils.runner import load_rows
+
+HERE = Path(__file__).parent
+ROOT = HERE.parent
+COMMITTED = ROOT / "figures" / "stability-full"
+STRENGTHS = (0.04, 0.2)
+TINY = get_preset("default", n_envs=4, n_steps=32, batch_size=64, n_epochs=2)
+
+
+def _stable(rows: list[dict]) -> list[dict]:
+    return [
+        {k: v for k, v in r.items() if "seconds" not in k and k not in ("host", "checksum")} for r in rows
+    ]
+
+
+@pytest.fixture(scope="module")
+def agents(tmp_path_factory):
+    """Tiny robust agents (and their GP smoothing) at the two strengths."""
+    base = tmp_path_factory.mktemp("agents")
+    for s in STRENGTHS:
+        folder = robust_agent_dir(s, base)
+        result = train("model4", 256, 0, folder / "ppo", TINY, randomise=s, eval_every=128, eval_episodes=5)
+        gp, _ = fit_gp("model4", result.policy, seed=0, n_episodes=10, n_axis=5, n_window=2)
+        gp.save(folder / "gp")
+    return base
+
+
+@pytest.fixture(scope="module")
+def local_rows(agents, tmp_path_factory):
+    out = tmp_path_factory.mktemp("robust") / "local"
+    settings = RobustSettings(agents=str(agents))
+    report = robust_sweep(out, COMMITTED, settings, STRENGTHS, n_sets=2, workers=1, progress=False)
+    assert report.ok, report.failed
+    assert len(report.done) == 4
+    return out
+
+
+def test_rows_rescore_the_sweeps_own_episodes(local_rows):
+    rows = load_rows(local_rows)
+    assert [(r["sigma_param"], r["set"]) for r in rows] == [(s, j) for s in STRENGTHS for j in (0, 1)]
+    for r in rows:
+        committed = json.loads((COMMITTED / f"{r['key']}.json").read_text())
+        # per-set CEsc from the escapements the sweep recorded, on its episodes: its very score
+        assert r["CEsc"] == pytest.approx(committed["CEsc"], abs=1e-9)
+        assert r["CEsc_survival"] == committed["CEsc_survival"]
+        assert r["set_PPO"] == committed["PPO"] and r["run_seed"] == committed["run_seed"]
+        for label in ("CEsc0", "CMort0", "PPO0", "PPO0+GP", "robust", "robust+GP"):
+            assert r[f"{label}_ci_low"] <= r[label] <= r[f"{label}_ci_high"]
+            assert r[f"diff_{label}"] == pytest.approx(r[label] - r["CEsc"])
+        assert r["diff_robust_vs_PPO0"] == pytest.approx(r["robust"] - r["PPO0"])
+
+
+def test_nominal_rules_are_the_papers_tuned_ones():
+    tuned = json.loads((ROOT / "figures" / "tuned_policies.json").read_text())
+    assert tuned["profile"] == "paper"
+    m4 = tuned["models"]["model4"]
+    assert RobustSettings().cesc == tuple(m4["cesc"]["best"]) and RobustSettings().cmort == tuple(
+        m4["cmort"]["best"]
+    )
+    seeds = json.loads((ROOT / "pdgc_core" / "pretrained" / "model4" / "seeds.json").read_text())
+    assert RobustSettings().ppo_seed == seeds["default"]
+
+
+def test_rerun_skips_finished_rows_and_redoes_edited_ones(agents, local_rows, tmp_path):
+    settings = RobustSettings(agents=str(agents))
+    report = robust_sweep(local_rows, COMMITTED, settings, STRENGTHS, n_sets=2, workers=1, progress=False)
+    assert sorted(report.skipped) == sorted(r["key"] for r in load_rows(local_rows)) and not report.done
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for p in local_rows.glob("*.json"):
+        copy.joinpath(p.name).write_bytes(p.read_bytes())
+    edited = copy / "sigma0.0400_set001.json"
+    row = json.loads(edited.read_text())
+    edited.write_text(json.dumps({**row, "robust": row["robust"] + 1}))
+    report = robust_sweep(copy, COMMITTED, settings, STRENGTHS, n_sets=2, workers=1, progress=False)
+    assert report.done == ["sigma0.0400_set001"] and "checksum" in report.redone["sigma0.0400_set001"]
+    assert _stable(load_rows(copy)) == _stable(load_rows(local_rows))
+    with pytest.raises(ValueError, match="other settings"):
+        robust_sweep(copy, COMMITTED, RobustSettings(agents=str(agents), ppo_seed=0), STRENGTHS, n_sets=1)
+    with pytest.raises(ValueError, match="no robust agent"):
+        robust_sweep(tmp_path / "x", COMMITTED, RobustSettings(agents=str(tmp_path)), STRENGTHS, n_sets=1)
+
+
+def test_ray_cluster_rows_equal_local_rows(agents, local_rows, tmp_path):
+    from raycluster import run_on_cluster
+
+    out = tmp_path / "ray"
+    run_on_cluster(
+        f"""
+        from pdgc_core.study.robust import RobustSettings, robust_sweep
+        report = robust_sweep({str(out)!r}, {str(COMMITTED)!r}, RobustSettings(agents={str(agents)!r}),
+                              {STRENGTHS!r}, n_sets=2, backend="ray", address=ADDRESS, progress=False)
+        assert report.ok, report.failed
+        """,
+        tmp_path,
+        extra_path=f"{ROOT}:{HERE}",
+    )
+    assert _stable(load_rows(out)) == _stable(load_rows(local_rows))
+
+
+def test_summary_on_known_numbers():
+    labels = ("CEsc", "CEsc0", "CMort0", "PPO0", "PPO0+GP", "robust", "robust+GP")
+    rows = []
+    for j, (cesc, ppo0, robust, set_ppo, alive) in enumerate([(10, 12, 16, 20, 1.0), (20, 18, 26, 30, 0.0)]):
+        row = {"sigma_param": 0.1, "set": j, "set_PPO": set_ppo, "set_PPO+GP": set_ppo}
+        for label in labels:
+            row[label] = {"CEsc": cesc, "PPO0": ppo0, "robust": robust}.get(label, cesc)
+            row[f"{label}_survival"] = 1.0 if label in ("CEsc", "robust", "robust+GP") else alive
+        rows.append(row)
+    s = summarise_robust(pd.DataFrame(rows)).iloc[0]
+    assert s["sets"] == 2 and s["robust_mean"] == 21 and s["robust_minus_CEsc_mean"] == 6
+    assert s["robust_vs_PPO0"] == 6 and s["robust_vs_CEsc0"] == 6
+    assert s["share_kept"] == pytest.approx(6 / 10)  # (robust - CEsc) / (per-set PPO - CEsc)
+    assert s["all_misapplied_collapse"] == 1 and s["robust_survives_there"] == 1.0
+    assert s["robust_vs_PPO0_ci_low"] <= 6 <= s["robust_vs_PPO0_ci_high"]
+    assert np.isclose(s["PPO0_sd"], np.std([12, 18], ddof=1))
