@@ -16,7 +16,6 @@ from pdgc_core.rl import get_preset, train
 from pdgc_core.rl.gp import fit_gp
 from pdgc_core.study.robust import (
     RobustSettings,
-    load_robust,
     robust_agent_dir,
     robust_sweep,
     summarise_robust,
@@ -137,3 +136,55 @@ def test_summary_on_known_numbers():
     assert s["all_misapplied_collapse"] == 1 and s["robust_survives_there"] == 1.0
     assert s["robust_vs_PPO0_ci_low"] <= 6 <= s["robust_vs_PPO0_ci_high"]
     assert np.isclose(s["PPO0_sd"], np.std([12, 18], ddof=1))
+
+
+def test_cli_runs_resumes_and_summarises(agents, local_rows, tmp_path, capsys):
+    from pdgc_core.cli import main
+
+    out = tmp_path / "cli"
+    args = [
+        "robust",
+        "--out",
+        str(out),
+        "--agents",
+        str(agents),
+        "--strengths",
+        "0.04",
+        "--sets",
+        "1",
+        "--quiet",
+    ]
+    assert main(args) == 0
+    assert "1 done" in capsys.readouterr().out
+    assert _stable(load_rows(out)) == _stable(load_rows(local_rows)[:1])
+    assert main(args) == 0 and "0 done, 1 already there" in capsys.readouterr().out
+    figures = tmp_path / "figs"
+    assert main(["robust", "--summarise", str(out), "--figures", str(figures), "--name", "t"]) == 0
+    assert "share_kept" in capsys.readouterr().out
+    for name in (
+        "table_robust_t.csv",
+        "fig_model4_robust_t.png",
+        "fig_model4_robust_t.pdf",
+        "robust_rows_t.csv",
+    ):
+        assert (figures / name).is_file(), name
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["robust", "--sets", "1"], "give --out"),
+        (["robust", "--summarise", "{tmp}", "--sets", "1"], "drop --sets"),
+        (["robust", "--summarise", "{tmp}"], "not a robust evaluation folder"),
+        (["robust", "--out", "{tmp}/o", "--address", "auto"], "--address is for --backend ray"),
+        (["robust", "--out", "{tmp}/o", "--stability", "{tmp}/none"], "not a folder of stability rows"),
+        (["robust", "--out", str(COMMITTED)], "another folder than --stability"),
+        (["train", "model4", "--steps", "10", "--out", "{tmp}/t", "--curriculum"], "give it too"),
+    ],
+)
+def test_cli_refuses_bad_input_in_one_line(args, needle, tmp_path, capsys):
+    from pdgc_core.cli import main
+
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pdgc: error:") and needle in err and len(err.strip().splitlines()) == 1

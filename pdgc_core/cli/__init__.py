@@ -71,6 +71,10 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
             "stability analysis (Sec. 4): perturbed Model 4, CEsc vs PPO vs PPO+GP, local or on Ray",
             "pdgc_core.cli.stability:setup_stability",
         ),
+        "robust": Command(
+            "when the model is wrong: every strategy on the stability sets, robust agents, local or on Ray",
+            "pdgc_core.cli.robust:setup_robust",
+        ),
     }
 )
 
