@@ -99,6 +99,19 @@ def strength(text: str) -> float:
     return value
 
 
+def print_run(report: Any, what: str) -> int:
+    """Print a runner's report (``what`` names the run) and each redone or failed task;
+    the exit code: 1 if a task failed."""
+    import sys
+
+    print(f"{what}: {report}")
+    for key, why in report.redone.items():
+        print(f"  redone {key}: {why}", file=sys.stderr)
+    for key, message in report.failed.items():
+        print(f"  failed {key}: {message}", file=sys.stderr)
+    return 1 if report.failed else 0
+
+
 def add_episode_arguments(parser: argparse.ArgumentParser, episodes_help: str = "episodes") -> None:
     """``--episodes N`` (default 100) and ``--seed S`` (default 0)."""
     parser.add_argument("--episodes", type=positive_int, default=100, metavar="N", help=episodes_help)

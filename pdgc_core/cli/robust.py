@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from pdgc_core.cli.common import FOLDER, Output, check_paths, positive_int, strength
+from pdgc_core.cli.common import FOLDER, Output, check_paths, positive_int, print_run, strength
 from pdgc_core.utils.files import check_output_folder
 from pdgc_core.utils.runner import BACKENDS
 
@@ -71,12 +71,7 @@ def cmd_robust(args: argparse.Namespace) -> int:
         address=args.address,
         progress=not args.quiet,
     )
-    print(f"robust evaluation in {args.out}: {report}")
-    for key, why in report.redone.items():
-        print(f"  redone {key}: {why}", file=sys.stderr)
-    for key, message in report.failed.items():
-        print(f"  failed {key}: {message}", file=sys.stderr)
-    return 1 if report.failed else 0
+    return print_run(report, f"robust evaluation in {args.out}")
 
 
 def setup_robust(p: argparse.ArgumentParser) -> None:

@@ -11,7 +11,16 @@ import argparse
 import sys
 from typing import Any
 
-from pdgc_core.cli.common import FOLDER, Output, check_paths, grid_int, positive_int, seed_int, strength
+from pdgc_core.cli.common import (
+    FOLDER,
+    Output,
+    check_paths,
+    grid_int,
+    positive_int,
+    print_run,
+    seed_int,
+    strength,
+)
 from pdgc_core.utils.files import check_output_folder
 from pdgc_core.utils.runner import BACKENDS
 
@@ -88,12 +97,7 @@ def cmd_stability(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         **settings.budgets(),
     )
-    print(f"stability sweep in {args.out}: {report}")
-    for key, why in report.redone.items():
-        print(f"  redone {key}: {why}", file=sys.stderr)
-    for key, message in report.failed.items():
-        print(f"  failed {key}: {message}", file=sys.stderr)
-    return 1 if report.failed else 0
+    return print_run(report, f"stability sweep in {args.out}")
 
 
 def setup_stability(p: argparse.ArgumentParser) -> None:
