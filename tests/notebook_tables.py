@@ -183,6 +183,42 @@ def optimal_gap(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
         assert beyond.empty, f"{model}: {beyond['policy'].tolist()} beat the optimum beyond sampling error"
 
 
+ROBUST_LABELS = ["CEsc", "CEsc0", "CMort0", "PPO0", "PPO0+GP", "robust", "robust+GP"]
+ROBUST_COLUMNS = [
+    "sigma_param",
+    "sets",
+    *(
+        c
+        for k in [*ROBUST_LABELS, "set_PPO", "set_PPO+GP"]
+        for c in (f"{k}_mean", f"{k}_sd", f"{k}_minus_CEsc_mean", f"{k}_minus_CEsc_sd")
+        + ((f"{k}_survival",) if k in ROBUST_LABELS else ())
+    ),
+    *(f"robust_vs_{o}{end}" for o in ("PPO0", "CEsc0") for end in ("", "_ci_low", "_ci_high")),
+    "share_kept",
+    "all_misapplied_collapse",
+    "robust_survives_there",
+]
+
+
+def robust(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    """The profile's strengths (smoke: every other of the study's five); every strategy's
+    mean above the worst penalty and tied to its difference to per-set CEsc; survivals are
+    fractions; the robust agent's paired intervals hold their means."""
+    _columns(table, ROBUST_COLUMNS)
+    _finite(table, "sigma_param", "sets", *(f"{k}_mean" for k in ROBUST_LABELS), "set_PPO_mean")
+    study = [0.04, 0.08, 0.12, 0.16, 0.2]
+    wanted = study[::2] if prof.name == "smoke" else study
+    assert table["sigma_param"].tolist() == wanted, f"strengths {table['sigma_param'].tolist()}"
+    for k in ROBUST_LABELS:
+        _fraction(table, f"{k}_survival")
+        assert (table[f"{k}_mean"] > -100).all(), k  # at worst the penalty of an early collapse
+        diff = table[f"{k}_mean"] - table["CEsc_mean"]
+        assert np.allclose(diff, table[f"{k}_minus_CEsc_mean"], atol=1e-9), k
+    for other in ("PPO0", "CEsc0"):
+        _within(table, f"robust_vs_{other}_ci_low", f"robust_vs_{other}", f"robust_vs_{other}_ci_high")
+    assert (table["all_misapplied_collapse"] <= table["sets"]).all()
+
+
 TABLE_CHECKS: dict[str, Callable[[pd.DataFrame, Profile, bool], None]] = {
     "table_models.csv": models_table,
     "table_mdp.csv": mdp_table,
@@ -192,6 +228,7 @@ TABLE_CHECKS: dict[str, Callable[[pd.DataFrame, Profile, bool], None]] = {
     "table_probability_of_improvement.csv": probability_of_improvement,
     "table_stability.csv": stability,
     "table_optimal_gap.csv": optimal_gap,
+    "table_robust.csv": robust,
 }
 
 

@@ -46,6 +46,7 @@ NOTEBOOKS: Mapping[str, str] = MappingProxyType(
         "05_results": "Sec. 5, Apps. A-B",
         "06_stability": "Sec. 4 (stability analysis), Sec. 5.2",
         "07_optimal": "beyond the study: the optimum by dynamic programming",
+        "10_uncertain": "beyond the study: when the model is wrong (robust agents, the stability sets)",
     }
 )
 
@@ -238,6 +239,20 @@ OUTPUTS: tuple[Output, ...] = (
         "figure",
         "07_optimal",
         "the optimal escapement of X and Y against the predator Z (Models 3, 4) beside CEsc",
+    ),
+    Output(
+        "fig_model4_robust",
+        "figure",
+        "10_uncertain",
+        "every strategy (nominal, robust, per set) on the perturbed Model 4 sets, against the strength",
+        needs_rl=True,
+    ),
+    Output(
+        "table_robust",
+        "table",
+        "10_uncertain",
+        "the numbers of the robust figure, the robust agent against the nominal ones",
+        needs_rl=True,
     ),
 )
 

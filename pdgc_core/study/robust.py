@@ -56,6 +56,7 @@ __all__ = [
     "robust_sweep",
     "robust_tasks",
     "run_robust_set",
+    "ship_robust",
     "summarise_robust",
 ]
 
@@ -166,6 +167,30 @@ def run_robust_set(
     return _seal(row, cfg)
 
 
+def ship_robust(
+    runs: str | os.PathLike[str],
+    sigmas: Sequence[float] = STUDY_SIGMAS,
+    dest: str | os.PathLike[str] = ROBUST_DIR,
+) -> list[Path]:
+    """Copy the robust agents trained under ``runs/sigma<S>/{ppo,gp}`` into ``dest`` (weights
+    and metadata as one all-or-nothing folder, the learning curve beside; the GP saved afresh
+    without its scatter table)."""
+    import shutil
+
+    from pdgc_core.core.artifacts import write_folder
+    from pdgc_core.rl.filenames import PPO_META, PPO_WEIGHTS
+    from pdgc_core.rl.gp import GPPolicy
+
+    done = []
+    for s in sigmas:
+        src, dst = robust_agent_dir(s, runs), robust_agent_dir(s, dest)
+        write_folder(dst / "ppo", {n: (src / "ppo" / n).read_bytes() for n in (PPO_WEIGHTS, PPO_META)})
+        shutil.copy2(src / "ppo" / "progress.csv", dst / "ppo" / "progress.csv")
+        GPPolicy.load(src / "gp", make_model("model4")).save(dst / "gp")
+        done.append(dst)
+    return done
+
+
 def _seal(row: dict[str, Any], settings: RobustSettings) -> dict[str, Any]:
     row = {k: v for k, v in row.items() if k != "checksum"}
     row.update(
@@ -219,13 +244,10 @@ def robust_tasks(
             needed = ["run_seed", "cesc_E_X", "cesc_E_Y", *SET_COPIED]
             set_row = {k: v for k, v in record.items() if k in needed or k.startswith("param_")}
             kwargs = {"sigma_param": float(s), "set": int(record["set"])}
-            tasks.append(
-                Task(
-                    task_key(s, record["set"]),
-                    TASK_FN,
-                    {**kwargs, "set_row": set_row, "settings": settings.to_dict()},
-                )
-            )
+            kwargs.update(set_row=set_row, settings=settings.to_dict())
+            tasks.append(Task(task_key(s, record["set"]), TASK_FN, kwargs))
+    # set-major order: an evaluation stopped part-way has sets at every strength
+    tasks.sort(key=lambda t: (t.kwargs["set"], t.kwargs["sigma_param"]))
     return tasks
 
 

@@ -1,0 +1,266 @@
+# ---
+# jupyter:
+#   jupytext:
+#     notebook_metadata_filter: -jupytext.text_representation.jupytext_version,-jupytext.text_representation.format_version
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 10. When the model is wrong
+#
+# **The question.** Notebook 6 perturbed Model 4 and, on each perturbed ecosystem, tuned
+# CEsc and trained PPO *on that very ecosystem*. It asks whether DRL is better when it knows
+# the true model. A manager never does: the rule or the agent is fitted to an approximate
+# model and then applied to the real system. The study's title asks exactly this, and its
+# third future direction proposes an answer: train one agent to be "generally competent
+# over a variety of different models".
+#
+# **The test bed.** The 500 perturbed parameter sets of the stability analysis's full design
+# (`figures/stability-full/`, 100 sets at each of five strengths) are 500 true ecosystems
+# whose parameters the manager got wrong. On each, on the same 100 episodes the stability
+# rows were scored on, we score
+#
+# * the strategies fitted to the *nominal* Model 4 and applied unchanged: CEsc, CMort (the
+#   paper's tuned rules), PPO and PPO+GP (the shipped agents of the median seed);
+# * a **robust** agent, trained once per strength $\sigma$ across perturbed models, and its
+#   GP smoothing;
+# * beside them, the per-set CEsc and per-set PPO of the stability rows: what perfect
+#   knowledge of the model buys.
+#
+# **Training across models (domain randomisation).** PPO's objective becomes an average over
+# models as well as over noise:
+# $$ \max_\pi\; \mathbb E_{\theta \sim p_\sigma}\, \mathbb E\Big[\sum_t r_t \;\Big|\; \pi, \theta\Big],
+#    \qquad \theta_P = (1 + g_P)\,\theta^{0}_P,\; g_P \sim \mathcal N(0, \sigma^2), $$
+# the same perturbation as the stability analysis. Every training episode draws its own
+# $\theta$ from a generator fixed by the episode's seed; the agent sees the populations,
+# never $\theta$, so it must find one policy that does well on all of them.
+
+# %% tags=["parameters"]
+profile = "quick"
+seed = 0
+figures_dir = None
+runs_dir = None
+
+# %%
+import numpy as np
+from IPython.display import display
+
+from pdgc_core.core.models import make_model
+from pdgc_core.core.perturb import episode_rng, perturb
+from pdgc_core.publish import plotting
+from pdgc_core.publish.macros import record_macros
+from pdgc_core.publish.robust import plot_robust
+from pdgc_core.study.agents import rl_status
+from pdgc_core.study.profiles import get_profile
+from pdgc_core.study.robust import RobustSettings, load_robust, robust_sweep, summarise_robust
+from pdgc_core.study.stability import STUDY_SIGMAS
+from pdgc_core.utils.paths import output_dir, repo_root
+
+prof = get_profile(profile)
+figs = output_dir(figures_dir)
+missing = rl_status()
+if missing:
+    print(f"This notebook needs PPO: {missing}.")
+
+# %% [markdown]
+# ## The algorithm once: one episode's model
+#
+# A training episode with seed $s$ runs on the model that the perturbation draws from the
+# generator of $s$ (its own stream, apart from the episode's noise). Here are the first
+# three training episodes' growth rate $r_X$ and predator death rate $d_Z$ at $\sigma = 0.12$;
+# a resumed or repeated training run draws exactly these again.
+
+# %%
+nominal = make_model("model4")
+for s in (11, 12, 13):
+    theta = perturb(nominal, 0.12, episode_rng(s))
+    print(f"episode seed {s}: r_X = {theta['r_X']:.3f}, d_Z = {theta['d_Z']:.3f}")
+
+# %% [markdown]
+# The package does this inside the batched training environment
+# (`FisheryVecEnv(..., randomise=Randomisation(sigma))`), one parameter row per
+# environment, passed to the one numba kernel; Model 4's drift of $r_X$ applies to the
+# perturbed value. The command line is `pdgc train model4 --randomise 0.12` (add
+# `--curriculum` to raise $\sigma$ from 0 over the first half of training). The five robust
+# agents shipped in `pdgc_core/pretrained/model4/robust/` were trained that way with the
+# paper's PPO settings (1.2 M steps, seed 0) and smoothed with `pdgc smooth`.
+#
+# ## Every strategy on every set
+#
+# One task per set (all strategies on its episodes), on the resumable runner:
+# `pdgc robust --out figures/robust-full` (local, or `--backend ray`). Under the `paper`
+# profile this notebook reads the committed rows; otherwise it computes a small version
+# into the run's figures folder.
+
+# %%
+committed = repo_root() / "figures" / "robust-full"
+use_committed = prof.name.startswith("paper") and committed.is_dir()
+if not missing:
+    if use_committed:
+        folder = committed
+    else:  # a few sets per strength on fewer episodes (a prefix of the sweep's episodes)
+        folder = figs / f"robust-{prof.name}"
+        n_sets, episodes = (1, 20) if prof.name == "smoke" else (4, 100)
+        sigmas = STUDY_SIGMAS[::2] if prof.name == "smoke" else STUDY_SIGMAS
+        report = robust_sweep(
+            folder,
+            repo_root() / "figures" / "stability-full",
+            RobustSettings(eval_episodes=episodes),
+            sigmas,
+            n_sets,
+            workers=1,
+            progress=False,
+        )
+        assert report.ok, report.failed
+    table, left_out = load_robust(folder)
+    summary = summarise_robust(table)
+    print(f"{len(table)} sets from {folder}; {table['cpu_seconds'].sum():.0f} CPU-s in all")
+    cols = ["sigma_param", "sets", "CEsc_mean", "set_PPO_mean", "CEsc0_mean", "CMort0_mean", "PPO0_mean"]
+    display(summary[cols + ["robust_mean", "robust+GP_mean"]].round(2))
+
+# %% [markdown]
+# ## The figure
+#
+# Left: each strategy's mean reward over the sets of a strength (bar: one standard deviation
+# over sets). Right: its difference to the CEsc tuned on the true model, as in the stability
+# figure; the dotted line is per-set CEsc. Filled markers know the true model (or, for the
+# robust agent, were trained for a family of models); open squares were fitted to the
+# nominal model.
+
+# %%
+if not missing:
+    fig = plot_robust(summary)
+    plotting.save_figure(fig, "fig_model4_robust", figs)
+    plotting.save_table(
+        summary,
+        "table_robust",
+        figs,
+        caption="Per strength: every strategy's mean and standard deviation over the perturbed "
+        "sets of its reward and of its difference to per-set CEsc, on the stability rows' episodes.",
+    )
+
+# %% [markdown]
+# ## The robust agent against the misapplied ones
+#
+# Per strength: the mean over sets of the robust agent's reward minus the nominal PPO's and
+# minus the nominal CEsc's, with a paired bootstrap interval over the sets; the share of the
+# per-set PPO advantage over per-set CEsc that the robust agent keeps,
+# $(\bar\mu_{\rm robust} - \bar\mu_{\rm CEsc}) / (\bar\mu_{\rm PPO,set} - \bar\mu_{\rm CEsc})$;
+# and the sets where every misapplied strategy collapses (survival below one half), with the
+# robust agent's survival there.
+
+# %%
+if not missing:
+    cols = ["sigma_param", "sets"]
+    for other in ("PPO0", "CEsc0"):
+        cols += [f"robust_vs_{other}", f"robust_vs_{other}_ci_low", f"robust_vs_{other}_ci_high"]
+    cols += ["share_kept", "all_misapplied_collapse", "robust_survives_there"]
+    display(summary[cols].round(2))
+
+# %% tags=["paper"]
+# numbers for the manuscript, at the weakest and the strongest strength
+if not missing:
+    ends = summary.sort_values("sigma_param").iloc[[0, -1]]
+    numbers = {"RobSets": (len(table), "{:d}"), "RobIsFull": (int(use_committed), "{:d}")}
+    for end, row in zip(("Low", "High"), ends.to_dict("records"), strict=True):
+        numbers[f"RobSigma{end}"] = (100 * row["sigma_param"], "{:.0f}")
+        for label, tag in (
+            ("robust", "Robust"),
+            ("PPO0", "PPOnom"),
+            ("CEsc0", "CEscnom"),
+            ("CEsc", "CEscset"),
+        ):
+            numbers[f"Rob{tag}{end}"] = (row[f"{label}_mean"], "{:.1f}")
+        numbers[f"RobSetPPO{end}"] = (row["set_PPO_mean"], "{:.1f}")
+        for other, tag in (("PPO0", "PPOnom"), ("CEsc0", "CEscnom")):
+            numbers[f"RobVs{tag}{end}"] = (row[f"robust_vs_{other}"], "{:.2f}")
+            numbers[f"RobVs{tag}Lo{end}"] = (row[f"robust_vs_{other}_ci_low"], "{:.2f}")
+            numbers[f"RobVs{tag}Hi{end}"] = (row[f"robust_vs_{other}_ci_high"], "{:.2f}")
+        share = row["share_kept"]
+        numbers[f"RobShare{end}"] = (100 * share, "{:.0f}") if share == share else ("n/a", "{}")
+    numbers["RobCollapse"] = (int(summary["all_misapplied_collapse"].sum()), "{:d}")
+    record_macros(numbers, source="10_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
+
+# %% [markdown]
+# **What it shows.** Misapplying a rule fitted to the nominal model costs little at small
+# perturbations and more as $\sigma$ grows; CEsc suffers most, since its escapement targets
+# are fitted to the nominal growth and predation. The nominal PPO agent is itself already
+# fairly robust: it learned on noisy episodes, and its state-feedback policy follows the
+# populations of the true system. The robust agent's gain over it is the measure of what
+# training across models adds; the share of the per-set PPO advantage it keeps says how much
+# of the value of knowing the model it recovers without knowing it. Where every misapplied
+# rule collapses, those ecosystems are harsh for everyone; the robust agent's survival there
+# is the place to look for what randomised training buys.
+#
+# ## Exercises
+#
+# 1. Which perturbed parameters hurt the nominal CEsc most? Regress `diff_CEsc0` (nominal CEsc
+#    minus per-set CEsc) on the relative parameter changes of the stability rows.
+# 2. Is the robust agent of one strength good at the others? Score the $\sigma = 0.04$ agent
+#    on a few sets of $\sigma = 0.20$.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 1: what hurts the misapplied CEsc
+#
+# The robust rows carry the set's key; the stability rows carry its parameters. Joined, a
+# least-squares fit of the loss on the relative changes ranks the parameters.
+
+# %% tags=["solution"]
+import json
+
+import pandas as pd
+
+if not missing:
+    stab = repo_root() / "figures" / "stability-full"
+    params = pd.DataFrame([json.loads((stab / f"{k}.json").read_text()) for k in table["key"]])
+    names = [c for c in params.columns if c.startswith("param_")]
+    rel = params[names].to_numpy() / np.array([nominal.params[n[6:]] for n in names]) - 1
+    y = table["diff_CEsc0"].to_numpy()
+    if len(y) > len(names) + 1:
+        coef, *_ = np.linalg.lstsq(np.column_stack([np.ones(len(y)), rel]), y, rcond=None)
+        for name, c in sorted(zip(names, coef[1:], strict=True), key=lambda kv: -abs(kv[1]))[:5]:
+            print(f"  {name[6:]:5s} {c:+8.1f} per unit relative change")
+    else:
+        print(f"only {len(y)} sets: too few for ten coefficients")
+
+# %% [markdown] tags=["solution"]
+# A large coefficient means the nominal escapement targets are far from the right ones when
+# that parameter moves: the growth rates and capacities of the harvested species set where
+# the best escapement lies, so they should lead the list.
+#
+# ### Solution 2: one agent for another strength
+#
+# Swap the agent folder: `RobustSettings(agents=...)` reads `DIR/sigma0.20/`; a folder whose
+# `sigma0.20` is a copy (or link) of the shipped `sigma0.04` agent scores the weak-strength
+# agent on the strong sets.
+
+# %% tags=["solution"]
+import shutil
+import tempfile
+from pathlib import Path
+
+from pdgc_core.study.robust import ROBUST_DIR
+
+if not missing:
+    with tempfile.TemporaryDirectory() as tmp:
+        shutil.copytree(ROBUST_DIR / "sigma0.04", Path(tmp) / "agents" / "sigma0.20")
+        swapped = robust_sweep(
+            Path(tmp) / "rows",
+            repo_root() / "figures" / "stability-full",
+            RobustSettings(eval_episodes=20, agents=str(Path(tmp) / "agents")),
+            (0.20,),
+            2,
+            workers=1,
+            progress=False,
+        )
+        weak_on_strong, _ = load_robust(Path(tmp) / "rows")
+    own = table[np.isclose(table["sigma_param"], 0.20)].head(2)
+    print("sigma 0.04 agent on sigma 0.20 sets:", weak_on_strong["robust"].round(1).tolist())
+    print("sigma 0.20 agent on the same sets:   ", own["robust"].round(1).tolist(), "(own evaluation)")
+    print(summarise_robust(weak_on_strong)[["sigma_param", "robust_mean"]].round(2).to_string(index=False))
