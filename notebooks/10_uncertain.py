@@ -187,16 +187,32 @@ if not missing:
     numbers["RobCollapse"] = (int(summary["all_misapplied_collapse"].sum()), "{:d}")
     record_macros(numbers, source="10_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
 
+# %%
+# the verdict per strength, read off the paired intervals over sets
+if not missing:
+    for row in summary.to_dict("records"):
+        lo, hi = row["robust_vs_PPO0_ci_low"], row["robust_vs_PPO0_ci_high"]
+        verdict = "above" if lo > 0 else "below" if hi < 0 else "not distinguishable from"
+        print(
+            f"sigma {row['sigma_param']:.2f}: robust {verdict} nominal PPO "
+            f"({row['robust_vs_PPO0']:+.2f}, interval {lo:+.2f} to {hi:+.2f}); "
+            f"keeps {100 * row['share_kept']:.0f} % of the per-set PPO advantage"
+        )
+
 # %% [markdown]
 # **What it shows.** Misapplying a rule fitted to the nominal model costs little at small
-# perturbations and more as $\sigma$ grows; CEsc suffers most, since its escapement targets
-# are fitted to the nominal growth and predation. The nominal PPO agent is itself already
-# fairly robust: it learned on noisy episodes, and its state-feedback policy follows the
-# populations of the true system. The robust agent's gain over it is the measure of what
-# training across models adds; the share of the per-set PPO advantage it keeps says how much
-# of the value of knowing the model it recovers without knowing it. Where every misapplied
-# rule collapses, those ecosystems are harsh for everyone; the robust agent's survival there
-# is the place to look for what randomised training buys.
+# perturbations and more as $\sigma$ grows; the nominal CEsc suffers most (it falls below the
+# per-set CEsc at every strength), since its escapement targets are fitted to the nominal
+# growth and predation. The nominal PPO agent is itself fairly robust: it learned on noisy
+# episodes, and its state-feedback policy follows the populations of the true system, so it
+# keeps most of what per-set PPO gains over per-set CEsc. The robust agent's difference to
+# it measures what training across models adds at the same budget. In the committed rows it
+# is close to the nominal agent at the weakest strengths and below it at the strongest:
+# with 1.2 M steps, one policy for a whole family of ecosystems is a harder task than one for
+# the nominal model, and the agent settles on a more cautious policy that harvests less
+# where the nominal one would have done well. More training, a curriculum (`--curriculum`)
+# or showing the agent the time are the obvious next tries. Where every misapplied rule
+# collapses the ecosystems are harsh for everyone.
 #
 # ## Exercises
 #

@@ -127,3 +127,39 @@ def test_resumed_curriculum_run_equals_the_uninterrupted_one(tmp_path, monkeypat
         assert (out / name).read_bytes() == (tmp_path / "full" / name).read_bytes(), name
     with pytest.raises(ValueError, match="randomisation"):
         train("model4", 2048, 2, out, TINY, resume=True, **{**kw, "randomise": 0.1})
+
+
+def test_cli_trains_across_models_with_a_curriculum(tmp_path, capsys):
+    from pdgc_core.cli import main
+
+    out = tmp_path / "run"
+    tiny = [
+        "--n-envs",
+        "4",
+        "--n-steps",
+        "32",
+        "--batch-size",
+        "64",
+        "--n-epochs",
+        "2",
+        "--eval-episodes",
+        "5",
+    ]
+    args = [
+        "train",
+        "model4",
+        "--steps",
+        "256",
+        "--out",
+        str(out),
+        "--randomise",
+        "0.12",
+        "--curriculum",
+        *tiny,
+    ]
+    assert main(args + ["--quiet"]) == 0
+    meta = json.loads((out / "policy.json").read_text())
+    assert meta["randomise"] == {"sigma": 0.12, "ramp_steps": 128}
+    with pytest.raises(SystemExit) as err:
+        main(["train", "model4", "--steps", "10", "--out", str(tmp_path / "x"), "--randomise", "-0.1"])
+    assert err.value.code == 2 and "pdgc: error:" in capsys.readouterr().err
