@@ -247,8 +247,9 @@ if not missing:
 
 # %% [markdown] tags=["solution"]
 # A large coefficient means the nominal escapement targets are far from the right ones when
-# that parameter moves: the growth rates and capacities of the harvested species set where
-# the best escapement lies, so they should lead the list.
+# that parameter moves. In the committed rows the predator's death rate $d_Z$ leads (a
+# sturdier predator, smaller $d_Z$, eats more of the stock that the nominal escapement leaves),
+# then $K_Y$, $D$ and $b$: the parameters that set how much of X and Y the predator takes.
 #
 # ### Solution 2: one agent for another strength
 #
