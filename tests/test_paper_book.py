@@ -24,7 +24,9 @@ def smoke_run(tmp_path_factory) -> Path:
 
 
 def _executed(root: Path) -> list[dict]:
-    return [json.loads(p.read_text()) for p in sorted((root / "build" / "notebooks").glob("0*.ipynb"))]
+    return [
+        json.loads(p.read_text()) for p in sorted((root / "build" / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+    ]
 
 
 def test_notebooks_record_every_macro_the_paper_uses(smoke_run):
@@ -42,13 +44,15 @@ SOLVED = (
     "05_results",
     "06_stability",
     "07_optimal",
+    "09_noise",
+    "10_uncertain",
 )
 
 
 def test_every_solution_cell_ran_without_error(smoke_run):
     folder = smoke_run / "build" / "notebooks"
-    assert sorted(p.stem for p in folder.glob("0*.ipynb")) == [p.stem for p in notebook_paths()]
-    for path in sorted(folder.glob("0*.ipynb")):
+    assert sorted(p.stem for p in folder.glob("[0-9][0-9]_*.ipynb")) == [p.stem for p in notebook_paths()]
+    for path in sorted(folder.glob("[0-9][0-9]_*.ipynb")):
         nb = json.loads(path.read_text())
         code = [c for c in book.solution_cells(nb) if c["cell_type"] == "code"]
         title = path.stem

@@ -80,6 +80,10 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
             "noise sweep (issue 20): every strategy under measurement or implementation error",
             "pdgc_core.cli.noise:setup_noise",
         ),
+        "robust": Command(
+            "when the model is wrong: every strategy on the stability sets, robust agents, local or on Ray",
+            "pdgc_core.cli.robust:setup_robust",
+        ),
     }
 )
 

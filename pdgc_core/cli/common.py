@@ -116,6 +116,30 @@ def model_from_args(args: argparse.Namespace) -> ModelSpec:
     return make_model(args.model, args.variant, noise=args.noise, **params)
 
 
+def strength(text: str) -> float:
+    """A perturbation strength (argparse type): a number in [0, 1)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not (0 <= value < 1):
+        raise argparse.ArgumentTypeError(f"a strength is a number in [0, 1), got {text!r}")
+    return value
+
+
+def print_run(report: Any, what: str) -> int:
+    """Print a runner's report (``what`` names the run) and each redone or failed task;
+    the exit code: 1 if a task failed."""
+    import sys
+
+    print(f"{what}: {report}")
+    for key, why in report.redone.items():
+        print(f"  redone {key}: {why}", file=sys.stderr)
+    for key, message in report.failed.items():
+        print(f"  failed {key}: {message}", file=sys.stderr)
+    return 1 if report.failed else 0
+
+
 def add_episode_arguments(parser: argparse.ArgumentParser, episodes_help: str = "episodes") -> None:
     """``--episodes N`` (default 100) and ``--seed S`` (default 0)."""
     parser.add_argument("--episodes", type=positive_int, default=100, metavar="N", help=episodes_help)

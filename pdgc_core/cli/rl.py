@@ -22,6 +22,7 @@ from pdgc_core.cli.common import (
     model_from_args,
     positive_int,
     seed_int,
+    strength,
 )
 from pdgc_core.rl.presets import ACTIVATIONS, FLAG_FIELDS, PRESETS, Preset, field_range, get_preset
 
@@ -170,6 +171,8 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     logs = [Output("--tensorboard", args.tensorboard, FOLDER)]  # None: not given, not checked
     check_paths(_outputs(args.out, args.seeds, format_kind(FORMAT)) + logs)
+    if args.curriculum and args.randomise is None:
+        raise ValueError("--curriculum raises the strength of --randomise SIGMA: give it too")
     spec = model_from_args(args)
     check_output_folder(args.out, "--out")
     if args.tensorboard is not None:
@@ -187,6 +190,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         options["tensorboard"] = args.tensorboard
         if args.stack > 1:
             options["stack"] = args.stack
+        if args.randomise is not None:
+            options.update(randomise=args.randomise, curriculum=args.curriculum)
         tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
         line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
         return _run_seed_tasks(args, tasks, line)
@@ -201,6 +206,8 @@ def cmd_train(args: argparse.Namespace) -> int:
             truncate=args.truncate,
             time_feature=args.time_feature,
             stack=args.stack,
+            randomise=args.randomise,
+            curriculum=args.curriculum,
             progress=not args.quiet and sys.stderr.isatty(),
             eval_every=args.eval_every,
             eval_episodes=args.eval_episodes,
@@ -355,6 +362,13 @@ def setup_train(p: argparse.ArgumentParser) -> None:
         "--stack", type=positive_int, default=1, metavar="K",
         help="show the agent its last K observations (the filtering learner under --obs-noise; default 1)",
     )  # fmt: skip
+    p.add_argument(
+        "--randomise", type=strength, metavar="SIGMA",
+        help="train across models: each episode on its own model perturbed at strength SIGMA (as Sec. 4)",
+    )  # fmt: skip
+    p.add_argument(
+        "--curriculum", action="store_true", help="raise the --randomise strength from 0 over half the steps"
+    )
     p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")
     p.add_argument(
         "--eval-episodes", type=positive_int, default=500, metavar="N",

@@ -19,7 +19,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from pdgc_core.core.dynamics import measured
+from pdgc_core.core.dynamics import PARAM_ORDER, measured
 from pdgc_core.core.dynamics import step as dynamics_step
 from pdgc_core.core.models import STEP_LIMIT, ModelSpec
 from pdgc_core.core.streams import Stream
@@ -31,6 +31,7 @@ __all__ = [
     "check_mortality",
     "episode_seeds",
     "noise_generators",
+    "param_row",
     "rngs_from_seeds",
     "total_catch",
 ]
@@ -107,6 +108,12 @@ def noise_generators(rng: np.random.Generator) -> tuple[np.random.Generator, np.
     keys = [child.spawn_key + (int(s),) for s in (Stream.OBSERVATION, Stream.IMPLEMENTATION)]
     obs, impl = (np.random.default_rng(np.random.SeedSequence(child.entropy, spawn_key=k)) for k in keys)
     return obs, impl
+
+
+def param_row(spec: ModelSpec, values: dict[str, float] | None = None) -> np.ndarray:
+    """One ``(1, P)`` row of ``spec``'s parameters before schedules, ``values`` replacing some."""
+    merged = {**spec.params, **(values or {})}
+    return np.array([[float(merged[k]) for k in PARAM_ORDER[spec.growth]]])
 
 
 # what get_state saves besides the generators: key -> attribute
@@ -188,6 +195,7 @@ class FisheryBatch:
         self._obs_noise = np.zeros((e, self._block + 1, n)) if spec.obs_noise > 0 else None
         self._impl_noise = np.zeros((e, self._block, spec.n_harvested)) if spec.impl_noise > 0 else None
         self._noise_rngs: list[tuple[np.random.Generator, np.random.Generator] | None] = [None] * e
+        self.params: np.ndarray | None = None  # per-episode parameters (set_params), else spec's
         self.action_shape = self.batch_shape + (e, self.spec.n_harvested)
 
     def reset(self, rngs: Sequence[np.random.Generator], index: Sequence[int] | None = None) -> None:
@@ -227,6 +235,14 @@ class FisheryBatch:
     def _arrays(self) -> dict[str, str]:
         extra = {k: a for k, a in _NOISE_ARRAYS.items() if getattr(self, a) is not None}
         return {**_STATE_ARRAYS, **extra}
+
+    def set_params(self, index: Sequence[int], rows: np.ndarray) -> None:
+        """Give episodes ``index`` their own parameter values (``(len(index), P)``, in
+        :data:`~pdgc_core.core.dynamics.PARAM_ORDER`, before schedules); the others keep theirs,
+        at first the model's own."""
+        if self.params is None:
+            self.params = np.repeat(param_row(self.spec), self.n_episodes, axis=0)
+        self.params[np.asarray(index, dtype=np.int64)] = rows
 
     def get_state(self) -> tuple[list[dict[str, Any] | None], dict[str, np.ndarray]]:
         """The episodes in flight: each generator's state (JSON) and copies of the arrays."""
@@ -310,7 +326,7 @@ class FisheryBatch:
         m = check_mortality(mortality, self.action_shape)
         # one shared step index (the usual case) keeps per-step parameters scalar
         t = int(self.t[0]) if np.all(self.t == self.t[0]) else self.t
-        outcome = dynamics_step(self.pop, m, t, self.spec, self._noise_now(), self._impl_now())
+        outcome = dynamics_step(self.pop, m, t, self.spec, self._noise_now(), self._impl_now(), self.params)
         penalty = outcome.penalty
         self.pop = outcome.pop
         self.t += 1

@@ -20,6 +20,7 @@ from pdgc_core.core.models import ModelSpec
 __all__ = [
     "PARAM_ORDER",
     "StepOutcome",
+    "episode_param_table",
     "flags_of",
     "growth_parts",
     "measured",
@@ -188,6 +189,18 @@ def param_table(spec: ModelSpec, t: np.ndarray | int) -> np.ndarray:
     return np.ascontiguousarray(np.stack(cols, axis=1))
 
 
+def episode_param_table(spec: ModelSpec, base: np.ndarray, t: np.ndarray | int) -> np.ndarray:
+    """Parameter rows in kernel order, one per episode, from per-episode values before the
+    schedules (``base``, ``(E, P)`` in :data:`PARAM_ORDER`): ``spec``'s schedules applied to
+    each row at its step, as :meth:`ModelSpec.params_at` does for one model."""
+    names = PARAM_ORDER[spec.growth]
+    table = np.array(base, dtype=float, copy=True)
+    for s in spec.schedules:
+        j = names.index(s.param)
+        table[:, j] = s(table[:, j], t)
+    return np.ascontiguousarray(table)
+
+
 def step(
     pop: np.ndarray,
     mortality: np.ndarray,
@@ -195,6 +208,7 @@ def step(
     spec: ModelSpec,
     noise: np.ndarray,
     impl: np.ndarray | None = None,
+    params: np.ndarray | None = None,
 ) -> StepOutcome:
     """One year for every episode: harvest, growth with noise, near-extinction check.
 
@@ -204,7 +218,8 @@ def step(
     from the same post-harvest values; a checked species at or below ``spec.threshold``
     ends the episode with a penalty of ``-spec.penalty / (t + 1)``. With
     ``spec.impl_noise > 0``, ``impl`` ``(E, k)`` standard normals make the realised mortality
-    :func:`realised_mortality` of the chosen one (the catch is what was realised).
+    :func:`realised_mortality` of the chosen one (the catch is what was realised). ``params`` (optional,
+    ``(E, P)``) gives each episode its own parameter values (:func:`episode_param_table`).
     """
     n_ep, n = noise.shape
     shape = pop.shape
@@ -221,7 +236,6 @@ def step(
     term = np.empty(flat.shape[0], dtype=np.bool_)
     harvested = np.asarray(spec.harvested, dtype=np.int64)
     noise = np.ascontiguousarray(noise, dtype=float)
-    prm = param_table(spec, t)
     s_i = float(spec.impl_noise)
     if s_i > 0.0:
         if impl is None or np.shape(impl) != (n_ep, spec.n_harvested):
@@ -229,6 +243,11 @@ def step(
         impl = np.ascontiguousarray(impl, dtype=float)
     else:
         impl = np.zeros((1, spec.n_harvested))
+    if params is None:
+        prm = param_table(spec, t)
+    else:
+        prm = episode_param_table(spec, params, t)
+        tt = np.ascontiguousarray(np.broadcast_to(tt, (n_ep,)))  # the kernel reads t per episode
     _kernel(
         flat,
         m,

@@ -20,6 +20,7 @@ class Stream(IntEnum):
     WINDOWS = 2  # the GP's popular windows (PPO-managed episodes): held-out, never scored
     OBSERVATION = 3  # measurement error: spawn key (3,) under a child of each episode's seed
     IMPLEMENTATION = 4  # implementation error: spawn key (4,) under the same child
+    RANDOMISE = 6  # training across models: spawn key of a training episode's parameter set
     PERTURBATION = 7  # stability: spawn key (7, strength in millionths, set) of one set's seeds
     STABILITY_BOOTSTRAP = 98  # stability: paired resamples of the DRL - CEsc differences
     BOOTSTRAP = 99  # bootstrap resamples of an evaluation

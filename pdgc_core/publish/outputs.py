@@ -47,6 +47,7 @@ NOTEBOOKS: Mapping[str, str] = MappingProxyType(
         "06_stability": "Sec. 4 (stability analysis), Sec. 5.2",
         "07_optimal": "beyond the study: the optimum by dynamic programming",
         "09_noise": "beyond the study: noisy stock estimates and imperfect harvests (issue 20)",
+        "10_uncertain": "beyond the study: when the model is wrong (robust agents, the stability sets)",
     }
 )
 
@@ -251,6 +252,20 @@ OUTPUTS: tuple[Output, ...] = (
         "figure",
         "09_noise",
         "mean reward against measurement error and against implementation error, per strategy and model",
+    ),
+    Output(
+        "fig_model4_robust",
+        "figure",
+        "10_uncertain",
+        "every strategy (nominal, robust, per set) on the perturbed Model 4 sets, against the strength",
+        needs_rl=True,
+    ),
+    Output(
+        "table_robust",
+        "table",
+        "10_uncertain",
+        "the numbers of the robust figure, the robust agent against the nominal ones",
+        needs_rl=True,
     ),
 )
 

@@ -66,6 +66,8 @@ def train_seed(
     time_feature: bool = False,
     tensorboard: str | None = None,
     stack: int = 1,
+    randomise: float | None = None,
+    curriculum: bool = False,
 ) -> dict[str, Any]:
     """Train (or finish training) seed ``seed`` into ``out``; returns a JSON row. ``tensorboard``:
     a folder whose ``seed<S>`` gets this seed's TensorBoard logs."""
@@ -88,6 +90,8 @@ def train_seed(
         truncate=truncate,
         time_feature=time_feature,
         stack=stack,
+        randomise=randomise,
+        curriculum=curriculum,
         eval_every=eval_every,
         eval_episodes=eval_episodes,
         command=command,
