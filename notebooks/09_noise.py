@@ -63,7 +63,8 @@ from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.strategies.policies import CMort
 from pdgc_core.study.agents import rl_status
-from pdgc_core.study.noise import (
+from pdgc_core.study.profiles import get_profile
+from pdgc_core.study.uncertainty.noise import (
     LABELS,
     NoiseSettings,
     load_noise_table,
@@ -71,7 +72,6 @@ from pdgc_core.study.noise import (
     noise_sweep,
     summarise_noise,
 )
-from pdgc_core.study.profiles import get_profile
 from pdgc_core.utils.paths import output_dir, repo_root
 
 prof = get_profile(profile)

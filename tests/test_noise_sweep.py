@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from pdgc_core.study.noise import (
+from pdgc_core.study.uncertainty.noise import (
     LEVELS,
     NoiseSettings,
     load_noise_table,
@@ -59,7 +59,7 @@ def test_sweep_refuses_a_folder_of_other_settings(tmp_path) -> None:
 def test_optimal_under_implementation_error_waits_for_a_dp_that_handles_it() -> None:
     import importlib
 
-    from pdgc_core.study.noise import run_noise_task
+    from pdgc_core.study.uncertainty.noise import run_noise_task
 
     if getattr(importlib.import_module("pdgc_core.optimal.solve"), "HANDLES_IMPL_NOISE", False):
         pytest.skip("this checkout's DP takes the expectation over the action noise")

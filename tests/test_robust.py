@@ -14,7 +14,7 @@ pytest.importorskip("stable_baselines3")
 
 from pdgc_core.rl import get_preset, train
 from pdgc_core.rl.gp import fit_gp
-from pdgc_core.study.robust import (
+from pdgc_core.study.uncertainty.robust import (
     RobustSettings,
     robust_agent_dir,
     robust_sweep,
@@ -109,7 +109,7 @@ def test_ray_cluster_rows_equal_local_rows(agents, local_rows, tmp_path):
     out = tmp_path / "ray"
     run_on_cluster(
         f"""
-        from pdgc_core.study.robust import RobustSettings, robust_sweep
+        from pdgc_core.study.uncertainty.robust import RobustSettings, robust_sweep
         report = robust_sweep({str(out)!r}, {str(COMMITTED)!r}, RobustSettings(agents={str(agents)!r}),
                               {STRENGTHS!r}, n_sets=2, backend="ray", address=ADDRESS, progress=False)
         assert report.ok, report.failed

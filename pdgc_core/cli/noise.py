@@ -16,7 +16,7 @@ __all__ = ["cmd_noise", "setup_noise"]
 
 
 def cmd_noise(args: argparse.Namespace) -> int:
-    from pdgc_core.study.noise import NoiseSettings, noise_levels, noise_sweep
+    from pdgc_core.study.uncertainty.noise import NoiseSettings, noise_levels, noise_sweep
     from pdgc_core.utils.files import check_output_folder
 
     check_paths([Output("--out", args.out, FOLDER)])
@@ -48,7 +48,7 @@ def cmd_noise(args: argparse.Namespace) -> int:
 
 
 def setup_noise(p: argparse.ArgumentParser) -> None:
-    from pdgc_core.study.noise import NOISE_VALUES, STRATEGIES, NoiseSettings
+    from pdgc_core.study.uncertainty.noise import NOISE_VALUES, STRATEGIES, NoiseSettings
 
     d = NoiseSettings()
     p.add_argument("--out", required=True, metavar="DIR", help="folder of the rows (resumes what is there)")

@@ -38,8 +38,8 @@ def cmd_robust(args: argparse.Namespace) -> int:
         for file, why in left_out.items():
             print(f"  left out {file}: {why}", file=sys.stderr)
         return 0
-    from pdgc_core.study.robust import RobustSettings, robust_sweep
     from pdgc_core.study.stability import STUDY_SIGMAS
+    from pdgc_core.study.uncertainty.robust import RobustSettings, robust_sweep
 
     if args.figures is not None or args.name is not None:
         raise ValueError("--figures and --name are for --summarise DIR")

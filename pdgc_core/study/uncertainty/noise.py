@@ -209,7 +209,11 @@ def noise_tasks(
                     "settings": json.loads(json.dumps(asdict(settings))),
                 }
                 tasks.append(
-                    Task(task_key(key, s_m, s_i, strategy), "pdgc_core.study.noise:run_noise_task", kwargs)
+                    Task(
+                        task_key(key, s_m, s_i, strategy),
+                        "pdgc_core.study.uncertainty.noise:run_noise_task",
+                        kwargs,
+                    )
                 )
     return tasks
 

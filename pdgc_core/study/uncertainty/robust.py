@@ -62,7 +62,7 @@ __all__ = [
 
 ROBUST_SCHEMA = "pdgc-robust-row-1"
 ROBUST_FILE = "_robust.json"
-TASK_FN = "pdgc_core.study.robust:run_robust_set"
+TASK_FN = "pdgc_core.study.uncertainty.robust:run_robust_set"
 ROBUST_DIR = Path(__file__).resolve().parent.parent / "pretrained" / "model4" / "robust"
 MISAPPLIED = ("CEsc0", "CMort0", "PPO0", "PPO0+GP")  # tuned or trained on the nominal model
 STRATEGIES = ("CEsc", *MISAPPLIED, "robust", "robust+GP")
