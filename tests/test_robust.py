@@ -188,3 +188,11 @@ def test_cli_refuses_bad_input_in_one_line(args, needle, tmp_path, capsys):
     assert main([a.replace("{tmp}", str(tmp_path)) for a in args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("pdgc: error:") and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_shipped_robust_agents_are_where_the_evaluation_looks():
+    from pdgc_core.study.uncertainty.robust import ROBUST_DIR
+
+    assert sorted(p.name for p in ROBUST_DIR.iterdir()) == [
+        f"sigma{s:.2f}" for s in (0.04, 0.08, 0.12, 0.16, 0.2)
+    ]
