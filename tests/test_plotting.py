@@ -67,7 +67,7 @@ def test_only_registered_outputs_are_saved(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-CHAPTERS = ("classical", "models", "learning", "results", "stability", "optimal")
+CHAPTERS = ("classical", "models", "learning", "results", "stability", "optimal", "noise")
 
 
 def test_each_chapter_module_is_re_exported_whole():

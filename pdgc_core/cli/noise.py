@@ -52,25 +52,34 @@ def setup_noise(p: argparse.ArgumentParser) -> None:
 
     d = NoiseSettings()
     p.add_argument("--out", required=True, metavar="DIR", help="folder of the rows (resumes what is there)")
-    p.add_argument("--models", nargs="+", default=["model1", "model3", "model4"], metavar="MODEL")
+    p.add_argument(
+        "--models", nargs="+", default=["model1", "model3", "model4"], metavar="MODEL",
+        help="models of the sweep (default: model1 model3 model4)",
+    )  # fmt: skip
     p.add_argument(
         "--levels", nargs="+", type=noise_level, default=list(NOISE_VALUES), metavar="S",
         help="noise levels: each is run as measurement error alone and as implementation error alone",
     )  # fmt: skip
-    p.add_argument("--strategies", nargs="+", choices=STRATEGIES, default=list(STRATEGIES), metavar="NAME")
+    p.add_argument(
+        "--strategies", nargs="+", choices=STRATEGIES, default=list(STRATEGIES), metavar="NAME",
+        help=f"strategies of the sweep: {', '.join(STRATEGIES)} (default: all)",
+    )  # fmt: skip
     p.add_argument(
         "--episodes", type=positive_int, default=d.eval_episodes, metavar="N", help="evaluation episodes"
     )
-    p.add_argument("--tune-episodes", type=positive_int, default=d.tune_episodes, metavar="N")
+    p.add_argument(
+        "--tune-episodes", type=positive_int, default=d.tune_episodes, metavar="N",
+        help="episodes per grid point when the classical rules are tuned",
+    )  # fmt: skip
     p.add_argument(
         "--train-steps", type=positive_int, default=d.train_steps, metavar="N", help="PPO steps per task"
     )
     p.add_argument(
         "--stack", type=positive_int, default=d.stack, metavar="K", help="estimates the stacked PPO sees"
     )
-    p.add_argument("--seed", type=seed_int, default=d.seed, metavar="S")
+    p.add_argument("--seed", type=seed_int, default=d.seed, metavar="S", help="the sweep's seed")
     p.add_argument("--workers", type=positive_int, default=1, metavar="N", help="local worker processes")
-    p.add_argument("--backend", choices=BACKENDS, default="local")
+    p.add_argument("--backend", choices=BACKENDS, default="local", help="task runner: local processes or Ray")
     p.add_argument("--address", help="Ray address (with --backend ray)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_noise)

@@ -24,7 +24,6 @@ Strategies (:data:`STRATEGIES`):
 
 from __future__ import annotations
 
-import hashlib
 import importlib
 import json
 import math
@@ -42,6 +41,7 @@ import pandas as pd
 from pdgc_core.core.models import check_noise_level, make_model
 from pdgc_core.strategies.evaluate import evaluate
 from pdgc_core.strategies.tuning import tune
+from pdgc_core.utils.files import sha256_bytes
 from pdgc_core.utils.runner import RunReport, Task, host, load_rows, run_tasks
 
 __all__ = [
@@ -102,7 +102,7 @@ class NoiseSettings:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
 
     def digest(self) -> str:
-        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:16]
+        return sha256_bytes(json.dumps(asdict(self), sort_keys=True).encode())[:16]
 
 
 def task_key(model: str, s_m: float, s_i: float, strategy: str) -> str:
