@@ -13,6 +13,7 @@ from pdgc_core.core.dynamics import flags_of, growth_parts, param_table, step
 from pdgc_core.core.models import make_model
 from pdgc_core.core.simulate import rollout, simulate
 from pdgc_core.optimal import OptimalPolicy, solve
+from pdgc_core.optimal.impl_error import aim_operator, harvest_noisy_dense
 from pdgc_core.optimal.kernels import (
     SPAN,
     axis_weights,
@@ -23,7 +24,7 @@ from pdgc_core.optimal.kernels import (
     normal_at,
     normal_table,
 )
-from pdgc_core.optimal.solve import FAST_TOLERANCE, gauss_hermite, make_grids
+from pdgc_core.optimal.solve import FAST_TOLERANCE, TooSlow, gauss_hermite, make_grids
 from pdgc_core.optimal.validate import start_states, start_value
 from pdgc_core.strategies.policies import CEsc, parse_policy
 
@@ -339,10 +340,12 @@ def test_noisy_harvest_without_noise_is_the_running_maximum():
     gx, gy, _ = make_grids(make_model("model3"), (9, 10, 8))
     w3 = rng.uniform(-5, 5, (9, 10, 8))
     for two in (True, False):
-        o = [np.empty_like(w3), np.empty_like(w3)]
+        o = [np.empty_like(w3) for _ in range(3)]
         harvest_max_3d(gx, gy, w3, two, o[0])
         harvest_noisy_3d(w3, two, *_aims(gx, 0.0, 3), *_aims(gy, 0.0, 3), o[1])
+        harvest_noisy_dense(w3, two, aim_operator(*_aims(gx, 0.0, 3)), aim_operator(*_aims(gy, 0.0, 3)), o[2])
         np.testing.assert_allclose(o[1], o[0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(o[2], o[0], rtol=0, atol=1e-12)
 
 
 def test_noisy_harvest_3d_is_the_expectation_written_out():
@@ -353,8 +356,10 @@ def test_noisy_harvest_3d_is_the_expectation_written_out():
     s_i, n = 0.3, 4
     gx, gy, gz = make_grids(make_model("model3"), (8, 9, 8))
     w = np.random.default_rng(5).uniform(-5, 5, (8, 9, 8))
-    got = np.empty_like(w)
+    got, dense = np.empty_like(w), np.empty_like(w)
     harvest_noisy_3d(w, True, *_aims(gx, s_i, n), *_aims(gy, s_i, n), got)
+    harvest_noisy_dense(w, True, aim_operator(*_aims(gx, s_i, n)), aim_operator(*_aims(gy, s_i, n)), dense)
+    np.testing.assert_allclose(dense, got, rtol=0, atol=1e-12)  # the same sums in another order
     e, we = gauss_hermite(n)
     for i, j, k in np.ndindex(w.shape):
         best = -np.inf
@@ -404,3 +409,62 @@ def test_three_species_dp_under_implementation_error_saves_and_loads(tmp_path):
     m = loaded(pop, 5)
     np.testing.assert_array_equal(m, policy(pop, 5))
     assert m.shape == (20, 2) and np.all((m >= 0) & (m <= 1))
+
+
+@pytest.mark.parametrize("model", ["model2", "model3"])
+def test_fast_harvest_under_implementation_error_matches_the_reference_solve(model):
+    # one fishery (model2) and two (model3): the dense operators against the per-node kernel
+    spec = make_model(model, impl_noise=0.3)
+    fast = solve(spec, (9, 8, 10), 0, impl_nodes=4)
+    ref = solve(spec, (9, 8, 10), 0, impl_nodes=4, method="reference")
+    scale = np.abs(ref.v0).max()
+    assert np.abs(fast.v0 - ref.v0).max() <= FAST_TOLERANCE * scale
+    assert np.abs(fast.w - ref.w).max() <= FAST_TOLERANCE * scale + 1e-5  # w is stored as float32
+
+
+def test_a_solve_past_its_time_bound_is_refused_before_any_step():
+    steps, said = [], []
+    with pytest.raises(TooSlow, match="would take about"):
+        solve("model4", (200, 200, 200), 50, max_seconds=1800, progress=steps.append, estimate=said.append)
+    assert steps == [] and said[0] > 1800
+    # the estimate grows with the grid and the nodes
+    small, large = [], []
+    solve("model3", (9, 9, 9), 0, estimate=small.append)
+    with pytest.raises(TooSlow):
+        solve("model3", (60, 60, 60), 8, max_seconds=1e-9, estimate=large.append)
+    assert 0 < small[0] < large[0]
+
+
+def test_cli_optimal_refuses_a_solve_of_hours_and_episodes_that_cannot_fit(tmp_path, capsys):
+    for extra in (["4", "--grid", "200,200,200", "--nodes", "50"], ["1", "--episodes", "10000000000"]):
+        assert main(["optimal", *extra, "--out", str(tmp_path / "opt"), "--quiet"]) == 2
+        assert not (tmp_path / "opt").exists()
+    err = capsys.readouterr().err
+    assert "add --yes" in err and "of memory" in err and "Traceback" not in err
+
+
+def test_cli_optimal_under_measurement_error_says_certainty_equivalent(tmp_path, capsys):
+    out = tmp_path / "opt"
+    assert (
+        main(
+            [
+                "optimal",
+                "1",
+                "--grid",
+                "40",
+                "--obs-noise",
+                "0.2",
+                "--episodes",
+                "20",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    text = capsys.readouterr().out
+    assert "DP value without measurement error" in text and "certainty-equivalent" in text
+    meta = json.loads((out / "optimal.json").read_text())
+    assert "certainty-equivalent" in meta["measurement_error"]
+    assert "dp_value" not in meta["validation"] and "dp_value_without_measurement_error" in meta["validation"]

@@ -11,7 +11,13 @@ from typing import Any
 from pdgc_core.cli.common import add_model_arguments, model_from_args, positive_int, seed_int
 from pdgc_core.utils.checks import int_at_least
 
-__all__ = ["cmd_optimal", "parse_grid", "setup_optimal"]
+__all__ = ["MAX_CPU_SECONDS", "cmd_optimal", "parse_grid", "setup_optimal"]
+
+# a solve estimated to take longer than this (CPU seconds) needs --yes
+MAX_CPU_SECONDS = 1800.0
+CERTAINTY_EQUIVALENT = (
+    "certainty-equivalent: solved without measurement error, the policy acts on the estimate"
+)
 
 
 def parse_grid(text: str) -> tuple[int, ...]:
@@ -27,18 +33,42 @@ def parse_grid(text: str) -> tuple[int, ...]:
 
 def cmd_optimal(args: argparse.Namespace) -> int:
     from pdgc_core.cli.common import Output, check_paths, format_kind, print_json
+    from pdgc_core.core.memory import check_fits, simulate_bytes
     from pdgc_core.optimal.policy import FORMAT, OptimalPolicy
-    from pdgc_core.optimal.solve import quadrature_text, solve
+    from pdgc_core.optimal.solve import TooSlow, quadrature_text, solve
     from pdgc_core.optimal.validate import start_value
-    from pdgc_core.strategies.evaluate import evaluate
+    from pdgc_core.strategies.evaluate import SIMULATE_CHUNK, evaluate
     from pdgc_core.utils.files import check_output_folder
     from pdgc_core.utils.progress import progress_bar
 
     check_paths([Output("--out", args.out, format_kind(FORMAT))])
     spec = model_from_args(args)
     check_output_folder(args.out, "--out")  # a folder: optimal.npz and optimal.json go in it
-    with progress_bar(spec.max_steps, f"{spec.name} DP steps", enabled=not args.quiet, unit="step") as bar:
-        sol = solve(spec, args.grid, args.nodes, threads=args.threads, progress=bar.update)
+    if args.episodes:  # the check's episodes must fit before the solve is spent
+        check_fits(
+            simulate_bytes(spec, args.episodes, chunk=SIMULATE_CHUNK), f"{args.episodes} check episodes"
+        )
+
+    def say_estimate(cpu: float) -> None:
+        if not args.quiet:
+            print(f"{spec.name}: about {cpu:.0f} CPU-s estimated for the solve", file=sys.stderr)
+
+    bound = None if args.yes else MAX_CPU_SECONDS
+    try:
+        with progress_bar(
+            spec.max_steps, f"{spec.name} DP steps", enabled=not args.quiet, unit="step"
+        ) as bar:
+            sol = solve(
+                spec,
+                args.grid,
+                args.nodes,
+                threads=args.threads,
+                progress=bar.update,
+                max_seconds=bound,
+                estimate=say_estimate,
+            )
+    except TooSlow as err:
+        raise ValueError(f"{err}; add --yes to run it anyway") from None
     policy = OptimalPolicy(sol)
     result: dict[str, Any] = {
         "model": spec.key,
@@ -48,6 +78,12 @@ def cmd_optimal(args: argparse.Namespace) -> int:
         "memory_mb": round(sol.nbytes / 1e6, 1),
         "dp_value": start_value(sol, args.episodes, args.seed),
     }
+    if spec.obs_noise > 0:
+        # the DP's value is that of the problem without measurement error; the simulated mean
+        # below is the certainty-equivalent policy's under it
+        result.update(
+            dp_value_without_measurement_error=result.pop("dp_value"), measurement_error=CERTAINTY_EQUIVALENT
+        )
     if args.episodes:
         row = evaluate(spec, {policy.label: policy}, args.episodes, args.seed).summary.iloc[0]
         result.update(
@@ -58,7 +94,7 @@ def cmd_optimal(args: argparse.Namespace) -> int:
             survival=float(row["survival"]),
         )
     command = "pdgc " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    policy.save(args.out, command=command, validation=result)
+    policy.save(args.out, command=command, validation=result, **_noise_note(spec))
     if args.json:
         print_json(result)
     else:
@@ -68,12 +104,21 @@ def cmd_optimal(args: argparse.Namespace) -> int:
             if args.episodes
             else ""
         )
+        value = (
+            f"DP value {result['dp_value']:.3f}"
+            if "dp_value" in result
+            else f"DP value without measurement error {result['dp_value_without_measurement_error']:.3f} "
+            f"({CERTAINTY_EQUIVALENT})"
+        )
         print(
             f"{spec.name}: grid {'x'.join(map(str, sol.grid_shape))}, {quadrature_text(sol.nodes)}, "
-            f"{sol.seconds:.1f} s, {result['memory_mb']} MB; DP value {result['dp_value']:.3f}{sim}; "
-            f"policy in {args.out}"
+            f"{sol.seconds:.1f} s, {result['memory_mb']} MB; {value}{sim}; policy in {args.out}"
         )
     return 0
+
+
+def _noise_note(spec: Any) -> dict[str, str]:
+    return {"measurement_error": CERTAINTY_EQUIVALENT} if spec.obs_noise > 0 else {}
 
 
 def setup_optimal(p: argparse.ArgumentParser) -> None:
@@ -102,5 +147,10 @@ def setup_optimal(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=seed_int, default=0, metavar="S", help="seed of the check's episodes")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help=f"solve even when the estimate exceeds {MAX_CPU_SECONDS / 60:.0f} CPU-minutes",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_optimal)

@@ -34,6 +34,8 @@ import numpy as np
 from pdgc_core.core.dynamics import flags_of, param_table
 from pdgc_core.core.memory import check_fits, dp_bytes
 from pdgc_core.core.models import ModelSpec, make_model
+from pdgc_core.optimal.estimate import estimate_seconds
+from pdgc_core.optimal.impl_error import aim_operator, harvest_noisy_dense
 from pdgc_core.optimal.kernels import (
     aim_table,
     backward_1d,
@@ -57,6 +59,7 @@ __all__ = [
     "MAX_THREADS",
     "METHODS",
     "Solution",
+    "TooSlow",
     "default_nodes",
     "gauss_hermite",
     "make_axis",
@@ -212,6 +215,8 @@ def solve(
     rule: str = "factorised",
     method: str = "fast",
     impl_nodes: int | None = None,
+    max_seconds: float | None = None,
+    estimate: Callable[[float], None] | None = None,
 ) -> Solution:
     """Backward induction over ``spec.max_steps`` steps; see the module docstring.
 
@@ -220,15 +225,19 @@ def solve(
     ``threads``: numba threads (at most :data:`MAX_THREADS`); ``progress(1)`` after each step;
     ``rule``: how Models 2-4 sum the product rule, ``"factorised"`` (per-axis weights, one
     contraction) or ``"product"`` (every node triple; the slower reference, same values);
-    ``method``: the exact expectation of Models 2-4 (``nodes = 0``) by ``"fast"``
-    (:func:`~pdgc_core.optimal.kernels.backward_3d_fast`) or ``"reference"`` (the
-    straightforward :func:`~pdgc_core.optimal.kernels.backward_3d`); they agree to
-    :data:`FAST_TOLERANCE` relative to the largest value; ``impl_nodes``: Gauss-Hermite
+    ``method``: ``"fast"`` takes the exact expectation of Models 2-4 (``nodes = 0``) by
+    :func:`~pdgc_core.optimal.kernels.backward_3d_fast` and their harvest step under
+    implementation error by :func:`~pdgc_core.optimal.impl_error.harvest_noisy_dense`;
+    ``"reference"`` by the straightforward kernels (``backward_3d``, ``harvest_noisy_3d``);
+    they agree to :data:`FAST_TOLERANCE` relative to the largest value; ``impl_nodes``: Gauss-Hermite
     nodes over the implementation error when ``spec.impl_noise > 0`` (default: ``nodes``,
     or :data:`IMPL_NODES` with the exact expectation). The implementation error changes
     only the maximisation: ``V_t(s) = max_a E_e[s M' + W_t(s (1 - M'))]`` with the
     realised mortality ``M' = realised_mortality(1 - a / s, s_i, e)``. ``spec.obs_noise``
     is ignored (the certainty-equivalent policy applies this solution to the estimate).
+    Before any step, the CPU seconds the solve should take are estimated
+    (:func:`~pdgc_core.optimal.estimate.estimate_seconds`) and passed to ``estimate``; past
+    ``max_seconds`` the solve is refused with :class:`TooSlow`.
     """
     if rule not in RULES:
         raise ValueError(f"rule must be one of {', '.join(RULES)}, got {rule!r}")
@@ -251,12 +260,22 @@ def solve(
     impl_nodes = 0 if s_i == 0.0 else (impl_nodes or nodes or IMPL_NODES)
     if impl_nodes < 0:
         raise ValueError(f"impl_nodes must be positive, got {impl_nodes}")
+    cpu = estimate_seconds(spec, grids, xi, wq, impl_nodes)
+    if estimate is not None:
+        estimate(cpu)
+    if max_seconds is not None and cpu > max_seconds:
+        raise TooSlow(
+            f"the DP on a {grid_text(sizes)} grid, {quadrature_text(nodes)}, would take about "
+            f"{_duration(cpu)} of CPU time, more than the {_duration(max_seconds)} allowed"
+        )
     aims = [_aim_table(g, s_i, impl_nodes) for g in grids[:2]] if impl_nodes else []
+    fast = method == "fast"
+    operators = [aim_operator(*a) for a in aims] if fast and aims and len(grids) == 3 else []
     shape = tuple(g.size for g in grids)
     flags = flags_of(spec)
     checked = np.array([i in spec.checked for i in range(spec.n_species)] + [False] * (3 - spec.n_species))
     tab = normal_table()
-    fast = method == "fast" and nodes == 0 and len(grids) == 3
+    exact_fast = fast and nodes == 0 and len(grids) == 3
     old = numba.get_num_threads()
     numba.set_num_threads(max(1, min(int(threads), MAX_THREADS, numba.config.NUMBA_NUM_THREADS)))
     t0 = time.perf_counter()
@@ -276,11 +295,13 @@ def solve(
                     harvest_max_1d(grids[0], w, v)
             else:
                 gx, gy, gz = grids
-                if fast:
+                if exact_fast:
                     backward_3d_fast(gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, tab, w)
                 else:
                     RULES[rule](gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, xi, wq, w)
-                if aims:
+                if operators:
+                    harvest_noisy_dense(w, spec.n_harvested == 2, *operators, v)
+                elif aims:
                     harvest_noisy_3d(w, spec.n_harvested == 2, *aims[0], *aims[1], v)
                 else:
                     harvest_max_3d(gx, gy, w, spec.n_harvested == 2, v)
@@ -293,6 +314,16 @@ def solve(
     if not np.all(np.isfinite(v)):
         raise RuntimeError("the dynamic programme produced non-finite values")
     return Solution(spec, grids, w_all, v.copy(), nodes, seconds, impl_nodes)
+
+
+class TooSlow(ValueError):
+    """A solve whose estimated time exceeds the bound it was given."""
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:.0f} min" if seconds < 7200 else f"{seconds / 3600:.1f} h"
 
 
 def _aim_table(grid: np.ndarray, s_i: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
