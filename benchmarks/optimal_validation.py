@@ -8,7 +8,8 @@ First (``--speed``, on by default; ``--speed-only`` stops after it): the 3-speci
 the default grid, exact expectation, by the reference solver and by the fast one in the
 same run: wall and CPU seconds of each, the load average, and the largest differences of
 ``V_0`` and of the post-decision values, and how often the greedy decision differs
-(``speed.csv``).
+(``speed.csv``); then the solve under implementation error (s_i = 0.1) and one harvest step
+of the fast and the reference kernel (``impl_speed.csv``).
 
 ``--impl-noise S1,S2,...``: for each model of ``--models`` and each implementation-error
 level, the DP under that error on the default grid (``--impl-grid`` overrides it for the
@@ -80,6 +81,39 @@ def speed(model: str = "model3", episodes: int = 200, seed: int = 0) -> dict:
     return row
 
 
+def impl_speed(model: str = "model3", s_i: float = 0.1) -> dict:
+    """The default-grid solve under implementation error (fast harvest step, whole solve), and
+    one harvest step of the per-node reference kernel (the whole reference solve would take
+    200 of them), measured in the same run."""
+    from pdgc_core.core.models import make_model
+    from pdgc_core.optimal.impl_error import aim_operator, harvest_noisy_dense
+    from pdgc_core.optimal.kernels import harvest_noisy_3d
+    from pdgc_core.optimal.solve import _aim_table, make_grids
+
+    spec = make_model(model, impl_noise=s_i)
+    solve(spec, (9, 9, 9), 0)  # compile outside the timing
+    row: dict = {"model": model, "impl_noise": s_i, "load_before": round(os.getloadavg()[0], 2)}
+    cpu, wall = time.process_time(), time.perf_counter()
+    sol = solve(spec)
+    row.update(solve_s=round(time.perf_counter() - wall, 1), solve_cpu_s=round(time.process_time() - cpu, 1))
+    gx, gy, _ = make_grids(spec)
+    ax, ay = _aim_table(gx, s_i, sol.impl_nodes), _aim_table(gy, s_i, sol.impl_nodes)
+    w = sol.w[100].astype(float)
+    out = np.empty_like(w)
+    for name, run in (
+        ("reference", lambda: harvest_noisy_3d(w, True, *ax, *ay, out)),
+        ("fast", lambda: harvest_noisy_dense(w, True, aim_operator(*ax), aim_operator(*ay), out)),
+    ):
+        run()
+        cpu, wall = time.process_time(), time.perf_counter()
+        for _ in range(3):
+            run()
+        row[f"{name}_step_s"] = round((time.perf_counter() - wall) / 3, 3)
+        row[f"{name}_step_cpu_s"] = round((time.process_time() - cpu) / 3, 3)
+    row["load_after"] = round(os.getloadavg()[0], 2)
+    return row
+
+
 def impl_noise_check(model: str, levels: list[float], episodes: int, seed: int, grid=None) -> list[dict]:
     """DP value against simulated mean under implementation error, one row a level."""
     from pdgc_core.core.models import make_model
@@ -130,6 +164,9 @@ def main() -> None:
         row = speed()
         print(json.dumps(row), flush=True)
         pd.DataFrame([row]).to_csv(out / "speed.csv", index=False)
+        row = impl_speed()
+        print(json.dumps(row), flush=True)
+        pd.DataFrame([row]).to_csv(out / "impl_speed.csv", index=False)
         if args.speed_only:
             return
     if args.impl_noise:
