@@ -20,6 +20,7 @@ from types import MappingProxyType
 from typing import NoReturn
 
 from pdgc_core import __version__
+from pdgc_core.utils.allocator import reuse_freed_memory
 from pdgc_core.utils.lazy import needs_extras, resolve
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main"]
@@ -139,6 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as err:  # a command whose optional dependency is missing
         return _fail(err)
     args = parser.parse_args(argv)
+    reuse_freed_memory()
     try:
         with needs_extras(f"pdgc {args.command}"):
             return int(args.func(args) or 0)

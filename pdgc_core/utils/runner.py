@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pdgc_core.utils.allocator import reuse_freed_memory
 from pdgc_core.utils.files import atomic_write
 from pdgc_core.utils.lazy import resolve
 
@@ -107,6 +108,7 @@ def _limit_threads(threads: int) -> Any:
 
 def _execute(fn: str, kwargs: dict, threads: int) -> dict:
     """Run one task in the worker; the row must be a JSON-serialisable dict."""
+    reuse_freed_memory()
     limits = _limit_threads(threads)
     try:
         row = resolve(fn, "a runner task")(**kwargs)
