@@ -35,11 +35,8 @@ def cmd_optimal(args: argparse.Namespace) -> int:
     from pdgc_core.cli.common import Output, check_paths, format_kind, print_json
     from pdgc_core.core.memory import check_fits, simulate_bytes
     from pdgc_core.optimal.policy import FORMAT, OptimalPolicy
-    from pdgc_core.optimal.solve import TooSlow, quadrature_text, solve
-    from pdgc_core.optimal.validate import start_value
-    from pdgc_core.strategies.evaluate import SIMULATE_CHUNK, evaluate
+    from pdgc_core.strategies.evaluate import SIMULATE_CHUNK
     from pdgc_core.utils.files import check_output_folder
-    from pdgc_core.utils.progress import progress_bar
 
     check_paths([Output("--out", args.out, format_kind(FORMAT))])
     spec = model_from_args(args)
@@ -48,6 +45,21 @@ def cmd_optimal(args: argparse.Namespace) -> int:
         check_fits(
             simulate_bytes(spec, args.episodes, chunk=SIMULATE_CHUNK), f"{args.episodes} check episodes"
         )
+    policy = OptimalPolicy(_solve(args, spec))
+    result = _validation(args, spec, policy)
+    command = "pdgc " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    policy.save(args.out, command=command, validation=result, **_noise_note(spec))
+    if args.json:
+        print_json(result)
+    else:
+        print(_summary(args, spec, policy, result))
+    return 0
+
+
+def _solve(args: argparse.Namespace, spec: Any) -> Any:
+    """The solve, its estimate said on stderr, refused past :data:`MAX_CPU_SECONDS` without --yes."""
+    from pdgc_core.optimal.solve import TooSlow, solve
+    from pdgc_core.utils.progress import progress_bar
 
     def say_estimate(cpu: float) -> None:
         if not args.quiet:
@@ -58,7 +70,7 @@ def cmd_optimal(args: argparse.Namespace) -> int:
         with progress_bar(
             spec.max_steps, f"{spec.name} DP steps", enabled=not args.quiet, unit="step"
         ) as bar:
-            sol = solve(
+            return solve(
                 spec,
                 args.grid,
                 args.nodes,
@@ -69,7 +81,14 @@ def cmd_optimal(args: argparse.Namespace) -> int:
             )
     except TooSlow as err:
         raise ValueError(f"{err}; add --yes to run it anyway") from None
-    policy = OptimalPolicy(sol)
+
+
+def _validation(args: argparse.Namespace, spec: Any, policy: Any) -> dict[str, Any]:
+    """The solve's numbers and, with --episodes, the policy's simulated mean."""
+    from pdgc_core.optimal.validate import start_value
+    from pdgc_core.strategies.evaluate import evaluate
+
+    sol = policy.solution
     result: dict[str, Any] = {
         "model": spec.key,
         "grid": list(sol.grid_shape),
@@ -93,28 +112,29 @@ def cmd_optimal(args: argparse.Namespace) -> int:
             ci_high=float(row["ci_high"]),
             survival=float(row["survival"]),
         )
-    command = "pdgc " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    policy.save(args.out, command=command, validation=result, **_noise_note(spec))
-    if args.json:
-        print_json(result)
-    else:
-        sim = (
-            f"; simulated {result['simulated_mean_reward']:.3f} "
-            f"[{result['ci_low']:.3f}, {result['ci_high']:.3f}] on {args.episodes} episodes"
-            if args.episodes
-            else ""
-        )
-        value = (
-            f"DP value {result['dp_value']:.3f}"
-            if "dp_value" in result
-            else f"DP value without measurement error {result['dp_value_without_measurement_error']:.3f} "
-            f"({CERTAINTY_EQUIVALENT})"
-        )
-        print(
-            f"{spec.name}: grid {'x'.join(map(str, sol.grid_shape))}, {quadrature_text(sol.nodes)}, "
-            f"{sol.seconds:.1f} s, {result['memory_mb']} MB; {value}{sim}; policy in {args.out}"
-        )
-    return 0
+    return result
+
+
+def _summary(args: argparse.Namespace, spec: Any, policy: Any, result: dict[str, Any]) -> str:
+    from pdgc_core.optimal.solve import quadrature_text
+
+    sol = policy.solution
+    sim = (
+        f"; simulated {result['simulated_mean_reward']:.3f} "
+        f"[{result['ci_low']:.3f}, {result['ci_high']:.3f}] on {args.episodes} episodes"
+        if args.episodes
+        else ""
+    )
+    value = (
+        f"DP value {result['dp_value']:.3f}"
+        if "dp_value" in result
+        else f"DP value without measurement error {result['dp_value_without_measurement_error']:.3f} "
+        f"({CERTAINTY_EQUIVALENT})"
+    )
+    return (
+        f"{spec.name}: grid {'x'.join(map(str, sol.grid_shape))}, {quadrature_text(sol.nodes)}, "
+        f"{sol.seconds:.1f} s, {result['memory_mb']} MB; {value}{sim}; policy in {args.out}"
+    )
 
 
 def _noise_note(spec: Any) -> dict[str, str]:

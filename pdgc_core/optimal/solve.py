@@ -27,6 +27,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -260,6 +261,102 @@ def solve(
     impl_nodes = 0 if s_i == 0.0 else (impl_nodes or nodes or IMPL_NODES)
     if impl_nodes < 0:
         raise ValueError(f"impl_nodes must be positive, got {impl_nodes}")
+    _check_time(spec, sizes, grids, nodes, impl_nodes, max_seconds, estimate)
+    aims = [_aim_table(g, s_i, impl_nodes) for g in grids[:2]] if impl_nodes else []
+    fast = method == "fast"
+    plan = _Plan(
+        spec=spec,
+        grids=grids,
+        nodes=(xi, wq),
+        aims=aims,
+        operators=[aim_operator(*a) for a in aims] if fast and aims and len(grids) == 3 else [],
+        exact_fast=fast and nodes == 0 and len(grids) == 3,
+        rule=RULES[rule],
+    )
+    w_all, v, seconds = plan.run(threads, progress)
+    return Solution(spec, grids, w_all, v, nodes, seconds, impl_nodes)
+
+
+@dataclass
+class _Plan:
+    """What every backward step of one solve uses: grids, nodes, the harvest step's tables."""
+
+    spec: ModelSpec
+    grids: list[np.ndarray]
+    nodes: tuple[np.ndarray, np.ndarray]
+    aims: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+    operators: list[Any]
+    exact_fast: bool
+    rule: Callable[..., None]
+
+    def __post_init__(self) -> None:
+        n = self.spec.n_species
+        self.flags = flags_of(self.spec)
+        self.checked = np.array([i in self.spec.checked for i in range(n)] + [False] * (3 - n))
+        self.tab = normal_table()
+
+    def run(
+        self, threads: int, progress: Callable[[int], None] | None
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """Every step from the last: ``W_t`` for all ``t`` (float32), ``V_0`` and the seconds."""
+        shape = tuple(g.size for g in self.grids)
+        n_steps = self.spec.max_steps
+        old = numba.get_num_threads()
+        numba.set_num_threads(max(1, min(int(threads), MAX_THREADS, numba.config.NUMBA_NUM_THREADS)))
+        t0 = time.perf_counter()
+        try:
+            w_all = np.empty((n_steps, *shape), dtype=np.float32)
+            v = np.zeros(shape)
+            w = np.empty(shape)
+            for t in range(n_steps - 1, -1, -1):
+                self.step(t, v, w)
+                w_all[t] = w
+                if progress is not None:
+                    progress(1)
+        finally:
+            numba.set_num_threads(old)
+        seconds = time.perf_counter() - t0
+        if not np.all(np.isfinite(v)):
+            raise RuntimeError("the dynamic programme produced non-finite values")
+        return w_all, v, seconds
+
+    def step(self, t: int, v: np.ndarray, w: np.ndarray) -> None:
+        """``w = W_t`` from ``v = V_{t+1}``, then ``v = V_t`` from ``w`` (in place)."""
+        spec, (xi, wq) = self.spec, self.nodes
+        prm = param_table(spec, t)[0]
+        pen = -spec.penalty / (t + 1.0)
+        thr = float(spec.threshold)
+        if len(self.grids) == 1:
+            backward_1d(self.grids[0], v, prm, self.flags, float(t), thr, pen, xi, wq, w)
+            if self.aims:
+                harvest_noisy_1d(self.grids[0], w, *self.aims[0], v)
+            else:
+                harvest_max_1d(self.grids[0], w, v)
+            return
+        gx, gy, gz = self.grids
+        if self.exact_fast:
+            backward_3d_fast(gx, gy, gz, v, prm, self.flags, float(t), thr, self.checked, pen, self.tab, w)
+        else:
+            self.rule(gx, gy, gz, v, prm, self.flags, float(t), thr, self.checked, pen, xi, wq, w)
+        two = spec.n_harvested == 2
+        if self.operators:
+            harvest_noisy_dense(w, two, *self.operators, v)
+        elif self.aims:
+            harvest_noisy_3d(w, two, *self.aims[0], *self.aims[1], v)
+        else:
+            harvest_max_3d(gx, gy, w, two, v)
+
+
+def _check_time(
+    spec: ModelSpec,
+    sizes: Sequence[int],
+    grids: list[np.ndarray],
+    nodes: int,
+    impl_nodes: int,
+    max_seconds: float | None,
+    estimate: Callable[[float], None] | None,
+) -> None:
+    xi, wq = gauss_hermite(nodes) if nodes else (np.empty(0), np.empty(0))
     cpu = estimate_seconds(spec, grids, xi, wq, impl_nodes)
     if estimate is not None:
         estimate(cpu)
@@ -268,52 +365,6 @@ def solve(
             f"the DP on a {grid_text(sizes)} grid, {quadrature_text(nodes)}, would take about "
             f"{_duration(cpu)} of CPU time, more than the {_duration(max_seconds)} allowed"
         )
-    aims = [_aim_table(g, s_i, impl_nodes) for g in grids[:2]] if impl_nodes else []
-    fast = method == "fast"
-    operators = [aim_operator(*a) for a in aims] if fast and aims and len(grids) == 3 else []
-    shape = tuple(g.size for g in grids)
-    flags = flags_of(spec)
-    checked = np.array([i in spec.checked for i in range(spec.n_species)] + [False] * (3 - spec.n_species))
-    tab = normal_table()
-    exact_fast = fast and nodes == 0 and len(grids) == 3
-    old = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(int(threads), MAX_THREADS, numba.config.NUMBA_NUM_THREADS)))
-    t0 = time.perf_counter()
-    try:
-        w_all = np.empty((n_steps, *shape), dtype=np.float32)
-        v = np.zeros(shape)
-        w = np.empty(shape)
-        for t in range(n_steps - 1, -1, -1):
-            prm = param_table(spec, t)[0]
-            pen = -spec.penalty / (t + 1.0)
-            thr = float(spec.threshold)
-            if len(grids) == 1:
-                backward_1d(grids[0], v, prm, flags, float(t), thr, pen, xi, wq, w)
-                if aims:
-                    harvest_noisy_1d(grids[0], w, *aims[0], v)
-                else:
-                    harvest_max_1d(grids[0], w, v)
-            else:
-                gx, gy, gz = grids
-                if exact_fast:
-                    backward_3d_fast(gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, tab, w)
-                else:
-                    RULES[rule](gx, gy, gz, v, prm, flags, float(t), thr, checked, pen, xi, wq, w)
-                if operators:
-                    harvest_noisy_dense(w, spec.n_harvested == 2, *operators, v)
-                elif aims:
-                    harvest_noisy_3d(w, spec.n_harvested == 2, *aims[0], *aims[1], v)
-                else:
-                    harvest_max_3d(gx, gy, w, spec.n_harvested == 2, v)
-            w_all[t] = w
-            if progress is not None:
-                progress(1)
-    finally:
-        numba.set_num_threads(old)
-    seconds = time.perf_counter() - t0
-    if not np.all(np.isfinite(v)):
-        raise RuntimeError("the dynamic programme produced non-finite values")
-    return Solution(spec, grids, w_all, v.copy(), nodes, seconds, impl_nodes)
 
 
 class TooSlow(ValueError):
