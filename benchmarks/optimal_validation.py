@@ -20,8 +20,11 @@ For each model: solve on each grid of :data:`REFINE` (the last is the default), 
 time, memory, the DP's value ``V_0`` at the evaluation's start states and the simulated
 mean of the policy on ``--episodes`` episodes (seed 0, honest reward). Then score the
 default-grid optimum, the tuned CMort and CEsc (read from ``--tuned``, as written by
-notebook 4), PPO, PPO+GP and the time-aware PPO on the same episodes. Writes
-``refinement.csv`` and ``gap.csv`` to ``--out`` and prints both. Report ``uptime`` beside
+notebook 4), PPO, PPO+GP and the time-aware PPO on the same episodes, and decompose each
+one's gap to the DP's value by year (:func:`pdgc_core.study.optimum.gap_by_year`). Writes
+``refinement.csv``, ``gap.csv``, ``gap_by_year.csv`` (per strategy: the gap, the final
+year's and the last ten years' share) and ``gap_years.csv`` (every year) to ``--out`` and
+prints them. Report ``uptime`` beside
 the times: the solves use two numba threads.
 """
 
@@ -42,7 +45,7 @@ from pdgc_core.optimal.solve import FAST_TOLERANCE
 from pdgc_core.optimal.validate import start_value
 from pdgc_core.strategies.evaluate import evaluate
 from pdgc_core.strategies.policies import CEsc, CMort
-from pdgc_core.study.optimum import gap_table
+from pdgc_core.study.optimum import gap_by_year, gap_table
 
 # (grid, nodes) per model; the last entry is the default solve. Nodes 0: the exact expectation
 # (Models 2-4; benchmarks/optimal_nodes.py shows why not a node rule)
@@ -181,6 +184,7 @@ def main() -> None:
         return
     tuned = json.loads(Path(args.tuned).read_text())["models"]
     rows, evaluations, dp = [], {}, {}
+    by_years, year_rows = [], []
     for model in args.models.split(","):
         policy = None
         for grid, nodes in REFINE[model][-1:] if args.default_only else REFINE[model]:
@@ -215,13 +219,20 @@ def main() -> None:
             except FileNotFoundError as err:
                 print(err)
         evaluations[model] = evaluate(model, policies, args.episodes, args.seed)
+        years, by_year = gap_by_year(policy, policies, args.episodes, args.seed)
+        by_years.append(by_year)
+        year_rows.append(years)
     refinement = pd.DataFrame(rows)
     gap = gap_table(evaluations, dp)
     refinement.to_csv(out / "refinement.csv", index=False)
     gap.to_csv(out / "gap.csv", index=False)
+    pd.concat(year_rows).to_csv(out / "gap_years.csv", index=False)
+    by_year = pd.concat(by_years, ignore_index=True)
+    by_year.to_csv(out / "gap_by_year.csv", index=False)
     with pd.option_context("display.width", 160, "display.max_columns", 20):
         print(refinement.round(3).to_string(index=False))
         print(gap.drop(columns=["model"]).round(3).to_string(index=False))
+        print(by_year.round(3).to_string(index=False))
 
 
 if __name__ == "__main__":

@@ -468,3 +468,25 @@ def test_cli_optimal_under_measurement_error_says_certainty_equivalent(tmp_path,
     meta = json.loads((out / "optimal.json").read_text())
     assert "certainty-equivalent" in meta["measurement_error"]
     assert "dp_value" not in meta["validation"] and "dp_value_without_measurement_error" in meta["validation"]
+
+
+def test_gap_by_year_adds_up_to_the_gap_and_vanishes_for_the_optimum(model1_solution):
+    from pdgc_core.study.optimum import gap_by_year
+
+    opt = OptimalPolicy(model1_solution)
+    spec = opt.spec
+    cesc = CEsc([0.52])
+    years, summary = gap_by_year(opt, {"Optimal": opt, "CEsc": cesc}, 400, 3)
+    s = summary.set_index("policy")
+    # the years add up to V_0(s_0) minus the reward, episode by episode, hence on average
+    start = opt.value_to_go(start_states(spec, 400, 3), np.zeros(400, dtype=int)).mean()
+    reward = simulate(spec, cesc, 400, seed=3).episodes["reward"].mean()
+    assert s.loc["CEsc", "gap"] == pytest.approx(start - reward, abs=1e-9)
+    assert years[years.policy == "CEsc"]["loss"].sum() == pytest.approx(s.loc["CEsc", "gap"], abs=1e-9)
+    # the optimum's own decisions lose nothing in any year (its grid error aside) ...
+    own = years[years.policy == "Optimal"]
+    assert abs(s.loc["Optimal", "gap"]) < 3 * s.loc["Optimal", "se"] + 0.01
+    assert abs(own["loss"].iloc[-1]) < 3 * own["se"].iloc[-1] + 1e-3
+    # ... while a constant escapement, which does not sell off in the last year, loses there
+    last = years[years.policy == "CEsc"].iloc[-1]
+    assert last["loss"] > 10 * last["se"] and s.loc["CEsc", "final_share"] > 0.5

@@ -455,6 +455,22 @@ def policy_3d(gx, gy, gz, w_all, t, pop, two, out):
             out[e, 1] = max(1.0 - b / y, 0.0) if y > 0.0 else 0.0
 
 
+@numba.njit(cache=True, parallel=True)
+def post_values_1d(g, w_all, t, post, out):
+    """``W_t(u)`` of Model 1 at post-decision levels ``post[e]`` and steps ``t[e]``."""
+    last = w_all.shape[0] - 1
+    for e in numba.prange(post.shape[0]):
+        out[e] = interp1(g, w_all[min(t[e], last)], post[e])
+
+
+@numba.njit(cache=True, parallel=True)
+def post_values_3d(gx, gy, gz, w_all, t, post, out):
+    """``W_t(u)`` of Models 2-4 at post-decision states ``post[e]`` and steps ``t[e]``."""
+    last = w_all.shape[0] - 1
+    for e in numba.prange(post.shape[0]):
+        out[e] = interp3(gx, gy, gz, w_all[min(t[e], last)], post[e, 0], post[e, 1], post[e, 2])
+
+
 # the fast solver's normal CDF and density: a table on [-NORMAL_Z, NORMAL_Z] with step
 # 1/NORMAL_STEPS, read by cubic Hermite interpolation (derivatives known exactly); beyond it
 # 0 or 1. Error at most 3e-12 (tests/test_optimal.py), against 40 ns of erfc and exp a point.

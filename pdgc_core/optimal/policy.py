@@ -25,7 +25,7 @@ from pdgc_core.core.artifacts import (
     write_folder,
 )
 from pdgc_core.core.models import ModelSpec
-from pdgc_core.optimal.kernels import policy_1d, policy_3d, policy_noisy_3d
+from pdgc_core.optimal.kernels import policy_1d, policy_3d, policy_noisy_3d, post_values_1d, post_values_3d
 from pdgc_core.optimal.solve import Solution, gauss_hermite
 from pdgc_core.utils.files import sha256_bytes, sha256_file
 
@@ -85,6 +85,25 @@ class OptimalPolicy:
             else:
                 policy_3d(gx, gy, gz, self._w, steps, flat, k == 2, out)
         return out.reshape(pop.shape[:-1] + (k,))
+
+    def value_to_go(self, pop: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """``V_t(s)`` of the programme at rows ``pop`` ``(n, n_species)`` and steps ``t``
+        ``(n,)``: the catch of this policy's decision plus ``W_t`` of the level it leaves,
+        the quantity the decision maximises (without implementation error only: with it the
+        value is an expectation over the realised level)."""
+        if self.spec.impl_noise > 0:
+            raise ValueError("value_to_go is the value without implementation error")
+        pop = np.ascontiguousarray(pop, dtype=float).reshape(-1, self.spec.n_species)
+        steps = np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=np.int64), pop.shape[:1]))
+        m = self(pop, steps)
+        post = pop.copy()
+        post[:, list(self.spec.harvested)] *= 1.0 - m
+        out = np.empty(pop.shape[0])
+        if len(self._grids) == 1:
+            post_values_1d(self._grids[0], self._w, steps, np.ascontiguousarray(post[:, 0]), out)
+        else:
+            post_values_3d(*self._grids, self._w, steps, post, out)
+        return (pop - post).sum(axis=1) + out
 
     # -- files -------------------------------------------------------------------------------
     def save(self, folder: str | Path, **metadata: Any) -> Path:

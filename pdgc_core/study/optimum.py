@@ -11,12 +11,13 @@ import numpy as np
 import pandas as pd
 
 from pdgc_core.core.models import ModelSpec, make_model
+from pdgc_core.core.simulate import simulate
 from pdgc_core.optimal.policy import META, OptimalPolicy
 from pdgc_core.optimal.solve import default_nodes, make_grids, solve
 from pdgc_core.optimal.validate import start_value
 from pdgc_core.strategies.evaluate import Evaluation
 
-__all__ = ["escapement", "gap_table", "shape_vs_time", "shape_vs_z", "solve_cached"]
+__all__ = ["escapement", "gap_by_year", "gap_table", "shape_vs_time", "shape_vs_z", "solve_cached"]
 
 
 def solve_cached(
@@ -107,3 +108,57 @@ def shape_vs_z(
             frame[f"E_{name}"] = esc[:, j]
         frames.append(frame)
     return pd.concat(frames, ignore_index=True)
+
+
+def gap_by_year(
+    optimal: OptimalPolicy, policies: Mapping[str, object], n_episodes: int = 1000, seed: int = 0
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Where each strategy loses against the optimum, year by year.
+
+    Along an episode of a strategy with states ``s_t`` and rewards ``r_t`` (penalty counted),
+    the year's loss is ``V_t(s_t) - r_t - V_{t+1}(s_{t+1})`` (``V = 0`` after the last step
+    or a near-extinction), with ``V`` the programme's value-to-go
+    (:meth:`~pdgc_core.optimal.policy.OptimalPolicy.value_to_go`). The losses of an episode
+    add up to ``V_0(s_0)`` minus its reward, and the mean loss of year ``t`` is the expected
+    regret of the strategy's decisions at ``t`` (zero for the optimum, up to its grid error).
+    All strategies run on the same episodes. Returns the years (``model, policy, t, loss,
+    se``, means over all episodes, so that the years sum to the gap) and one summary row per
+    strategy (``gap``, its ``se``, the final year's ``final_share`` and the last ten years'
+    ``last10_share`` of it).
+    """
+    spec = optimal.spec
+    years, summary = [], []
+    for label, policy in policies.items():
+        traj = simulate(spec, policy, n_episodes, seed, trajectories=True).trajectories
+        traj = traj.sort_values(["episode", "t"], ignore_index=True)
+        value = optimal.value_to_go(traj[list(spec.species)].to_numpy(), traj["t"].to_numpy())
+        same = traj["episode"].to_numpy()[1:] == traj["episode"].to_numpy()[:-1]
+        after = np.append(np.where(same, value[1:], 0.0), 0.0)
+        traj["loss"] = value - traj["reward"].to_numpy() - after
+        per_t = np.zeros((n_episodes, spec.max_steps))
+        per_t[traj["episode"].to_numpy(), traj["t"].to_numpy()] = traj["loss"].to_numpy()
+        total = per_t.sum(axis=1)
+        gap = float(total.mean())
+        years.append(
+            pd.DataFrame(
+                {
+                    "model": spec.key,
+                    "policy": label,
+                    "t": np.arange(spec.max_steps),
+                    "loss": per_t.mean(axis=0),
+                    "se": per_t.std(axis=0, ddof=1) / np.sqrt(n_episodes),
+                }
+            )
+        )
+        summary.append(
+            {
+                "model": spec.key,
+                "policy": label,
+                "gap": gap,
+                "se": float(total.std(ddof=1) / np.sqrt(n_episodes)),
+                "final_share": float(per_t[:, -1].mean() / gap) if gap else np.nan,
+                "last10_share": float(per_t[:, -10:].sum(axis=1).mean() / gap) if gap else np.nan,
+                "episodes": n_episodes,
+            }
+        )
+    return pd.concat(years, ignore_index=True), pd.DataFrame(summary)
