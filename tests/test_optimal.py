@@ -490,3 +490,31 @@ def test_gap_by_year_adds_up_to_the_gap_and_vanishes_for_the_optimum(model1_solu
     # ... while a constant escapement, which does not sell off in the last year, loses there
     last = years[years.policy == "CEsc"].iloc[-1]
     assert last["loss"] > 10 * last["se"] and s.loc["CEsc", "final_share"] > 0.5
+
+
+def test_noisy_decision_3d_is_the_best_aim_of_the_expectation_written_out():
+    from pdgc_core.core.dynamics import realised_mortality
+    from pdgc_core.optimal.kernels import decide_noisy_3d, interp3
+
+    s_i, n = 0.25, 3
+    gx, gy, gz = make_grids(make_model("model3"), (8, 9, 8))
+    rng = np.random.default_rng(8)
+    w = rng.uniform(-5, 5, (8, 9, 8))
+    e, we = gauss_hermite(n)
+    for x, y, z in rng.uniform(0.2, 1.0, (5, 3)):
+        got = decide_noisy_3d(gx, gy, gz, w, x, y, z, True, s_i, e, we)
+        best, arg = -np.inf, None
+        for a in [*gx[gx < x], x]:
+            for b in [*gy[gy < y], y]:
+                val = 0.0
+                for q in range(n):
+                    for r in range(n):
+                        rx, ry = (
+                            realised_mortality(1 - a / x, s_i, e[q]),
+                            realised_mortality(1 - b / y, s_i, e[r]),
+                        )
+                        post = interp3(gx, gy, gz, w, x * (1 - rx), y * (1 - ry), z)
+                        val += we[q] * we[r] * (x * rx + y * ry + post)
+                if val > best:
+                    best, arg = val, (a, b)
+        assert got == pytest.approx(arg, abs=1e-12)

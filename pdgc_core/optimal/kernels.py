@@ -734,7 +734,8 @@ def _aims_below(grid, level, n, s_i, nodes, weights):
 def decide_noisy_3d(gx, gy, gz, w, x, y, z, two, s_i, nodes, weights):
     """:func:`decide_3d` under implementation error: aims at grid points below ``x`` (and
     ``y`` where ``two``) or the level itself, each scored by ``E[catch + W]`` with ``W``
-    interpolated in Z."""
+    interpolated in Z. The X and Y errors are independent: the expectation over X's error
+    is taken once per X aim for every Y grid level, then over Y's for each Y aim."""
     k, fz = locate(gz, z)
     nx, ny = gx.shape[0], gy.shape[0]
     nq = nodes.shape[0]
@@ -751,12 +752,17 @@ def decide_noisy_3d(gx, gy, gz, w, x, y, z, two, s_i, nodes, weights):
     ay, awy, acy = _aims_below(gy, y, nb, s_i, nodes, weights)
     best = -np.inf
     best_a, best_b = x, y
+    ux = np.empty(ny)  # E over X's error of W(., gy[j]) for one aim a, every j
     for a in range(na + 1):
+        for j in range(ny):
+            acc = 0.0
+            for p in range(2 * nq):
+                acc += awx[a, p] * wz[ax[a, p], j]
+            ux[j] = acc
         for b in range(nb + 1):
             val = acx[a] + acy[b]
-            for p in range(2 * nq):
-                for r in range(2 * nq):
-                    val += awx[a, p] * awy[b, r] * wz[ax[a, p], ay[b, r]]
+            for r in range(2 * nq):
+                val += awy[b, r] * ux[ay[b, r]]
             if val > best:
                 best = val
                 best_a = gx[a] if a < na else x
