@@ -6,7 +6,7 @@ Usage: ``python benchmarks/optimal_nodes.py [--models model2,model3,model4] [--g
 Solves each model on one state grid with each node count (nodes per shock axis) and
 prints ``V_0`` (the DP value averaged over the evaluation's 1000 start states, seed 0),
 the solve time, and for every ``n`` whose double ``2n`` was also solved the relative
-change ``|V_0(2n) - V_0(n)| / V_0(2n)``. The issue asks for < 0.1 %. Nodes 0 is the exact
+change ``|V_0(2n) - V_0(n)| / V_0(2n)``. The target is < 0.1 %. Nodes 0 is the exact
 expectation (the default of Models 2-4), the limit of the node rule. Writes
 ``nodes.csv`` to ``--out``. Report ``uptime`` beside the times (two numba threads).
 """
