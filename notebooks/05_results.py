@@ -67,9 +67,9 @@ print(f"profile {prof.name}: {prof.eval_episodes} common evaluation episodes per
 # ## The policies
 #
 # The classical rules come from notebook 4 (read from `tuned_policies.json`, or tuned here if
-# that file is missing or from another profile). The learned policies are the pretrained
-# agents shipped with pdgc, or, under the `paper` profile, the agents trained by notebook 3
-# (trained here if missing), with the GP fitted here.
+# that file is missing or from another profile). The learned policies are the agents shipped
+# with pdgc (the `smoke`, `quick` and `paper` profiles), or, under the `paper-retrain`
+# profile, the agents trained by notebook 3 (trained here if missing); the GP is fitted here.
 
 # %%
 policies, missing, by_seed, shown_seed = {}, {}, {}, {}
@@ -179,7 +179,9 @@ print("\n".join(aggregate.seed_dependence_lines(seed_results)))
 if by_seed:
     word = {"Model 1": "Mone", "Model 2": "Mtwo", "Model 3": "Mthree", "Model 4": "Mfour"}
     label = {"PPO": "PPO", "PPO+GP": "PPOGP"}
-    seed_numbers = {"SeedCount": (max(len(s) for s in by_seed.values()), "{:d}")}
+    # by_seed: model -> strategy -> seed -> policy; the count is of seeds, not of strategies
+    n_seeds = max(len(seeds) for per_strategy in by_seed.values() for seeds in per_strategy.values())
+    seed_numbers = {"SeedCount": (n_seeds, "{:d}")}
     for row in seed_rows[seed_rows["seed"] == "all"].itertuples():
         name = word[row.Model] + label[row.policy] + "seed"
         seed_numbers[name + "mean"] = (row.mean_reward, "{:.2f}")

@@ -2,7 +2,9 @@
 
 ``python -m pdgc_core.publish.paper check`` fails (exit 1, one line per problem) when the text uses a
 results macro, figure or table that the run did not write, or one that is older than the
-last run of the notebook that should have made it. ``build`` runs the check, compiles the
+last run of the notebook that should have made it, and when a count of the paper profile
+(``\\SeedCount``, ``\\NoiseRows`` ...) differs from what it counts
+(:mod:`pdgc_core.publish.counts`). ``build`` runs the check, compiles the
 text in a scratch folder (the committed ``paper/`` and ``figures/`` are only read) and checks
 the PDF with pdfinfo / pdftotext: page count, every figure there, no ``??`` and no macro
 name left unexpanded.
@@ -27,6 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from pdgc_core.publish.counts import count_problems
 from pdgc_core.publish.macros import RESULTS_JSON, RESULTS_TEX, generated_dir, read_macros, tex_macros
 from pdgc_core.publish.provenance import PROVENANCE, read_provenance, stale_files
 from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS
@@ -234,6 +237,9 @@ def check_sources(
         macros, problems = {}, [str(err)]
     else:
         problems = _macro_problems(used.macros, generated, macros)
+        defined = tex_macros(generated)
+        if defined.get("RunProfile") == "paper":  # the counts of the committed data
+            problems += count_problems({n: v for n, v in defined.items() if n in used.macros}, repo_root())
     try:
         records, manifest = output_records(figures), _manifest_files(figures)
     except ValueError as err:  # a broken manifest.json
