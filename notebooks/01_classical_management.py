@@ -50,12 +50,12 @@ runs_dir = None
 
 from pdgc_core import make_model, simulate, tune
 from pdgc_core.publish import plotting
+from pdgc_core.publish.folders import notebook_figures, shown
 from pdgc_core.study.profiles import get_profile
-from pdgc_core.utils.paths import output_dir
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
-print(f"profile {prof.name}: {prof.description}; figures go to {figs}")
+figs = notebook_figures(figures_dir)
+print(f"profile {prof.name}: {prof.description}; figures go to {shown(figs)}")
 
 # %% [markdown]
 # ## Model 1 in one line

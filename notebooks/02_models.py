@@ -39,13 +39,13 @@ from IPython.display import display
 
 from pdgc_core import make_model, model1_fixed_points
 from pdgc_core.publish import plotting
+from pdgc_core.publish.folders import notebook_figures
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.study.model_tables import model_table, unharvested_trajectories
 from pdgc_core.study.profiles import get_profile
-from pdgc_core.utils.paths import output_dir
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
+figs = notebook_figures(figures_dir)
 
 # %% [markdown]
 # ## Table 1: the models

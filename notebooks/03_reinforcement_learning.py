@@ -52,14 +52,14 @@ from IPython.display import display
 
 from pdgc_core import evaluate
 from pdgc_core.publish import plotting
+from pdgc_core.publish.folders import notebook_figures
 from pdgc_core.study.agents import RLUnavailable, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
 from pdgc_core.study.model_tables import mdp_table
 from pdgc_core.study.profiles import MODEL_KEYS, get_profile
-from pdgc_core.utils.paths import output_dir
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
+figs = notebook_figures(figures_dir)
 
 # %% [markdown]
 # The four MDPs differ only in the state (one or three species) and the action (one or two

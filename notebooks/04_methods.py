@@ -49,13 +49,13 @@ from IPython.display import display
 
 from pdgc_core import near_optimal
 from pdgc_core.publish import plotting
+from pdgc_core.publish.folders import notebook_figures
 from pdgc_core.publish.macros import macro_name, record_macros
 from pdgc_core.study.classical import TUNED_FILE, save_tuned, tune_all, tuned_summary
 from pdgc_core.study.profiles import get_profile
-from pdgc_core.utils.paths import output_dir
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
+figs = notebook_figures(figures_dir)
 print(f"profile {prof.name}: {prof.grid_label()}, {prof.tune_episodes} episodes per grid point")
 
 # %%

@@ -50,16 +50,16 @@ import pandas as pd
 
 from pdgc_core import evaluate, make_model, simulate
 from pdgc_core.publish import plotting
+from pdgc_core.publish.folders import notebook_figures
 from pdgc_core.publish.macros import record_macros, record_results
 from pdgc_core.rl.projections import policy_on_grid, policy_projections
 from pdgc_core.study.agents import RLUnavailable, gp_scatter, rl_policies, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
 from pdgc_core.study.profiles import MODEL_KEYS, get_profile
 from pdgc_core.study.results import cmort_tradeoff, ranking_lines, results_table
-from pdgc_core.utils.paths import output_dir
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
+figs = notebook_figures(figures_dir)
 tuned = tuned_policies(prof, seed, figs)
 print(f"profile {prof.name}: {prof.eval_episodes} common evaluation episodes per strategy")
 

@@ -46,6 +46,7 @@ runs_dir = None
 from IPython.display import Image, display
 
 from pdgc_core.publish import plotting
+from pdgc_core.publish.folders import notebook_figures
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.stability import write_summary
 from pdgc_core.study.agents import rl_status
@@ -58,10 +59,10 @@ from pdgc_core.study.stability import (
     summary_numbers,
     sweep_settings,
 )
-from pdgc_core.utils.paths import output_dir, repo_root
+from pdgc_core.utils.paths import repo_root
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
+figs = notebook_figures(figures_dir)
 missing = rl_status()
 print(
     f"profile {prof.name}: strengths {prof.stability.sigmas}, {prof.stability.sets} set(s) each, "

@@ -81,17 +81,17 @@ from pdgc_core.optimal import OptimalPolicy
 from pdgc_core.optimal.solve import quadrature_text
 from pdgc_core.optimal.validate import start_value
 from pdgc_core.publish import plotting
+from pdgc_core.publish.folders import notebook_figures
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS, evaluate
 from pdgc_core.study.agents import RLUnavailable, rl_policies, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
 from pdgc_core.study.optimum import gap_table, shape_vs_time, shape_vs_z, solve_cached
 from pdgc_core.study.profiles import get_profile
-from pdgc_core.utils.paths import output_dir
 from pdgc_core.utils.paths import runs_dir as runs_folder
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
+figs = notebook_figures(figures_dir)
 runs = runs_folder(runs_dir)
 n_eval = prof.optimal.episodes
 print(

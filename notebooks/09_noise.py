@@ -60,6 +60,7 @@ from IPython.display import display
 import pdgc_core as pc
 from pdgc_core.core.dynamics import measured, realised_mortality
 from pdgc_core.publish import plotting
+from pdgc_core.publish.folders import notebook_figures, shown
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.strategies.policies import CMort
 from pdgc_core.study.agents import rl_status
@@ -72,10 +73,10 @@ from pdgc_core.study.uncertainty.noise import (
     noise_sweep,
     summarise_noise,
 )
-from pdgc_core.utils.paths import output_dir, repo_root
+from pdgc_core.utils.paths import repo_root
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
+figs = notebook_figures(figures_dir)
 missing_rl = rl_status()
 
 # %% [markdown]
@@ -152,7 +153,7 @@ if prof.name == "smoke":
 else:
     rows_dir = repo_root() / "figures" / "noise"
 table = summarise_noise(load_noise_table(rows_dir))
-print(f"{len(table)} rows from {rows_dir}")
+print(f"{len(table)} rows from {shown(rows_dir)}")
 designed = 3 * 9 * len(LABELS)
 if prof.name != "smoke" and len(table) < designed:
     have = set(zip(table["model"], table["strategy"], strict=True))
@@ -167,7 +168,7 @@ if prof.name != "smoke" and len(table) < designed:
             print(f"  {m} {s}: {n} of 9")
 
 # %%
-shown = table.assign(Model=table["model"].str.replace("model", "Model "))
+labelled = table.assign(Model=table["model"].str.replace("model", "Model "))
 cols = [
     "Model",
     "label",
@@ -180,7 +181,7 @@ cols = [
     "loss",
     "rank",
 ]
-out = shown[cols].rename(columns={"label": "strategy", "obs_noise": "s_m", "impl_noise": "s_i"})
+out = labelled[cols].rename(columns={"label": "strategy", "obs_noise": "s_m", "impl_noise": "s_i"})
 plotting.save_table(
     out,
     "table_noise",

@@ -54,16 +54,17 @@ from IPython.display import display
 from pdgc_core.core.models import make_model
 from pdgc_core.core.perturb import episode_rng, perturb
 from pdgc_core.publish import plotting
+from pdgc_core.publish.folders import notebook_figures, shown
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.robust import plot_robust
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.study.stability import STUDY_SIGMAS
 from pdgc_core.study.uncertainty.robust import RobustSettings, load_robust, robust_sweep, summarise_robust
-from pdgc_core.utils.paths import output_dir, repo_root
+from pdgc_core.utils.paths import repo_root
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
+figs = notebook_figures(figures_dir)
 missing = rl_status()
 if missing:
     print(f"This notebook needs PPO: {missing}.")
@@ -120,7 +121,7 @@ if not missing:
         assert report.ok, report.failed
     table, left_out = load_robust(folder)
     summary = summarise_robust(table)
-    print(f"{len(table)} sets from {folder}; {table['cpu_seconds'].sum():.0f} CPU-s in all")
+    print(f"{len(table)} sets from {shown(folder)}; {table['cpu_seconds'].sum():.0f} CPU-s in all")
     cols = ["sigma_param", "sets", "CEsc_mean", "set_PPO_mean", "CEsc0_mean", "CMort0_mean", "PPO0_mean"]
     display(summary[cols + ["robust_mean", "robust+GP_mean"]].round(2))
 

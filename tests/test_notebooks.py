@@ -92,3 +92,33 @@ def test_a_strategy_above_the_optimum_beyond_its_sampling_error_is_refused():
     table.loc[cesc, "fraction_of_optimum"] = 1.5
     with pytest.raises(AssertionError, match="beat the optimum"):
         check_table("table_optimal_gap.csv", table, PAPER, rl=True)
+
+
+def _status(root: Path) -> str:
+    import subprocess
+
+    done = subprocess.run(["git", "-C", str(root), "status", "--porcelain"], capture_output=True, text=True)
+    return done.stdout
+
+
+@pytest.mark.parametrize("profile", ["smoke"])
+def test_a_notebook_run_by_hand_leaves_the_checkout_as_it_was(profile, tmp_path):
+    """As Lab runs it: the notebook's own defaults (no figures_dir), run from notebooks/. Its
+    figures go to build/lab/figures (ignored by git), never to the committed figures/."""
+    from pdgc_core.publish.folders import LAB
+
+    root = FIGURES.parent
+    before = _status(root)
+    (path,) = notebook_paths(["02"])
+    run_notebook(path, tmp_path, profile=profile, seed=0, figures_dir=None, runs_dir=None)
+    assert _status(root) == before
+    assert (root / LAB / "fig_unharvested_trajectories.png").is_file()
+
+
+def test_only_the_paper_profiles_of_reproduce_write_the_committed_figures(tmp_path):
+    from pdgc_core.publish.folders import profile_figures
+
+    assert profile_figures("paper") == FIGURES and profile_figures("paper-retrain") == FIGURES
+    assert profile_figures("smoke", build=tmp_path) == tmp_path / "smoke" / "figures"
+    assert profile_figures("quick") == Path("build") / "quick" / "figures"
+    assert profile_figures("quick", tmp_path / "f") == tmp_path / "f"

@@ -7,10 +7,10 @@ import sys
 from pathlib import Path
 
 from pdgc_core.cli.common import FOLDER, Output, check_paths
+from pdgc_core.publish.folders import profile_figures
 from pdgc_core.publish.reproduce import notebook_dir, reproduce
 from pdgc_core.study.profiles import PROFILES
 from pdgc_core.utils.checks import seed_int
-from pdgc_core.utils.paths import output_dir
 
 __all__ = ["setup_reproduce"]
 
@@ -18,7 +18,7 @@ __all__ = ["setup_reproduce"]
 def _command(args: argparse.Namespace) -> int:
     build = Path(args.build)
     outputs = [Output("--build", build, FOLDER), Output("--build", build / "notebooks", FOLDER)]
-    outputs.append(Output("--figures", output_dir(args.figures, create=False), FOLDER))
+    outputs.append(Output("--figures", profile_figures(args.profile, args.figures, args.build), FOLDER))
     check_paths(outputs, [("pdgc reproduce", notebook_dir())])
     try:
         reproduce(args.profile, args.seed, only=args.only, build=args.build, figures_dir=args.figures)
@@ -32,7 +32,8 @@ def setup_reproduce(p: argparse.ArgumentParser) -> None:
     """``pdgc reproduce``, a row of :data:`pdgc_core.cli.COMMANDS`."""
     p.description = (
         "Execute notebooks/*.py with papermill; executed notebooks go to BUILD/notebooks, "
-        "figures and tables to figures/ (or --figures / $PDGC_FIGURES)."
+        "figures and tables to figures/ under the paper profiles, to BUILD/PROFILE/figures under "
+        "the others (or --figures / $PDGC_FIGURES)."
     )
     p.add_argument(
         "--profile", default="paper", choices=list(PROFILES), help="amount of work (default: paper)"
@@ -42,5 +43,10 @@ def setup_reproduce(p: argparse.ArgumentParser) -> None:
         "--only", nargs="+", metavar="NAME", help="run only these notebooks (name or number, e.g. 05)"
     )
     p.add_argument("--build", default="build", help="build folder (default: build)")
-    p.add_argument("--figures", default=None, help="figures folder (default: figures/ or $PDGC_FIGURES)")
+    p.add_argument(
+        "--figures",
+        default=None,
+        help="figures folder (default: $PDGC_FIGURES, else figures/ for paper and paper-retrain, "
+        "BUILD/PROFILE/figures for smoke and quick)",
+    )
     p.set_defaults(func=_command)

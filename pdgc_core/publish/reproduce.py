@@ -18,13 +18,14 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from unittest import mock
 
+from pdgc_core.publish.folders import profile_figures, shown
 from pdgc_core.publish.outputs import expected_outputs, files_of
 from pdgc_core.publish.provenance import git_commit, record_outputs
 from pdgc_core.publish.widgets import HEADLESS_ENV
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.files import atomic_write
-from pdgc_core.utils.paths import output_dir, repo_root
+from pdgc_core.utils.paths import repo_root
 
 __all__ = [
     "EXPECTED_OUTPUTS",
@@ -72,12 +73,13 @@ def run_notebook(
     *,
     profile: str,
     seed: int,
-    figures_dir: Path,
-    runs_dir: Path,
+    figures_dir: Path | None,
+    runs_dir: Path | None,
     kernel_name: str = "python3",
     progress: bool = False,
 ) -> Path:
     """Execute one jupytext notebook with papermill; returns the executed ``.ipynb``.
+    ``figures_dir`` or ``runs_dir`` None: the notebook's own default, as a run by hand has it.
     ``progress``: papermill's bar of cells on stderr, named for the notebook."""
     import jupytext
     import papermill as pm
@@ -95,8 +97,8 @@ def run_notebook(
             parameters={
                 "profile": profile,
                 "seed": int(seed),
-                "figures_dir": str(figures_dir),
-                "runs_dir": str(runs_dir),
+                **({} if figures_dir is None else {"figures_dir": str(figures_dir)}),
+                **({} if runs_dir is None else {"runs_dir": str(runs_dir)}),
             },
             kernel_name=kernel_name,
             cwd=str(path.parent),
@@ -146,10 +148,11 @@ def reproduce(
     seed = check_int(seed, "seed")
     paths = notebook_paths(only)
     build = Path(build).resolve()
-    figures = output_dir(figures_dir).resolve()
+    figures = profile_figures(prof.name, figures_dir, build).resolve()
+    figures.mkdir(parents=True, exist_ok=True)
     runs = build / "runs"
     echo(f"pdgc reproduce: profile {prof.name} ({prof.description}), seed {seed}")
-    echo(f"  notebooks -> {build / 'notebooks'}   figures and tables -> {figures}")
+    echo(f"  notebooks -> {shown(build / 'notebooks')}   figures and tables -> {shown(figures)}")
     times: dict[str, float] = {}
     commit = git_commit(repo_root())
     before = previous_timings(build / "notebooks" / "timings.json", prof.name)
