@@ -44,8 +44,8 @@ SOLVED = (
     "05_results",
     "06_stability",
     "07_optimal",
-    "09_noise",
-    "10_uncertain",
+    "08_noise",
+    "09_uncertain",
 )
 
 

@@ -76,6 +76,7 @@ COUNTS: Mapping[str, Callable[[Path], int]] = MappingProxyType(
         "OptimalEpisodes": lambda root: _PAPER.optimal.episodes,
         "NoiseRows": lambda root: len(row_files(root / "figures" / "noise")),
         "NoiseDesign": _noise_design,
+        "NoiseMissingRows": lambda root: _noise_design(root) - len(row_files(root / "figures" / "noise")),
         "NoiseEpisodes": lambda root: int(_noise_settings(root)["eval_episodes"]),
         "RobSets": lambda root: len(row_files(root / "figures" / "robust-full")),
         "StabFullTasks": lambda root: len(row_files(root / "figures" / "stability-full")),

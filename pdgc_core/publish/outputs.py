@@ -46,8 +46,8 @@ NOTEBOOKS: Mapping[str, str] = MappingProxyType(
         "05_results": "Sec. 5, Apps. A-B",
         "06_stability": "Sec. 4 (stability analysis), Sec. 5.2",
         "07_optimal": "beyond the study: the optimum by dynamic programming",
-        "09_noise": "beyond the study: noisy stock estimates and imperfect harvests (issue 20)",
-        "10_uncertain": "beyond the study: when the model is wrong (robust agents, the stability sets)",
+        "08_noise": "beyond the study: noisy stock estimates and imperfect harvests",
+        "09_uncertain": "beyond the study: when the model is wrong (robust agents, the stability sets)",
     }
 )
 
@@ -244,26 +244,26 @@ OUTPUTS: tuple[Output, ...] = (
     Output(
         "table_noise",
         "table",
-        "09_noise",
+        "08_noise",
         "each strategy's mean reward and survival under measurement or implementation error",
     ),
     Output(
         "fig_noise",
         "figure",
-        "09_noise",
+        "08_noise",
         "mean reward against measurement error and against implementation error, per strategy and model",
     ),
     Output(
         "fig_model4_robust",
         "figure",
-        "10_uncertain",
+        "09_uncertain",
         "every strategy (nominal, robust, per set) on the perturbed Model 4 sets, against the strength",
         needs_rl=True,
     ),
     Output(
         "table_robust",
         "table",
-        "10_uncertain",
+        "09_uncertain",
         "the numbers of the robust figure, the robust agent against the nominal ones",
         needs_rl=True,
     ),

@@ -1,4 +1,4 @@
-"""Figure of notebook 9: each strategy's mean reward against measurement and implementation error."""
+"""Figure of notebook 8: each strategy's mean reward against measurement and implementation error."""
 
 from __future__ import annotations
 

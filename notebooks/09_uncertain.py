@@ -12,7 +12,7 @@
 # ---
 
 # %% [markdown]
-# # 10. When the model is wrong
+# # 9. When the model is wrong
 #
 # **The question.** Notebook 6 perturbed Model 4 and, on each perturbed ecosystem, tuned
 # CEsc and trained PPO *on that very ecosystem*. It asks whether DRL is better when it knows
@@ -186,7 +186,7 @@ if not missing:
         share = row["share_kept"]
         numbers[f"RobShare{end}"] = (100 * share, "{:.0f}") if share == share else ("n/a", "{}")
     numbers["RobCollapse"] = (int(summary["all_misapplied_collapse"].sum()), "{:d}")
-    record_macros(numbers, source="10_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
+    record_macros(numbers, source="09_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %%
 # the verdict per strength, read off the paired intervals over sets

@@ -12,7 +12,7 @@
 # ---
 
 # %% [markdown]
-# # 9. Noisy estimates and imperfect harvests
+# # 8. Noisy estimates and imperfect harvests
 #
 # **The question.** Every strategy so far assumed two things the study names as its
 # limits: *full observation* (the manager measures the stock $N_t$ exactly) and *perfect
@@ -273,7 +273,34 @@ at_high = at_high.set_index("strategy")["mean_reward"]
 numbers["NoiseHighLevel"] = (high, "{:g}")
 for key, macro in (("cesc", "CEsc"), ("precautionary", "Prec"), ("ppo", "PPO"), ("optimal", "Opt")):
     numbers[f"NoiseMOneHigh{macro}"] = (float(at_high.get(key, np.nan)), "{:.2f}")
-record_macros(numbers, source="09_noise", figures_dir=figs, profile=prof.name, seed=seed)
+# the sweep's PPO without noise (one training seed per task, a quarter of the study's budget)
+# against CMort, and the largest rise of its Model 4 line along s_m (training noise, not noise)
+zero = table[(table["obs_noise"] == 0) & (table["impl_noise"] == 0)].set_index(["model", "strategy"])
+for model, word in (("model3", "Mthree"), ("model4", "Mfour")):
+    for key, macro in (("ppo", "PPO"), ("cmort", "CMort")):
+        got = zero["mean_reward"].get((model, key), np.nan)
+        numbers[f"NoiseZero{word}{macro}"] = (float(got), "{:.1f}")
+line = table[(table["model"] == "model4") & (table["strategy"] == "ppo") & (table["impl_noise"] == 0)]
+line = line.sort_values("obs_noise")
+rise = line["mean_reward"].diff()
+if rise.notna().any():
+    i = int(np.nanargmax(rise.to_numpy()))
+    numbers["NoisePPORises"] = (int(rise.iloc[i] > 0), "{:d}")
+    for name, j in (("From", i - 1), ("To", i)):
+        numbers[f"NoisePPORise{name}"] = (line["obs_noise"].iloc[j], "{:g}")
+        numbers[f"NoisePPORise{name}Reward"] = (line["mean_reward"].iloc[j], "{:.1f}")
+# the design's tasks without a row, by strategy: "Optimal (DP) on Models 3 and 4"
+counts = table.groupby(["strategy", "model"]).size()
+gaps = {}
+for key in LABELS:
+    short = [m[-1] for m in ("model1", "model3", "model4") if counts.get((key, m), 0) < len(noise_levels())]
+    if short:
+        models = " and ".join(short) if len(short) < 3 else "1, 3 and 4"
+        name = "Optimal (DP)" if key == "optimal" else LABELS[key]
+        gaps[key] = f"{name} on Model{'s' * (len(short) > 1)} {models}"
+numbers["NoiseMissingRows"] = (designed - len(table), "{:d}")
+numbers["NoiseMissing"] = ("; ".join(gaps.values()) or "none", "{}")
+record_macros(numbers, source="08_noise", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %% [markdown]
 # **What the figure shows.** Read each panel from left to right: how much reward each
