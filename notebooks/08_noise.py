@@ -62,6 +62,7 @@ from pdgc_core.core.dynamics import measured, realised_mortality
 from pdgc_core.publish import plotting
 from pdgc_core.publish.folders import notebook_figures, shown
 from pdgc_core.publish.macros import record_macros
+from pdgc_core.publish.plotting.noise import strategy_names
 from pdgc_core.strategies.policies import CMort
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
@@ -153,6 +154,8 @@ if prof.name == "smoke":
 else:
     rows_dir = repo_root() / "figures" / "noise"
 table = summarise_noise(load_noise_table(rows_dir))
+stack = NoiseSettings().stack  # the estimates the filtering PPO sees (4)
+table["label"] = table["strategy"].map(strategy_names(stack))  # "last 4 estimates", no "k"
 print(f"{len(table)} rows from {shown(rows_dir)}")
 designed = 3 * 9 * len(LABELS)
 if prof.name != "smoke" and len(table) < designed:
@@ -199,7 +202,7 @@ display(out[out["Model"] == "Model 1"].round(3))
 # episodes and their growth shocks.
 
 # %%
-fig = plotting.plot_noise(table)
+fig = plotting.plot_noise(table, stack)
 plotting.save_figure(fig, "fig_noise", figs)
 
 # %% [markdown]

@@ -135,7 +135,7 @@ def test_summary_figure_has_a_cell_per_model_and_strategy():
 
 
 def test_reward_distribution_marks_each_mean():
-    ep = pd.DataFrame({"policy": ["A"] * 3 + ["B"] * 3, "reward": [1.0, 2, 3, 4, 5, 6]})
+    ep = pd.DataFrame({"policy": ["CEsc"] * 3 + ["CMort"] * 3, "reward": [1.0, 2, 3, 4, 5, 6]})
     fig = plotting.plot_reward_distributions(ep)
     means = sorted(float(t.get_text()) for t in fig.axes[0].texts)
     assert means == [2.0, 5.0]
@@ -166,3 +166,84 @@ def test_seed_means_figure_has_a_point_per_seed_and_an_interval_per_strategy():
     assert sorted(points) == [1, 3]
     bars = [line for line in fig.axes[0].lines if line.get_marker() == "s"]
     assert sorted(round(b.get_ydata()[0], 1) for b in bars) == [62.0, 66.3]
+
+
+def test_no_figure_module_picks_a_colour_of_its_own():
+    """Every strategy's colour comes from the one palette table (plotting.common): no colour
+    literal and no matplotlib cycle colour ("C0", f"C{i}") in any other publishing module."""
+    import re
+    from pathlib import Path
+
+    import pdgc_core.publish as publish
+
+    literal = re.compile(r"""["']#[0-9a-fA-F]{3,8}["']|["']C\d["']|f["']C\{""")
+    root = Path(publish.__file__).parent
+    found = [
+        f"{path.relative_to(root)}: {m.group()}"
+        for path in sorted(root.rglob("*.py"))
+        if path.name != "common.py"
+        for m in literal.finditer(path.read_text())
+    ]
+    assert found == []
+
+
+def test_each_strategy_has_its_palette_colour_in_every_figure():
+    from matplotlib.colors import to_hex
+
+    from pdgc_core.publish.plotting.noise import STYLE, plot_noise
+    from pdgc_core.publish.plotting.optimal import plot_gap
+
+    colours = plotting.STRATEGY_COLOURS
+    with pytest.raises(ValueError, match="no colour"):
+        plotting.strategy_colour("a strategy nobody drew")
+    order = ["Optimal (DP)", "CEsc", "CMort", "PPO", "PPO+GP"]
+    gap = pd.DataFrame(
+        {
+            "Model": "Model 1",
+            "policy": order,
+            "fraction_of_optimum": 0.9,
+            "fraction_low": 0.8,
+            "fraction_high": 1.0,
+        }
+    )
+    fig = plot_gap(gap, order)
+    from matplotlib.container import BarContainer
+
+    bars = {
+        p.get_label(): to_hex(p.patches[0].get_facecolor())
+        for p in fig.axes[0].containers
+        if isinstance(p, BarContainer)
+    }
+    assert bars == {s: colours[s] for s in order}
+    plt.close(fig)
+    rows = [
+        {
+            "model": m,
+            "strategy": k,
+            "obs_noise": s,
+            "impl_noise": 0.0,
+            "mean_reward": 1.0,
+            "ci_low": 0.9,
+            "ci_high": 1.1,
+        }
+        for m in ("model1", "model3")
+        for k in STYLE
+        for s in (0.0, 0.1)
+        if k != "optimal" or m == "model1"
+    ]
+    fig = plot_noise(pd.DataFrame(rows), stack=4)
+    lines = {line.get_label(): to_hex(line.get_color()) for ax in fig.axes for line in ax.get_lines()}
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    plt.close(fig)
+    assert "PPO (last 4 estimates)" in legend and not any("last k" in t for t in legend)
+    assert "Optimal (DP; certainty-equivalent under measurement error), Model 1 only" in legend
+    for label, colour in lines.items():
+        strategy = next(STYLE[k][0] for k, name in _noise_names(legend).items() if name == label)
+        assert colour == colours[strategy], label
+
+
+def _noise_names(legend: list[str]) -> dict[str, str]:
+    from pdgc_core.publish.plotting.noise import STYLE, strategy_names
+
+    names = strategy_names(4)
+    return {k: next(t for t in legend if t.startswith(names[k])) for k in STYLE}

@@ -23,8 +23,8 @@ PLOTTED = {
     "CMort0": ("CMort, nominal", STRATEGY_COLOURS["CMort"], "s", False),
     "PPO0": ("PPO, nominal", STRATEGY_COLOURS["PPO"], "s", False),
     "PPO0+GP": ("PPO+GP, nominal", STRATEGY_COLOURS["PPO+GP"], "s", False),
-    "robust": ("robust PPO", "#222222", "D", True),
-    "robust+GP": ("robust PPO+GP", "#a6761d", "D", True),
+    "robust": ("robust PPO", STRATEGY_COLOURS["robust PPO"], "D", True),
+    "robust+GP": ("robust PPO+GP", STRATEGY_COLOURS["robust PPO+GP"], "D", True),
 }
 
 

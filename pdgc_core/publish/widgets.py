@@ -135,11 +135,19 @@ def perturbed_score(
 def _figure(readout: Readout, title: str) -> Any:
     import matplotlib.pyplot as plt
 
+    from pdgc_core.publish.plotting.common import READOUT_COLOURS
+
     fig, ax = plt.subplots(figsize=(7.6, 3.2), layout="constrained")
-    ax.hist(readout.rewards, bins=40, color="#4c72b0", alpha=0.85)
+    ax.hist(readout.rewards, bins=40, color=READOUT_COLOURS["episodes"], alpha=0.85)
     ax.axvline(float(np.mean(readout.rewards)), color="black", lw=1.5, label="mean")
     if readout.reference is not None:
-        ax.axvline(readout.reference, color="#c44e52", lw=1.5, ls="--", label=readout.reference_label)
+        ax.axvline(
+            readout.reference,
+            color=READOUT_COLOURS["reference"],
+            lw=1.5,
+            ls="--",
+            label=readout.reference_label,
+        )
     ax.set(xlabel="episode reward", ylabel="episodes")
     ax.set_title(title, fontsize=9)
     ax.legend(loc="upper left", fontsize=8)

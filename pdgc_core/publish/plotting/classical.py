@@ -23,17 +23,17 @@ def plot_classical_policies(
     the yearly harvest over time in managed episodes (one line per episode)."""
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
     x = np.linspace(0.0, x_max, 401)
-    for i, (label, policy) in enumerate(policies.items()):
+    for label, policy in policies.items():
         m = np.asarray(policy(x[:, None]))[:, 0]
-        c = strategy_colour(label, i)
+        c = strategy_colour(label)
         axes[0, 0].plot(x, m, color=c, lw=2, label=label)
         axes[0, 1].plot(x, m * x, color=c, lw=2, label=label)
     axes[0, 1].plot(x, x, color="0.6", ls=":", lw=1, label="whole stock")
     axes[0, 0].set(xlabel="stock X before harvest", ylabel="mortality $M_X$", title="Policy shape")
     axes[0, 1].set(xlabel="stock X before harvest", ylabel="harvest $M_X X$", title="Harvest taken")
     axes[0, 1].set_ylim(0, 0.6)
-    for i, (label, traj) in enumerate(trajectories.items()):
-        c = strategy_colour(label, i)
+    for label, traj in trajectories.items():
+        c = strategy_colour(label)
         for j, (_, ep) in enumerate(traj.groupby("episode")):
             kw = {"label": label} if j == 0 else {}
             axes[1, 0].plot(ep["t"], ep["X"], color=c, lw=1, alpha=0.7, **kw)

@@ -5,7 +5,9 @@ temporary file so that nothing half-written is left behind."""
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 
 import matplotlib.pyplot as plt
 import pandas as pd
@@ -15,26 +17,53 @@ from pdgc_core.publish.outputs import check_output
 from pdgc_core.utils.files import atomic_write
 
 __all__ = [
+    "READOUT_COLOURS",
     "SPECIES_COLOURS",
     "STRATEGIES",
     "STRATEGY_COLOURS",
+    "SUMMARY_CORNERS",
     "save_figure",
     "save_table",
     "strategy_colour",
 ]
 
-STRATEGY_COLOURS = {"CEsc": "#1b9e77", "CMort": "#d95f02", "PPO": "#7570b3", "PPO+GP": "#e7298a"}
-SPECIES_COLOURS = {"X": "#1f77b4", "Y": "#ff7f0e", "Z": "#2ca02c"}
-STRATEGIES = tuple(STRATEGY_COLOURS)
+# the one palette: one colour per strategy, in every figure of every chapter (a strategy's
+# variants, e.g. CEsc tuned without noise or PPO on its last estimates, keep its colour and
+# differ by line or marker)
+STRATEGY_COLOURS: Mapping[str, str] = MappingProxyType(
+    {
+        "CEsc": "#1b9e77",
+        "CMort": "#d95f02",
+        "PPO": "#7570b3",
+        "PPO+GP": "#e7298a",
+        "Optimal (DP)": "#000000",
+        "Precautionary": "#66a61e",
+        "PPO (time-aware)": "#a6761d",
+        "robust PPO": "#666666",
+        "robust PPO+GP": "#e6ab02",
+    }
+)
+SPECIES_COLOURS: Mapping[str, str] = MappingProxyType({"X": "#1f77b4", "Y": "#ff7f0e", "Z": "#2ca02c"})
+STRATEGIES = ("CEsc", "CMort", "PPO", "PPO+GP")  # the study's four, in its order
+# colours that are no strategy's: the corners of the summary figure's two-dimensional key
+# (reward, survival: 0 low, 1 high) and the live widgets' histogram and reference line
+SUMMARY_CORNERS: Mapping[str, str] = MappingProxyType(
+    {"00": "#d9d9d9", "10": "#f28e2b", "01": "#4e79a7", "11": "#2ca02c"}
+)
+READOUT_COLOURS: Mapping[str, str] = MappingProxyType({"episodes": "#4c72b0", "reference": "#c44e52"})
 
 plt.rcParams.update(
     {"figure.dpi": 110, "savefig.dpi": 150, "axes.spines.top": False, "axes.spines.right": False}
 )
 
 
-def strategy_colour(label: str, i: int = 0) -> str:
-    """The colour of a strategy in every figure; others cycle through matplotlib's palette."""
-    return STRATEGY_COLOURS.get(label, f"C{i % 10}")
+def strategy_colour(label: str) -> str:
+    """The colour of a strategy in every figure; a strategy without a colour in
+    :data:`STRATEGY_COLOURS` is an error, not one of matplotlib's default colours."""
+    if label not in STRATEGY_COLOURS:
+        known = ", ".join(STRATEGY_COLOURS)
+        raise ValueError(f"strategy {label!r} has no colour; add it to STRATEGY_COLOURS ({known})")
+    return STRATEGY_COLOURS[label]
 
 
 def save_figure(fig: Figure, name: str, figures_dir: str | os.PathLike[str], *, verbose: bool = True) -> None:

@@ -7,24 +7,56 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-__all__ = ["plot_noise"]
+from pdgc_core.publish.plotting.common import strategy_colour
 
-# strategy key of the sweep -> (colour, line style)
+__all__ = ["plot_noise"]  # the figure; its names are read by notebook 8 from here
+
+# strategy key of the sweep -> (strategy in the palette, line style): a variant keeps its
+# strategy's colour
 STYLE = {
-    "cesc": ("#1b9e77", "-"),
-    "cesc_fixed": ("#1b9e77", ":"),
-    "cmort": ("#d95f02", "-"),
-    "precautionary": ("#66a61e", "-"),
-    "ppo": ("#7570b3", "-"),
-    "ppo_stack": ("#7570b3", "--"),
-    "optimal": ("black", "-"),
+    "cesc": ("CEsc", "-"),
+    "cesc_fixed": ("CEsc", ":"),
+    "cmort": ("CMort", "-"),
+    "precautionary": ("Precautionary", "-"),
+    "ppo": ("PPO", "-"),
+    "ppo_stack": ("PPO", "--"),
+    "optimal": ("Optimal (DP)", "-"),
 }
 
 
-def plot_noise(table: pd.DataFrame) -> Figure:
+def strategy_names(stack: int) -> dict[str, str]:
+    """The printed name of each strategy key of the noise sweep (``stack``: the estimates the
+    filtering PPO sees)."""
+    return {
+        "cesc": "CEsc",
+        "cesc_fixed": "CEsc (tuned without noise)",
+        "cmort": "CMort",
+        "precautionary": "Precautionary",
+        "ppo": "PPO",
+        "ppo_stack": f"PPO (last {stack} estimates)",
+        "optimal": "Optimal (DP; certainty-equivalent under measurement error)",
+    }
+
+
+def legend_labels(table: pd.DataFrame, stack: int) -> dict[str, str]:
+    """:func:`strategy_names`, with the models that have rows where a strategy lacks some
+    (the DP of Models 3-4)."""
+    labels = strategy_names(stack)
+    models = sorted(table["model"].unique())
+    for key in labels:
+        have = sorted(table.loc[table["strategy"] == key, "model"].unique())
+        if have and have != models:
+            names = " and ".join(m.replace("model", "") for m in have)
+            labels[key] += f", Model{'s' * (len(have) > 1)} {names} only"
+    return labels
+
+
+def plot_noise(table: pd.DataFrame, stack: int = 4) -> Figure:
     """Rows: models; left column against measurement error s_m (s_i = 0), right against
     implementation error s_i (s_m = 0); one line per strategy with its 95 % interval.
-    ``table`` from :func:`pdgc_core.study.uncertainty.noise.load_noise_table`."""
+    ``table`` from :func:`pdgc_core.study.uncertainty.noise.load_noise_table`; ``stack``: the
+    estimates the filtering PPO sees."""
+    labels = legend_labels(table, stack)
     models = sorted(table["model"].unique())
     height = 3.1 * len(models) + 0.7  # the last 0.7 inch holds the legend
     fig, axes = plt.subplots(len(models), 2, figsize=(10, height), squeeze=False, sharex="col")
@@ -34,14 +66,13 @@ def plot_noise(table: pd.DataFrame) -> Figure:
             (("obs_noise", "impl_noise", "measurement"), ("impl_noise", "obs_noise", "implementation"))
         ):
             ax = axes[r, c]
-            for key, (colour, style) in STYLE.items():
+            for key, (strategy, style) in STYLE.items():
+                colour = strategy_colour(strategy)
                 rows = part[(part["strategy"] == key) & (part[other] == 0)].sort_values(axis)
                 if rows.empty:
                     continue
                 x = rows[axis].to_numpy()
-                ax.plot(
-                    x, rows["mean_reward"], style, marker="o", ms=3, color=colour, label=rows["label"].iloc[0]
-                )
+                ax.plot(x, rows["mean_reward"], style, marker="o", ms=3, color=colour, label=labels[key])
                 ax.fill_between(x, rows["ci_low"], rows["ci_high"], color=colour, alpha=0.12, lw=0)
             ax.set_title(f"{model.replace('model', 'Model ')}: {name} error", fontsize=10)
             if c == 0:
@@ -51,9 +82,18 @@ def plot_noise(table: pd.DataFrame) -> Figure:
                     r"$s_m$ (lognormal sd of the estimate)" if c == 0 else r"$s_i$ (of the mortality)"
                 )
             ax.set_xticks(np.unique(table[axis]))
-    handles, labels = axes[0, 0].get_legend_handles_labels()
+    shown: dict[str, object] = {}  # every strategy once, whichever panel has it
+    for ax in axes.flat:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            shown.setdefault(label, handle)
     fig.legend(
-        handles, labels, loc="lower center", ncol=4, frameon=False, fontsize=8, bbox_to_anchor=(0.5, 0.0)
+        list(shown.values()),
+        list(shown),
+        loc="lower center",
+        ncol=4,
+        frameon=False,
+        fontsize=8,
+        bbox_to_anchor=(0.5, 0.0),
     )
     fig.tight_layout(rect=(0, 0.7 / height, 1, 1))
     return fig

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from pdgc_core.publish.plotting.common import SPECIES_COLOURS
+from pdgc_core.publish.plotting.common import SPECIES_COLOURS, strategy_colour
 
 __all__ = ["plot_gap", "plot_shape_vs_time", "plot_shape_vs_z"]
 
@@ -25,7 +25,7 @@ def plot_gap(table: pd.DataFrame, order: list[str]) -> Figure:
         x = np.arange(len(models)) + (i - (len(strategies) - 1) / 2) * width
         y = part["fraction_of_optimum"].to_numpy()
         err = np.vstack([y - part["fraction_low"].to_numpy(), part["fraction_high"].to_numpy() - y])
-        ax.bar(x, y, width, label=s, yerr=err, capsize=2)
+        ax.bar(x, y, width, label=s, yerr=err, capsize=2, color=strategy_colour(s))
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     ax.set_xticks(np.arange(len(models)), models)
     ax.set_ylabel("mean reward / optimum")

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from pdgc_core.core.models import ModelSpec, make_model
-from pdgc_core.publish.plotting.common import SPECIES_COLOURS, STRATEGIES, strategy_colour
+from pdgc_core.publish.plotting.common import SPECIES_COLOURS, STRATEGIES, SUMMARY_CORNERS, strategy_colour
 
 __all__ = [
     "plot_cmort_tradeoff",
@@ -37,9 +37,9 @@ def plot_reward_distributions(episodes: pd.DataFrame, title: str = "", value: st
         if len(d) > 1 and np.ptp(d) > 0:
             parts = ax.violinplot(d, positions=[i], widths=0.8, showextrema=False)
             for b in parts["bodies"]:
-                b.set_facecolor(strategy_colour(label, i))
+                b.set_facecolor(strategy_colour(label))
                 b.set_alpha(0.35)
-        ax.scatter(i + rng.uniform(-0.12, 0.12, len(d)), d, s=8, color=strategy_colour(label, i), alpha=0.8)
+        ax.scatter(i + rng.uniform(-0.12, 0.12, len(d)), d, s=8, color=strategy_colour(label), alpha=0.8)
         ax.hlines(d.mean(), i - 0.3, i + 0.3, color="black", lw=2)
         ax.text(i + 0.32, d.mean(), f"{d.mean():.1f}", va="center", fontsize=9)
     ax.set_xticks(range(len(labels)), labels)
@@ -63,7 +63,7 @@ def plot_episode_histograms(
     l_bins = np.linspace(0, max_steps, 21)
     for i, label in enumerate(labels):
         part = first[first["policy"] == label]
-        c = strategy_colour(label, i)
+        c = strategy_colour(label)
         axes[0, i].hist(part["length"], bins=l_bins, color=c)
         axes[1, i].hist(part["reward"], bins=r_bins, color=c)
         axes[0, i].set(title=label, xlabel="episode length (years)")
@@ -175,10 +175,7 @@ def plot_model1_policies(grid: pd.DataFrame, cesc_escapement: float | None = Non
 def _bilinear_colours(reward: np.ndarray, survival: np.ndarray) -> np.ndarray:
     """Two-dimensional colour: corners (low reward, low survival) grey, (high, low) orange,
     (low, high) blue, (high, high) green."""
-    corners = {
-        k: np.array(to_rgb(v))
-        for k, v in {"00": "#d9d9d9", "10": "#f28e2b", "01": "#4e79a7", "11": "#2ca02c"}.items()
-    }
+    corners = {k: np.array(to_rgb(v)) for k, v in SUMMARY_CORNERS.items()}
     r, s = np.clip(reward, 0, 1)[..., None], np.clip(survival, 0, 1)[..., None]
     return (
         (1 - r) * (1 - s) * corners["00"]
@@ -246,7 +243,7 @@ def plot_seed_means(
         p = per_seed[per_seed["Model"] == model]
         names = [s for s in strategies if s in a.index]
         for i, name in enumerate(names):
-            col = strategy_colour(name, i)
+            col = strategy_colour(name)
             pts = p.loc[p["policy"] == name, "mean_reward"].to_numpy(dtype=float)
             offsets = np.linspace(-0.12, 0.12, len(pts)) if len(pts) > 1 else np.zeros(1)
             ax.scatter(i + 0.18 + offsets, pts, s=18, color=col, alpha=0.8, zorder=3)
