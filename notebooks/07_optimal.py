@@ -59,8 +59,7 @@
 #
 # Two numbers check a solve: the DP's own value $V_0$ at the start states, and the mean
 # reward of its policy on simulated episodes. The grid converges when refining it no
-# longer moves them; the closing note of issue 10 in the repository lists the refinement
-# runs.
+# longer moves them; exercise 1 below refines the grid of Model 1 and watches both.
 
 # %% tags=["parameters"]
 profile = "quick"
