@@ -105,14 +105,17 @@ def _status(root: Path) -> str:
 def test_a_notebook_run_by_hand_leaves_the_checkout_as_it_was(profile, tmp_path):
     """As Lab runs it: the notebook's own defaults (no figures_dir), run from notebooks/. Its
     figures go to build/lab/figures (ignored by git), never to the committed figures/."""
-    from pdgc_core.publish.folders import LAB
+    from pdgc_core.publish.folders import LAB, absolute_paths
 
     root = FIGURES.parent
     before = _status(root)
     (path,) = notebook_paths(["02"])
-    run_notebook(path, tmp_path, profile=profile, seed=0, figures_dir=None, runs_dir=None)
+    executed = run_notebook(path, tmp_path, profile=profile, seed=0, figures_dir=None, runs_dir=None)
     assert _status(root) == before
     assert (root / LAB / "fig_unharvested_trajectories.png").is_file()
+    # the page names its folders relative to the project ("build/lab/figures")
+    assert absolute_paths(executed, [root, tmp_path]) == []
+    assert "build/lab/figures" in executed.read_text()
 
 
 def test_only_the_paper_profiles_of_reproduce_write_the_committed_figures(tmp_path):

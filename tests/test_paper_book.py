@@ -49,6 +49,16 @@ SOLVED = (
 )
 
 
+def test_no_page_prints_the_builders_absolute_paths(smoke_run):
+    from pdgc_core.publish.folders import absolute_paths
+    from pdgc_core.utils.paths import repo_root
+
+    executed = sorted((smoke_run / "build" / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+    assert len(executed) == len(notebook_paths())
+    found = {p.stem: absolute_paths(p, [repo_root(), smoke_run]) for p in executed}
+    assert {k: v for k, v in found.items() if v} == {}
+
+
 def test_every_solution_cell_ran_without_error(smoke_run):
     folder = smoke_run / "build" / "notebooks"
     assert sorted(p.stem for p in folder.glob("[0-9][0-9]_*.ipynb")) == [p.stem for p in notebook_paths()]

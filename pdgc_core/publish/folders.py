@@ -10,12 +10,14 @@ folder overrides both.
 
 from __future__ import annotations
 
+import json
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
 from pdgc_core.utils.paths import repo_root
 
-__all__ = ["COMMITTED_PROFILES", "LAB", "notebook_figures", "profile_figures", "shown"]
+__all__ = ["COMMITTED_PROFILES", "LAB", "absolute_paths", "notebook_figures", "profile_figures", "shown"]
 
 COMMITTED_PROFILES = ("paper", "paper-retrain")  # the runs that write figures/
 LAB = Path("build") / "lab" / "figures"  # a notebook run by hand, under the project folder
@@ -56,3 +58,25 @@ def shown(path: str | os.PathLike[str]) -> str:
         return str(path.relative_to(repo_root().resolve()))
     except ValueError:
         return "/".join(("...", *path.parts[-2:]))
+
+
+def _output_texts(cell: dict) -> Iterable[str]:
+    for out in cell.get("outputs", []):
+        text = out.get("text", "")
+        yield "".join(text) if isinstance(text, list) else str(text)
+        for kind, value in out.get("data", {}).items():
+            if kind.startswith("text/"):
+                yield "".join(value) if isinstance(value, list) else str(value)
+        yield "\n".join(out.get("traceback", []))
+
+
+def absolute_paths(executed: str | os.PathLike[str], roots: Iterable[str | os.PathLike[str]]) -> list[str]:
+    """Output lines of an executed notebook (``.ipynb``) that print one of the folders
+    ``roots`` (the project, the run's scratch folder): a page must name folders as
+    :func:`shown` does."""
+    needles = {str(Path(r).resolve()) for r in roots} | {str(Path(r)) for r in roots}
+    found = []
+    for cell in json.loads(Path(executed).read_text()).get("cells", []):
+        for text in _output_texts(cell):
+            found += [line.strip() for line in text.splitlines() if any(n in line for n in needles)]
+    return found

@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 from matplotlib.figure import Figure
 
+from pdgc_core.publish.folders import shown
 from pdgc_core.publish.outputs import check_output
 from pdgc_core.utils.files import atomic_write
 
@@ -82,7 +83,7 @@ def save_figure(fig: Figure, name: str, figures_dir: str | os.PathLike[str], *, 
 
 def _report(paths: list[Path], verbose: bool) -> None:
     if verbose:
-        print(f"wrote {', '.join(p.name for p in paths)} in {paths[0].parent}")
+        print(f"wrote {', '.join(p.name for p in paths)} in {shown(paths[0].parent)}")
 
 
 def save_table(
