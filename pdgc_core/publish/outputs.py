@@ -45,9 +45,9 @@ NOTEBOOKS: Mapping[str, str] = MappingProxyType(
         "04_methods": "Sec. 4",
         "05_results": "Sec. 5, Apps. A-B",
         "06_stability": "Sec. 4 (stability analysis), Sec. 5.2",
-        "07_optimal": "beyond the study: the optimum by dynamic programming",
-        "08_noise": "beyond the study: noisy stock estimates and imperfect harvests",
-        "09_uncertain": "beyond the study: when the model is wrong (robust agents, the stability sets)",
+        "07_optimal": "Sec. 7 (beyond the study): the optimum by dynamic programming",
+        "08_noise": "Sec. 8 (beyond the study): noisy stock estimates and imperfect harvests",
+        "09_uncertain": "Sec. 9 (beyond the study): when the model is wrong (robust agents)",
     }
 )
 
