@@ -46,7 +46,7 @@ runs_dir = None
 from IPython.display import Image, display
 
 from pdgc_core.publish import plotting
-from pdgc_core.publish.folders import notebook_figures
+from pdgc_core.publish.folders import notebook_figures, shown
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.stability import write_summary
 from pdgc_core.study.agents import rl_status
@@ -157,7 +157,7 @@ else:
     full_steps = int(sweep_settings(full_rows)["train_steps"])
     full_tasks = int(full_summary["sets"].sum())
     print(
-        f"Full design ({full_rows}): {full_tasks} of the study's {STUDY_TASKS} tasks, "
+        f"Full design ({shown(full_rows)}): {full_tasks} of the study's {STUDY_TASKS} tasks, "
         f"PPO {full_steps:,} steps per set"
     )
     display(full_summary.round(2))
@@ -185,6 +185,7 @@ if full_rows is not None:
     full_numbers = {
         "StabFullTasks": (full_tasks, "{:d}"),
         "StabFullStudyTasks": (STUDY_TASKS, "{:d}"),
+        "StabFullComplete": (int(full_tasks == STUDY_TASKS), "{:d}"),
         "StabFullSetsMin": (int(full_summary["sets"].min()), "{:d}"),
         "StabFullTrainSteps": (full_steps, "{:,d}"),
         "StabFullGPLosses": (len(gp_losses), "{:d}"),

@@ -281,17 +281,16 @@ for key, macro in (("cesc", "CEsc"), ("precautionary", "Prec"), ("ppo", "PPO"), 
 zero = table[(table["obs_noise"] == 0) & (table["impl_noise"] == 0)].set_index(["model", "strategy"])
 for model, word in (("model3", "Mthree"), ("model4", "Mfour")):
     for key, macro in (("ppo", "PPO"), ("cmort", "CMort")):
-        got = zero["mean_reward"].get((model, key), np.nan)
-        numbers[f"NoiseZero{word}{macro}"] = (float(got), "{:.1f}")
+        got = float(zero["mean_reward"].get((model, key), np.nan))
+        numbers[f"NoiseZero{word}{macro}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
 line = table[(table["model"] == "model4") & (table["strategy"] == "ppo") & (table["impl_noise"] == 0)]
 line = line.sort_values("obs_noise")
 rise = line["mean_reward"].diff()
-if rise.notna().any():
-    i = int(np.nanargmax(rise.to_numpy()))
-    numbers["NoisePPORises"] = (int(rise.iloc[i] > 0), "{:d}")
-    for name, j in (("From", i - 1), ("To", i)):
-        numbers[f"NoisePPORise{name}"] = (line["obs_noise"].iloc[j], "{:g}")
-        numbers[f"NoisePPORise{name}Reward"] = (line["mean_reward"].iloc[j], "{:.1f}")
+i = int(np.nanargmax(rise.to_numpy())) if rise.notna().any() else 0
+numbers["NoisePPORises"] = (int(i > 0 and rise.iloc[i] > 0), "{:d}")  # 0: no rise to report
+for name, j in (("From", i - 1), ("To", i)):
+    numbers[f"NoisePPORise{name}"] = (line["obs_noise"].iloc[j], "{:g}") if i else ("n/a", "{}")
+    numbers[f"NoisePPORise{name}Reward"] = (line["mean_reward"].iloc[j], "{:.1f}") if i else ("n/a", "{}")
 # the design's tasks without a row, by strategy: "Optimal (DP) on Models 3 and 4"
 counts = table.groupby(["strategy", "model"]).size()
 gaps = {}

@@ -185,6 +185,9 @@ if not missing:
             numbers[f"RobVs{tag}Hi{end}"] = (row[f"robust_vs_{other}_ci_high"], "{:.2f}")
         share = row["share_kept"]
         numbers[f"RobShare{end}"] = (100 * share, "{:.0f}") if share == share else ("n/a", "{}")
+        # a negative share: the robust agent scores below the per-set CEsc (the text says so)
+        numbers[f"RobShare{end}Negative"] = (int(share < 0), "{:d}")
+        numbers[f"RobShare{end}Abs"] = (100 * abs(share), "{:.0f}") if share == share else ("n/a", "{}")
     numbers["RobCollapse"] = (int(summary["all_misapplied_collapse"].sum()), "{:d}")
     record_macros(numbers, source="09_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
 

@@ -13,6 +13,7 @@ import pytest
 
 from pdgc_core import CEsc, CMort, model1_fixed_points, near_optimal, tune
 from pdgc_core.publish import plotting
+from pdgc_core.publish.outputs import OUTPUTS
 from pdgc_core.publish.plotting.classical import _principal_line
 from pdgc_core.publish.plotting.results import _bilinear_colours
 
@@ -247,3 +248,34 @@ def _noise_names(legend: list[str]) -> dict[str, str]:
 
     names = strategy_names(4)
     return {k: next(t for t in legend if t.startswith(names[k])) for k in STYLE}
+
+
+def _header_line(tex: str) -> str:
+    lines = tex.splitlines()
+    return lines[lines.index(r"\toprule") + 1]
+
+
+@pytest.mark.parametrize("name", sorted(o.name for o in OUTPUTS if o.kind == "table"))
+def test_every_table_prints_a_header_without_data_names(name, tmp_path):
+    """Each committed table, written again: no underscore-named column over any column, no
+    'model' beside 'Model', and M_X set in math."""
+    import re
+    from pathlib import Path
+
+    source = Path(__file__).resolve().parents[1] / "figures" / f"{name}.csv"
+    plotting.save_table(pd.read_csv(source), name, tmp_path, caption="c", verbose=False)
+    tex = (tmp_path / f"{name}.tex").read_text()
+    head = _header_line(tex)
+    assert "_" not in re.sub(r"\$[^$]*\$", "", head), head
+    assert not re.search(r"(^|& )model &", head)
+    assert r"M\_X" not in tex and r"E\_X" not in tex
+    # the CSV keeps the data's column names
+    assert list(pd.read_csv(tmp_path / f"{name}.csv").columns) == list(pd.read_csv(source).columns)
+
+
+def test_the_stability_summary_table_has_a_printed_header(tmp_path):
+    from pdgc_core.publish.tables import latex_table
+
+    summary = pd.DataFrame({"sigma_param": [0.04], "sets": [3], "PPO+GP_mean": [1.0], "PPO+GP_sd": [0.5]})
+    head = _header_line(latex_table(summary, caption="c", label="tab:x"))
+    assert head == r"$\sigma$ & Sets & PPO+GP mean & PPO+GP SD \\"

@@ -50,14 +50,15 @@ def profile_figures(
     return Path(build) / profile / "figures"
 
 
-def shown(path: str | os.PathLike[str]) -> str:
-    """``path`` as a page prints it, never the builder's absolute path: relative to the project
-    folder when inside it, else its last two parts (``.../run/figures``)."""
+def shown(path: str | os.PathLike[str], *, page: bool = True) -> str:
+    """``path`` relative to the project folder when inside it; else, on a page (``page``),
+    its last two parts (``.../run/figures``: never the builder's absolute path), and on a
+    terminal the whole path."""
     path = Path(path).resolve()
     try:
         return str(path.relative_to(repo_root().resolve()))
     except ValueError:
-        return "/".join(("...", *path.parts[-2:]))
+        return "/".join(("...", *path.parts[-2:])) if page else str(path)
 
 
 def _output_texts(cell: dict) -> Iterable[str]:

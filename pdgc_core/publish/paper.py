@@ -303,8 +303,13 @@ def _clock(seconds: float) -> str:
 # --- the PDF ------------------------------------------------------------------------------
 
 
+# a fixed date for TeX (\\today, and any date a package writes): the same sources, the same PDF
+REPRODUCIBLE_ENV = {"SOURCE_DATE_EPOCH": "0", "FORCE_SOURCE_DATE": "1"}
+
+
 def _run(cmd: Sequence[str], cwd: Path | None = None) -> str:
-    done = subprocess.run(list(cmd), cwd=cwd, capture_output=True, text=True)
+    env = {**os.environ, **REPRODUCIBLE_ENV}
+    done = subprocess.run(list(cmd), cwd=cwd, capture_output=True, text=True, env=env)
     if done.returncode != 0:
         tail = "\n".join((done.stdout + done.stderr).splitlines()[-30:])
         raise RuntimeError(f"{cmd[0]} failed (exit {done.returncode}):\n{tail}")

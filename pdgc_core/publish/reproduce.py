@@ -152,7 +152,8 @@ def reproduce(
     figures.mkdir(parents=True, exist_ok=True)
     runs = build / "runs"
     echo(f"pdgc reproduce: profile {prof.name} ({prof.description}), seed {seed}")
-    echo(f"  notebooks -> {shown(build / 'notebooks')}   figures and tables -> {shown(figures)}")
+    where = {"notebooks": shown(build / "notebooks", page=False), "figures": shown(figures, page=False)}
+    echo(f"  notebooks -> {where['notebooks']}   figures and tables -> {where['figures']}")
     times: dict[str, float] = {}
     commit = git_commit(repo_root())
     before = previous_timings(build / "notebooks" / "timings.json", prof.name)

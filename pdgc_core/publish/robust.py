@@ -9,7 +9,8 @@ import matplotlib.pyplot as plt
 import pandas as pd
 from matplotlib.figure import Figure
 
-from pdgc_core.publish.plotting.common import STRATEGY_COLOURS
+from pdgc_core.publish.plotting.common import STRATEGY_COLOURS, write_figure
+from pdgc_core.publish.plotting.stability import sets_label
 from pdgc_core.study.uncertainty.robust import load_robust, summarise_robust
 from pdgc_core.utils.files import atomic_write
 
@@ -43,10 +44,10 @@ def plot_robust(summary: pd.DataFrame) -> Figure:
             d, sd = summary[f"{label}_minus_CEsc_mean"], summary[f"{label}_minus_CEsc_sd"].fillna(0.0)
             axes[1].errorbar(x + dx, d, yerr=sd, **style)
     axes[1].axhline(0.0, color=STRATEGY_COLOURS["CEsc"], lw=1, ls=":")
-    lo, hi = int(summary["sets"].min()), int(summary["sets"].max())
-    n = f"{lo}" if lo == hi else f"{lo}-{hi}"
+    for ax in axes:
+        ax.set_xticks(x, [f"{v:g}" for v in x])  # one tick per strength, under its dodged cluster
     axes[0].set(xlabel=r"perturbation strength $\sigma_{param}$", ylabel="mean reward on the true model")
-    axes[0].set_title(f"Reward on the perturbed model ({n} set(s) per strength)")
+    axes[0].set_title(f"Reward on the perturbed model ({sets_label(summary)})")
     axes[1].set(xlabel=r"perturbation strength $\sigma_{param}$", ylabel="difference to per-set CEsc")
     axes[1].set_title("Difference to the CEsc tuned on the true model")
     handles, labels = axes[0].get_legend_handles_labels()
@@ -64,7 +65,7 @@ def write_robust_summary(table: pd.DataFrame, out: str | Path, name: str = "") -
     fig = plot_robust(summary)
     for ext in ("png", "pdf"):
         target = out / f"fig_model4_robust{suffix}.{ext}"
-        atomic_write(target, lambda p, ext=ext: fig.savefig(p, format=ext, bbox_inches="tight"))
+        write_figure(fig, target, ext)
     plt.close(fig)
     atomic_write(out / f"robust_rows{suffix}.csv", lambda p: table.to_csv(p, index=False))
     return summary

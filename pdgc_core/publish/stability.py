@@ -6,6 +6,8 @@ from pathlib import Path
 from typing import Any
 
 from pdgc_core.publish import plotting
+from pdgc_core.publish.plotting.common import write_figure
+from pdgc_core.publish.tables import latex_table
 from pdgc_core.study.stability import load_sweep, summarise
 from pdgc_core.utils.files import atomic_write
 
@@ -37,14 +39,12 @@ def write_summary(table: Any, out: str | Path, name: str = "") -> Any:
     )
     # not the notebooks' registered outputs (pdgc_core.publish.outputs): any folder, any name
     name = f"table_stability{suffix}"
-    latex = summary.to_latex(
-        index=False, escape=True, caption=caption, label=f"tab:{name}", float_format="{:.3f}".format
-    )
+    latex = latex_table(summary, caption=caption, label=f"tab:{name}")
     atomic_write(out / f"{name}.csv", lambda p: summary.to_csv(p, index=False))
     atomic_write(out / f"{name}.tex", lambda p: p.write_text(latex))
     fig = plotting.plot_stability(summary)
     for ext in ("png", "pdf"):
         target = out / f"fig_model4_stability{suffix}.{ext}"
-        atomic_write(target, lambda p, ext=ext: fig.savefig(p, format=ext, bbox_inches="tight"))
+        write_figure(fig, target, ext)
     atomic_write(out / f"stability_rows{suffix}.csv", lambda p: table.to_csv(p, index=False))
     return summary

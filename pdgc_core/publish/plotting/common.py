@@ -15,6 +15,7 @@ from matplotlib.figure import Figure
 
 from pdgc_core.publish.folders import shown
 from pdgc_core.publish.outputs import check_output
+from pdgc_core.publish.tables import latex_table
 from pdgc_core.utils.files import atomic_write
 
 __all__ = [
@@ -26,6 +27,7 @@ __all__ = [
     "save_figure",
     "save_table",
     "strategy_colour",
+    "write_figure",
 ]
 
 # the one palette: one colour per strategy, in every figure of every chapter (a strategy's
@@ -76,9 +78,21 @@ def save_figure(fig: Figure, name: str, figures_dir: str | os.PathLike[str], *, 
     paths = []
     for ext in ("png", "pdf"):
         path = folder / f"{name}.{ext}"
-        atomic_write(path, lambda p, ext=ext: fig.savefig(p, format=ext, bbox_inches="tight"))
+        write_figure(fig, path, ext)
         paths.append(path)
     _report(paths, verbose)
+
+
+# no date in a written figure: the same figure, the same bytes (a PNG holds none anyway)
+METADATA = {"pdf": {"CreationDate": None}, "png": {}}
+
+
+def write_figure(fig: Figure, path: str | os.PathLike[str], ext: str) -> None:
+    """Write ``fig`` to ``path`` as ``ext`` (``png`` or ``pdf``) through a temporary file,
+    without a creation date (:data:`METADATA`)."""
+    atomic_write(
+        Path(path), lambda p: fig.savefig(p, format=ext, bbox_inches="tight", metadata=METADATA[ext])
+    )
 
 
 def _report(paths: list[Path], verbose: bool) -> None:
@@ -96,27 +110,15 @@ def save_table(
     escape: bool = True,
     verbose: bool = True,
 ) -> None:
-    """Write ``name.csv`` and ``name.tex`` (booktabs, our caption) to ``figures_dir``;
-    cell text is LaTeX-escaped unless ``escape=False`` (cells already written in LaTeX);
+    """Write ``name.csv`` (the data's column names) and ``name.tex`` (booktabs, our caption,
+    printed headers: :func:`pdgc_core.publish.tables.latex_table`) to ``figures_dir``; cell
+    text is LaTeX-escaped unless ``escape=False`` (cells already written in LaTeX);
     ``name`` must be a table of :data:`pdgc_core.publish.outputs.OUTPUTS`."""
     check_output(name, "table")
     folder = Path(figures_dir)
     folder.mkdir(parents=True, exist_ok=True)
     csv, tex = folder / f"{name}.csv", folder / f"{name}.tex"
     atomic_write(csv, lambda p: table.to_csv(p, index=False))
-    # pandas right-aligns numbers; float columns stay left-aligned, as they always were here
-    numeric = set(table.select_dtypes(include=["number", "bool"]).columns)
-    align = "".join(
-        "r" if c in numeric and not pd.api.types.is_float_dtype(table[c]) else "l" for c in table.columns
-    )
-    latex = table.to_latex(
-        index=False,
-        escape=escape,
-        caption=caption or None,
-        label=f"tab:{name}",
-        float_format=float_format.format,
-        na_rep="",
-        column_format=align,
-    )
+    latex = latex_table(table, caption=caption, label=f"tab:{name}", float_format=float_format, escape=escape)
     atomic_write(tex, lambda p: p.write_text(latex))
     _report([csv, tex], verbose)
