@@ -289,11 +289,11 @@ def test_the_library_refuses_to_save_over_another_kind(tmp_path):
 
 
 def test_default_output_folders_are_not_taken_for_saved_ones():
-    """The figures folder's provenance manifest.json is no saved artifact."""
+    """The figures folder's provenance.json is no saved artifact."""
     from pdgc_core.cli.common import FOLDER, Output, check_paths
     from pdgc_core.utils.paths import output_dir, repo_root
 
-    assert (output_dir() / "manifest.json").is_file()
+    assert (output_dir() / "provenance.json").is_file()
     check_paths([Output("--figures", output_dir(), FOLDER), Output("--build", repo_root() / "build", FOLDER)])
 
 

@@ -142,7 +142,7 @@ def test_check_reports_outputs_older_than_their_notebook_run(tmp_path):
         "format": "pdgc-manifest-1",
         "files": {"table_b.tex": {"notebook": "05_results", "time": old, "profile": "smoke", "seed": 0}},
     }
-    (figures / "manifest.json").write_text(json.dumps(manifest))
+    (figures / "provenance.json").write_text(json.dumps(manifest))
     executed = tmp_path / "build" / "notebooks" / "05_results.ipynb"
     executed.parent.mkdir(parents=True)
     start = pd.Timestamp.now(tz="UTC").isoformat()
@@ -157,7 +157,7 @@ def test_check_reports_numbers_and_outputs_from_different_runs(tmp_path):
     for name in ("fig_a.pdf", "table_b.tex"):
         (figures / name).write_text("x")
     entry = {"notebook": "05_results", "time": time.time(), "profile": "paper", "seed": 0}
-    (figures / "manifest.json").write_text(
+    (figures / "provenance.json").write_text(
         json.dumps({"format": "pdgc-manifest-1", "files": {"table_b.tex": entry}})
     )
     problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
@@ -219,9 +219,9 @@ def test_a_broken_results_json_is_one_line_naming_it(tmp_path, text, match):
 @pytest.mark.parametrize("text", ['{"files": {', "[1]", '{"files": [1]}'])
 def test_a_broken_manifest_is_one_problem_naming_it(tmp_path, text):
     figures, generated, tex = _ready(tmp_path)
-    (figures / "manifest.json").write_text(text)
+    (figures / "provenance.json").write_text(text)
     problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
-    assert len(problems) == 1 and str(figures / "manifest.json") in problems[0]
+    assert len(problems) == 1 and str(figures / "provenance.json") in problems[0]
 
 
 def test_the_check_counts_only_the_branch_of_a_conditional_that_the_run_takes(tmp_path):

@@ -114,3 +114,28 @@ def test_the_committed_provenance_file_reads_and_vouches_for_its_files():
     files = manifest.read_provenance(figures)["files"]
     assert "table_results.csv" in files
     assert files["table_results.csv"]["sha256"] == sha256_file(figures / "table_results.csv")
+
+
+def test_a_rerun_with_the_same_numbers_changes_no_output_byte(tmp_path):
+    """Notebook 02 run twice (smoke): the provenance file, the macros and every figure and table
+    are the same bytes; only the build folder's record of the last run moves."""
+    from pdgc_core.publish.macros import RESULTS_JSON, RESULTS_TEX
+    from pdgc_core.publish.reproduce import reproduce
+
+    figures, generated = tmp_path / "figures", tmp_path / "paper" / "generated"
+
+    def run() -> dict[str, bytes]:
+        reproduce(
+            "smoke", 0, only=["02"], build=tmp_path / "build", figures_dir=figures, echo=lambda *a, **k: None
+        )
+        files = sorted(figures.iterdir()) + [generated / RESULTS_JSON, generated / RESULTS_TEX]
+        return {p.name: p.read_bytes() for p in files}
+
+    first = run()
+    last = json.loads((tmp_path / "build" / "notebooks" / "timings.json").read_text())
+    time.sleep(1.1)  # a second later: any time stamp in an output would show
+    second = run()
+    assert manifest.PROVENANCE in first and any(n.endswith(".pdf") for n in first)
+    assert {n for n in first if first[n] != second[n]} == set()
+    again = json.loads((tmp_path / "build" / "notebooks" / "timings.json").read_text())
+    assert again["finished"] >= last["finished"] and set(again) >= {"commit", "finished", "profile", "seed"}

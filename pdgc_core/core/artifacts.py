@@ -53,6 +53,9 @@ __all__ = [
 ]
 
 MANIFEST = "manifest.json"
+# kinds of JSON record that describe a folder's outputs without making it a saved artifact
+# (the figures folder's provenance.json)
+RECORDS = frozenset({"pdgc-provenance"})
 MANIFEST_FORMAT = "pdgc-manifest-1"
 STAGED = ".{}.new"  # a file written but not yet committed
 UNLABELLED = "folder of "  # the kind of a saved folder whose JSON records no format (a checkpoint)
@@ -286,7 +289,7 @@ def saved_kind(folder: str | os.PathLike[str]) -> str | None:
         )
     for path in sorted(folder.glob("*.json")):
         fmt = _format_of(_file_text(path)) if not path.name.startswith("_") else None
-        if fmt and fmt.startswith("pdgc-"):
+        if fmt and fmt.startswith("pdgc-") and format_kind(fmt) not in RECORDS:
             return format_kind(fmt)
     return None
 

@@ -2,7 +2,9 @@
 
 The notebooks call :func:`record_macro` (or :func:`record_results`) while they run; each
 call adds or replaces one ``\\newcommand`` in ``generated/results.tex`` beside ``results.json``
-(the same macros with the notebook, profile, seed and time that wrote them). The folder is
+(the same macros with the notebook, profile, seed and the time the value was first
+recorded: a rerun with the same numbers leaves both files as they were; when each was last
+recorded is in ``.written.json``, which git ignores). The folder is
 ``paper/generated`` next to the figures folder: ``figures/`` gives ``paper/generated/``, and a
 scratch run into ``/tmp/x/figures`` gives ``/tmp/x/paper/generated``, so a test run never
 touches the committed files. Writes are atomic and serialised by a lock file, so a reader sees
@@ -32,6 +34,7 @@ __all__ = [
     "generated_dir",
     "macro_name",
     "read_macros",
+    "read_written",
     "record_macro",
     "record_macros",
     "record_results",
@@ -40,6 +43,7 @@ __all__ = [
 
 RESULTS_TEX = "results.tex"
 RESULTS_JSON = "results.json"
+WRITTEN_JSON = ".written.json"  # when each macro was last recorded (not committed)
 _NAME = re.compile(r"^[A-Z][A-Za-z]*$")
 _NEWCOMMAND = re.compile(r"\\newcommand\{\\([A-Za-z]+)\}\{")
 _COMMENT = re.compile(r"(?<!\\)%.*")
@@ -171,14 +175,31 @@ def record_macros(
     folder = generated_dir(figures_dir)
     stamp = time.time()
     with _locked(folder):
-        macros = read_macros(folder)
+        macros, written = read_macros(folder), read_written(folder)
         for name, text in texts.items():
-            macros[name] = {"value": text, "source": source, "profile": profile, "seed": seed, "time": stamp}
+            entry = {"value": text, "source": source, "profile": profile, "seed": seed}
+            old = macros.get(name, {})
+            if any(old.get(k) != v for k, v in entry.items()):  # unchanged: the entry stays as it was
+                macros[name] = {**entry, "time": stamp}
+            written[name] = stamp
         atomic_write(
             folder / RESULTS_JSON, lambda p: p.write_text(json.dumps(macros, indent=1, sort_keys=True))
         )
         atomic_write(folder / RESULTS_TEX, lambda p: p.write_text(_render(macros)))
+        atomic_write(folder / WRITTEN_JSON, lambda p: p.write_text(json.dumps(written, sort_keys=True)))
     return texts
+
+
+def read_written(folder: str | os.PathLike[str]) -> dict[str, float]:
+    """Macro -> when a run last recorded it (``.written.json``, beside the results and ignored
+    by git; none in a fresh clone). ``results.json`` keeps the time a value was first
+    recorded, so that a rerun with the same numbers changes no committed file."""
+    path = Path(folder) / WRITTEN_JSON
+    try:
+        data = json.loads(path.read_text())
+        return {str(k): float(v) for k, v in data.items()}
+    except (OSError, ValueError, AttributeError, TypeError):
+        return {}
 
 
 def record_results(

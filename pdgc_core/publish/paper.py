@@ -30,7 +30,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pdgc_core.publish.counts import count_problems
-from pdgc_core.publish.macros import RESULTS_JSON, RESULTS_TEX, generated_dir, read_macros, tex_macros
+from pdgc_core.publish.macros import (
+    RESULTS_JSON,
+    RESULTS_TEX,
+    generated_dir,
+    read_macros,
+    read_written,
+    tex_macros,
+)
 from pdgc_core.publish.provenance import PROVENANCE, read_provenance, stale_files
 from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS
 from pdgc_core.utils.files import atomic_write
@@ -161,15 +168,19 @@ def _producer_map() -> dict[str, str]:
 
 
 def output_records(figures: Path) -> dict[str, tuple[str, float]]:
-    """File name -> (notebook that writes it, time it was written).
+    """File name -> (notebook that writes it, time it was last written).
 
-    This is the one place that knows where provenance lives: the manifest beside the figures
-    when there is one (a JSON object ``{"files": {name: {"notebook": ..., "time": ...}}}``),
-    else the notebooks' expected-output lists and the files' modification times."""
+    This is the one place that knows where provenance lives: the notebook from the provenance
+    file beside the figures when there is one (a JSON object ``{"files": {name: {"notebook":
+    ..., "time": ...}}}``), else the notebooks' expected-output lists; the time is the later
+    of the entry's (when its content was first written) and the file's modification time (a
+    run that writes the same content again keeps the entry but rewrites the file)."""
     records: dict[str, tuple[str, float]] = {}
     for name, entry in _provenance_files(figures).items():
         if isinstance(entry, dict) and "notebook" in entry and "time" in entry:
-            records[name] = (str(entry["notebook"]), _seconds(entry["time"]))
+            path = figures / name
+            mtime = path.stat().st_mtime if path.exists() else 0.0
+            records[name] = (str(entry["notebook"]), max(_seconds(entry["time"]), mtime))
     for name, notebook in _producer_map().items():
         path = figures / name
         if name not in records and path.exists():
@@ -242,7 +253,7 @@ def check_sources(
             problems += count_problems({n: v for n, v in defined.items() if n in used.macros}, repo_root())
     try:
         records, manifest = output_records(figures), _manifest_files(figures)
-    except ValueError as err:  # a broken manifest.json
+    except ValueError as err:  # a broken provenance.json
         records, manifest = {}, {}
         problems.append(str(err))
     wanted = [f"{n}.pdf" for n in used.figures] + [f"{n}.tex" for n in used.tables]
@@ -251,8 +262,11 @@ def check_sources(
             problems.append(f"the text uses {name}, which is not in {figures}")
     runs = notebook_runs(build)
     stamped = [(name, *records[name]) for name in wanted if name in records]
+    written = read_written(generated)  # when a run last recorded each (the entry: first)
     stamped += [
-        (f"\\{n}", macros[n]["source"], macros[n]["time"]) for n in sorted(used.macros) if n in macros
+        (f"\\{n}", macros[n]["source"], max(macros[n]["time"], written.get(n, 0.0)))
+        for n in sorted(used.macros)
+        if n in macros
     ]
     for label, notebook, when in stamped:
         start = runs.get(notebook)

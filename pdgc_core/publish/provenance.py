@@ -1,11 +1,16 @@
-"""Provenance of the outputs: ``manifest.json`` beside the figures and tables says, for
+"""Provenance of the outputs: ``provenance.json`` beside the figures and tables says, for
 every file, which notebook wrote it, under which profile and seed, from which commit and
 when, with its SHA-256 (a file rewritten since, e.g. by a notebook run by hand, no longer
 matches: :func:`stale_files` lists those). :func:`pdgc_core.publish.reproduce.reproduce` writes it.
 
-It is not the checksum manifest of a saved folder (:mod:`pdgc_core.core.artifacts`), though
-it has the same file name: its format tag is :data:`PROVENANCE_FORMAT`, and files written
-before it had a tag of its own (``pdgc-manifest-1``) are still read.
+An entry changes only when its file's content (or the notebook, profile or seed that wrote
+it) does: a rerun that computes the same numbers leaves the file byte for byte as it was, so
+``git status`` shows what a run changed. The time and commit of the last run are kept apart,
+in the build folder's ``timings.json``.
+
+Its format tag is :data:`PROVENANCE_FORMAT` (not the checksum manifest of a saved folder,
+:mod:`pdgc_core.core.artifacts`); a folder that still has the file under its old name,
+``manifest.json``, or with the old tag (``pdgc-manifest-1``) is still read.
 """
 
 from __future__ import annotations
@@ -32,7 +37,8 @@ __all__ = [
     "stale_files",
 ]
 
-PROVENANCE = "manifest.json"  # the name figures/ has always had
+PROVENANCE = "provenance.json"
+_OLD_NAMES = ("manifest.json",)  # the name it had before
 PROVENANCE_FORMAT = "pdgc-provenance-1"
 # the tag it was written with before it had one of its own (the folder manifests' tag)
 _OLD_FORMATS = ("pdgc-manifest-1",)
@@ -62,6 +68,8 @@ def read_provenance(folder: str | os.PathLike[str]) -> dict[str, Any]:
     current format tag whichever tag it was written with."""
     path = Path(folder) / PROVENANCE
     if not path.is_file():
+        path = next((Path(folder) / n for n in _OLD_NAMES if (Path(folder) / n).is_file()), path)
+    if not path.is_file():
         return {"format": PROVENANCE_FORMAT, "files": {}}
     data = read_json(path)
     known = data.get("format") in (PROVENANCE_FORMAT, *_OLD_FORMATS)
@@ -81,7 +89,9 @@ def record_outputs(
     since: float,
 ) -> list[str]:
     """Enter each of ``files`` that ``notebook`` wrote into the provenance file (those present and
-    modified at or after ``since``, a ``time.time()``); returns the names entered."""
+    modified at or after ``since``, a ``time.time()``); returns the names entered. A file whose
+    content, notebook, profile and seed are those of its entry keeps its entry (with the commit
+    and time of the run that first wrote that content)."""
     folder = Path(folder)
     data = read_provenance(folder)
     entered = []
@@ -89,18 +99,18 @@ def record_outputs(
         path = folder / name
         if not path.is_file() or path.stat().st_mtime < since:
             continue
-        written = datetime.fromtimestamp(path.stat().st_mtime, tz=UTC)
-        data["files"][name] = {
-            "notebook": notebook,
-            "profile": profile,
-            "seed": int(seed),
-            "commit": commit,
-            "time": written.isoformat(timespec="seconds"),
-            "sha256": sha256_file(path),
-        }
+        entry = {"notebook": notebook, "profile": profile, "seed": int(seed), "sha256": sha256_file(path)}
+        old = data["files"].get(name, {})
+        if any(old.get(k) != v for k, v in entry.items()):
+            written = datetime.fromtimestamp(path.stat().st_mtime, tz=UTC)
+            data["files"][name] = {**entry, "commit": commit, "time": written.isoformat(timespec="seconds")}
         entered.append(name)
     data["files"] = dict(sorted(data["files"].items()))
     atomic_write(folder / PROVENANCE, lambda p: p.write_text(json.dumps(data, indent=2) + "\n"))
+    for old_name in _OLD_NAMES:  # the same record under its old name goes (never a saved folder's)
+        old_path = folder / old_name
+        if old_path.is_file() and read_json(old_path).get("format") == PROVENANCE_FORMAT:
+            old_path.unlink()
     return entered
 
 

@@ -4,7 +4,7 @@ The notebooks are jupytext percent-format ``.py`` files in ``notebooks/``; each 
 into memory, executed with the parameters ``profile``, ``seed``, ``figures_dir`` and
 ``runs_dir`` and saved with its outputs to ``<build>/notebooks/``. :data:`EXPECTED_OUTPUTS`
 (from :data:`pdgc_core.publish.outputs.OUTPUTS`) lists the files each notebook must write; each
-notebook's files are then entered into ``manifest.json`` beside them
+notebook's files are then entered into ``provenance.json`` beside them
 (:mod:`pdgc_core.publish.provenance`). Kernels talk to papermill over IPC (local sockets), not TCP.
 """
 
@@ -15,6 +15,7 @@ import os
 import sys
 import time
 from collections.abc import Iterable, Sequence
+from datetime import UTC, datetime
 from pathlib import Path
 from unittest import mock
 
@@ -186,7 +187,7 @@ def reproduce(
         echo(f"    done in {_clock(times[path.stem])}", flush=True)
     total = time.perf_counter() - start
     echo(f"all {len(paths)} notebooks done in {_clock(total)}")
-    _write_timings(build / "notebooks" / "timings.json", {**before, **times}, total, prof.name, seed)
+    _write_timings(build / "notebooks" / "timings.json", {**before, **times}, total, prof.name, seed, commit)
     return times
 
 
@@ -210,8 +211,20 @@ def _time_left(before: dict[str, float], remaining: Sequence[Path]) -> str:
     return f" (last run {_clock(before[remaining[0].stem])}; about {_clock(left)} left)"
 
 
-def _write_timings(path: Path, times: dict[str, float], total: float, profile: str, seed: int) -> None:
-    data = {"profile": profile, "seed": seed, "total_s": round(total, 1), "notebooks_s": times}
+def _write_timings(
+    path: Path, times: dict[str, float], total: float, profile: str, seed: int, commit: str | None
+) -> None:
+    """The one record of the last run (in the build folder, not in the committed outputs):
+    profile, seed, commit, when it finished and seconds per notebook."""
+    finished = datetime.now(UTC).isoformat(timespec="seconds")
+    data = {
+        "profile": profile,
+        "seed": seed,
+        "commit": commit,
+        "finished": finished,
+        "total_s": round(total, 1),
+        "notebooks_s": times,
+    }
     atomic_write(path, lambda p: p.write_text(json.dumps(data, indent=2)))
 
 
