@@ -50,7 +50,7 @@ runs_dir = None
 
 from pdgc_core import make_model, simulate, tune
 from pdgc_core.publish import plotting
-from pdgc_core.publish.folders import notebook_figures, shown
+from pdgc_core.publish.outputs import notebook_figures, shown
 from pdgc_core.study.profiles import get_profile
 
 prof = get_profile(profile)

@@ -39,8 +39,8 @@ from IPython.display import display
 
 from pdgc_core import make_model, model1_fixed_points
 from pdgc_core.publish import plotting
-from pdgc_core.publish.folders import notebook_figures
 from pdgc_core.publish.macros import record_macros
+from pdgc_core.publish.outputs import notebook_figures
 from pdgc_core.study.model_tables import model_table, unharvested_trajectories
 from pdgc_core.study.profiles import get_profile
 

@@ -52,7 +52,7 @@ from IPython.display import display
 
 from pdgc_core import evaluate
 from pdgc_core.publish import plotting
-from pdgc_core.publish.folders import notebook_figures
+from pdgc_core.publish.outputs import notebook_figures
 from pdgc_core.study.agents import RLUnavailable, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
 from pdgc_core.study.model_tables import mdp_table

@@ -49,8 +49,8 @@ from IPython.display import display
 
 from pdgc_core import near_optimal
 from pdgc_core.publish import plotting
-from pdgc_core.publish.folders import notebook_figures
 from pdgc_core.publish.macros import macro_name, record_macros
+from pdgc_core.publish.outputs import notebook_figures
 from pdgc_core.study.classical import TUNED_FILE, save_tuned, tune_all, tuned_summary
 from pdgc_core.study.profiles import get_profile
 

@@ -50,8 +50,8 @@ import pandas as pd
 
 from pdgc_core import evaluate, make_model, simulate
 from pdgc_core.publish import plotting
-from pdgc_core.publish.folders import notebook_figures
 from pdgc_core.publish.macros import record_macros, record_results
+from pdgc_core.publish.outputs import notebook_figures
 from pdgc_core.rl.projections import policy_on_grid, policy_projections
 from pdgc_core.study.agents import RLUnavailable, gp_scatter, rl_policies, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies

@@ -80,8 +80,8 @@ from pdgc_core.optimal import OptimalPolicy
 from pdgc_core.optimal.solve import quadrature_text
 from pdgc_core.optimal.validate import start_value
 from pdgc_core.publish import plotting
-from pdgc_core.publish.folders import notebook_figures
 from pdgc_core.publish.macros import record_macros
+from pdgc_core.publish.outputs import notebook_figures
 from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS, evaluate
 from pdgc_core.study.agents import RLUnavailable, rl_policies, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies

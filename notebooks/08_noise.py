@@ -60,8 +60,8 @@ from IPython.display import display
 import pdgc_core as pc
 from pdgc_core.core.dynamics import measured, realised_mortality
 from pdgc_core.publish import plotting
-from pdgc_core.publish.folders import notebook_figures, shown
 from pdgc_core.publish.macros import record_macros
+from pdgc_core.publish.outputs import notebook_figures, shown
 from pdgc_core.publish.plotting.noise import strategy_names
 from pdgc_core.strategies.policies import CMort
 from pdgc_core.study.agents import rl_status

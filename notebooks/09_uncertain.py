@@ -54,8 +54,8 @@ from IPython.display import display
 from pdgc_core.core.models import make_model
 from pdgc_core.core.perturb import episode_rng, perturb
 from pdgc_core.publish import plotting
-from pdgc_core.publish.folders import notebook_figures, shown
 from pdgc_core.publish.macros import record_macros
+from pdgc_core.publish.outputs import notebook_figures, shown
 from pdgc_core.publish.robust import plot_robust
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile

@@ -242,7 +242,7 @@ def test_the_check_counts_only_the_branch_of_a_conditional_that_the_run_takes(tm
 def test_every_count_the_paper_prints_equals_what_it_counts():
     """The committed numbers of the paper profile: \\SeedCount is the shipped seeds, \\NoiseRows
     the committed noise rows, \\RobSets the robust rows ... (each count macro has a counter)."""
-    from pdgc_core.publish.counts import count_problems
+    from pdgc_core.publish.macros import count_problems
     from pdgc_core.utils.paths import repo_root
 
     generated = repo_root() / "paper" / "generated"
@@ -252,7 +252,7 @@ def test_every_count_the_paper_prints_equals_what_it_counts():
 
 
 def test_a_wrong_count_and_an_unchecked_count_are_named():
-    from pdgc_core.publish.counts import count_problems, is_count, shipped_seeds
+    from pdgc_core.publish.macros import count_problems, is_count, shipped_seeds
     from pdgc_core.utils.paths import repo_root
 
     root = repo_root()
@@ -260,7 +260,7 @@ def test_a_wrong_count_and_an_unchecked_count_are_named():
     assert seeds == len(list((root / "pdgc_core" / "pretrained" / "model4").glob("seed[0-9]*")))
     problems = count_problems({"SeedCount": "2", "BogusRows": "3", "MthreePPOreward": "2"}, root)
     assert problems == [
-        "\\BogusRows is a count that nothing checks: add it to pdgc_core.publish.counts.COUNTS",
+        "\\BogusRows is a count that nothing checks: add it to pdgc_core.publish.macros.COUNTS",
         f"\\SeedCount prints '2', but it counts {seeds}",
     ]
     assert is_count("NoiseRows") and is_count("StabFullSetsMin") and not is_count("MthreePPOreward")

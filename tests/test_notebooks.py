@@ -105,7 +105,7 @@ def _status(root: Path) -> str:
 def test_a_notebook_run_by_hand_leaves_the_checkout_as_it_was(profile, tmp_path):
     """As Lab runs it: the notebook's own defaults (no figures_dir), run from notebooks/. Its
     figures go to build/lab/figures (ignored by git), never to the committed figures/."""
-    from pdgc_core.publish.folders import LAB, absolute_paths
+    from pdgc_core.publish.outputs import LAB, absolute_paths
 
     root = FIGURES.parent
     before = _status(root)
@@ -119,7 +119,7 @@ def test_a_notebook_run_by_hand_leaves_the_checkout_as_it_was(profile, tmp_path)
 
 
 def test_only_the_paper_profiles_of_reproduce_write_the_committed_figures(tmp_path):
-    from pdgc_core.publish.folders import profile_figures
+    from pdgc_core.publish.outputs import profile_figures
 
     assert profile_figures("paper") == FIGURES and profile_figures("paper-retrain") == FIGURES
     assert profile_figures("smoke", build=tmp_path) == tmp_path / "smoke" / "figures"

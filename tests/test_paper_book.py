@@ -50,7 +50,7 @@ SOLVED = (
 
 
 def test_no_page_prints_the_builders_absolute_paths(smoke_run):
-    from pdgc_core.publish.folders import absolute_paths
+    from pdgc_core.publish.outputs import absolute_paths
     from pdgc_core.utils.paths import repo_root
 
     executed = sorted((smoke_run / "build" / "notebooks").glob("[0-9][0-9]_*.ipynb"))

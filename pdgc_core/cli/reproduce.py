@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from pdgc_core.cli.common import FOLDER, Output, check_paths
-from pdgc_core.publish.folders import profile_figures
+from pdgc_core.publish.outputs import profile_figures
 from pdgc_core.publish.reproduce import notebook_dir, reproduce
 from pdgc_core.study.profiles import PROFILES
 from pdgc_core.utils.checks import seed_int

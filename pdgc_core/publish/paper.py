@@ -4,7 +4,7 @@
 results macro, figure or table that the run did not write, or one that is older than the
 last run of the notebook that should have made it, and when a count of the paper profile
 (``\\SeedCount``, ``\\NoiseRows`` ...) differs from what it counts
-(:mod:`pdgc_core.publish.counts`). ``build`` runs the check, compiles the
+(:mod:`pdgc_core.publish.macros`). ``build`` runs the check, compiles the
 text in a scratch folder (the committed ``paper/`` and ``figures/`` are only read) and checks
 the PDF with pdfinfo / pdftotext: page count, every figure there, no ``??`` and no macro
 name left unexpanded.
@@ -29,10 +29,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from pdgc_core.publish.counts import count_problems
 from pdgc_core.publish.macros import (
     RESULTS_JSON,
     RESULTS_TEX,
+    count_problems,
     generated_dir,
     read_macros,
     read_written,

@@ -19,8 +19,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from unittest import mock
 
-from pdgc_core.publish.folders import profile_figures, shown
-from pdgc_core.publish.outputs import expected_outputs, files_of
+from pdgc_core.publish.outputs import expected_outputs, files_of, profile_figures, shown
 from pdgc_core.publish.provenance import git_commit, record_outputs
 from pdgc_core.publish.widgets import HEADLESS_ENV
 from pdgc_core.study.profiles import get_profile

@@ -13,8 +13,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 from matplotlib.figure import Figure
 
-from pdgc_core.publish.folders import shown
-from pdgc_core.publish.outputs import check_output
+from pdgc_core.publish.outputs import check_output, shown
 from pdgc_core.publish.tables import latex_table
 from pdgc_core.utils.files import atomic_write
 
