@@ -62,27 +62,28 @@ browser-tools:
 # the manuscript from figures/ and paper/generated/results.tex (written by the notebooks)
 # (PAPER_FLAGS, e.g. "--figures /tmp/f --build /tmp/b --out /tmp/pdgc.pdf": another run's outputs)
 paper: venv tex-tools
-	$(BIN)/python -m pdgc_core.publish.paper build $(PAPER_FLAGS)
+	$(BIN)/pdgc paper build $(PAPER_FLAGS)
 
 paper-check: venv
-	$(BIN)/python -m pdgc_core.publish.paper check $(PAPER_FLAGS)
+	$(BIN)/pdgc paper check $(PAPER_FLAGS)
 
 # the course book from the executed notebooks of PROFILE (run first unless there: paper into
 # build/ and figures/, smoke or quick into build/PROFILE/), e.g. make book PROFILE=smoke
 # (BOOK_FLAGS, e.g. "--notebooks /tmp/b/notebooks --out /tmp/book")
 book: venv
-	$(BIN)/python -m pdgc_core.publish.book build --profile $(PROFILE) $(BOOK_FLAGS)
+	$(BIN)/pdgc book build --profile $(PROFILE) $(BOOK_FLAGS)
 
 book-student: venv
-	$(BIN)/python -m pdgc_core.publish.book build --student --profile $(PROFILE) $(BOOK_FLAGS)
+	$(BIN)/pdgc book build --student --profile $(PROFILE) $(BOOK_FLAGS)
 
 # headless Chromium opens every chapter; screenshots in build/book-screenshots/
 book-check: venv browser-tools
-	$(BIN)/python -m pdgc_core.publish.book check $(BOOK_FLAGS)
+	$(BIN)/pdgc book check $(BOOK_FLAGS)
 
 # JupyterLab at the project folder (jupytext pairs and opens the notebooks), the pdgc kernel
+# (LAB_FLAGS, e.g. "--port 8888 --no-browser --ip 0.0.0.0"; "-- OPTION" for jupyter lab itself)
 lab: venv
-	$(BIN)/python -m pdgc_core.publish.lab
+	$(BIN)/pdgc lab $(LAB_FLAGS)
 
 bench: venv
 	$(BIN)/pdgc bench

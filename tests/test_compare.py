@@ -5,7 +5,8 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from pdgc_core.publish.compare import compare_folders, compare_tables, main
+from pdgc_core.cli import main as pdgc
+from pdgc_core.publish.compare import compare_folders, compare_tables
 
 
 def _table(reward: float = 10.0, policy: str = "CEsc") -> pd.DataFrame:
@@ -35,6 +36,6 @@ def test_folders_and_the_command(tmp_path, capsys):
     _table().to_csv(a / "x.csv", index=False)
     _table(10.5).to_csv(b / "x.csv", index=False)
     assert [d.name for d in compare_folders(a, b)] == ["x.csv"]
-    assert main([str(a), str(b)]) == 1 and "DIFFERS  x.csv" in capsys.readouterr().out
-    assert main([str(a), str(b), "--rtol", "0.1"]) == 0
-    assert main([str(a), str(tmp_path / "none")]) == 2
+    assert pdgc(["compare", str(a), str(b)]) == 1 and "DIFFERS  x.csv" in capsys.readouterr().out
+    assert pdgc(["compare", str(a), str(b), "--rtol", "0.1"]) == 0
+    assert pdgc(["compare", str(a), str(tmp_path / "none")]) == 2

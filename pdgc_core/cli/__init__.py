@@ -84,6 +84,15 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
             "when the model is wrong: every strategy on the stability sets, robust agents, local or on Ray",
             "pdgc_core.cli.robust:setup_robust",
         ),
+        "paper": Command(
+            "check the manuscript's inputs or build paper/pdgc.pdf", "pdgc_core.cli.publish:setup_paper"
+        ),
+        "book": Command(
+            "build the course book from the executed notebooks, or check it in a browser",
+            "pdgc_core.cli.publish:setup_book",
+        ),
+        "lab": Command("JupyterLab for the course at the project folder", "pdgc_core.cli.publish:setup_lab"),
+        "compare": Command("compare two runs' tables", "pdgc_core.cli.publish:setup_compare"),
     }
 )
 

@@ -19,13 +19,12 @@ outputs (nothing is executed here). Before rendering, each notebook is prepared:
 figures folder there), unless that folder already holds a run of ``P``.
 
 MathJax is served from the book itself (the copy that jupyter-server-mathjax ships), so the
-book reads offline. ``python -m pdgc_core.publish.book [--student]`` builds ``build/book`` (or
+book reads offline. ``pdgc book [--student]`` builds ``build/book`` (or
 ``build/book-student``).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
@@ -450,52 +449,6 @@ def _open_solution(page, name: str) -> list[str]:
     return out
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m pdgc_core.publish.book [--student] [--notebooks DIR] [--out DIR]``."""
-    parser = argparse.ArgumentParser(
-        prog="python -m pdgc_core.publish.book", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument(
-        "command",
-        nargs="?",
-        choices=["build", "check"],
-        default="build",
-        help="build the book (default), or check a built one in headless Chromium",
-    )
-    parser.add_argument("--student", action="store_true", help="leave the solutions out")
-    parser.add_argument("--screenshots", default=None, help="for check: default build/book-screenshots")
-    parser.add_argument("--notebooks", default=None, help="executed notebooks (default: build/notebooks)")
-    parser.add_argument(
-        "--out", default=None, help="output folder (default: build/book or build/book-student)"
-    )
-    parser.add_argument(
-        "--profile", default=None, help="run this profile's notebooks first unless already there (make book)"
-    )
-    parser.add_argument("--repository", default=None, help="web address of the repository (default: origin)")
-    args = parser.parse_args(argv)
-    try:
-        if args.command == "build":
-            notebooks = args.notebooks
-            if notebooks is None and args.profile is not None:
-                notebooks = notebooks_of_profile(args.profile)
-            build_book(notebooks, args.out, student=args.student, repository=args.repository)
-            return 0
-        edition = "book-student" if args.student else "book"
-        book = Path(args.out or repo_root() / "build" / edition)
-        if not (book / "index.html").exists():
-            raise FileNotFoundError(f"no book in {book}: run make {edition} first")
-        shots = Path(args.screenshots or repo_root() / "build" / f"{edition}-screenshots")
-        problems, taken = browse_book(book, shots, solutions=not args.student)
-        for p in problems:
-            print(f"pdgc book: {p}", file=sys.stderr)
-        print(f"pdgc book: {len(taken)} chapters checked, screenshots in {shots}")
-        return 1 if problems else 0
-    except (FileNotFoundError, RuntimeError, ValueError) as err:
-        print(f"pdgc book: {err}", file=sys.stderr)
-        return 1
-    return 0
-
-
 def run_folder(profile: str) -> tuple[Path, Path | None]:
     """Build folder and figures folder (None: the default, figures/) of a profile's run for the
     book: ``paper`` is the main run (build/, figures/); any other profile runs into build/P/,
@@ -522,7 +475,3 @@ def notebooks_of_profile(profile: str, *, echo=print) -> Path:
         echo(f"pdgc book: running the {name} profile's notebooks first ({', '.join(missing)})")
         reproduce(name, 0, build=build, figures_dir=figures, echo=echo)
     return folder
-
-
-if __name__ == "__main__":
-    sys.exit(main())

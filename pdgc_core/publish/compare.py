@@ -1,6 +1,6 @@
 """Compare the tables of two runs: is a fresh ``make`` the committed result?
 
-``python -m pdgc_core.publish.compare figures /tmp/run/figures`` reads every CSV table the
+``pdgc compare figures /tmp/run/figures`` reads every CSV table the
 two folders share and reports, per table, the largest absolute and relative difference of
 its numbers (text columns must be equal). Within one machine a rerun is bit-identical;
 across processors the learned policies' numbers move in their last bits (torch and
@@ -11,8 +11,6 @@ Exit code 0 when every shared table agrees within it, 1 otherwise, 2 for bad inp
 
 from __future__ import annotations
 
-import argparse
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,27 +77,3 @@ def compare_folders(a: str | Path, b: str | Path) -> list[TableDiff]:
     if not names:
         raise ValueError(f"{a} and {b} share no CSV table")
     return [compare_tables(n, pd.read_csv(a / n), pd.read_csv(b / n)) for n in names]
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pdgc_core.publish.compare", description=__doc__)
-    parser.add_argument("a", help="the reference folder, e.g. figures")
-    parser.add_argument("b", help="the run to check")
-    parser.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance (default 1e-6)")
-    args = parser.parse_args(argv)
-    try:
-        diffs = compare_folders(args.a, args.b)
-    except ValueError as err:
-        print(f"compare: error: {err}", file=sys.stderr)
-        return 2
-    for d in diffs:
-        verdict = "ok" if d.within(args.rtol) else "DIFFERS"
-        detail = d.problem or f"max abs {d.max_abs:.3g}, max rel {d.max_rel:.3g}"
-        print(f"{verdict:8s} {d.name}: {detail}")
-    bad = [d for d in diffs if not d.within(args.rtol)]
-    print(f"{len(diffs) - len(bad)} of {len(diffs)} shared tables within relative {args.rtol:g}")
-    return 1 if bad else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -9,13 +9,13 @@
   ``.py`` as it was.
 * As root (containers, CI) the server needs ``--allow-root``.
 
-``python -m pdgc_core.publish.lab [JUPYTER LAB OPTIONS]``.
+``pdgc lab [--port N] [--ip IP] [--no-browser] [-- JUPYTER LAB OPTIONS]`` (``make lab
+LAB_FLAGS="--port 8888 --no-browser"``).
 """
 
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,6 +41,7 @@ def lab_command(
     root: str | os.PathLike[str] | None = None,
     *,
     port: int | None = None,
+    ip: str | None = None,
     token: str | None = None,
     browser: bool = True,
     extra: Sequence[str] = (),
@@ -58,21 +59,11 @@ def lab_command(
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         cmd.append("--allow-root")  # JupyterLab refuses root without it
     if port is not None:
-        cmd += ["--ServerApp.ip=127.0.0.1", f"--ServerApp.port={int(port)}", "--ServerApp.port_retries=0"]
+        cmd += [f"--ServerApp.port={int(port)}", "--ServerApp.port_retries=0"]
+    if ip is not None or port is not None:
+        cmd.append(f"--ServerApp.ip={ip or '127.0.0.1'}")
     if token is not None:
         cmd.append(f"--IdentityProvider.token={token}")
     if not browser:
         cmd.append("--no-browser")
     return [*cmd, *extra]
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Register the kernel, then run JupyterLab on the project folder."""
-    where = install_kernel()
-    print(f"pdgc lab: kernel {KERNEL_NAME!r} ({KERNEL_DISPLAY}) in {where}", file=sys.stderr)
-    extra = list(sys.argv[1:] if argv is None else argv)
-    return subprocess.call(lab_command(extra=extra))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

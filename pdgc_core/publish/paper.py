@@ -1,6 +1,6 @@
 """The manuscript (``paper/pdgc.tex``): check its inputs, build it with latexmk, check the PDF.
 
-``python -m pdgc_core.publish.paper check`` fails (exit 1, one line per problem) when the text uses a
+``pdgc paper check`` fails (exit 1, one line per problem) when the text uses a
 results macro, figure or table that the run did not write, or one that is older than the
 last run of the notebook that should have made it, and when a count of the paper profile
 (``\\SeedCount``, ``\\NoiseRows`` ...) differs from what it counts
@@ -16,14 +16,12 @@ come from ``generated/results.tex``.
 
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import json
 import os
 import re
 import shutil
 import subprocess
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -41,7 +39,7 @@ from pdgc_core.publish.macros import (
 from pdgc_core.publish.provenance import PROVENANCE, read_provenance, stale_files
 from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS
 from pdgc_core.utils.files import atomic_write
-from pdgc_core.utils.paths import output_dir, repo_root
+from pdgc_core.utils.paths import repo_root
 
 __all__ = [
     "PAGE_RANGE",
@@ -409,44 +407,3 @@ def build(
     atomic_write(out, lambda p: shutil.copyfile(pdf, p))
     echo(f"wrote {out}")
     return Path(out)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m pdgc_core.publish.paper {check,build}``."""
-    parser = argparse.ArgumentParser(
-        prog="python -m pdgc_core.publish.paper", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("command", choices=["check", "build"])
-    parser.add_argument("--figures", default=None, help="figures folder (default: figures/)")
-    parser.add_argument("--generated", default=None, help="results macros folder (default: beside figures)")
-    parser.add_argument("--build", default=None, help="build folder of the notebook run (default: build/)")
-    parser.add_argument("--out", default=None, help="PDF to write (default: paper/pdgc.pdf)")
-    parser.add_argument("--work", default=None, help="scratch folder for LaTeX (default: build/paper)")
-    args = parser.parse_args(argv)
-    figures = output_dir(args.figures).resolve()
-    generated = Path(args.generated) if args.generated else generated_dir(figures)
-    runs_build = Path(args.build) if args.build else repo_root() / "build"
-    try:
-        if args.command == "check":
-            problems = check_sources(figures, generated, runs_build)
-            for p in problems:
-                print(f"pdgc paper: {p}", file=sys.stderr)
-            if not problems:
-                print(f"pdgc paper: inputs complete and fresh ({len(paper_sources().macros)} macros)")
-            return 1 if problems else 0
-        out = Path(args.out) if args.out else paper_dir() / "pdgc.pdf"
-        build(
-            figures,
-            out,
-            generated=generated,
-            build_dir=Path(args.work) if args.work else None,
-            runs_build=runs_build,
-        )
-    except (RuntimeError, ValueError) as err:  # ValueError: a saved file that is broken
-        print(f"pdgc paper: {err}", file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
