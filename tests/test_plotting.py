@@ -237,7 +237,7 @@ def test_each_strategy_has_its_palette_colour_in_every_figure():
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
     plt.close(fig)
     assert "PPO (last 4 estimates)" in legend and not any("last k" in t for t in legend)
-    assert "Optimal (DP; certainty-equivalent under measurement error), Model 1 only" in legend
+    assert "Optimal (DP; certainty-equivalent under $s_m$), Model 1 only" in legend
     for label, colour in lines.items():
         strategy = next(STYLE[k][0] for k, name in _noise_names(legend).items() if name == label)
         assert colour == colours[strategy], label
@@ -279,3 +279,32 @@ def test_the_stability_summary_table_has_a_printed_header(tmp_path):
     summary = pd.DataFrame({"sigma_param": [0.04], "sets": [3], "PPO+GP_mean": [1.0], "PPO+GP_sd": [0.5]})
     head = _header_line(latex_table(summary, caption="c", label="tab:x"))
     assert head == r"$\sigma$ & Sets & PPO+GP mean & PPO+GP SD \\"
+
+
+def test_a_figure_the_paper_prints_has_no_text_under_seven_points_there(tmp_path):
+    """Fig. 13 is printed at 0.49 of the text width: a 10-inch figure with 8-point ticks would
+    show them at 2.6 pt; written through write_figure, every text is at least 7 pt there."""
+    from matplotlib.text import Text
+
+    from pdgc_core.publish.outputs import MIN_PRINTED_PT, printed_widths
+    from pdgc_core.publish.plotting.common import write_figure
+
+    name = "fig_model1_reward_distributions"
+    width = printed_widths()[name]
+    assert 3.0 < width < 3.3  # 0.49 \textwidth of an A4 page with 2.3 cm margins
+    fig, ax = plt.subplots(figsize=(10, 4), layout="constrained")
+    ax.plot([0, 1], [0, 1], label="CEsc")
+    ax.set_xlabel("episode", fontsize=8)
+    ax.legend(fontsize=6)
+    write_figure(fig, tmp_path / f"{name}.pdf", "pdf")
+    saved = max(fig.get_figwidth(), fig.get_tightbbox().width)
+    sizes = [t.get_fontsize() * width / saved for t in fig.findobj(Text) if t.get_text()]
+    plt.close(fig)
+    assert min(sizes) >= MIN_PRINTED_PT - 0.05
+
+
+def test_every_figure_the_paper_prints_is_one_a_run_writes():
+    from pdgc_core.publish.outputs import OUTPUTS, printed_widths
+
+    figures = {o.name for o in OUTPUTS if o.kind == "figure"} | {"fig_model4_stability_full"}
+    assert set(printed_widths()) <= figures and len(printed_widths()) >= 20

@@ -18,8 +18,10 @@ results; ``$PDGC_FIGURES`` or an explicit folder overrides both (:func:`notebook
 
 from __future__ import annotations
 
+import functools
 import json
 import os
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +34,7 @@ __all__ = [
     "COMMITTED_PROFILES",
     "EXTENSIONS",
     "LAB",
+    "MIN_PRINTED_PT",
     "NOTEBOOKS",
     "OUTPUTS",
     "Output",
@@ -42,6 +45,7 @@ __all__ = [
     "files_of",
     "get_output",
     "notebook_figures",
+    "printed_widths",
     "profile_figures",
     "shown",
     "update_docs",
@@ -423,3 +427,19 @@ def absolute_paths(executed: str | os.PathLike[str], roots: Iterable[str | os.Pa
         for text in _output_texts(cell):
             found += [line.strip() for line in text.splitlines() if any(n in line for n in needles)]
     return found
+
+
+# --- how large the paper prints a figure -------------------------------------------------
+
+MIN_PRINTED_PT = 7.0  # the smallest text a figure may have at the size the paper prints it
+_TEXTWIDTH_IN = (210 - 2 * 23) / 25.4  # the paper's \textwidth: A4 less two 2.3 cm margins
+_GRAPHICS = re.compile(r"\\includegraphics\[width=([\d.]*)\\textwidth\]\{([^}]+)\}")
+
+
+@functools.cache
+def printed_widths() -> dict[str, float]:
+    """Figure name -> the width in inches at which ``paper/pdgc.tex`` prints it (none when the
+    text is not there)."""
+    tex = repo_root() / "paper" / "pdgc.tex"
+    text = tex.read_text() if tex.is_file() else ""
+    return {m.group(2): float(m.group(1) or 1.0) * _TEXTWIDTH_IN for m in _GRAPHICS.finditer(text)}

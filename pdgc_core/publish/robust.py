@@ -32,7 +32,7 @@ PLOTTED = {
 def plot_robust(summary: pd.DataFrame) -> Figure:
     """Left: each strategy's mean reward over sets (bar: standard deviation) against the
     strength; right: its difference to per-set CEsc, as in the stability figure."""
-    fig, axes = plt.subplots(1, 2, figsize=(11.5, 4.4), sharex=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 4.4), sharex=True, layout="constrained")
     x = summary["sigma_param"].to_numpy()
     step = 0.0035
     for k, (label, (legend, colour, marker, filled)) in enumerate(PLOTTED.items()):
@@ -51,8 +51,7 @@ def plot_robust(summary: pd.DataFrame) -> Figure:
     axes[1].set(xlabel=r"perturbation strength $\sigma_{param}$", ylabel="difference to per-set CEsc")
     axes[1].set_title("Difference to the CEsc tuned on the true model")
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, frameon=False, bbox_to_anchor=(0.5, -0.1))
-    fig.tight_layout()
+    fig.legend(handles, labels, loc="outside lower center", ncol=4, frameon=False)
     return fig
 
 

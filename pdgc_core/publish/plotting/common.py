@@ -12,8 +12,9 @@ from types import MappingProxyType
 import matplotlib.pyplot as plt
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.text import Text
 
-from pdgc_core.publish.outputs import check_output, shown
+from pdgc_core.publish.outputs import MIN_PRINTED_PT, check_output, printed_widths, shown
 from pdgc_core.publish.tables import latex_table
 from pdgc_core.utils.files import atomic_write
 
@@ -23,6 +24,7 @@ __all__ = [
     "STRATEGIES",
     "STRATEGY_COLOURS",
     "SUMMARY_CORNERS",
+    "legible",
     "save_figure",
     "save_table",
     "strategy_colour",
@@ -86,9 +88,36 @@ def save_figure(fig: Figure, name: str, figures_dir: str | os.PathLike[str], *, 
 METADATA = {"pdf": {"CreationDate": None}, "png": {}}
 
 
+def legible(fig: Figure, width_in: float, min_pt: float = MIN_PRINTED_PT) -> float:
+    """Enlarge every text of ``fig`` that would print below ``min_pt`` when the figure is
+    printed ``width_in`` inches wide; returns the smallest printed size after."""
+    fig.draw_without_rendering()  # tick labels exist once the figure is drawn
+    scale = width_in / max(fig.get_figwidth(), fig.get_tightbbox().width)
+    for _ in range(3):  # larger text can widen what is saved (bbox_inches="tight"): again
+        for ax in fig.axes:  # ticks made at the next draw take the axis' size, not a label's
+            for which, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+                labels = axis.get_ticklabels(which="both")
+                if labels and min(t.get_fontsize() for t in labels) * scale < min_pt:
+                    ax.tick_params(axis=which, which="both", labelsize=min_pt / scale)
+        texts = [t for t in fig.findobj(Text) if t.get_text()]
+        for t in texts:
+            if t.get_fontsize() * scale < min_pt:
+                t.set_fontsize(min_pt / scale)
+        fig.draw_without_rendering()  # lays out again (constrained layout) at the new sizes
+        saved = max(fig.get_figwidth(), fig.get_tightbbox().width)  # inches, as written
+        if width_in / saved >= scale * 0.99:
+            break
+        scale = width_in / saved
+    return min((t.get_fontsize() * scale for t in texts), default=min_pt)
+
+
 def write_figure(fig: Figure, path: str | os.PathLike[str], ext: str) -> None:
     """Write ``fig`` to ``path`` as ``ext`` (``png`` or ``pdf``) through a temporary file,
-    without a creation date (:data:`METADATA`)."""
+    without a creation date (:data:`METADATA`); a figure the paper prints has no text under
+    :data:`~pdgc_core.publish.outputs.MIN_PRINTED_PT` at its printed width (:func:`legible`)."""
+    width = printed_widths().get(Path(path).stem)
+    if width:
+        legible(fig, width)
     atomic_write(
         Path(path), lambda p: fig.savefig(p, format=ext, bbox_inches="tight", metadata=METADATA[ext])
     )

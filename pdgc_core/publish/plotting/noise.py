@@ -34,7 +34,7 @@ def strategy_names(stack: int) -> dict[str, str]:
         "precautionary": "Precautionary",
         "ppo": "PPO",
         "ppo_stack": f"PPO (last {stack} estimates)",
-        "optimal": "Optimal (DP; certainty-equivalent under measurement error)",
+        "optimal": "Optimal (DP; certainty-equivalent under $s_m$)",
     }
 
 
@@ -59,7 +59,9 @@ def plot_noise(table: pd.DataFrame, stack: int = 4) -> Figure:
     labels = legend_labels(table, stack)
     models = sorted(table["model"].unique())
     height = 3.1 * len(models) + 0.7  # the last 0.7 inch holds the legend
-    fig, axes = plt.subplots(len(models), 2, figsize=(10, height), squeeze=False, sharex="col")
+    fig, axes = plt.subplots(
+        len(models), 2, figsize=(10, height), squeeze=False, sharex="col", layout="constrained"
+    )
     for r, model in enumerate(models):
         part = table[table["model"] == model]
         for c, (axis, other, name) in enumerate(
@@ -87,13 +89,6 @@ def plot_noise(table: pd.DataFrame, stack: int = 4) -> Figure:
         for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
             shown.setdefault(label, handle)
     fig.legend(
-        list(shown.values()),
-        list(shown),
-        loc="lower center",
-        ncol=4,
-        frameon=False,
-        fontsize=8,
-        bbox_to_anchor=(0.5, 0.0),
+        list(shown.values()), list(shown), loc="outside lower center", ncol=3, frameon=False, fontsize=8
     )
-    fig.tight_layout(rect=(0, 0.7 / height, 1, 1))
     return fig

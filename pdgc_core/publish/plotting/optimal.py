@@ -18,7 +18,7 @@ def plot_gap(table: pd.DataFrame, order: list[str]) -> Figure:
     """Each strategy's honest mean reward as a fraction of the optimum, per model (95 % CIs)."""
     models = list(dict.fromkeys(table["Model"]))
     strategies = [s for s in order if s in set(table["policy"])]
-    fig, ax = plt.subplots(figsize=(2.3 * len(models) + 1.5, 3.6))
+    fig, ax = plt.subplots(figsize=(2.3 * len(models) + 1.5, 3.6), layout="constrained")
     width = 0.8 / len(strategies)
     for i, s in enumerate(strategies):
         part = table[table["policy"] == s].set_index("Model").reindex(models)
@@ -31,13 +31,14 @@ def plot_gap(table: pd.DataFrame, order: list[str]) -> Figure:
     ax.set_ylabel("mean reward / optimum")
     ax.set_ylim(0.0, 1.08)
     ax.legend(ncol=3, fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
-    fig.tight_layout()
     return fig
 
 
 def plot_shape_vs_time(shapes: Mapping[str, pd.DataFrame], cesc: Mapping[str, list[float]]) -> Figure:
     """Optimal escapement against time (one panel per model) beside the tuned CEsc levels."""
-    fig, axes = plt.subplots(1, len(shapes), figsize=(3.6 * len(shapes), 3.2), squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(shapes), figsize=(3.6 * len(shapes), 3.2), squeeze=False, layout="constrained"
+    )
     for ax, (name, frame) in zip(axes[0], shapes.items(), strict=True):
         cols = [c for c in frame.columns if c.startswith("E_")]
         for j, col in enumerate(cols):
@@ -48,7 +49,6 @@ def plot_shape_vs_time(shapes: Mapping[str, pd.DataFrame], cesc: Mapping[str, li
         ax.set_xlabel("step t")
         ax.set_ylabel("escapement (left after harvest)")
         ax.legend(fontsize=7)
-    fig.tight_layout()
     return fig
 
 
@@ -56,7 +56,9 @@ def plot_shape_vs_z(
     shapes: Mapping[str, pd.DataFrame], cesc: Mapping[str, list[float]], xy: tuple[float, float]
 ) -> Figure:
     """Optimal escapement of X and Y against the predator Z at a few steps, beside CEsc."""
-    fig, axes = plt.subplots(1, len(shapes), figsize=(4.2 * len(shapes), 3.4), squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(shapes), figsize=(4.2 * len(shapes), 3.4), squeeze=False, layout="constrained"
+    )
     for ax, (name, frame) in zip(axes[0], shapes.items(), strict=True):
         steps = sorted(frame["t"].unique())
         styles = ["-", "-.", ":"]
@@ -72,5 +74,4 @@ def plot_shape_vs_z(
         ax.set_xlabel("predator Z")
         ax.set_ylabel("escapement")
         ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
     return fig

@@ -21,7 +21,7 @@ def sets_label(summary: pd.DataFrame) -> str:
 def plot_stability(summary: pd.DataFrame, title: str = "") -> Figure:
     """Mean (marker) and standard deviation (bar) over parameter sets of DRL minus CEsc
     against the perturbation strength; ``summary`` from :func:`pdgc_core.study.stability.summarise`."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
     x = summary["sigma_param"].to_numpy()
     for k, label in enumerate(("PPO", "PPO+GP")):
         ax.errorbar(
