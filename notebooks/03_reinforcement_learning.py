@@ -187,13 +187,13 @@ agents = {}
 if reason:
     print(f"PPO is not available here: {reason}. The learning curves cannot be drawn.")
 else:
-    from pdgc_core.study import seed_agents as seed_runs
+    from pdgc_core.study import seed_agents
 
     t0 = time.perf_counter()
     try:
-        report = seed_runs.prepare_seeds(prof, MODEL_KEYS, runs=runs_dir)
+        report = seed_agents.prepare_seeds(prof, MODEL_KEYS, runs=runs_dir)
         for key in MODEL_KEYS:
-            agents[key] = seed_runs.seed_policies(key, prof, runs=runs_dir)["PPO"]
+            agents[key] = seed_agents.seed_policies(key, prof, runs=runs_dir)["PPO"]
     except (RLUnavailable, FileNotFoundError) as err:
         print(f"The agents are not available: {err}")
     action = f"trained ({report})" if prof.train and agents else "found"
@@ -217,7 +217,7 @@ for key, by_seed in agents.items():
     try:
         parts = []
         for s in by_seed:
-            folder = seed_runs.agent_folder(key, prof, s, runs_dir)
+            folder = seed_agents.agent_folder(key, prof, s, runs_dir)
             parts.append(pd.read_csv(folder / "progress.csv").assign(seed=s))
         curves[key] = pd.concat(parts, ignore_index=True)
     except FileNotFoundError as err:

@@ -53,8 +53,9 @@ from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros, record_results
 from pdgc_core.publish.outputs import notebook_figures
 from pdgc_core.rl.projections import policy_on_grid, policy_projections
-from pdgc_core.study.agents import RLUnavailable, gp_scatter, rl_policies, rl_status
-from pdgc_core.study.classical import classical_policies, tuned_policies
+from pdgc_core.study.agents import gp_scatter
+from pdgc_core.study.classical import tuned_policies
+from pdgc_core.study.course import course_strategies
 from pdgc_core.study.profiles import MODEL_KEYS, get_profile
 from pdgc_core.study.results import cmort_tradeoff, ranking_lines, results_table
 
@@ -72,45 +73,14 @@ print(f"profile {prof.name}: {prof.eval_episodes} common evaluation episodes per
 # profile, the agents trained by notebook 3 (trained here if missing); the GP is fitted here.
 
 # %%
-policies, missing, by_seed, shown_seed = {}, {}, {}, {}
-reason = rl_status()
-if not reason:
-    from pdgc_core.study import seed_agents as seed_runs
-
-    try:
-        seed_runs.prepare_seeds(prof, MODEL_KEYS, runs=runs_dir)  # nothing to do after notebook 3
-    except RLUnavailable as err:
-        reason = str(err)
-for key in MODEL_KEYS:
-    policies[key] = classical_policies(key, tuned[key])
-    if reason:
-        missing[key] = reason
-        continue
-    try:
-        by_seed[key] = seed_runs.seed_policies(key, prof, runs=runs_dir)
-        shown_seed[key] = seed_runs.default_agent_seed(key, prof, runs=runs_dir)
-        learned, _ = rl_policies(key, prof, shown_seed[key], runs_dir)
-    except (RLUnavailable, FileNotFoundError) as err:
-        missing[key] = str(err)
-        continue
-    policies[key].update(learned)
-for key, why in missing.items():
+strategies = course_strategies(prof, tuned, runs_dir)
+policies, by_seed, shown_seed = strategies.policies, strategies.by_seed, strategies.shown_seed
+available = strategies.available  # the learned policies a figure needs, or a line saying why not
+for key, why in strategies.missing.items():
     print(f"{key}: PPO and PPO+GP are not available ({why}); only CEsc and CMort are shown.")
 print({key: list(p) for key, p in policies.items()})
 print("training seeds:", {key: sorted(v["PPO"]) for key, v in by_seed.items()})
 print("seed shown in the single-agent figures (median held-out score):", shown_seed)
-
-
-def available(key: str, *labels: str) -> dict:
-    """The learned policies ``labels`` of model ``key``; if one is missing, an empty dict
-    and a line saying why (the figures that need them are then left out)."""
-    found = {label: policies[key][label] for label in labels if label in policies[key]}
-    if len(found) == len(labels):
-        return found
-    why = missing.get(key, "not among this model's policies")
-    print(f"{make_model(key).name}: no {' and '.join(labels)} ({why}); this figure is left out.")
-    return {}
-
 
 # %% [markdown]
 # Each learned strategy exists once per training seed. The single-agent figures below show
@@ -137,6 +107,25 @@ table = results_table(evaluations)
 print("\n".join(ranking_lines(table)))
 
 # %% [markdown]
+# **The interval, by hand.** Each interval in these tables is a percentile bootstrap: draw
+# $N$ episodes with replacement from the $N$ scored ones, take the mean, repeat 2000 times,
+# and keep the middle 95 % of those means. The resampled episodes come from the evaluation's
+# own random stream (`Stream.BOOTSTRAP` of the seed) and are the same for every strategy, so
+# that two strategies' intervals can be compared. A few lines of numpy give CEsc's interval on
+# Model 4; it is the package's (to the rounding of a sum taken in another order).
+
+# %%
+from pdgc_core.core.streams import Stream
+
+rewards = evaluations["model4"].episodes.query("policy == 'CEsc'")["reward"].to_numpy()
+boot = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(Stream.BOOTSTRAP,)))
+resampled = boot.integers(0, len(rewards), size=(2000, len(rewards)))  # 2000 draws of N episodes
+low, high = np.quantile(rewards[resampled].mean(axis=1), [0.025, 0.975])
+package = evaluations["model4"].summary.set_index("policy").loc["CEsc", ["ci_low", "ci_high"]]
+print(f"by hand [{low:.4f}, {high:.4f}], the package [{package['ci_low']:.4f}, {package['ci_high']:.4f}]")
+assert np.allclose([low, high], [package["ci_low"], package["ci_high"]], rtol=1e-12, atol=0)
+
+# %% [markdown]
 # ## Across training seeds
 #
 # Every seed's PPO and PPO+GP policy is scored on the same episodes as the classical rules.
@@ -148,18 +137,20 @@ print("\n".join(ranking_lines(table)))
 # and the across-seed mean with its interval as a bar.
 
 # %%
-from pdgc_core.study import across_seeds as aggregate
+from pdgc_core.study import across_seeds
 
 seed_results = {}
 for key in MODEL_KEYS:
     fixed = {k: policies[key][k] for k in ("CEsc", "CMort")}
-    seed_results[key] = aggregate.evaluate_seeds(key, fixed, by_seed.get(key, {}), prof.eval_episodes, seed)
-seed_rows = aggregate.seed_table(seed_results)
-improvement = aggregate.improvement_table(seed_results)
+    seed_results[key] = across_seeds.evaluate_seeds(
+        key, fixed, by_seed.get(key, {}), prof.eval_episodes, seed
+    )
+seed_rows = across_seeds.seed_table(seed_results)
+improvement = across_seeds.improvement_table(seed_results)
 if by_seed:
     fig = plotting.plot_seed_means(
-        aggregate.stacked(seed_results, "per_seed"),
-        aggregate.stacked(seed_results, "across"),
+        across_seeds.stacked(seed_results, "per_seed"),
+        across_seeds.stacked(seed_results, "across"),
         title=f"Mean reward of each training seed and across seeds ({prof.eval_episodes} common episodes)",
     )
     plotting.save_figure(fig, "fig_seed_means_models_strategies", figs)
@@ -171,7 +162,7 @@ if by_seed:
         figs,
         caption="Probability that a training seed's mean reward beats the classical rule (95\\% CI).",
     )
-print("\n".join(aggregate.seed_dependence_lines(seed_results)))
+print("\n".join(across_seeds.seed_dependence_lines(seed_results)))
 
 # %% tags=["paper"]
 # across-seed numbers for the manuscript: per model and learned strategy the mean of the
@@ -332,6 +323,32 @@ if gp4 := available("model4", "PPO+GP"):
 # For one species the optimal policy is expected to be (close to) CEsc. The PPO and PPO+GP
 # policies of Model 1 on a 101-point grid of $X$, with the tuned CEsc shape in grey.
 
+# %% [markdown]
+# **The smoothing, by hand.** PPO+GP is a Gaussian-process regression of the PPO policy's
+# actions on a grid of states, with the study's kernel $1.0 \cdot \text{RBF}(\ell) +
+# \text{White}$ whose hyperparameters maximise the marginal likelihood. On one small slice
+# (Model 1's PPO on 21 stocks) scikit-learn's `GaussianProcessRegressor` does exactly that;
+# the package's `GPPolicy.fit` (a faster search of the same likelihood, used on the study's
+# 700-point grids) finds the same kernel and the same smoothed policy.
+
+# %%
+if ppo1 := available("model1", "PPO"):
+    from sklearn.gaussian_process import GaussianProcessRegressor
+
+    from pdgc_core.rl.gp import GPPolicy, study_kernel
+
+    stocks = np.linspace(0.0, 1.0, 21)[:, None]
+    actions = np.asarray(ppo1["PPO"](stocks))[:, 0]
+    by_hand = GaussianProcessRegressor(kernel=study_kernel(), n_restarts_optimizer=4, random_state=seed)
+    by_hand.fit(stocks, actions)
+    fitted = GPPolicy.fit(make_model("model1"), stocks, actions[:, None], restarts=4, seed=seed)
+    fine = np.linspace(0.0, 1.0, 101)[:, None]
+    gap = np.abs(np.clip(by_hand.predict(fine), 0, 1) - fitted(fine)[:, 0]).max()
+    print(
+        f"scikit-learn: {by_hand.kernel_}\nGPPolicy.fit: {fitted.kernels_[0]}\nlargest difference {gap:.1e}"
+    )
+    assert gap < 1e-4
+
 # %%
 if learned1 := available("model1", "PPO", "PPO+GP"):
     x = np.linspace(0.0, 1.0, 101)
@@ -357,10 +374,10 @@ if learned1 := available("model1", "PPO", "PPO+GP"):
 # learned strategies both are means over the training seeds.
 
 # %%
-fig = plotting.plot_summary(aggregate.summary_table(seed_results))
+fig = plotting.plot_summary(across_seeds.summary_table(seed_results))
 plotting.save_figure(fig, "fig_summary_models_strategies", figs)
 plotting.save_table(
-    seed_rows[list(aggregate.SEED_TABLE_COLUMNS)].rename(columns=aggregate.SEED_TABLE_COLUMNS),
+    seed_rows[list(across_seeds.SEED_TABLE_COLUMNS)].rename(columns=across_seeds.SEED_TABLE_COLUMNS),
     "table_results",
     figs,
     caption=(

@@ -73,6 +73,32 @@ if missing:
     print(f"The stability analysis needs PPO: {missing}.")
 
 # %% [markdown]
+# ## One perturbed set, by hand
+#
+# The perturbation is a few lines: for each dynamic parameter, draw $g_P$ and multiply. A
+# factor $1 + g_P$ at or below zero (a 5-sigma draw at $\sigma = 0.2$) would make a negative
+# rate or capacity, so it is drawn again. Written out, it gives the package's
+# `pdgc_core.core.perturb` exactly, from the same generator.
+
+# %%
+import numpy as np
+
+from pdgc_core import make_model
+from pdgc_core.core.perturb import DYNAMIC_PARAMS, perturb
+
+m4_nominal, sigma = make_model("model4"), 0.12
+draws = np.random.default_rng([seed, 7])
+by_hand = {}
+for name in DYNAMIC_PARAMS[m4_nominal.growth]:
+    factor = 0.0
+    while factor <= 0.0:  # redraw a factor that would flip the sign
+        factor = 1.0 + sigma * draws.standard_normal()
+    by_hand[name] = factor * m4_nominal.params[name]
+package = perturb(m4_nominal, sigma, np.random.default_rng([seed, 7]))
+print({k: round(v, 4) for k, v in by_hand.items()})
+assert by_hand == package
+
+# %% [markdown]
 # ## Running the perturbed studies
 #
 # Each row of the table below is one perturbed Model 4: the mean reward of the tuned CEsc

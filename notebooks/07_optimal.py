@@ -83,8 +83,8 @@ from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.outputs import notebook_figures
 from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS, evaluate
-from pdgc_core.study.agents import RLUnavailable, rl_policies, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
+from pdgc_core.study.course import course_strategies
 from pdgc_core.study.optimum import gap_table, shape_vs_time, shape_vs_z, solve_cached
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.utils.paths import runs_dir as runs_folder
@@ -188,32 +188,19 @@ for key in ("model1", "model2", "model3", "model4"):
 
 # %%
 tuned = tuned_policies(prof, seed, figs)
-reason = rl_status()
-if reason is None:
-    from pdgc_core.study import seed_agents as seed_runs
-
-    try:
-        seed_runs.prepare_seeds(prof, list(optimal), runs=runs_dir)  # nothing to do after notebook 5
-    except RLUnavailable as err:
-        reason = str(err)
-evaluations, shown_seed = {}, {}
+strategies = course_strategies(prof, tuned, runs_dir, models=list(optimal))  # as in notebook 5
+evaluations = {}
 for key in optimal:
-    policies = {OptimalPolicy.label: optimal[key], **classical_policies(key, tuned[key])}
-    if reason is None:
-        try:
-            shown_seed[key] = seed_runs.default_agent_seed(key, prof, runs=runs_dir)
-            learned, _ = rl_policies(key, prof, shown_seed[key], runs_dir)
-            policies.update(learned)
-            from pdgc_core.rl import load_pretrained
+    policies = {OptimalPolicy.label: optimal[key], **strategies.policies[key]}
+    if key not in strategies.missing:
+        from pdgc_core.rl import load_pretrained
 
-            policies["PPO (time-aware)"] = load_pretrained(key, "ppo-t")
-        except (RLUnavailable, FileNotFoundError) as err:
-            print(f"{key}: without the learned strategies ({err})")
+        policies["PPO (time-aware)"] = load_pretrained(key, "ppo-t")
     evaluations[key] = evaluate(key, policies, n_eval, seed)
-if reason is not None:
-    print(f"Learned strategies left out: {reason}")
-else:
-    print("PPO and PPO+GP: the agent of the median training seed, as in notebook 5:", shown_seed)
+for key, why in strategies.missing.items():
+    print(f"{key}: without the learned strategies ({why})")
+shown_seed = strategies.shown_seed
+print("PPO and PPO+GP: the agent of the median training seed, as in notebook 5:", shown_seed)
 order = [OptimalPolicy.label, "CEsc", "CMort", "PPO", "PPO+GP", "PPO (time-aware)"]
 table = gap_table(evaluations, dp_value)
 table["_o"] = table["policy"].map(order.index)

@@ -96,6 +96,33 @@ real = np.array([realised_mortality(0.2, 0.2, v) for v in e[:20_000]])
 print(f"realised M for an aimed 0.2: mean {real.mean():.4f}, 5-95 % {np.percentile(real, [5, 95]).round(3)}")
 
 # %% [markdown]
+# **The formulas by hand, on one episode.** Simulate one Model 1 episode under CEsc with
+# $s_m = s_i = 0.2$, then draw the episode's two error streams ourselves (each episode seed
+# has a measurement and an implementation generator of its own: `noise_generators`) and
+# apply the formulas to the true stocks and the aimed mortalities of the trajectory. The
+# estimates the manager saw and the catches the fleet took come out exactly as the kernel
+# computed them.
+
+# %%
+from pdgc_core.core.batch import episode_seeds, noise_generators, rngs_from_seeds
+from pdgc_core.strategies.policies import CEsc
+
+s_m = s_i = 0.2
+episode = pc.simulate(
+    pc.make_model("model1", obs_noise=s_m, impl_noise=s_i), CEsc([0.5]), 1, seed, trajectories=True
+).trajectories
+(episode_rng,) = rngs_from_seeds(episode_seeds(seed, 1))
+obs_rng, impl_rng = noise_generators(episode_rng)
+n_years = len(episode)
+e, e_impl = obs_rng.standard_normal(n_years), impl_rng.standard_normal(n_years)
+stock, aimed = episode["X"].to_numpy(), episode["M_X"].to_numpy()
+estimate = stock * np.exp(s_m * e - s_m**2 / 2)  # what the manager sees
+achieved = np.minimum(aimed * np.exp(s_i * e_impl - s_i**2 / 2), 1.0)  # what the fleet takes
+assert np.array_equal(estimate, episode["X_obs"].to_numpy())
+assert np.array_equal(achieved * stock, episode["harvest"].to_numpy())
+print(f"{n_years} years: every estimate and every catch as the kernel computed them")
+
+# %% [markdown]
 # **Measurement noise moves only what the policy sees.** A constant-mortality policy does
 # not look at the state, so its true trajectories must be the same, to the last bit, with
 # and without measurement noise (a test of the package checks the same on Model 3).

@@ -52,7 +52,7 @@ import numpy as np
 from IPython.display import display
 
 from pdgc_core.core.models import make_model
-from pdgc_core.core.perturb import episode_rng, perturb
+from pdgc_core.core.perturb import DYNAMIC_PARAMS, episode_rng, perturb
 from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.outputs import notebook_figures, shown
@@ -82,6 +82,21 @@ nominal = make_model("model4")
 for s in (11, 12, 13):
     theta = perturb(nominal, 0.12, episode_rng(s))
     print(f"episode seed {s}: r_X = {theta['r_X']:.3f}, d_Z = {theta['d_Z']:.3f}")
+
+# %% [markdown]
+# Written out, the draw is $P \mapsto (1 + g_P) P$ with $g_P \sim \mathcal N(0, \sigma^2)$ for
+# each dynamic parameter in turn (a factor at or below zero drawn again), from the episode's
+# generator; by hand it is the package's model to the last bit.
+
+# %%
+draws, by_hand = episode_rng(11), {}
+for name in DYNAMIC_PARAMS[nominal.growth]:
+    factor = 0.0
+    while factor <= 0.0:
+        factor = 1.0 + 0.12 * draws.standard_normal()
+    by_hand[name] = factor * nominal.params[name]
+assert by_hand == perturb(nominal, 0.12, episode_rng(11))
+print(f"episode seed 11 by hand: r_X = {by_hand['r_X']:.3f}, d_Z = {by_hand['d_Z']:.3f}")
 
 # %% [markdown]
 # The package does this inside the batched training environment

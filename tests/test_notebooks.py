@@ -125,3 +125,20 @@ def test_only_the_paper_profiles_of_reproduce_write_the_committed_figures(tmp_pa
     assert profile_figures("smoke", build=tmp_path) == tmp_path / "smoke" / "figures"
     assert profile_figures("quick") == Path("build") / "quick" / "figures"
     assert profile_figures("quick", tmp_path / "f") == tmp_path / "f"
+
+
+def test_a_chapter_without_the_rl_part_says_so_once_and_keeps_the_classical_rules(monkeypatch, capsys):
+    from pdgc_core.study import course
+
+    monkeypatch.setattr(course, "rl_status", lambda: "torch is not installed")
+    tuned = {"model1": {"cmort": [0.1], "cesc": [0.5]}, "model3": {"cmort": [0.2, 0.2], "cesc": [0.4, 0.4]}}
+    got = course.course_strategies("smoke", tuned, models=["model1", "model3"])
+    assert {k: sorted(v) for k, v in got.policies.items()} == {
+        "model1": ["CEsc", "CMort"],
+        "model3": ["CEsc", "CMort"],
+    }
+    assert got.missing == {"model1": "torch is not installed", "model3": "torch is not installed"}
+    assert got.available("model1", "CEsc") == {"CEsc": got.policies["model1"]["CEsc"]}
+    assert (
+        got.available("model3", "PPO") == {} and "no PPO (torch is not installed)" in capsys.readouterr().out
+    )
