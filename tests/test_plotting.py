@@ -308,3 +308,16 @@ def test_every_figure_the_paper_prints_is_one_a_run_writes():
 
     figures = {o.name for o in OUTPUTS if o.kind == "figure"} | {"fig_model4_stability_full"}
     assert set(printed_widths()) <= figures and len(printed_widths()) >= 20
+
+
+def test_a_training_curve_that_never_moves_is_said_in_words_not_drawn_flat():
+    """Model 2's training episodes almost never end (no time limit): one ended episode,
+    repeated, is no curve."""
+    steps = [1e5, 2e5, 3e5]
+    curve = pd.DataFrame(
+        {"steps": steps, "eval_mean_reward": [10.0, 15.0, 19.0], "mean_episode_reward": [218.1] * 3}
+    )
+    fig = plotting.plot_learning_curves({"model2": curve})
+    bottom = fig.axes[1]
+    assert bottom.get_lines() == [] and "almost no training episode ended" in bottom.texts[0].get_text()
+    plt.close(fig)

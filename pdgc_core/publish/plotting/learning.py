@@ -29,6 +29,9 @@ def plot_learning_curves(
         runs = list(curve.groupby("seed")) if "seed" in curve else [(None, curve)]
         many = len(runs) > 1
         train = curve.iloc[:0]
+        # a training curve that never moves is one ended episode, repeated: say so instead
+        ended_values = curve["mean_episode_reward"].dropna() if "mean_episode_reward" in curve else []
+        moving = len(set(ended_values)) > 1
         for i, (_, part) in enumerate(runs):
             ev = part.dropna(subset=["eval_mean_reward"])
             label = "PPO evaluation" if i == 0 else None
@@ -44,7 +47,7 @@ def plot_learning_curves(
                 alpha=1.0 if not many else 0.7,
                 label=label,
             )
-            if "mean_episode_reward" in part:
+            if moving and "mean_episode_reward" in part:
                 ended = part.dropna(subset=["mean_episode_reward"])
                 bottom.plot(ended["steps"], ended["mean_episode_reward"], color="0.45", lw=1.0)
                 train = ended if train.empty else train
@@ -54,7 +57,9 @@ def plot_learning_curves(
         top.legend(frameon=False, fontsize=8)
         bottom.set_xlim(top.get_xlim())
         if train.empty:
-            msg = "no training episode has ended:\nwithout a time limit they end\nonly at a near-extinction"
+            first = "almost no" if len(ended_values) else "no"
+            first += " training episode ended"
+            msg = f"{first}:\nwithout a time limit they end\nonly at a near-extinction"
             bottom.text(0.5, 0.5, msg, transform=bottom.transAxes, ha="center", va="center", color="0.4")
             bottom.set_yticks([])
         bottom.set(xlabel="environment steps", ylabel="training episode reward (no time limit)")
