@@ -325,7 +325,7 @@ for key in LABELS:
     short = [m[-1] for m in ("model1", "model3", "model4") if counts.get((key, m), 0) < len(noise_levels())]
     if short:
         models = " and ".join(short) if len(short) < 3 else "1, 3 and 4"
-        name = "Optimal (DP)" if key == "optimal" else LABELS[key]
+        name = "Optimal (DP)" if key == "optimal" else strategy_names(stack)[key]
         gaps[key] = f"{name} on Model{'s' * (len(short) > 1)} {models}"
 numbers["NoiseMissingRows"] = (designed - len(table), "{:d}")
 numbers["NoiseMissing"] = ("; ".join(gaps.values()) or "none", "{}")
