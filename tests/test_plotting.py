@@ -319,5 +319,5 @@ def test_a_training_curve_that_never_moves_is_said_in_words_not_drawn_flat():
     )
     fig = plotting.plot_learning_curves({"model2": curve})
     bottom = fig.axes[1]
-    assert bottom.get_lines() == [] and "almost no training episode ended" in bottom.texts[0].get_text()
+    assert bottom.get_lines() == [] and "almost no training\nepisode ended" in bottom.texts[0].get_text()
     plt.close(fig)

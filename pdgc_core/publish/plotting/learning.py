@@ -7,6 +7,7 @@ from collections.abc import Mapping
 import matplotlib.pyplot as plt
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from pdgc_core.core.models import make_model
 from pdgc_core.publish.plotting.common import strategy_colour
@@ -34,9 +35,9 @@ def plot_learning_curves(
         moving = len(set(ended_values)) > 1
         for i, (_, part) in enumerate(runs):
             ev = part.dropna(subset=["eval_mean_reward"])
-            label = "PPO evaluation" if i == 0 else None
+            label = "PPO" if i == 0 else None
             if many and i == 0:
-                label = f"PPO evaluation, {len(runs)} seeds"
+                label = f"PPO, {len(runs)} seeds"
             top.plot(
                 ev["steps"],
                 ev["eval_mean_reward"],
@@ -53,16 +54,18 @@ def plot_learning_curves(
                 train = ended if train.empty else train
         if references and key in references:
             top.axhline(references[key], color=strategy_colour("CEsc"), ls="--", lw=1, label="tuned CEsc")
-        top.set(title=make_model(key).name, ylabel="evaluation reward (200 years)")
+        top.set(title=make_model(key).name, ylabel="evaluation reward\n(200 years)")
         top.legend(frameon=False, fontsize=8)
         bottom.set_xlim(top.get_xlim())
         if train.empty:
             first = "almost no" if len(ended_values) else "no"
-            first += " training episode ended"
-            msg = f"{first}:\nwithout a time limit they end\nonly at a near-extinction"
-            bottom.text(0.5, 0.5, msg, transform=bottom.transAxes, ha="center", va="center", color="0.4")
+            msg = f"{first} training\nepisode ended:\n"
+            msg += "without a time\nlimit, they end\nat a near-\nextinction only"
+            note = bottom.text(0.5, 0.5, msg, transform=bottom.transAxes, ha="center", va="center")
+            note.set_color("0.4")
+            note.set_in_layout(False)  # inside the panel: no margin for it
             bottom.set_yticks([])
-        bottom.set(xlabel="environment steps", ylabel="training episode reward (no time limit)")
-        for ax in (top, bottom):
-            ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 3))
+        bottom.set(xlabel="million environment steps", ylabel="training reward\n(no time limit)")
+        for ax in (top, bottom):  # steps in millions: no offset text to collide with the label
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v / 1e6:g}"))
     return fig
