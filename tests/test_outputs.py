@@ -139,3 +139,25 @@ def test_a_rerun_with_the_same_numbers_changes_no_output_byte(tmp_path):
     assert {n for n in first if first[n] != second[n]} == set()
     again = json.loads((tmp_path / "build" / "notebooks" / "timings.json").read_text())
     assert again["finished"] >= last["finished"] and set(again) >= {"commit", "finished", "profile", "seed"}
+
+
+def test_a_book_page_names_the_run_that_executed_it_not_the_first_to_write_its_files(tmp_path):
+    """Outputs that a rerun left byte for byte keep their provenance entry (an older commit);
+    the page's stamp is the last run's, from the build folder's record."""
+    from pdgc_core.publish import book
+
+    figures = tmp_path / "figures"
+    figures.mkdir()
+    (figures / "table_mdp.csv").write_text("a\n1\n")
+    manifest.record_outputs(
+        figures, "03_x", ["table_mdp.csv"], profile="smoke", seed=0, commit="old", since=0
+    )
+    nb = {
+        "metadata": {
+            "papermill": {"parameters": {"profile": "smoke", "seed": 0, "figures_dir": str(figures)}}
+        }
+    }
+    assert book.run_stamp(nb, "03_x")["commit"] == "old"
+    last = {"profile": "smoke", "seed": 0, "commit": "new", "finished": "2026-12-18T10:00:00+00:00"}
+    assert book.run_stamp(nb, "03_x", last)["commit"] == "new"
+    assert book.run_stamp(nb, "03_x", {**last, "profile": "quick"})["commit"] == "old"

@@ -111,13 +111,17 @@ def _collapsed_markdown(text: str) -> str:
     return "\n\n".join(part for part in (heading, box) if part) + "\n"
 
 
-def run_stamp(nb: dict, notebook: str) -> dict[str, Any]:
+def run_stamp(nb: dict, notebook: str, last_run: dict | None = None) -> dict[str, Any]:
     """What built an executed notebook: ``profile`` and ``seed`` (papermill's parameters), and
-    the ``commit`` and ``time`` of its outputs in the figures folder's manifest (when they were
-    written by a run of the same profile and seed)."""
+    the ``commit`` and ``time`` of the run: from ``last_run`` (the build folder's
+    ``timings.json``) when it is a run of the same profile and seed, else from the figures
+    folder's provenance (when its files were first written with that content)."""
     params = nb.get("metadata", {}).get("papermill", {}).get("parameters", {})
     stamp: dict[str, Any] = {"profile": params.get("profile"), "seed": params.get("seed")}
     stamp.update(commit=None, time=None)
+    run = last_run or {}
+    if run.get("commit") and (run.get("profile"), run.get("seed")) == (stamp["profile"], stamp["seed"]):
+        return {**stamp, "commit": run["commit"], "time": run.get("finished")}
     figures = params.get("figures_dir")
     try:
         entries = read_provenance(figures)["files"] if figures else {}
@@ -262,6 +266,10 @@ def build_book(
     edition = "book-student" if student else "book"
     out = Path(out or repo_root() / "build" / edition)
     src = out.parent / f".{out.name}-src"
+    try:  # the record of the run that executed them (pdgc reproduce writes it)
+        last_run = json.loads((notebooks / "timings.json").read_text())
+    except (OSError, ValueError):
+        last_run = None
     shutil.rmtree(src, ignore_errors=True)
     (src / "_static").mkdir(parents=True)
     repository = repository or repository_url()
@@ -276,7 +284,7 @@ def build_book(
         if source.is_file():
             shutil.copy(source, src / DOWNLOADS / source.name)
             downloads.append(source.name)
-        stamps.append(run_stamp(nb, path.stem))
+        stamps.append(run_stamp(nb, path.stem, last_run))
         _with_stamp(ready, _stamp_markdown(stamps[-1], path.stem, downloads, repository))
         (src / path.name).write_text(json.dumps(ready))
         chapters.append((path.stem, _title(nb, path.stem)))
