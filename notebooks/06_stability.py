@@ -47,6 +47,7 @@ from IPython.display import Image, display
 
 from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
+from pdgc_core.publish.outputs import notebook_figures, shown
 from pdgc_core.publish.stability import write_summary
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
@@ -58,10 +59,10 @@ from pdgc_core.study.stability import (
     summary_numbers,
     sweep_settings,
 )
-from pdgc_core.utils.paths import output_dir, repo_root
+from pdgc_core.utils.paths import repo_root
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
+figs = notebook_figures(figures_dir)
 missing = rl_status()
 print(
     f"profile {prof.name}: strengths {prof.stability.sigmas}, {prof.stability.sets} set(s) each, "
@@ -70,6 +71,32 @@ print(
 )
 if missing:
     print(f"The stability analysis needs PPO: {missing}.")
+
+# %% [markdown]
+# ## One perturbed set, by hand
+#
+# The perturbation is a few lines: for each dynamic parameter, draw $g_P$ and multiply. A
+# factor $1 + g_P$ at or below zero (a 5-sigma draw at $\sigma = 0.2$) would make a negative
+# rate or capacity, so it is drawn again. Written out, it gives the package's
+# `pdgc_core.core.perturb` exactly, from the same generator.
+
+# %%
+import numpy as np
+
+from pdgc_core import make_model
+from pdgc_core.core.perturb import DYNAMIC_PARAMS, perturb
+
+m4_nominal, sigma = make_model("model4"), 0.12
+draws = np.random.default_rng([seed, 7])
+by_hand = {}
+for name in DYNAMIC_PARAMS[m4_nominal.growth]:
+    factor = 0.0
+    while factor <= 0.0:  # redraw a factor that would flip the sign
+        factor = 1.0 + sigma * draws.standard_normal()
+    by_hand[name] = factor * m4_nominal.params[name]
+package = perturb(m4_nominal, sigma, np.random.default_rng([seed, 7]))
+print({k: round(v, 4) for k, v in by_hand.items()})
+assert by_hand == package
 
 # %% [markdown]
 # ## Running the perturbed studies
@@ -156,7 +183,7 @@ else:
     full_steps = int(sweep_settings(full_rows)["train_steps"])
     full_tasks = int(full_summary["sets"].sum())
     print(
-        f"Full design ({full_rows}): {full_tasks} of the study's {STUDY_TASKS} tasks, "
+        f"Full design ({shown(full_rows)}): {full_tasks} of the study's {STUDY_TASKS} tasks, "
         f"PPO {full_steps:,} steps per set"
     )
     display(full_summary.round(2))
@@ -184,6 +211,7 @@ if full_rows is not None:
     full_numbers = {
         "StabFullTasks": (full_tasks, "{:d}"),
         "StabFullStudyTasks": (STUDY_TASKS, "{:d}"),
+        "StabFullComplete": (int(full_tasks == STUDY_TASKS), "{:d}"),
         "StabFullSetsMin": (int(full_summary["sets"].min()), "{:d}"),
         "StabFullTrainSteps": (full_steps, "{:,d}"),
         "StabFullGPLosses": (len(gp_losses), "{:d}"),

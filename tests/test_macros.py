@@ -142,7 +142,7 @@ def test_check_reports_outputs_older_than_their_notebook_run(tmp_path):
         "format": "pdgc-manifest-1",
         "files": {"table_b.tex": {"notebook": "05_results", "time": old, "profile": "smoke", "seed": 0}},
     }
-    (figures / "manifest.json").write_text(json.dumps(manifest))
+    (figures / "provenance.json").write_text(json.dumps(manifest))
     executed = tmp_path / "build" / "notebooks" / "05_results.ipynb"
     executed.parent.mkdir(parents=True)
     start = pd.Timestamp.now(tz="UTC").isoformat()
@@ -157,7 +157,7 @@ def test_check_reports_numbers_and_outputs_from_different_runs(tmp_path):
     for name in ("fig_a.pdf", "table_b.tex"):
         (figures / name).write_text("x")
     entry = {"notebook": "05_results", "time": time.time(), "profile": "paper", "seed": 0}
-    (figures / "manifest.json").write_text(
+    (figures / "provenance.json").write_text(
         json.dumps({"format": "pdgc-manifest-1", "files": {"table_b.tex": entry}})
     )
     problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
@@ -219,9 +219,9 @@ def test_a_broken_results_json_is_one_line_naming_it(tmp_path, text, match):
 @pytest.mark.parametrize("text", ['{"files": {', "[1]", '{"files": [1]}'])
 def test_a_broken_manifest_is_one_problem_naming_it(tmp_path, text):
     figures, generated, tex = _ready(tmp_path)
-    (figures / "manifest.json").write_text(text)
+    (figures / "provenance.json").write_text(text)
     problems = paper.check_sources(figures, generated, tmp_path / "build", tex)
-    assert len(problems) == 1 and str(figures / "manifest.json") in problems[0]
+    assert len(problems) == 1 and str(figures / "provenance.json") in problems[0]
 
 
 def test_the_check_counts_only_the_branch_of_a_conditional_that_the_run_takes(tmp_path):
@@ -237,3 +237,31 @@ def test_the_check_counts_only_the_branch_of_a_conditional_that_the_run_takes(tm
     assert paper.paper_sources(tex, {"StabProfileIsFull": "0"}).figures == ("fig_b", "fig_a")
     assert paper.paper_sources(tex).figures == ("fig_b", "fig_a")  # no run: every branch
     assert resolve_conditionals("\\ifnum\\Other=1 x\\fi", {}) == "\\ifnum\\Other=1 x\\fi"
+
+
+def test_every_count_the_paper_prints_equals_what_it_counts():
+    """The committed numbers of the paper profile: \\SeedCount is the shipped seeds, \\NoiseRows
+    the committed noise rows, \\RobSets the robust rows ... (each count macro has a counter)."""
+    from pdgc_core.publish.macros import count_problems
+    from pdgc_core.utils.paths import repo_root
+
+    generated = repo_root() / "paper" / "generated"
+    defined = macros.tex_macros(generated)
+    assert defined["RunProfile"] == "paper"
+    assert count_problems(defined, repo_root()) == []
+
+
+def test_a_wrong_count_and_an_unchecked_count_are_named():
+    from pdgc_core.publish.macros import count_problems, is_count, shipped_seeds
+    from pdgc_core.utils.paths import repo_root
+
+    root = repo_root()
+    seeds = shipped_seeds(root)
+    assert seeds == len(list((root / "pdgc_core" / "pretrained" / "model4").glob("seed[0-9]*")))
+    problems = count_problems({"SeedCount": "2", "BogusRows": "3", "MthreePPOreward": "2"}, root)
+    assert problems == [
+        "\\BogusRows is a count that nothing checks: add it to pdgc_core.publish.macros.COUNTS",
+        f"\\SeedCount prints '2', but it counts {seeds}",
+    ]
+    assert is_count("NoiseRows") and is_count("StabFullSetsMin") and not is_count("MthreePPOreward")
+    assert count_problems({"SeedCount": str(seeds), "NoiseEpisodes": "1,000"}, root) == []

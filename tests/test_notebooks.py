@@ -92,3 +92,53 @@ def test_a_strategy_above_the_optimum_beyond_its_sampling_error_is_refused():
     table.loc[cesc, "fraction_of_optimum"] = 1.5
     with pytest.raises(AssertionError, match="beat the optimum"):
         check_table("table_optimal_gap.csv", table, PAPER, rl=True)
+
+
+def _status(root: Path) -> str:
+    import subprocess
+
+    done = subprocess.run(["git", "-C", str(root), "status", "--porcelain"], capture_output=True, text=True)
+    return done.stdout
+
+
+@pytest.mark.parametrize("profile", ["smoke"])
+def test_a_notebook_run_by_hand_leaves_the_checkout_as_it_was(profile, tmp_path):
+    """As Lab runs it: the notebook's own defaults (no figures_dir), run from notebooks/. Its
+    figures go to build/lab/figures (ignored by git), never to the committed figures/."""
+    from pdgc_core.publish.outputs import LAB, absolute_paths
+
+    root = FIGURES.parent
+    before = _status(root)
+    (path,) = notebook_paths(["02"])
+    executed = run_notebook(path, tmp_path, profile=profile, seed=0, figures_dir=None, runs_dir=None)
+    assert _status(root) == before
+    assert (root / LAB / "fig_unharvested_trajectories.png").is_file()
+    # the page names its folders relative to the project ("build/lab/figures")
+    assert absolute_paths(executed, [root, tmp_path]) == []
+    assert "build/lab/figures" in executed.read_text()
+
+
+def test_only_the_paper_profiles_of_reproduce_write_the_committed_figures(tmp_path):
+    from pdgc_core.publish.outputs import profile_figures
+
+    assert profile_figures("paper") == FIGURES and profile_figures("paper-retrain") == FIGURES
+    assert profile_figures("smoke", build=tmp_path) == tmp_path / "smoke" / "figures"
+    assert profile_figures("quick") == Path("build") / "quick" / "figures"
+    assert profile_figures("quick", tmp_path / "f") == tmp_path / "f"
+
+
+def test_a_chapter_without_the_rl_part_says_so_once_and_keeps_the_classical_rules(monkeypatch, capsys):
+    from pdgc_core.study import course
+
+    monkeypatch.setattr(course, "rl_status", lambda: "torch is not installed")
+    tuned = {"model1": {"cmort": [0.1], "cesc": [0.5]}, "model3": {"cmort": [0.2, 0.2], "cesc": [0.4, 0.4]}}
+    got = course.course_strategies("smoke", tuned, models=["model1", "model3"])
+    assert {k: sorted(v) for k, v in got.policies.items()} == {
+        "model1": ["CEsc", "CMort"],
+        "model3": ["CEsc", "CMort"],
+    }
+    assert got.missing == {"model1": "torch is not installed", "model3": "torch is not installed"}
+    assert got.available("model1", "CEsc") == {"CEsc": got.policies["model1"]["CEsc"]}
+    assert (
+        got.available("model3", "PPO") == {} and "no PPO (torch is not installed)" in capsys.readouterr().out
+    )

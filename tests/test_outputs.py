@@ -114,3 +114,50 @@ def test_the_committed_provenance_file_reads_and_vouches_for_its_files():
     files = manifest.read_provenance(figures)["files"]
     assert "table_results.csv" in files
     assert files["table_results.csv"]["sha256"] == sha256_file(figures / "table_results.csv")
+
+
+def test_a_rerun_with_the_same_numbers_changes_no_output_byte(tmp_path):
+    """Notebook 02 run twice (smoke): the provenance file, the macros and every figure and table
+    are the same bytes; only the build folder's record of the last run moves."""
+    from pdgc_core.publish.macros import RESULTS_JSON, RESULTS_TEX
+    from pdgc_core.publish.reproduce import reproduce
+
+    figures, generated = tmp_path / "figures", tmp_path / "paper" / "generated"
+
+    def run() -> dict[str, bytes]:
+        reproduce(
+            "smoke", 0, only=["02"], build=tmp_path / "build", figures_dir=figures, echo=lambda *a, **k: None
+        )
+        files = sorted(figures.iterdir()) + [generated / RESULTS_JSON, generated / RESULTS_TEX]
+        return {p.name: p.read_bytes() for p in files}
+
+    first = run()
+    last = json.loads((tmp_path / "build" / "notebooks" / "timings.json").read_text())
+    time.sleep(1.1)  # a second later: any time stamp in an output would show
+    second = run()
+    assert manifest.PROVENANCE in first and any(n.endswith(".pdf") for n in first)
+    assert {n for n in first if first[n] != second[n]} == set()
+    again = json.loads((tmp_path / "build" / "notebooks" / "timings.json").read_text())
+    assert again["finished"] >= last["finished"] and set(again) >= {"commit", "finished", "profile", "seed"}
+
+
+def test_a_book_page_names_the_run_that_executed_it_not_the_first_to_write_its_files(tmp_path):
+    """Outputs that a rerun left byte for byte keep their provenance entry (an older commit);
+    the page's stamp is the last run's, from the build folder's record."""
+    from pdgc_core.publish import book
+
+    figures = tmp_path / "figures"
+    figures.mkdir()
+    (figures / "table_mdp.csv").write_text("a\n1\n")
+    manifest.record_outputs(
+        figures, "03_x", ["table_mdp.csv"], profile="smoke", seed=0, commit="old", since=0
+    )
+    nb = {
+        "metadata": {
+            "papermill": {"parameters": {"profile": "smoke", "seed": 0, "figures_dir": str(figures)}}
+        }
+    }
+    assert book.run_stamp(nb, "03_x")["commit"] == "old"
+    last = {"profile": "smoke", "seed": 0, "commit": "new", "finished": "2026-12-18T10:00:00+00:00"}
+    assert book.run_stamp(nb, "03_x", last)["commit"] == "new"
+    assert book.run_stamp(nb, "03_x", {**last, "profile": "quick"})["commit"] == "old"

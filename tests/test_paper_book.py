@@ -44,9 +44,19 @@ SOLVED = (
     "05_results",
     "06_stability",
     "07_optimal",
-    "09_noise",
-    "10_uncertain",
+    "08_noise",
+    "09_uncertain",
 )
+
+
+def test_no_page_prints_the_builders_absolute_paths(smoke_run):
+    from pdgc_core.publish.outputs import absolute_paths
+    from pdgc_core.utils.paths import repo_root
+
+    executed = sorted((smoke_run / "build" / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+    assert len(executed) == len(notebook_paths())
+    found = {p.stem: absolute_paths(p, [repo_root(), smoke_run]) for p in executed}
+    assert {k: v for k, v in found.items() if v} == {}
 
 
 def test_every_solution_cell_ran_without_error(smoke_run):

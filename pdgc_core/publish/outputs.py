@@ -6,28 +6,48 @@ name that is not here; :data:`pdgc_core.publish.reproduce.EXPECTED_OUTPUTS` and 
 ``docs/notebooks.md`` (:func:`docs_table`, checked by the tests) are derived from it.
 To add an output: add one :class:`Output` row to :data:`OUTPUTS` and run
 ``python -c "from pdgc_core.publish.outputs import update_docs; update_docs('docs/notebooks.md')"``.
+
+Where a run's outputs go: only the paper profiles of ``pdgc reproduce`` (``make``, ``make
+retrain``) write the committed ``figures/``. Any other run has a folder of its own under
+``build/``: ``pdgc reproduce --profile smoke`` writes ``build/smoke/figures``
+(``BUILD/smoke/figures`` with ``--build``), and a notebook run by hand (JupyterLab, ``profile
+= "quick"``) writes ``build/lab/figures``, so a student's run never touches the committed
+results; ``$PDGC_FIGURES`` or an explicit folder overrides both (:func:`notebook_figures`,
+:func:`profile_figures`). Pages name folders relative to the project (:func:`shown`).
 """
 
 from __future__ import annotations
 
+import functools
+import json
 import os
-from collections.abc import Mapping
+import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 
 from pdgc_core.utils.files import atomic_write
+from pdgc_core.utils.paths import repo_root
 
 __all__ = [
+    "COMMITTED_PROFILES",
     "EXTENSIONS",
+    "LAB",
+    "MIN_PRINTED_PT",
     "NOTEBOOKS",
     "OUTPUTS",
     "Output",
+    "absolute_paths",
     "check_output",
     "docs_table",
     "expected_outputs",
     "files_of",
     "get_output",
+    "notebook_figures",
+    "printed_widths",
+    "profile_figures",
+    "shown",
     "update_docs",
 ]
 
@@ -45,9 +65,9 @@ NOTEBOOKS: Mapping[str, str] = MappingProxyType(
         "04_methods": "Sec. 4",
         "05_results": "Sec. 5, Apps. A-B",
         "06_stability": "Sec. 4 (stability analysis), Sec. 5.2",
-        "07_optimal": "beyond the study: the optimum by dynamic programming",
-        "09_noise": "beyond the study: noisy stock estimates and imperfect harvests (issue 20)",
-        "10_uncertain": "beyond the study: when the model is wrong (robust agents, the stability sets)",
+        "07_optimal": "Sec. 7 (beyond the study): the optimum by dynamic programming",
+        "08_noise": "Sec. 8 (beyond the study): noisy stock estimates and imperfect harvests",
+        "09_uncertain": "Sec. 9 (beyond the study): when the model is wrong (robust agents)",
     }
 )
 
@@ -244,26 +264,26 @@ OUTPUTS: tuple[Output, ...] = (
     Output(
         "table_noise",
         "table",
-        "09_noise",
+        "08_noise",
         "each strategy's mean reward and survival under measurement or implementation error",
     ),
     Output(
         "fig_noise",
         "figure",
-        "09_noise",
+        "08_noise",
         "mean reward against measurement error and against implementation error, per strategy and model",
     ),
     Output(
         "fig_model4_robust",
         "figure",
-        "10_uncertain",
+        "09_uncertain",
         "every strategy (nominal, robust, per set) on the perturbed Model 4 sets, against the strength",
         needs_rl=True,
     ),
     Output(
         "table_robust",
         "table",
-        "10_uncertain",
+        "09_uncertain",
         "the numbers of the robust figure, the robust agent against the nominal ones",
         needs_rl=True,
     ),
@@ -341,3 +361,85 @@ def update_docs(path: str | os.PathLike[str]) -> bool:
     if new != text:
         atomic_write(path, lambda p: p.write_text(new))
     return new != text
+
+
+# --- where a run's outputs go, and how a page names a folder ----------------------------
+
+COMMITTED_PROFILES = ("paper", "paper-retrain")  # the runs that write figures/
+LAB = Path("build") / "lab" / "figures"  # a notebook run by hand, under the project folder
+
+
+def _chosen(figures_dir: str | os.PathLike[str] | None) -> Path | None:
+    chosen = figures_dir or os.environ.get("PDGC_FIGURES")
+    return Path(chosen) if chosen else None
+
+
+def notebook_figures(figures_dir: str | os.PathLike[str] | None = None) -> Path:
+    """The figures folder of a notebook: ``figures_dir`` (what ``pdgc reproduce`` passes), else
+    ``$PDGC_FIGURES``, else ``build/lab/figures`` (a run by hand); made if missing."""
+    path = _chosen(figures_dir) or repo_root() / LAB
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def profile_figures(
+    profile: str, figures_dir: str | os.PathLike[str] | None = None, build: str | os.PathLike[str] = "build"
+) -> Path:
+    """The figures folder of ``pdgc reproduce --profile PROFILE``: ``figures_dir`` or
+    ``$PDGC_FIGURES`` if given, else ``figures/`` for the paper profiles and
+    ``BUILD/PROFILE/figures`` for the others (not made)."""
+    chosen = _chosen(figures_dir)
+    if chosen is not None:
+        return chosen
+    if profile in COMMITTED_PROFILES:
+        return repo_root() / "figures"
+    return Path(build) / profile / "figures"
+
+
+def shown(path: str | os.PathLike[str], *, page: bool = True) -> str:
+    """``path`` relative to the project folder when inside it; else, on a page (``page``),
+    its last two parts (``.../run/figures``: never the builder's absolute path), and on a
+    terminal the whole path."""
+    path = Path(path).resolve()
+    try:
+        return str(path.relative_to(repo_root().resolve()))
+    except ValueError:
+        return "/".join(("...", *path.parts[-2:])) if page else str(path)
+
+
+def _output_texts(cell: dict) -> Iterable[str]:
+    for out in cell.get("outputs", []):
+        text = out.get("text", "")
+        yield "".join(text) if isinstance(text, list) else str(text)
+        for kind, value in out.get("data", {}).items():
+            if kind.startswith("text/"):
+                yield "".join(value) if isinstance(value, list) else str(value)
+        yield "\n".join(out.get("traceback", []))
+
+
+def absolute_paths(executed: str | os.PathLike[str], roots: Iterable[str | os.PathLike[str]]) -> list[str]:
+    """Output lines of an executed notebook (``.ipynb``) that print one of the folders
+    ``roots`` (the project, the run's scratch folder): a page must name folders as
+    :func:`shown` does."""
+    needles = {str(Path(r).resolve()) for r in roots} | {str(Path(r)) for r in roots}
+    found = []
+    for cell in json.loads(Path(executed).read_text()).get("cells", []):
+        for text in _output_texts(cell):
+            found += [line.strip() for line in text.splitlines() if any(n in line for n in needles)]
+    return found
+
+
+# --- how large the paper prints a figure -------------------------------------------------
+
+MIN_PRINTED_PT = 7.0  # the smallest text a figure may have at the size the paper prints it
+_TEXTWIDTH_IN = (210 - 2 * 23) / 25.4  # the paper's \textwidth: A4 less two 2.3 cm margins
+_GRAPHICS = re.compile(r"\\includegraphics\[width=([\d.]*)\\textwidth\]\{([^}]+)\}")
+
+
+@functools.cache
+def printed_widths() -> dict[str, float]:
+    """Figure name -> the width in inches at which ``paper/pdgc.tex`` prints it (none when the
+    text is not there)."""
+    tex = repo_root() / "paper" / "pdgc.tex"
+    text = tex.read_text() if tex.is_file() else ""
+    return {m.group(2): float(m.group(1) or 1.0) * _TEXTWIDTH_IN for m in _GRAPHICS.finditer(text)}

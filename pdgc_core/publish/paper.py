@@ -1,8 +1,10 @@
 """The manuscript (``paper/pdgc.tex``): check its inputs, build it with latexmk, check the PDF.
 
-``python -m pdgc_core.publish.paper check`` fails (exit 1, one line per problem) when the text uses a
+``pdgc paper check`` fails (exit 1, one line per problem) when the text uses a
 results macro, figure or table that the run did not write, or one that is older than the
-last run of the notebook that should have made it. ``build`` runs the check, compiles the
+last run of the notebook that should have made it, and when a count of the paper profile
+(``\\SeedCount``, ``\\NoiseRows`` ...) differs from what it counts
+(:mod:`pdgc_core.publish.macros`). ``build`` runs the check, compiles the
 text in a scratch folder (the committed ``paper/`` and ``figures/`` are only read) and checks
 the PDF with pdfinfo / pdftotext: page count, every figure there, no ``??`` and no macro
 name left unexpanded.
@@ -14,24 +16,30 @@ come from ``generated/results.tex``.
 
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import json
 import os
 import re
 import shutil
 import subprocess
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from pdgc_core.publish.macros import RESULTS_JSON, RESULTS_TEX, generated_dir, read_macros, tex_macros
+from pdgc_core.publish.macros import (
+    RESULTS_JSON,
+    RESULTS_TEX,
+    count_problems,
+    generated_dir,
+    read_macros,
+    read_written,
+    tex_macros,
+)
 from pdgc_core.publish.provenance import PROVENANCE, read_provenance, stale_files
 from pdgc_core.publish.reproduce import EXPECTED_OUTPUTS
 from pdgc_core.utils.files import atomic_write
-from pdgc_core.utils.paths import output_dir, repo_root
+from pdgc_core.utils.paths import repo_root
 
 __all__ = [
     "PAGE_RANGE",
@@ -158,15 +166,19 @@ def _producer_map() -> dict[str, str]:
 
 
 def output_records(figures: Path) -> dict[str, tuple[str, float]]:
-    """File name -> (notebook that writes it, time it was written).
+    """File name -> (notebook that writes it, time it was last written).
 
-    This is the one place that knows where provenance lives: the manifest beside the figures
-    when there is one (a JSON object ``{"files": {name: {"notebook": ..., "time": ...}}}``),
-    else the notebooks' expected-output lists and the files' modification times."""
+    This is the one place that knows where provenance lives: the notebook from the provenance
+    file beside the figures when there is one (a JSON object ``{"files": {name: {"notebook":
+    ..., "time": ...}}}``), else the notebooks' expected-output lists; the time is the later
+    of the entry's (when its content was first written) and the file's modification time (a
+    run that writes the same content again keeps the entry but rewrites the file)."""
     records: dict[str, tuple[str, float]] = {}
     for name, entry in _provenance_files(figures).items():
         if isinstance(entry, dict) and "notebook" in entry and "time" in entry:
-            records[name] = (str(entry["notebook"]), _seconds(entry["time"]))
+            path = figures / name
+            mtime = path.stat().st_mtime if path.exists() else 0.0
+            records[name] = (str(entry["notebook"]), max(_seconds(entry["time"]), mtime))
     for name, notebook in _producer_map().items():
         path = figures / name
         if name not in records and path.exists():
@@ -234,9 +246,12 @@ def check_sources(
         macros, problems = {}, [str(err)]
     else:
         problems = _macro_problems(used.macros, generated, macros)
+        defined = tex_macros(generated)
+        if defined.get("RunProfile") == "paper":  # the counts of the committed data
+            problems += count_problems({n: v for n, v in defined.items() if n in used.macros}, repo_root())
     try:
         records, manifest = output_records(figures), _manifest_files(figures)
-    except ValueError as err:  # a broken manifest.json
+    except ValueError as err:  # a broken provenance.json
         records, manifest = {}, {}
         problems.append(str(err))
     wanted = [f"{n}.pdf" for n in used.figures] + [f"{n}.tex" for n in used.tables]
@@ -245,8 +260,11 @@ def check_sources(
             problems.append(f"the text uses {name}, which is not in {figures}")
     runs = notebook_runs(build)
     stamped = [(name, *records[name]) for name in wanted if name in records]
+    written = read_written(generated)  # when a run last recorded each (the entry: first)
     stamped += [
-        (f"\\{n}", macros[n]["source"], macros[n]["time"]) for n in sorted(used.macros) if n in macros
+        (f"\\{n}", macros[n]["source"], max(macros[n]["time"], written.get(n, 0.0)))
+        for n in sorted(used.macros)
+        if n in macros
     ]
     for label, notebook, when in stamped:
         start = runs.get(notebook)
@@ -297,8 +315,13 @@ def _clock(seconds: float) -> str:
 # --- the PDF ------------------------------------------------------------------------------
 
 
+# a fixed date for TeX (\\today, and any date a package writes): the same sources, the same PDF
+REPRODUCIBLE_ENV = {"SOURCE_DATE_EPOCH": "0", "FORCE_SOURCE_DATE": "1"}
+
+
 def _run(cmd: Sequence[str], cwd: Path | None = None) -> str:
-    done = subprocess.run(list(cmd), cwd=cwd, capture_output=True, text=True)
+    env = {**os.environ, **REPRODUCIBLE_ENV}
+    done = subprocess.run(list(cmd), cwd=cwd, capture_output=True, text=True, env=env)
     if done.returncode != 0:
         tail = "\n".join((done.stdout + done.stderr).splitlines()[-30:])
         raise RuntimeError(f"{cmd[0]} failed (exit {done.returncode}):\n{tail}")
@@ -384,44 +407,3 @@ def build(
     atomic_write(out, lambda p: shutil.copyfile(pdf, p))
     echo(f"wrote {out}")
     return Path(out)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m pdgc_core.publish.paper {check,build}``."""
-    parser = argparse.ArgumentParser(
-        prog="python -m pdgc_core.publish.paper", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("command", choices=["check", "build"])
-    parser.add_argument("--figures", default=None, help="figures folder (default: figures/)")
-    parser.add_argument("--generated", default=None, help="results macros folder (default: beside figures)")
-    parser.add_argument("--build", default=None, help="build folder of the notebook run (default: build/)")
-    parser.add_argument("--out", default=None, help="PDF to write (default: paper/pdgc.pdf)")
-    parser.add_argument("--work", default=None, help="scratch folder for LaTeX (default: build/paper)")
-    args = parser.parse_args(argv)
-    figures = output_dir(args.figures).resolve()
-    generated = Path(args.generated) if args.generated else generated_dir(figures)
-    runs_build = Path(args.build) if args.build else repo_root() / "build"
-    try:
-        if args.command == "check":
-            problems = check_sources(figures, generated, runs_build)
-            for p in problems:
-                print(f"pdgc paper: {p}", file=sys.stderr)
-            if not problems:
-                print(f"pdgc paper: inputs complete and fresh ({len(paper_sources().macros)} macros)")
-            return 1 if problems else 0
-        out = Path(args.out) if args.out else paper_dir() / "pdgc.pdf"
-        build(
-            figures,
-            out,
-            generated=generated,
-            build_dir=Path(args.work) if args.work else None,
-            runs_build=runs_build,
-        )
-    except (RuntimeError, ValueError) as err:  # ValueError: a saved file that is broken
-        print(f"pdgc paper: {err}", file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -4,7 +4,7 @@ The notebooks are jupytext percent-format ``.py`` files in ``notebooks/``; each 
 into memory, executed with the parameters ``profile``, ``seed``, ``figures_dir`` and
 ``runs_dir`` and saved with its outputs to ``<build>/notebooks/``. :data:`EXPECTED_OUTPUTS`
 (from :data:`pdgc_core.publish.outputs.OUTPUTS`) lists the files each notebook must write; each
-notebook's files are then entered into ``manifest.json`` beside them
+notebook's files are then entered into ``provenance.json`` beside them
 (:mod:`pdgc_core.publish.provenance`). Kernels talk to papermill over IPC (local sockets), not TCP.
 """
 
@@ -15,16 +15,17 @@ import os
 import sys
 import time
 from collections.abc import Iterable, Sequence
+from datetime import UTC, datetime
 from pathlib import Path
 from unittest import mock
 
-from pdgc_core.publish.outputs import expected_outputs, files_of
+from pdgc_core.publish.outputs import expected_outputs, files_of, profile_figures, shown
 from pdgc_core.publish.provenance import git_commit, record_outputs
 from pdgc_core.publish.widgets import HEADLESS_ENV
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.files import atomic_write
-from pdgc_core.utils.paths import output_dir, repo_root
+from pdgc_core.utils.paths import repo_root
 
 __all__ = [
     "EXPECTED_OUTPUTS",
@@ -72,12 +73,13 @@ def run_notebook(
     *,
     profile: str,
     seed: int,
-    figures_dir: Path,
-    runs_dir: Path,
+    figures_dir: Path | None,
+    runs_dir: Path | None,
     kernel_name: str = "python3",
     progress: bool = False,
 ) -> Path:
     """Execute one jupytext notebook with papermill; returns the executed ``.ipynb``.
+    ``figures_dir`` or ``runs_dir`` None: the notebook's own default, as a run by hand has it.
     ``progress``: papermill's bar of cells on stderr, named for the notebook."""
     import jupytext
     import papermill as pm
@@ -95,8 +97,8 @@ def run_notebook(
             parameters={
                 "profile": profile,
                 "seed": int(seed),
-                "figures_dir": str(figures_dir),
-                "runs_dir": str(runs_dir),
+                **({} if figures_dir is None else {"figures_dir": str(figures_dir)}),
+                **({} if runs_dir is None else {"runs_dir": str(runs_dir)}),
             },
             kernel_name=kernel_name,
             cwd=str(path.parent),
@@ -146,10 +148,12 @@ def reproduce(
     seed = check_int(seed, "seed")
     paths = notebook_paths(only)
     build = Path(build).resolve()
-    figures = output_dir(figures_dir).resolve()
+    figures = profile_figures(prof.name, figures_dir, build).resolve()
+    figures.mkdir(parents=True, exist_ok=True)
     runs = build / "runs"
     echo(f"pdgc reproduce: profile {prof.name} ({prof.description}), seed {seed}")
-    echo(f"  notebooks -> {build / 'notebooks'}   figures and tables -> {figures}")
+    where = {"notebooks": shown(build / "notebooks", page=False), "figures": shown(figures, page=False)}
+    echo(f"  notebooks -> {where['notebooks']}   figures and tables -> {where['figures']}")
     times: dict[str, float] = {}
     commit = git_commit(repo_root())
     before = previous_timings(build / "notebooks" / "timings.json", prof.name)
@@ -182,7 +186,7 @@ def reproduce(
         echo(f"    done in {_clock(times[path.stem])}", flush=True)
     total = time.perf_counter() - start
     echo(f"all {len(paths)} notebooks done in {_clock(total)}")
-    _write_timings(build / "notebooks" / "timings.json", {**before, **times}, total, prof.name, seed)
+    _write_timings(build / "notebooks" / "timings.json", {**before, **times}, total, prof.name, seed, commit)
     return times
 
 
@@ -206,8 +210,20 @@ def _time_left(before: dict[str, float], remaining: Sequence[Path]) -> str:
     return f" (last run {_clock(before[remaining[0].stem])}; about {_clock(left)} left)"
 
 
-def _write_timings(path: Path, times: dict[str, float], total: float, profile: str, seed: int) -> None:
-    data = {"profile": profile, "seed": seed, "total_s": round(total, 1), "notebooks_s": times}
+def _write_timings(
+    path: Path, times: dict[str, float], total: float, profile: str, seed: int, commit: str | None
+) -> None:
+    """The one record of the last run (in the build folder, not in the committed outputs):
+    profile, seed, commit, when it finished and seconds per notebook."""
+    finished = datetime.now(UTC).isoformat(timespec="seconds")
+    data = {
+        "profile": profile,
+        "seed": seed,
+        "commit": commit,
+        "finished": finished,
+        "total_s": round(total, 1),
+        "notebooks_s": times,
+    }
     atomic_write(path, lambda p: p.write_text(json.dumps(data, indent=2)))
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from pdgc_core.publish.plotting.common import SPECIES_COLOURS
+from pdgc_core.publish.plotting.common import SPECIES_COLOURS, strategy_colour
 
 __all__ = ["plot_gap", "plot_shape_vs_time", "plot_shape_vs_z"]
 
@@ -18,26 +18,27 @@ def plot_gap(table: pd.DataFrame, order: list[str]) -> Figure:
     """Each strategy's honest mean reward as a fraction of the optimum, per model (95 % CIs)."""
     models = list(dict.fromkeys(table["Model"]))
     strategies = [s for s in order if s in set(table["policy"])]
-    fig, ax = plt.subplots(figsize=(2.3 * len(models) + 1.5, 3.6))
+    fig, ax = plt.subplots(figsize=(2.3 * len(models) + 1.5, 3.6), layout="constrained")
     width = 0.8 / len(strategies)
     for i, s in enumerate(strategies):
         part = table[table["policy"] == s].set_index("Model").reindex(models)
         x = np.arange(len(models)) + (i - (len(strategies) - 1) / 2) * width
         y = part["fraction_of_optimum"].to_numpy()
         err = np.vstack([y - part["fraction_low"].to_numpy(), part["fraction_high"].to_numpy() - y])
-        ax.bar(x, y, width, label=s, yerr=err, capsize=2)
+        ax.bar(x, y, width, label=s, yerr=err, capsize=2, color=strategy_colour(s))
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     ax.set_xticks(np.arange(len(models)), models)
     ax.set_ylabel("mean reward / optimum")
     ax.set_ylim(0.0, 1.08)
     ax.legend(ncol=3, fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
-    fig.tight_layout()
     return fig
 
 
 def plot_shape_vs_time(shapes: Mapping[str, pd.DataFrame], cesc: Mapping[str, list[float]]) -> Figure:
     """Optimal escapement against time (one panel per model) beside the tuned CEsc levels."""
-    fig, axes = plt.subplots(1, len(shapes), figsize=(3.6 * len(shapes), 3.2), squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(shapes), figsize=(3.6 * len(shapes), 3.2), squeeze=False, layout="constrained"
+    )
     for ax, (name, frame) in zip(axes[0], shapes.items(), strict=True):
         cols = [c for c in frame.columns if c.startswith("E_")]
         for j, col in enumerate(cols):
@@ -48,7 +49,6 @@ def plot_shape_vs_time(shapes: Mapping[str, pd.DataFrame], cesc: Mapping[str, li
         ax.set_xlabel("step t")
         ax.set_ylabel("escapement (left after harvest)")
         ax.legend(fontsize=7)
-    fig.tight_layout()
     return fig
 
 
@@ -56,7 +56,9 @@ def plot_shape_vs_z(
     shapes: Mapping[str, pd.DataFrame], cesc: Mapping[str, list[float]], xy: tuple[float, float]
 ) -> Figure:
     """Optimal escapement of X and Y against the predator Z at a few steps, beside CEsc."""
-    fig, axes = plt.subplots(1, len(shapes), figsize=(4.2 * len(shapes), 3.4), squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(shapes), figsize=(4.2 * len(shapes), 3.4), squeeze=False, layout="constrained"
+    )
     for ax, (name, frame) in zip(axes[0], shapes.items(), strict=True):
         steps = sorted(frame["t"].unique())
         styles = ["-", "-.", ":"]
@@ -72,5 +74,4 @@ def plot_shape_vs_z(
         ax.set_xlabel("predator Z")
         ax.set_ylabel("escapement")
         ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
     return fig

@@ -12,7 +12,7 @@
 # ---
 
 # %% [markdown]
-# # 10. When the model is wrong
+# # 9. When the model is wrong
 #
 # **The question.** Notebook 6 perturbed Model 4 and, on each perturbed ecosystem, tuned
 # CEsc and trained PPO *on that very ecosystem*. It asks whether DRL is better when it knows
@@ -52,18 +52,19 @@ import numpy as np
 from IPython.display import display
 
 from pdgc_core.core.models import make_model
-from pdgc_core.core.perturb import episode_rng, perturb
+from pdgc_core.core.perturb import DYNAMIC_PARAMS, episode_rng, perturb
 from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
+from pdgc_core.publish.outputs import notebook_figures, shown
 from pdgc_core.publish.robust import plot_robust
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.study.stability import STUDY_SIGMAS
 from pdgc_core.study.uncertainty.robust import RobustSettings, load_robust, robust_sweep, summarise_robust
-from pdgc_core.utils.paths import output_dir, repo_root
+from pdgc_core.utils.paths import repo_root
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
+figs = notebook_figures(figures_dir)
 missing = rl_status()
 if missing:
     print(f"This notebook needs PPO: {missing}.")
@@ -81,6 +82,21 @@ nominal = make_model("model4")
 for s in (11, 12, 13):
     theta = perturb(nominal, 0.12, episode_rng(s))
     print(f"episode seed {s}: r_X = {theta['r_X']:.3f}, d_Z = {theta['d_Z']:.3f}")
+
+# %% [markdown]
+# Written out, the draw is $P \mapsto (1 + g_P) P$ with $g_P \sim \mathcal N(0, \sigma^2)$ for
+# each dynamic parameter in turn (a factor at or below zero drawn again), from the episode's
+# generator; by hand it is the package's model to the last bit.
+
+# %%
+draws, by_hand = episode_rng(11), {}
+for name in DYNAMIC_PARAMS[nominal.growth]:
+    factor = 0.0
+    while factor <= 0.0:
+        factor = 1.0 + 0.12 * draws.standard_normal()
+    by_hand[name] = factor * nominal.params[name]
+assert by_hand == perturb(nominal, 0.12, episode_rng(11))
+print(f"episode seed 11 by hand: r_X = {by_hand['r_X']:.3f}, d_Z = {by_hand['d_Z']:.3f}")
 
 # %% [markdown]
 # The package does this inside the batched training environment
@@ -120,7 +136,7 @@ if not missing:
         assert report.ok, report.failed
     table, left_out = load_robust(folder)
     summary = summarise_robust(table)
-    print(f"{len(table)} sets from {folder}; {table['cpu_seconds'].sum():.0f} CPU-s in all")
+    print(f"{len(table)} sets from {shown(folder)}; {table['cpu_seconds'].sum():.0f} CPU-s in all")
     cols = ["sigma_param", "sets", "CEsc_mean", "set_PPO_mean", "CEsc0_mean", "CMort0_mean", "PPO0_mean"]
     display(summary[cols + ["robust_mean", "robust+GP_mean"]].round(2))
 
@@ -184,8 +200,11 @@ if not missing:
             numbers[f"RobVs{tag}Hi{end}"] = (row[f"robust_vs_{other}_ci_high"], "{:.2f}")
         share = row["share_kept"]
         numbers[f"RobShare{end}"] = (100 * share, "{:.0f}") if share == share else ("n/a", "{}")
+        # a negative share: the robust agent scores below the per-set CEsc (the text says so)
+        numbers[f"RobShare{end}Negative"] = (int(share < 0), "{:d}")
+        numbers[f"RobShare{end}Abs"] = (100 * abs(share), "{:.0f}") if share == share else ("n/a", "{}")
     numbers["RobCollapse"] = (int(summary["all_misapplied_collapse"].sum()), "{:d}")
-    record_macros(numbers, source="10_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
+    record_macros(numbers, source="09_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %%
 # the verdict per strength, read off the paired intervals over sets

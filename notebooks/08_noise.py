@@ -12,7 +12,7 @@
 # ---
 
 # %% [markdown]
-# # 9. Noisy estimates and imperfect harvests
+# # 8. Noisy estimates and imperfect harvests
 #
 # **The question.** Every strategy so far assumed two things the study names as its
 # limits: *full observation* (the manager measures the stock $N_t$ exactly) and *perfect
@@ -61,6 +61,8 @@ import pdgc_core as pc
 from pdgc_core.core.dynamics import measured, realised_mortality
 from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
+from pdgc_core.publish.outputs import notebook_figures, shown
+from pdgc_core.publish.plotting.noise import strategy_names
 from pdgc_core.strategies.policies import CMort
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
@@ -72,10 +74,10 @@ from pdgc_core.study.uncertainty.noise import (
     noise_sweep,
     summarise_noise,
 )
-from pdgc_core.utils.paths import output_dir, repo_root
+from pdgc_core.utils.paths import repo_root
 
 prof = get_profile(profile)
-figs = output_dir(figures_dir)
+figs = notebook_figures(figures_dir)
 missing_rl = rl_status()
 
 # %% [markdown]
@@ -92,6 +94,33 @@ est = measured(np.full(e.size, 0.6), 0.2, e)  # the truth is 0.6
 print(f"estimates of N = 0.6: mean {est.mean():.4f}, 5-95 % {np.percentile(est, [5, 95]).round(3)}")
 real = np.array([realised_mortality(0.2, 0.2, v) for v in e[:20_000]])
 print(f"realised M for an aimed 0.2: mean {real.mean():.4f}, 5-95 % {np.percentile(real, [5, 95]).round(3)}")
+
+# %% [markdown]
+# **The formulas by hand, on one episode.** Simulate one Model 1 episode under CEsc with
+# $s_m = s_i = 0.2$, then draw the episode's two error streams ourselves (each episode seed
+# has a measurement and an implementation generator of its own: `noise_generators`) and
+# apply the formulas to the true stocks and the aimed mortalities of the trajectory. The
+# estimates the manager saw and the catches the fleet took come out exactly as the kernel
+# computed them.
+
+# %%
+from pdgc_core.core.batch import episode_seeds, noise_generators, rngs_from_seeds
+from pdgc_core.strategies.policies import CEsc
+
+s_m = s_i = 0.2
+episode = pc.simulate(
+    pc.make_model("model1", obs_noise=s_m, impl_noise=s_i), CEsc([0.5]), 1, seed, trajectories=True
+).trajectories
+(episode_rng,) = rngs_from_seeds(episode_seeds(seed, 1))
+obs_rng, impl_rng = noise_generators(episode_rng)
+n_years = len(episode)
+e, e_impl = obs_rng.standard_normal(n_years), impl_rng.standard_normal(n_years)
+stock, aimed = episode["X"].to_numpy(), episode["M_X"].to_numpy()
+estimate = stock * np.exp(s_m * e - s_m**2 / 2)  # what the manager sees
+achieved = np.minimum(aimed * np.exp(s_i * e_impl - s_i**2 / 2), 1.0)  # what the fleet takes
+assert np.array_equal(estimate, episode["X_obs"].to_numpy())
+assert np.array_equal(achieved * stock, episode["harvest"].to_numpy())
+print(f"{n_years} years: every estimate and every catch as the kernel computed them")
 
 # %% [markdown]
 # **Measurement noise moves only what the policy sees.** A constant-mortality policy does
@@ -152,7 +181,9 @@ if prof.name == "smoke":
 else:
     rows_dir = repo_root() / "figures" / "noise"
 table = summarise_noise(load_noise_table(rows_dir))
-print(f"{len(table)} rows from {rows_dir}")
+stack = NoiseSettings().stack  # the estimates the filtering PPO sees (4)
+table["label"] = table["strategy"].map(strategy_names(stack))  # "last 4 estimates", no "k"
+print(f"{len(table)} rows from {shown(rows_dir)}")
 designed = 3 * 9 * len(LABELS)
 if prof.name != "smoke" and len(table) < designed:
     have = set(zip(table["model"], table["strategy"], strict=True))
@@ -167,7 +198,7 @@ if prof.name != "smoke" and len(table) < designed:
             print(f"  {m} {s}: {n} of 9")
 
 # %%
-shown = table.assign(Model=table["model"].str.replace("model", "Model "))
+labelled = table.assign(Model=table["model"].str.replace("model", "Model "))
 cols = [
     "Model",
     "label",
@@ -180,7 +211,7 @@ cols = [
     "loss",
     "rank",
 ]
-out = shown[cols].rename(columns={"label": "strategy", "obs_noise": "s_m", "impl_noise": "s_i"})
+out = labelled[cols].rename(columns={"label": "strategy", "obs_noise": "s_m", "impl_noise": "s_i"})
 plotting.save_table(
     out,
     "table_noise",
@@ -198,7 +229,7 @@ display(out[out["Model"] == "Model 1"].round(3))
 # episodes and their growth shocks.
 
 # %%
-fig = plotting.plot_noise(table)
+fig = plotting.plot_noise(table, stack)
 plotting.save_figure(fig, "fig_noise", figs)
 
 # %% [markdown]
@@ -272,7 +303,33 @@ at_high = at_high.set_index("strategy")["mean_reward"]
 numbers["NoiseHighLevel"] = (high, "{:g}")
 for key, macro in (("cesc", "CEsc"), ("precautionary", "Prec"), ("ppo", "PPO"), ("optimal", "Opt")):
     numbers[f"NoiseMOneHigh{macro}"] = (float(at_high.get(key, np.nan)), "{:.2f}")
-record_macros(numbers, source="09_noise", figures_dir=figs, profile=prof.name, seed=seed)
+# the sweep's PPO without noise (one training seed per task, a quarter of the study's budget)
+# against CMort, and the largest rise of its Model 4 line along s_m (training noise, not noise)
+zero = table[(table["obs_noise"] == 0) & (table["impl_noise"] == 0)].set_index(["model", "strategy"])
+for model, word in (("model3", "Mthree"), ("model4", "Mfour")):
+    for key, macro in (("ppo", "PPO"), ("cmort", "CMort")):
+        got = float(zero["mean_reward"].get((model, key), np.nan))
+        numbers[f"NoiseZero{word}{macro}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
+line = table[(table["model"] == "model4") & (table["strategy"] == "ppo") & (table["impl_noise"] == 0)]
+line = line.sort_values("obs_noise")
+rise = line["mean_reward"].diff()
+i = int(np.nanargmax(rise.to_numpy())) if rise.notna().any() else 0
+numbers["NoisePPORises"] = (int(i > 0 and rise.iloc[i] > 0), "{:d}")  # 0: no rise to report
+for name, j in (("From", i - 1), ("To", i)):
+    numbers[f"NoisePPORise{name}"] = (line["obs_noise"].iloc[j], "{:g}") if i else ("n/a", "{}")
+    numbers[f"NoisePPORise{name}Reward"] = (line["mean_reward"].iloc[j], "{:.1f}") if i else ("n/a", "{}")
+# the design's tasks without a row, by strategy: "Optimal (DP) on Models 3 and 4"
+counts = table.groupby(["strategy", "model"]).size()
+gaps = {}
+for key in LABELS:
+    short = [m[-1] for m in ("model1", "model3", "model4") if counts.get((key, m), 0) < len(noise_levels())]
+    if short:
+        models = " and ".join(short) if len(short) < 3 else "1, 3 and 4"
+        name = "Optimal (DP)" if key == "optimal" else strategy_names(stack)[key]
+        gaps[key] = f"{name} on Model{'s' * (len(short) > 1)} {models}"
+numbers["NoiseMissingRows"] = (designed - len(table), "{:d}")
+numbers["NoiseMissing"] = ("; ".join(gaps.values()) or "none", "{}")
+record_macros(numbers, source="08_noise", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %% [markdown]
 # **What the figure shows.** Read each panel from left to right: how much reward each
