@@ -303,6 +303,15 @@ at_high = at_high.set_index("strategy")["mean_reward"]
 numbers["NoiseHighLevel"] = (high, "{:g}")
 for key, macro in (("cesc", "CEsc"), ("precautionary", "Prec"), ("ppo", "PPO"), ("optimal", "Opt")):
     numbers[f"NoiseMOneHigh{macro}"] = (float(at_high.get(key, np.nan)), "{:.2f}")
+# the optimum under the strongest implementation error, against its own row without noise
+strong = float(table.loc[table["obs_noise"] == 0, "impl_noise"].max())
+numbers["NoiseImplHighLevel"] = (strong, "{:g}")
+for model, word in (("model1", "MOne"), ("model3", "Mthree"), ("model4", "Mfour")):
+    rows = table[(table["model"] == model) & (table["strategy"] == "optimal") & (table["obs_noise"] == 0)]
+    rows = rows.set_index("impl_noise")["mean_reward"]
+    have = 0.0 in rows.index and strong in rows.index
+    numbers[f"NoiseImplHigh{word}Opt"] = (float(rows[strong]), "{:.2f}") if have else ("n/a", "{}")
+    numbers[f"NoiseImplHigh{word}OptLoss"] = (float(rows[0.0] - rows[strong]), "{:.2f}") if have else ("n/a", "{}")
 # the sweep's PPO without noise (one training seed per task, a quarter of the study's budget)
 # against CMort, and the largest rise of its Model 4 line along s_m (training noise, not noise)
 zero = table[(table["obs_noise"] == 0) & (table["impl_noise"] == 0)].set_index(["model", "strategy"])
