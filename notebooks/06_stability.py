@@ -50,7 +50,7 @@ from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.stability import write_summary
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
-from pdgc_core.study.stability import (
+from pdgc_core.study.sweeps.stability import (
     STUDY_SIGMAS,
     load_table,
     profile_sweep,
@@ -285,7 +285,7 @@ if not missing:
 #
 # The PPO rewards in `table` were measured on the episodes of seed `run_seed + 1`, where
 # `run_seed`, recorded in each row, is fixed by the strength and the set's number alone
-# (`pdgc_core.study.stability.set_seeds`). We rebuild each perturbed model, tune CMort on it
+# (`pdgc_core.study.sweeps.stability.set_seeds`). We rebuild each perturbed model, tune CMort on it
 # (on the tuning stream `run_seed`, as CEsc was) and score it on the same episodes, so the
 # difference is paired as for CEsc. Tuning on the full grid takes a few seconds a set, so
 # the first 4 sets of each strength are used (try more: the loop is the same).

@@ -64,7 +64,7 @@ from pdgc_core.publish.macros import record_macros
 from pdgc_core.strategies.policies import CMort
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
-from pdgc_core.study.uncertainty.noise import (
+from pdgc_core.study.sweeps.noise import (
     LABELS,
     NoiseSettings,
     load_noise_table,

@@ -58,8 +58,8 @@ from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.robust import plot_robust
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
-from pdgc_core.study.stability import STUDY_SIGMAS
-from pdgc_core.study.uncertainty.robust import RobustSettings, load_robust, robust_sweep, summarise_robust
+from pdgc_core.study.sweeps.robust import RobustSettings, load_robust, robust_sweep, summarise_robust
+from pdgc_core.study.sweeps.stability import STUDY_SIGMAS
 from pdgc_core.utils.paths import output_dir, repo_root
 
 prof = get_profile(profile)
@@ -262,7 +262,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from pdgc_core.study.uncertainty.robust import ROBUST_DIR
+from pdgc_core.study.sweeps.robust import ROBUST_DIR
 
 if not missing:
     with tempfile.TemporaryDirectory() as tmp:

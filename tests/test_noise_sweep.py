@@ -1,4 +1,4 @@
-"""The noise sweep (issue 20): tasks, resumable rows, the summary; tiny budgets."""
+"""The noise sweep: tasks, resumable rows, the summary; tiny budgets."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from pdgc_core.study.uncertainty.noise import (
+from pdgc_core.study.sweeps.noise import (
     LEVELS,
     NoiseSettings,
     load_noise_table,
@@ -56,17 +56,6 @@ def test_sweep_refuses_a_folder_of_other_settings(tmp_path) -> None:
         noise_sweep(tmp_path, models=["model1"], levels=[(0.0, 0.0)], settings=other, progress=False)
 
 
-def test_optimal_under_implementation_error_waits_for_a_dp_that_handles_it() -> None:
-    import importlib
-
-    from pdgc_core.study.uncertainty.noise import run_noise_task
-
-    if getattr(importlib.import_module("pdgc_core.optimal.solve"), "HANDLES_IMPL_NOISE", False):
-        pytest.skip("this checkout's DP takes the expectation over the action noise")
-    with pytest.raises(ValueError, match="ignores implementation error"):
-        run_noise_task(model="model1", obs_noise=0.0, impl_noise=0.1, strategy="optimal", settings={})
-
-
 def test_pdgc_noise_refuses_bad_levels_in_one_line(capsys) -> None:
     from pdgc_core.cli import main
 
@@ -87,7 +76,7 @@ def test_pdgc_noise_runs_and_resumes(tmp_path, capsys) -> None:
 
 
 def test_a_stability_sweep_folder_is_refused(tmp_path) -> None:
-    (tmp_path / "_sweep.json").write_text("{}")
-    with pytest.raises(ValueError, match="stability sweep"):
+    (tmp_path / "_sweep.json").write_text('{"kind": "stability"}')
+    with pytest.raises(ValueError, match="names a stability sweep, not a noise sweep"):
         noise_sweep(tmp_path, models=["model1"], levels=[(0.0, 0.0)], strategies=["cmort"], settings=TINY)
-    assert not (tmp_path / "_noise_sweep.json").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["_sweep.json"]

@@ -20,7 +20,7 @@ from pdgc_core.core.perturb import DYNAMIC_PARAMS, episode_rng, perturb, perturb
 from pdgc_core.rl import get_preset, train
 from pdgc_core.rl.randomise import Randomisation, episode_params
 from pdgc_core.rl.vecenv import FisheryVecEnv, action_to_mortality
-from pdgc_core.study import stability
+from pdgc_core.study.sweeps import stability
 
 COMMITTED = Path(__file__).resolve().parents[1] / "figures" / "stability-full"
 TINY = get_preset("default", n_envs=4, n_steps=32, batch_size=64, n_epochs=2)

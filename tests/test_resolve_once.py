@@ -63,7 +63,7 @@ def test_the_engine_takes_a_model_spec_only():
 
 
 def test_the_sweep_resolves_once_and_each_task_once(lookups, monkeypatch, tmp_path):
-    from pdgc_core.study import stability
+    from pdgc_core.study.sweeps import stability
     from pdgc_core.utils.runner import RunReport
 
     sent = []
@@ -75,8 +75,11 @@ def test_the_sweep_resolves_once_and_each_task_once(lookups, monkeypatch, tmp_pa
             (out / f"{t.key}.json").write_text(json.dumps(row))
         return RunReport(done=[t.key for t in tasks])
 
-    monkeypatch.setattr(stability, "run_tasks", fake_run_tasks)
-    monkeypatch.setattr(stability, "row_problem", lambda *_: None)  # the fake rows count
+    from pdgc_core.study.sweeps.base import Sweep
+    from pdgc_core.utils import runner
+
+    monkeypatch.setattr(runner, "run_tasks", fake_run_tasks)
+    monkeypatch.setattr(Sweep, "row_problem", lambda *_: None)  # the fake rows count
     table = stability.stability_analysis("Model 4", (0.1, 0.2), 2, out_dir=tmp_path / "a", train_steps=10)
     assert lookups == ["Model 4"] and len(table) == 4
     spec = make_model("model4")
@@ -90,7 +93,7 @@ def test_the_sweep_resolves_once_and_each_task_once(lookups, monkeypatch, tmp_pa
 
 def test_a_stability_task_looks_its_model_up_once(lookups):
     pytest.importorskip("stable_baselines3")
-    from pdgc_core.study.stability import run_set
+    from pdgc_core.study.sweeps.stability import run_set
 
     tiny = {"train_steps": 2048, "eval_episodes": 4, "tune_grid": 3, "tune_episodes": 2}
     row = run_set(model="model1", sigma_param=0.1, set=0, gp_axis=5, gp_window=1, **tiny)

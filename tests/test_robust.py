@@ -14,7 +14,7 @@ pytest.importorskip("stable_baselines3")
 
 from pdgc_core.rl import get_preset, train
 from pdgc_core.rl.gp import fit_gp
-from pdgc_core.study.uncertainty.robust import (
+from pdgc_core.study.sweeps.robust import (
     RobustSettings,
     robust_agent_dir,
     robust_sweep,
@@ -109,7 +109,7 @@ def test_ray_cluster_rows_equal_local_rows(agents, local_rows, tmp_path):
     out = tmp_path / "ray"
     run_on_cluster(
         f"""
-        from pdgc_core.study.uncertainty.robust import RobustSettings, robust_sweep
+        from pdgc_core.study.sweeps.robust import RobustSettings, robust_sweep
         report = robust_sweep({str(out)!r}, {str(COMMITTED)!r}, RobustSettings(agents={str(agents)!r}),
                               {STRENGTHS!r}, n_sets=2, backend="ray", address=ADDRESS, progress=False)
         assert report.ok, report.failed
@@ -175,7 +175,7 @@ def test_cli_runs_resumes_and_summarises(agents, local_rows, tmp_path, capsys):
     [
         (["robust", "--sets", "1"], "give --out"),
         (["robust", "--summarise", "{tmp}", "--sets", "1"], "drop --sets"),
-        (["robust", "--summarise", "{tmp}"], "not a robust evaluation folder"),
+        (["robust", "--summarise", "{tmp}"], "not a robust sweep folder"),
         (["robust", "--out", "{tmp}/o", "--address", "auto"], "--address is for --backend ray"),
         (["robust", "--out", "{tmp}/o", "--stability", "{tmp}/none"], "not a folder of stability rows"),
         (["robust", "--out", str(COMMITTED)], "another folder than --stability"),
@@ -191,7 +191,7 @@ def test_cli_refuses_bad_input_in_one_line(args, needle, tmp_path, capsys):
 
 
 def test_the_shipped_robust_agents_are_where_the_evaluation_looks():
-    from pdgc_core.study.uncertainty.robust import ROBUST_DIR
+    from pdgc_core.study.sweeps.robust import ROBUST_DIR
 
     assert sorted(p.name for p in ROBUST_DIR.iterdir()) == [
         f"sigma{s:.2f}" for s in (0.04, 0.08, 0.12, 0.16, 0.2)

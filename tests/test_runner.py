@@ -265,3 +265,6 @@ def test_ray_address_is_checked_before_ray_or_the_folder(tmp_path, monkeypatch):
         check_ray_address(f"127.0.0.1:{listening.getsockname()[1]}")
     with pytest.raises(ValueError, match="HOST:PORT"):
         check_ray_address("127.0.0.1:port")
+    with pytest.raises(ValueError, match="needs Ray"):  # no Ray here, no address: refused up front
+        run_tasks(_tasks(1), tmp_path / "rows", backend="ray", progress=False)
+    assert not (tmp_path / "rows").exists()

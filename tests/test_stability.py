@@ -14,18 +14,16 @@ import pytest
 
 from pdgc_core import make_model
 from pdgc_core.cli import main
-from pdgc_core.study.stability import (
+from pdgc_core.study.sweeps.base import FORMAT, SEAL_FIELDS, SWEEP_FILE, SweepMismatch
+from pdgc_core.study.sweeps.stability import (
     DYNAMIC_PARAMS,
     RESULT_FIELDS,
-    SWEEP_FILE,
-    SweepMismatch,
+    STABILITY,
     SweepSettings,
     load_sweep,
     load_table,
     perturb,
-    row_problem,
     run_set,
-    seal_row,
     set_seeds,
     stability_sweep,
     stability_tasks,
@@ -35,6 +33,8 @@ from pdgc_core.study.stability import (
     task_key,
 )
 from pdgc_core.utils.runner import load_rows
+
+HEAD = f'"kind": "stability", "schema": "{FORMAT}"'
 
 FULL = Path(__file__).resolve().parents[1] / "figures" / "stability-full"
 
@@ -101,11 +101,11 @@ def test_sweep_settings_read_back_and_refuse_a_folder_without_them(tmp_path):
         sweep_settings(tmp_path)
     settings = {**SweepSettings().to_dict(), "train_steps": 7}
     (tmp_path / SWEEP_FILE).write_text(
-        json.dumps({"task": "pdgc_core.study.stability:run_set", "settings": settings})
+        json.dumps({"kind": "stability", "schema": FORMAT, "settings": settings})
     )
     assert sweep_settings(tmp_path) == settings
     assert sweep_settings(tmp_path, checked=True) == SweepSettings(train_steps=7)
-    (tmp_path / SWEEP_FILE).write_text('{"task": "pdgc_core.study.stability:run_set"}')
+    (tmp_path / SWEEP_FILE).write_text("{" + HEAD + "}")
     with pytest.raises(ValueError, match="settings should be a JSON object"):
         sweep_settings(tmp_path)
 
@@ -145,7 +145,7 @@ def test_sweep_settings_refuse_bad_values_at_construction(bad, match):
 def test_sweep_settings_are_frozen_and_equal_by_value():
     s = SweepSettings(train_steps=np.int64(10))
     assert s == SweepSettings(train_steps=10) and type(s.train_steps) is int
-    assert s.digest() == SweepSettings(train_steps=10).digest() != SweepSettings().digest()
+    assert s.to_dict() == SweepSettings(train_steps=10).to_dict() != SweepSettings().to_dict()
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.train_steps = 11  # type: ignore[misc]
     with pytest.raises(ValueError, match="unknown stability settings: steps"):
@@ -164,22 +164,24 @@ def _row(settings: SweepSettings, sigma: float = 0.1, set_index: int = 0) -> dic
         "run_seed": set_seeds(sigma, set_index, settings.seed)[1],
     }
     row.update({name: 1.0 + i for i, name in enumerate(RESULT_FIELDS)}, host="h", seconds=1.0)
-    return seal_row(row, settings)
+    return STABILITY.seal(row, settings)
 
 
 def test_a_sealed_row_proves_it_belongs_and_any_edit_shows():
     settings = SweepSettings(train_steps=100)
     row = _row(settings)
     key = task_key(0.1, 0)
-    assert row_problem(row, key, settings) is None
-    assert row["key"] == key and row["settings_digest"] == settings.digest()
-    assert "train_steps" in row_problem(row, key, SweepSettings(train_steps=200))
-    assert "the row of" in row_problem(row, task_key(0.1, 1), settings)
-    assert "checksum" in row_problem({**row, "diff_PPO": 99.0}, key, settings)
-    assert "schema" in row_problem({**row, "schema": "other"}, key, settings)
-    assert "run_seed" in row_problem({**row, "run_seed": 1}, key, settings)
-    assert "diff_PPO+GP" in row_problem({k: v for k, v in row.items() if k != "diff_PPO+GP"}, key, settings)
-    assert "not a JSON object" in row_problem([row], key, settings)
+    problem = STABILITY.row_problem
+    assert problem(row, key, settings) is None
+    assert row["key"] == key and row["settings"] == settings.to_dict() and row["kind"] == "stability"
+    assert "train_steps 100 there, 200 here" in problem(row, key, SweepSettings(train_steps=200))
+    assert "the row of" in problem(row, task_key(0.1, 1), settings)
+    assert "checksum" in problem({**row, "diff_PPO": 99.0}, key, settings)
+    assert "schema 'other'" in problem({**row, "schema": "other"}, key, settings)
+    assert "run_seed" in problem(STABILITY.seal({**row, "run_seed": 1}, settings), key, settings)
+    no_result = STABILITY.seal({k: v for k, v in row.items() if k != "diff_PPO+GP"}, settings)
+    assert "diff_PPO+GP" in problem(no_result, key, settings)
+    assert "not a JSON object" in problem([row], key, settings)
 
 
 def _copy_full(tmp_path: Path, n: int = 6) -> Path:
@@ -205,9 +207,9 @@ def _edit_rows(out: Path) -> dict[str, str]:
     (out / "sigma0.0400_set003.json").rename(out / "sigma0.0400_set009.json")  # another key's file
     (out / "sigma0.0400_set004.json").write_text('{"CEsc": 1.0,')  # truncated
     return {
-        "sigma0.0400_set000.json": "train_steps",
-        "sigma0.0400_set001.json": "seed",
-        "sigma0.0400_set002.json": "diff_PPO",
+        "sigma0.0400_set000.json": "checksum",
+        "sigma0.0400_set001.json": "checksum",
+        "sigma0.0400_set002.json": "checksum",
         "sigma0.0400_set009.json": "sigma0.0400_set003",
         "sigma0.0400_set004.json": "not readable JSON",
     }
@@ -217,7 +219,8 @@ def test_every_committed_row_belongs_and_loads_as_before():
     rows = load_sweep(FULL)
     assert rows.left_out == {} and len(rows.table) == 500
     assert rows.table.groupby("sigma_param").size().tolist() == [100] * 5
-    before = pd.DataFrame(load_rows(FULL)).sort_values(["sigma_param", "set"]).reset_index(drop=True)
+    unsealed = [{k: v for k, v in row.items() if k not in SEAL_FIELDS} for row in load_rows(FULL)]
+    before = pd.DataFrame(unsealed).sort_values(["sigma_param", "set"]).reset_index(drop=True)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # nothing left out, nothing said
         pd.testing.assert_frame_equal(load_table(FULL), before)
@@ -251,14 +254,12 @@ def test_summarise_says_which_rows_it_left_out(tmp_path, capsys):
 @pytest.mark.parametrize(
     "text, match",
     [
-        ('{"task": "pdgc_core.study.stability:run_set", "settings": {', "not valid JSON"),
+        ("{" + HEAD + ', "settings": {', "not valid JSON"),
         ("[1, 2]", "JSON object, not list"),
-        (
-            '{"task": "pdgc_core.study.stability:run_set", "settings": [1]}',
-            "settings should be a JSON object",
-        ),
-        ('{"task": "pdgc_core.study.stability:run_set", "settings": {"seed": 0}}', "lack model"),
-        ('{"task": "other:fn", "settings": {}}', "not a stability sweep"),
+        ("{" + HEAD + ', "settings": [1]}', "settings should be a JSON object"),
+        ("{" + HEAD + ', "settings": {"seed": 0}}', "lack model"),
+        ('{"kind": "noise", "settings": {}}', "names a noise sweep, not a stability sweep"),
+        ('{"kind": "stability", "settings": {}}', "schema None"),
     ],
 )
 def test_a_broken_sweep_file_is_one_line_naming_it(tmp_path, capsys, text, match):

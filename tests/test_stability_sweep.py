@@ -12,7 +12,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from pdgc_core.cli import main
-from pdgc_core.study.stability import (
+from pdgc_core.study.sweeps.stability import (
     DYNAMIC_PARAMS,
     load_table,
     run_set,
@@ -84,7 +84,7 @@ def test_ray_cluster_rows_equal_local_rows(local_sweep, tmp_path):
     out = tmp_path / "ray"
     run_on_cluster(
         f"""
-        from pdgc_core.study.stability import stability_sweep
+        from pdgc_core.study.sweeps.stability import stability_sweep
         report = stability_sweep({str(out)!r}, sigmas={STRENGTHS!r}, n_sets=2, backend="ray",
                                  address=ADDRESS, progress=False, **{TINY!r})
         assert report.ok, report.failed
@@ -130,15 +130,15 @@ def test_rows_that_do_not_belong_are_reported_and_redone(local_sweep, tmp_path, 
     assert main(["stability", "--summarise", str(out), "--figures", str(figures)]) == 0
     err = capsys.readouterr().err
     assert "left out 3 row(s)" in err
-    for path, word in zip(paths, ("train_steps", "seed", "diff_PPO"), strict=False):
-        assert any(path.name in line and word in line for line in err.splitlines()), err
+    for path in paths[:3]:  # edited after they were sealed: the checksum shows it
+        assert any(path.name in line and "checksum" in line for line in err.splitlines()), err
     paths[3].write_text(json.dumps(original[0]))  # another task's row under this key
     args = ["stability", "--strengths", *map(str, STRENGTHS), "--sets", "2", "--out", str(out), "--quiet"]
-    args += [f"--{k.replace('_', '-')}={v}" for k, v in TINY.items()]
+    args += [f"--{k.replace('_', '-')}={v}".replace("--eval-episodes", "--episodes") for k, v in TINY.items()]
     assert main(args) == 0
     captured = capsys.readouterr()
     assert "4 done (4 redone" in captured.out
-    for path, word in zip(paths, ("train_steps", "seed", "diff_PPO", paths[0].stem), strict=True):
+    for path, word in zip(paths, ("checksum", "checksum", "checksum", paths[0].stem), strict=True):
         assert any(f"redone {path.stem}" in line and word in line for line in captured.err.splitlines())
     assert _stable(load_rows(out)) == _stable(original)
     assert main(["stability", "--summarise", str(out), "--figures", str(figures)]) == 0
@@ -157,4 +157,4 @@ def test_cli_refuses_bad_input(tmp_path, capsys):
         main(["stability", "--strengths", "-0.1", "--sets", "1", "--out", str(tmp_path)])
     assert err.value.code == 2
     assert main(["stability", "--summarise", str(tmp_path / "nothing")]) == 2
-    assert "no finished stability rows" in capsys.readouterr().err
+    assert "not a stability sweep folder" in capsys.readouterr().err

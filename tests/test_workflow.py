@@ -31,7 +31,7 @@ def test_profiles_grow_from_smoke_to_paper():
 
 
 def test_the_paper_profile_is_the_retrain_profile_on_shipped_agents_and_committed_rows():
-    from pdgc_core.study.stability import sweep_settings, task_key
+    from pdgc_core.study.sweeps.stability import sweep_settings, task_key
     from pdgc_core.utils.paths import repo_root
 
     paper, retrain = get_profile("paper"), get_profile("paper-retrain")

@@ -77,7 +77,7 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
             "pdgc_core.cli.stability:setup_stability",
         ),
         "noise": Command(
-            "noise sweep (issue 20): every strategy under measurement or implementation error",
+            "noise sweep: every strategy under measurement or implementation error, local or on Ray",
             "pdgc_core.cli.noise:setup_noise",
         ),
         "robust": Command(

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pdgc_core.core.artifacts import MANIFEST, describe_kind, format_kind, saved_files, saved_kind
+from pdgc_core.core.artifacts import describe_kind, format_kind, refuse_file_inside, saved_kind, sweep_kind
 from pdgc_core.core.models import VARIANTS, ModelSpec, check_noise_level, make_model
 from pdgc_core.utils.checks import grid_int, positive_int, seed_int
 from pdgc_core.utils.files import atomic_write, check_output_file
@@ -169,6 +169,7 @@ def check_writable(path: str | os.PathLike[str] | None, option: str = "--out") -
     a missing or read-only folder); the message names ``path`` as the user gave it."""
     if path is not None:
         check_output_file(path, option)
+        refuse_file_inside(path, option)
 
 
 def write_csv(table: pd.DataFrame, path: str | os.PathLike[str]) -> None:
@@ -180,7 +181,7 @@ def write_csv(table: pd.DataFrame, path: str | os.PathLike[str]) -> None:
 # --- outputs never destroy inputs -------------------------------------------------------------
 FILE = "file"  # an output file
 FOLDER = "folder"  # an output folder that is no saved artifact (rows, figures, a build)
-SWEEP = "stability-sweep"  # a folder of stability rows (its settings in _sweep.json)
+SWEEP = "sweep"  # a sweep's folder of rows (stability, noise, robust: its settings in _sweep.json)
 
 
 @dataclass(frozen=True)
@@ -197,10 +198,8 @@ class Output:
 def folder_kind(path: str | os.PathLike[str]) -> str | None:
     """What an existing folder holds: a saved artifact's kind, :data:`SWEEP`, or None."""
     kind = saved_kind(path)
-    if kind is None and Path(path).is_dir():
-        from pdgc_core.study.stability import SWEEP_FILE
-
-        kind = SWEEP if (Path(path) / SWEEP_FILE).is_file() else None
+    if kind is None and sweep_kind(path) is not None:
+        kind = SWEEP
     return kind
 
 
@@ -231,7 +230,8 @@ def check_paths(
     """The one rule for every command, checked before any work: no output is, or lies
     inside, an input (``inputs``: ``(option, path)`` of each file or folder read); no two
     outputs are the same path; no output folder holds a saved artifact of another kind
-    (saving there would delete its files); no output file is a file of a saved artifact."""
+    (saving there would delete its files); no output file lies inside a saved folder or a
+    sweep folder (:func:`~pdgc_core.core.artifacts.refuse_file_inside`)."""
     given = [o for o in outputs if o.path is not None]
     seen: dict[Path, Output] = {}
     for out in given:
@@ -258,16 +258,7 @@ def check_paths(
 
 def _check_kind(out: Output, where: Path) -> None:
     if out.kind == FILE:
-        parent = where.parent
-        if not parent.is_dir():
-            return  # no saved folder there; the command's own check says what the path is
-        there = folder_kind(parent)
-        listed = saved_files(parent) or ({MANIFEST, where.name} if where.exists() else set())
-        if there is not None and there != SWEEP and where.name in listed:
-            raise ValueError(
-                f"{out.option} {out.path} is a file of {describe_kind(there)} ({parent}); "
-                "write it somewhere else"
-            )
+        refuse_file_inside(where, out.option)  # no file inside a saved folder or a sweep folder
         return
     there = folder_kind(where)
     if there is not None and there != out.kind and not (out.kind == FOLDER and there == SWEEP):
@@ -276,3 +267,126 @@ def _check_kind(out: Output, where: Path) -> None:
             f"{out.option} {out.path} holds {describe_kind(there)}, which writing there would "
             f"destroy{wants}; choose another folder"
         )
+
+
+# --- the runner's options and the summary's, once for every command ----------------------------
+RUNNER_OPTIONS = {"backend": "--backend", "address": "--address", "workers": "--workers"}
+
+
+def add_runner_options(parser: argparse.ArgumentParser) -> None:
+    """``--backend``, ``--address`` and ``--workers``: where a command's tasks run
+    (:func:`runner_from_args` reads them)."""
+    from pdgc_core.utils.runner import BACKENDS
+
+    group = parser.add_argument_group("where the tasks run")
+    group.add_argument("--backend", choices=BACKENDS, help="local processes (default) or a Ray cluster")
+    group.add_argument("--address", metavar="ADDR", help="the Ray cluster to join: auto, or HOST:PORT")
+    group.add_argument(
+        "--workers",
+        type=positive_int,
+        metavar="K",
+        help="processes at once (default: all cores of this machine)",
+    )
+
+
+def runner_from_args(args: argparse.Namespace, progress: bool = True) -> Any:
+    """The :class:`~pdgc_core.utils.runner.Runner` of :func:`add_runner_options`' options,
+    checked (an address without Ray, an unreachable one: one line) before anything is written."""
+    from pdgc_core.utils.runner import Runner
+
+    runner = Runner(args.backend or "local", args.workers, args.address, progress)
+    runner.check()
+    return runner
+
+
+def add_summary_options(parser: argparse.ArgumentParser) -> None:
+    """``--summarise DIR``, ``--figures DIR`` and ``--name N``: a sweep folder's table and figure."""
+    group = parser.add_argument_group("summary of a sweep folder (runs nothing)")
+    group.add_argument("--summarise", metavar="DIR", help="table and figure from the finished rows in DIR")
+    group.add_argument("--figures", metavar="DIR", help="where --summarise writes (default: DIR itself)")
+    group.add_argument("--name", help="suffix of the summary's file names, e.g. full")
+
+
+def refuse_summary_options(args: argparse.Namespace) -> None:
+    """A run given ``--figures`` or ``--name``: one line (they belong to ``--summarise``)."""
+    if args.figures is not None or args.name is not None:
+        raise ValueError("--figures and --name are for --summarise DIR")
+
+
+def run_summary(
+    args: argparse.Namespace,
+    run_flags: Sequence[str],
+    write: Any,
+    shown: Sequence[str] | None = None,
+) -> int:
+    """``--summarise DIR``: refuse the run's options (``run_flags``, those given), check where
+    it writes, then ``write(folder, figures, name) -> (summary, left_out)``; print the summary
+    (its ``shown`` columns) and name each row left out."""
+    import re
+    import sys
+
+    from pdgc_core.utils.files import check_output_folder
+
+    if run_flags:
+        raise ValueError(f"--summarise runs no sweep: drop {', '.join(run_flags)}")
+    name = args.name or ""
+    if name and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", name):
+        raise ValueError(f"--name {name!r} must be letters, digits, _ . - (it ends the file names)")
+    folder = Path(args.summarise)
+    figures = Path(args.figures) if args.figures else folder
+    rows = [("--summarise", p) for p in sorted(folder.glob("*.json"))]
+    check_paths([Output("--figures", figures, FOLDER)], rows)
+    check_output_folder(figures, "--figures")
+    summary, left_out = write(folder, figures, name)
+    print((summary[list(shown)] if shown else summary).round(3).to_string(index=False))
+    print(f"table and figure written to {figures}")
+    if left_out:
+        print(f"left out {len(left_out)} row(s) not of the sweep in {folder}:", file=sys.stderr)
+    for file, why in left_out.items():
+        print(f"  {file}: {why}", file=sys.stderr)
+    return 0
+
+
+# --- flags made from a settings dataclass ---------------------------------------------------------
+def _settings_flags(cls: type) -> list[tuple[Any, str]]:
+    """``(field, flag)`` of each field of ``cls`` that has a flag (``metadata["help"]``)."""
+    from dataclasses import fields
+
+    out = []
+    for f in fields(cls):
+        flag = f.metadata.get("flag", "--" + f.name.replace("_", "-"))
+        if "help" in f.metadata and flag is not None:
+            out.append((f, flag))
+    return out
+
+
+def add_settings_flags(parser: argparse.ArgumentParser, cls: type, title: str) -> None:
+    """One flag per field of the settings dataclass ``cls`` that has a help text (its default
+    said once, from the dataclass); each is None unless given, so that a caller sees which."""
+    from pdgc_core.utils.checks import int_at_least
+
+    group = parser.add_argument_group(title)
+    for f, flag in _settings_flags(cls):
+        text = f.metadata["help"] + ("" if f.default is None else f" (default {f.default})")
+        if str(f.type).startswith("int"):
+            low = f.metadata.get("low", 1)
+
+            def kind(text: str, low: int = low, name: str = flag) -> int:
+                return int_at_least(text, low, name)
+
+            group.add_argument(flag, dest=f.name, type=kind, metavar="N", help=text)
+        else:
+            group.add_argument(flag, dest=f.name, metavar=f.metadata.get("metavar", "TEXT"), help=text)
+
+
+def settings_given(args: argparse.Namespace, cls: type) -> list[str]:
+    """The flags of ``cls``' fields given on this command line."""
+    return [flag for f, flag in _settings_flags(cls) if getattr(args, f.name, None) is not None]
+
+
+def settings_from_args(args: argparse.Namespace, cls: type, **fixed: Any) -> Any:
+    """``cls`` from its flags (a flag not given: the field's default) and ``fixed``."""
+    values = {
+        f.name: getattr(args, f.name) for f, _ in _settings_flags(cls) if getattr(args, f.name) is not None
+    }
+    return cls(**{**values, **fixed})

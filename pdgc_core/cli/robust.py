@@ -9,73 +9,75 @@ pdgc robust --summarise figures/robust-full [--figures DIR] [--name full]
 from __future__ import annotations
 
 import argparse
-import sys
+from pathlib import Path
 
-from pdgc_core.cli.common import FOLDER, Output, check_paths, positive_int, print_run, strength
+from pdgc_core.cli.common import (
+    FOLDER,
+    RUNNER_OPTIONS,
+    Output,
+    add_runner_options,
+    add_settings_flags,
+    add_summary_options,
+    check_paths,
+    positive_int,
+    print_run,
+    refuse_summary_options,
+    run_summary,
+    runner_from_args,
+    settings_from_args,
+    settings_given,
+    strength,
+)
 from pdgc_core.utils.files import check_output_folder
-from pdgc_core.utils.runner import BACKENDS
 
 __all__ = ["cmd_robust", "setup_robust"]
 
-RUN_OPTIONS = ("out", "stability", "strengths", "sets", "agents", "backend", "address", "workers")
+RUN_FLAGS = {"out": "--out", "stability": "--stability", "strengths": "--strengths", "sets": "--sets"}
+RUN_FLAGS.update(RUNNER_OPTIONS)
+SHOWN = ["sigma_param", "sets", "CEsc_mean", "CEsc0_mean", "PPO0_mean", "robust_mean", "set_PPO_mean"]
 
 
 def cmd_robust(args: argparse.Namespace) -> int:
-    from pathlib import Path
+    from pdgc_core.study.sweeps.robust import RobustSettings, robust_sweep
+    from pdgc_core.study.sweeps.stability import STUDY_SIGMAS
 
+    given = [flag for dest, flag in RUN_FLAGS.items() if getattr(args, dest) is not None]
     if args.summarise:
         from pdgc_core.publish.robust import summarise_robust_folder
 
-        given = [f"--{k}" for k in RUN_OPTIONS if getattr(args, k) is not None]
-        if given:
-            raise ValueError(f"--summarise runs no evaluation: drop {', '.join(given)}")
-        rows = [("--summarise", p) for p in sorted(Path(args.summarise).glob("*.json"))]
-        check_paths([Output("--figures", args.figures or args.summarise, FOLDER)], rows)
-        summary, left_out = summarise_robust_folder(args.summarise, args.figures, args.name or "")
-        cols = ["sigma_param", "sets", "CEsc_mean", "CEsc0_mean", "PPO0_mean", "robust_mean", "set_PPO_mean"]
-        print(summary[cols + ["share_kept", "all_misapplied_collapse"]].round(3).to_string(index=False))
-        print(f"table and figure written to {args.figures or args.summarise}")
-        for file, why in left_out.items():
-            print(f"  left out {file}: {why}", file=sys.stderr)
-        return 0
-    from pdgc_core.study.stability import STUDY_SIGMAS
-    from pdgc_core.study.uncertainty.robust import RobustSettings, robust_sweep
-
-    if args.figures is not None or args.name is not None:
-        raise ValueError("--figures and --name are for --summarise DIR")
+        given += settings_given(args, RobustSettings)
+        return run_summary(
+            args, given, summarise_robust_folder, SHOWN + ["share_kept", "all_misapplied_collapse"]
+        )
+    refuse_summary_options(args)
     if args.out is None:
         raise ValueError("give --out DIR (or --summarise DIR)")
     stability = args.stability or "figures/stability-full"
     if not Path(stability).is_dir():
         raise ValueError(f"--stability {stability} is not a folder of stability rows")
-    check_paths([Output("--out", args.out, FOLDER)])
-    check_output_folder(args.out, "--out")
     if Path(args.out).resolve() == Path(stability).resolve():
         raise ValueError("--out must be another folder than --stability (its rows are read, not written)")
-    backend = args.backend or "local"
-    if backend == "local" and args.address:
-        raise ValueError("--address is for --backend ray")
-    if args.address:
-        from pdgc_core.utils.runner import check_ray_address
-
-        check_ray_address(args.address)
-    settings = RobustSettings(agents=args.agents)
+    check_paths([Output("--out", args.out, FOLDER)], [("--stability", stability)])
+    check_output_folder(args.out, "--out")
+    runner = runner_from_args(args, progress=not args.quiet)  # before the folder exists
     report = robust_sweep(
         args.out,
         stability,
-        settings,
+        settings_from_args(args, RobustSettings),
         args.strengths or STUDY_SIGMAS,
         args.sets,
-        backend=backend,
-        workers=args.workers,
-        address=args.address,
-        progress=not args.quiet,
+        backend=runner.backend,
+        workers=runner.workers,
+        address=runner.address,
+        progress=runner.progress,
     )
     return print_run(report, f"robust evaluation in {args.out}")
 
 
 def setup_robust(p: argparse.ArgumentParser) -> None:
     """The arguments of ``pdgc robust``."""
+    from pdgc_core.study.sweeps.robust import RobustSettings
+
     p.add_argument("--out", metavar="DIR", help="one <strength>_<set>.json row per finished set (resumable)")
     p.add_argument(
         "--stability", metavar="DIR", help="the stability sweep whose sets are the true models "
@@ -85,12 +87,8 @@ def setup_robust(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--sets", type=positive_int, metavar="N", help="the first N sets per strength (default all)"
     )
-    p.add_argument("--agents", metavar="DIR", help="robust agents, DIR/sigma0.12/{ppo,gp} (default: shipped)")
-    p.add_argument("--backend", choices=BACKENDS, help="local processes (default) or Ray")
-    p.add_argument("--address", metavar="ADDR", help="Ray cluster to join (auto, or host:port)")
-    p.add_argument("--workers", type=positive_int, metavar="K", help="local processes (default: all cores)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--summarise", metavar="DIR", help="table and figure from the finished rows in DIR")
-    p.add_argument("--figures", metavar="DIR", help="where --summarise writes (default: DIR itself)")
-    p.add_argument("--name", help="suffix of the summary's file names, e.g. full")
+    add_settings_flags(p, RobustSettings, "what every row is made with")
+    add_runner_options(p)
+    add_summary_options(p)
     p.set_defaults(func=cmd_robust)

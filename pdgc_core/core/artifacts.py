@@ -38,17 +38,21 @@ from pdgc_core.utils.files import apply_umask, sha256_file
 __all__ = [
     "MANIFEST",
     "MANIFEST_FORMAT",
+    "OLD_SWEEP_FILES",
+    "SWEEP_FILE",
     "Content",
     "describe_kind",
     "format_kind",
     "read_json",
     "read_manifest",
     "read_metadata",
+    "refuse_file_inside",
     "refuse_other_kind",
     "require",
     "saved_files",
     "saved_kind",
     "spec_from_metadata",
+    "sweep_kind",
     "write_folder",
 ]
 
@@ -302,6 +306,44 @@ def refuse_other_kind(folder: str | os.PathLike[str], kind: str, option: str | N
             f"{where} holds {describe_kind(there)}; writing a {kind} there would destroy it: "
             "choose another folder"
         )
+
+
+SWEEP_FILE = "_sweep.json"  # a sweep folder's settings file; it names the sweep's kind
+OLD_SWEEP_FILES = {"_noise_sweep.json": "noise", "_robust.json": "robust"}  # before they named it
+
+
+def sweep_kind(folder: str | os.PathLike[str]) -> str | None:
+    """The kind of sweep whose rows ``folder`` holds (``stability``, ``noise``, ``robust``, as
+    its settings file names it; ``sweep`` when that file says none), or None: no sweep folder."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return None
+    if (folder / SWEEP_FILE).is_file():
+        try:
+            kind = json.loads((folder / SWEEP_FILE).read_text()).get("kind")
+        except (OSError, ValueError, AttributeError):
+            kind = None
+        if kind is None and b"stability:run_set" in (_file_text(folder / SWEEP_FILE) or b""):
+            kind = "stability"  # the settings file of a stability sweep before kinds were named
+        return kind if isinstance(kind, str) and kind else "sweep"
+    for name, kind in OLD_SWEEP_FILES.items():
+        if (folder / name).is_file():
+            return kind
+    return None
+
+
+def refuse_file_inside(path: str | os.PathLike[str], option: str = "--out") -> None:
+    """The one rule for output files: none lies inside a saved folder (a training run, an
+    agent, a policy) or a sweep folder, whether the manifest lists it or not: writing there
+    would replace a file that the folder's reader trusts (or slip in one it does not know)."""
+    for folder in Path(path).resolve().parents:
+        if not folder.is_dir():
+            continue
+        kind = saved_kind(folder)
+        sweep = sweep_kind(folder) if kind is None else None
+        if kind is not None or sweep is not None:
+            what = describe_kind(kind) if kind is not None else f"a {sweep} sweep's folder"
+            raise ValueError(f"{option} {path} lies inside {folder}, {what}; write it somewhere else")
 
 
 def describe_kind(kind: str) -> str:

@@ -1,7 +1,7 @@
 """The perturbation of a model's dynamic parameters (paper Sec. 4), in one place.
 
 Every dynamic parameter P becomes ``(1 + g_P) P`` with ``g_P ~ N(0, sigma^2)``. The stability
-sweep draws one such set per task (:mod:`pdgc_core.study.stability`); training across models
+sweep draws one such set per task (:mod:`pdgc_core.study.sweeps.stability`); training across models
 (:mod:`pdgc_core.rl.vecenv`, ``randomise``) draws one per training episode, from a generator
 that the episode's seed alone determines (:func:`episode_rng`). The perturbed model keeps the
 base model's schedules: in Model 4 the perturbed ``r_X`` still drifts as

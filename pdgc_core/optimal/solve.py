@@ -65,8 +65,7 @@ __all__ = [
 ]
 
 MAX_THREADS = 2
-# solve takes the expectation over the implementation error (spec.impl_noise): the noise
-# sweep (pdgc_core/study/uncertainty/noise.py) refuses to label a DP row the optimum without it
+# solve takes the expectation over the implementation error (spec.impl_noise)
 HANDLES_IMPL_NOISE = True
 # Gauss-Hermite nodes over the implementation error's normal when the process noise has the
 # exact expectation (nodes = 0); otherwise as many as the process noise gets

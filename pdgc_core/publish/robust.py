@@ -10,7 +10,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from pdgc_core.publish.plotting.common import STRATEGY_COLOURS
-from pdgc_core.study.uncertainty.robust import load_robust, summarise_robust
+from pdgc_core.study.sweeps.robust import load_robust, summarise_robust
 from pdgc_core.utils.files import atomic_write
 
 __all__ = ["PLOTTED", "plot_robust", "summarise_robust_folder", "write_robust_summary"]

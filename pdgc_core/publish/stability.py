@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from pdgc_core.publish import plotting
-from pdgc_core.study.stability import load_sweep, summarise
+from pdgc_core.study.sweeps.stability import load_sweep, summarise
 from pdgc_core.utils.files import atomic_write
 
 __all__ = ["summarise_folder", "write_summary"]

@@ -111,11 +111,11 @@ def perturbed_score(
     spec: ModelSpec, policy: Any, sets: int, episodes: int, seed: int
 ) -> Callable[[dict[str, float]], Readout]:
     """Score ``policy`` on ``sets`` perturbed copies of ``spec`` (the stability analysis's
-    perturbation, :func:`pdgc_core.study.stability.perturb`, at the knob ``strength``),
+    perturbation, :func:`pdgc_core.study.sweeps.stability.perturb`, at the knob ``strength``),
     ``episodes`` each, beside its mean on the unperturbed model. Set ``i`` draws the same
     normal deviates at every strength, so moving the knob only scales them."""
     from pdgc_core.core.models import make_model
-    from pdgc_core.study.stability import perturb
+    from pdgc_core.study.sweeps.stability import perturb
 
     nominal = float(simulate(spec, policy, episodes, seed).episodes["reward"].mean())
 

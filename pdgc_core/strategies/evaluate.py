@@ -16,7 +16,7 @@ from pdgc_core.core.streams import Stream
 from pdgc_core.strategies.policies import Policy
 from pdgc_core.utils.checks import check_int
 
-__all__ = ["EVALUATION_COLUMNS", "Evaluation", "bootstrap_ci", "evaluate"]
+__all__ = ["EVALUATION_COLUMNS", "Evaluation", "bootstrap_ci", "evaluate", "paired_bootstrap"]
 
 # the columns every evaluation summary leads with, in this order: what the command line
 # prints first and what the notebooks' tables show
@@ -42,6 +42,19 @@ def bootstrap_ci(values: np.ndarray, idx: np.ndarray, level: float = 0.95) -> tu
     """Percentile bootstrap interval of the mean, resampling with index matrix ``idx``."""
     means = np.asarray(values, dtype=float)[idx].mean(axis=1)
     return _interval(means, level)
+
+
+def paired_bootstrap(
+    diffs: Mapping[str, np.ndarray], seed: int, n_boot: int = 2000, level: float = 0.95
+) -> dict[str, tuple[float, float, float]]:
+    """Mean and percentile bootstrap interval of each paired difference in ``diffs`` (equal
+    lengths: per episode, or per set), every one resampled with the same ``n_boot`` index
+    rows, drawn from the stream :attr:`Stream.STABILITY_BOOTSTRAP` of ``seed``."""
+    arrays = {name: np.asarray(d, dtype=float) for name, d in diffs.items()}
+    n = len(next(iter(arrays.values())))
+    boot = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(Stream.STABILITY_BOOTSTRAP,)))
+    idx = boot.integers(0, n, size=(n_boot, n))
+    return {name: (float(d.mean()), *bootstrap_ci(d, idx, level)) for name, d in arrays.items()}
 
 
 def _interval(means: np.ndarray, level: float) -> tuple[float, float]:

@@ -41,7 +41,9 @@ from pdgc_core.utils.lazy import resolve
 __all__ = [
     "BACKENDS",
     "RunReport",
+    "Runner",
     "Task",
+    "check_backend",
     "check_ray_address",
     "host",
     "load_rows",
@@ -255,6 +257,49 @@ def check_ray_address(address: str, timeout_s: float = 3.0) -> None:
         ) from None
 
 
+def check_backend(backend: str, workers: int | None = None, address: str | None = None) -> None:
+    """Refuse, before anything is written, a runner that cannot run: an unknown backend, a
+    bad worker count, an address without the Ray backend, the Ray backend without Ray, or an
+    address where no Ray cluster listens."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    if address is not None and backend != "ray":
+        raise ValueError("--address is for --backend ray (the local backend runs on this machine)")
+    if backend == "ray":
+        if address is not None:
+            check_ray_address(address)
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise ValueError("--backend ray needs Ray: install the 'distributed' extra") from None
+
+
+@dataclass(frozen=True)
+class Runner:
+    """Where and how tasks run: the backend, its workers (default: all cores of this machine,
+    or of a Ray started here), a Ray cluster's address, and the progress bar."""
+
+    backend: str = "local"
+    workers: int | None = None
+    address: str | None = None
+    progress: bool = True
+
+    def check(self) -> None:
+        """One line, before anything is written, when this runner cannot run (:func:`check_backend`)."""
+        check_backend(self.backend, self.workers, self.address)
+
+    def run(
+        self, tasks: Iterable[Task], out_dir: str | os.PathLike[str], reject: Reject | None = None
+    ) -> RunReport:
+        """:func:`run_tasks` with these settings."""
+        return run_tasks(
+            tasks, out_dir, backend=self.backend, workers=self.workers, address=self.address,
+            progress=self.progress, reject=reject,
+        )  # fmt: skip
+
+
 def run_tasks(
     tasks: Iterable[Task],
     out_dir: str | os.PathLike[str],
@@ -275,16 +320,11 @@ def run_tasks(
     of a Ray started here (default: all). ``retries``: new attempts for a task whose worker
     died (a task that raises fails at once, with its message in the report).
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
-        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    check_backend(backend, workers, address)
     if retries < 0:
         raise ValueError(f"retries must be >= 0, got {retries!r}")
     tasks = list(tasks)
     _check(tasks)
-    if backend == "ray" and address is not None:
-        check_ray_address(address)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     report = RunReport()
@@ -354,8 +394,6 @@ def _run_local(
 ) -> None:
     import multiprocessing
 
-    if address is not None:
-        raise ValueError("address is for the ray backend; the local backend runs on this machine")
     n = int(workers or os.cpu_count() or 1)
     context = multiprocessing.get_context("spawn")
 

@@ -24,7 +24,7 @@ STYLE = {
 def plot_noise(table: pd.DataFrame) -> Figure:
     """Rows: models; left column against measurement error s_m (s_i = 0), right against
     implementation error s_i (s_m = 0); one line per strategy with its 95 % interval.
-    ``table`` from :func:`pdgc_core.study.uncertainty.noise.load_noise_table`."""
+    ``table`` from :func:`pdgc_core.study.sweeps.noise.load_noise_table`."""
     models = sorted(table["model"].unique())
     height = 3.1 * len(models) + 0.7  # the last 0.7 inch holds the legend
     fig, axes = plt.subplots(len(models), 2, figsize=(10, height), squeeze=False, sharex="col")

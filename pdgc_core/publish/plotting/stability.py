@@ -13,7 +13,7 @@ __all__ = ["plot_stability"]
 
 def plot_stability(summary: pd.DataFrame, title: str = "") -> Figure:
     """Mean (marker) and standard deviation (bar) over parameter sets of DRL minus CEsc
-    against the perturbation strength; ``summary`` from :func:`pdgc_core.study.stability.summarise`."""
+    against the perturbation strength; ``summary`` from :func:`pdgc_core.study.sweeps.stability.summarise`."""
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     x = summary["sigma_param"].to_numpy()
     for k, label in enumerate(("PPO", "PPO+GP")):

@@ -14,46 +14,37 @@ many, or a Ray cluster, and a sweep folder resumes where it stopped
 
 from __future__ import annotations
 
-import dataclasses
-import json
-import math
 import os
+import shutil
 import tempfile
 import time
-import warnings
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from pdgc_core.core.artifacts import read_json
 from pdgc_core.core.models import MODELS, ModelSpec, make_model
 from pdgc_core.core.perturb import DYNAMIC_PARAMS, perturb, perturbed_model
 from pdgc_core.core.streams import Stream
-from pdgc_core.strategies.evaluate import bootstrap_ci, evaluate
+from pdgc_core.strategies.evaluate import evaluate, paired_bootstrap
 from pdgc_core.strategies.tuning import tune
+from pdgc_core.study.sweeps.base import Sweep, SweepMismatch, SweepRows
 from pdgc_core.utils.checks import check_int
-from pdgc_core.utils.files import atomic_write, sha256_bytes
-from pdgc_core.utils.runner import RunReport, Task, host, read_row, row_paths, run_tasks
+from pdgc_core.utils.runner import Runner, RunReport, Task, host
 
 __all__ = [
     "DYNAMIC_PARAMS",
-    "ROW_SCHEMA",
+    "STABILITY",
     "STUDY_SIGMAS",
-    "SweepMismatch",
-    "SweepRows",
     "SweepSettings",
-    "checked_rows",
     "load_sweep",
     "load_table",
     "perturb",
     "profile_sweep",
-    "row_problem",
     "run_set",
-    "seal_row",
     "set_seeds",
     "stability_analysis",
     "stability_sweep",
@@ -64,9 +55,6 @@ __all__ = [
     "task_key",
 ]
 
-SWEEP_FILE = "_sweep.json"  # the sweep's settings, beside its rows (no task key starts with _)
-TASK_FN = "pdgc_core.study.stability:run_set"
-ROW_SCHEMA = "pdgc-stability-row-1"
 STUDY_SIGMAS = (0.04, 0.08, 0.12, 0.16, 0.20)
 STRATEGIES = ("CEsc", "PPO", "PPO+GP")
 # what a summary reads from a row: each must be there, a finite number
@@ -74,22 +62,28 @@ RESULT_FIELDS = (
     *(f"{label}{end}" for label in STRATEGIES for end in ("", "_ci_low", "_ci_high", "_survival")),
     *(f"diff_{label}{end}" for label in ("PPO", "PPO+GP") for end in ("", "_ci_low", "_ci_high")),
 )
+KEY_DECIMALS = 4  # a strength's decimals in its row's key
+
+
+def _flag(default: Any, text: str, **more: Any) -> Any:
+    """A settings field whose ``pdgc stability`` flag has the help ``text``."""
+    return field(default=default, metadata={"help": text, **more})
 
 
 @dataclass(frozen=True)
 class SweepSettings:
-    """What every row of a sweep is made with: ``_sweep.json``'s ``settings``, the keyword
-    arguments of :func:`run_set` other than the strength and the set. Checked once, here."""
+    """What every row of a stability sweep is made with (its settings file's ``settings``):
+    the keyword arguments of :func:`run_set` other than the strength and the set."""
 
-    model: str = "model4"  # a base model's key (the task carries it as JSON)
-    seed: int = 0
-    train_steps: int = 1_200_000
-    eval_episodes: int = 100
-    tune_grid: int | None = None  # None: the tuner's default grid
-    tune_episodes: int = 100
-    preset: str = "default"
-    gp_axis: int = 51
-    gp_window: int = 5
+    model: str = _flag("model4", "", flag=None)  # a base model's key (the task carries it as JSON)
+    seed: int = _flag(0, "the sweep's seed", low=0)
+    train_steps: int = _flag(1_200_000, "PPO steps per set")
+    eval_episodes: int = _flag(100, "evaluation episodes per set", flag="--episodes", low=2)
+    tune_grid: int | None = _flag(None, "CEsc grid points per axis (default: the tuner's 51)", low=2)
+    tune_episodes: int = _flag(100, "episodes per CEsc grid point")
+    preset: str = _flag("default", "PPO hyperparameters")
+    gp_axis: int = _flag(51, "GP axis points", low=2)
+    gp_window: int = _flag(5, "GP window points")
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, str) or self.model not in MODELS:
@@ -113,38 +107,12 @@ class SweepSettings:
         get_preset(self.preset)
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form (``_sweep.json``'s ``settings``)."""
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: Any, where: object) -> SweepSettings:
-        """Settings read from ``where``: every field there, nothing else, each valid."""
-        if not isinstance(data, dict):
-            raise ValueError(f"{where}: the settings should be a JSON object, not {type(data).__name__}")
-        names = [f.name for f in dataclasses.fields(cls)]
-        unknown = sorted(set(data) - set(names))
-        missing = [n for n in names if n not in data]
-        if unknown:
-            raise ValueError(f"{where}: unknown stability settings {', '.join(unknown)}")
-        if missing:
-            raise ValueError(f"{where}: the settings lack {', '.join(missing)}")
-        try:
-            return cls(**data)
-        except ValueError as err:
-            raise ValueError(f"{where}: {err}") from None
-
-    def digest(self) -> str:
-        """A short checksum of the settings, recorded in every row."""
-        return _sha(self.to_dict())[:16]
+        """The JSON form (the settings file's ``settings``)."""
+        return STABILITY.settings_dict(self)
 
     def budgets(self) -> dict[str, Any]:
         """The settings other than the model and the seed."""
         return {k: v for k, v in self.to_dict().items() if k not in ("model", "seed")}
-
-
-def _sha(data: Any) -> str:
-    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
-    return sha256_bytes(text.encode())
 
 
 def _strength_key(sigma_param: float) -> int:
@@ -166,8 +134,22 @@ def set_seeds(sigma_param: float, set_index: int, seed: int = 0) -> tuple[np.ran
     return np.random.default_rng(perturb_seq), int(run_seq.generate_state(1)[0] >> 1)
 
 
-def task_key(sigma_param: float, set_index: int) -> str:
-    return f"sigma{float(sigma_param):.4f}_set{int(set_index):03d}"
+def task_key(sigma_param: float, set: int) -> str:
+    """``sigma0.1200_set007``: exact for every strength the sweep accepts (:func:`exact_strength`)."""
+    return f"sigma{float(sigma_param):.{KEY_DECIMALS}f}_set{int(set):03d}"
+
+
+def exact_strength(sigma_param: float) -> float:
+    """``sigma_param`` when its key names it exactly; a strength finer than the keys' four
+    decimals (0.12345) would share a row with another, and is refused."""
+    sigma = float(sigma_param)
+    _strength_key(sigma)
+    if float(f"{sigma:.{KEY_DECIMALS}f}") != sigma:
+        raise ValueError(
+            f"strength {sigma_param!r} is finer than the sweep's {KEY_DECIMALS} decimals "
+            f"(its row would be the one of {float(f'{sigma:.{KEY_DECIMALS}f}')}); round it"
+        )
+    return sigma
 
 
 def run_set(
@@ -185,8 +167,7 @@ def run_set(
     gp_window: int = 5,
 ) -> dict[str, Any]:
     """One task of the sweep: perturb ``model``, tune CEsc, train PPO, smooth it with a GP
-    and score the three on the same ``eval_episodes`` episodes; one JSON row, which records
-    what makes it this sweep's row (:func:`row_problem`)."""
+    and score the three on the same ``eval_episodes`` episodes; one sealed JSON row."""
     given = {k: v for k, v in locals().items() if k not in ("sigma_param", "set")}  # the settings
     from pdgc_core.rl import fit_gp, train  # optional dependency: torch and stable-baselines3
 
@@ -216,23 +197,11 @@ def run_set(
         **{f"param_{k}": float(v) for k, v in params.items()},
         **{f"cesc_{p}": float(v) for p, v in zip(tuned.params, tuned.best, strict=True)},
     }
-    summary = ev.summary.set_index("policy")
-    for label in STRATEGIES:
-        r = summary.loc[label]
-        row[label] = float(r["mean_reward"])
-        row[f"{label}_ci_low"] = float(r["ci_low"])
-        row[f"{label}_ci_high"] = float(r["ci_high"])
-        row[f"{label}_survival"] = float(r["survival"])
+    row.update(strategy_fields(ev.summary, STRATEGIES))
     # paired differences: the same episodes and the same bootstrap resamples for each
     scores = ev.episodes.pivot(index="episode", columns="policy", values="score")
-    boot = np.random.default_rng(np.random.SeedSequence(run_seed, spawn_key=(Stream.STABILITY_BOOTSTRAP,)))
-    idx = boot.integers(0, eval_episodes, size=(2000, eval_episodes))
-    for label in ("PPO", "PPO+GP"):
-        d = (scores[label] - scores["CEsc"]).to_numpy()
-        lo, hi = bootstrap_ci(d, idx)
-        row[f"diff_{label}"] = float(d.mean())
-        row[f"diff_{label}_ci_low"] = lo
-        row[f"diff_{label}_ci_high"] = hi
+    diffs = {f"diff_{label}": (scores[label] - scores["CEsc"]).to_numpy() for label in ("PPO", "PPO+GP")}
+    row.update(paired_fields(paired_bootstrap(diffs, run_seed)))
     row.update(
         settings.budgets(),
         **{f"seconds_{k}": round(v, 3) for k, v in clock.items()},
@@ -240,57 +209,46 @@ def run_set(
         cpu_seconds=round(time.process_time() - cpu0, 3),
         host=host(),
     )
-    return seal_row(row, settings)
+    return STABILITY.seal(row, settings)
 
 
-def seal_row(row: dict[str, Any], settings: SweepSettings) -> dict[str, Any]:
-    """``row`` with what proves it a row of the sweep with ``settings``: its task key, the
-    schema, the settings' digest and a checksum of everything else in it."""
-    row = {k: v for k, v in row.items() if k != "checksum"}
-    row.update(
-        key=task_key(row["sigma_param"], row["set"]), schema=ROW_SCHEMA, settings_digest=settings.digest()
-    )
-    return {**row, "checksum": _sha(row)}
+def strategy_fields(summary: pd.DataFrame, labels: Sequence[str]) -> dict[str, float]:
+    """A row's results of an evaluation: each label's mean reward, interval and survival."""
+    by = summary.set_index("policy")
+    out = {}
+    for label in labels:
+        r = by.loc[label]
+        out[label] = float(r["mean_reward"])
+        out[f"{label}_ci_low"], out[f"{label}_ci_high"] = float(r["ci_low"]), float(r["ci_high"])
+        out[f"{label}_survival"] = float(r["survival"])
+    return out
 
 
-def _number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+def paired_fields(paired: dict[str, tuple[float, float, float]]) -> dict[str, float]:
+    """``NAME``, ``NAME_ci_low``, ``NAME_ci_high`` of each paired difference."""
+    out = {}
+    for name, (mean, lo, hi) in paired.items():
+        out[name], out[f"{name}_ci_low"], out[f"{name}_ci_high"] = mean, lo, hi
+    return out
 
 
-def row_problem(row: Any, key: str, settings: SweepSettings) -> str | None:
-    """Why ``row``, read from ``<key>.json``, is not a row of the sweep with ``settings``
-    (``None``: it is). A row written before rows were sealed (no ``schema``, as the committed
-    full design's) is checked field by field: key, settings, seed and results."""
-    if not isinstance(row, dict):
-        return f"not a JSON object but {type(row).__name__}"
-    sigma, set_index = row.get("sigma_param"), row.get("set")
-    if not _number(sigma) or sigma < 0 or isinstance(set_index, bool) or not isinstance(set_index, int):
-        return "no valid sigma_param and set"
-    if set_index < 0:
-        return f"set {set_index} is negative"
-    if task_key(sigma, set_index) != key:
-        return f"it holds strength {sigma} and set {set_index}, the row of {task_key(sigma, set_index)}"
-    for name, wanted in settings.to_dict().items():
-        if name not in row:
-            return f"no {name}"
-        if row[name] != wanted or isinstance(row[name], bool) != isinstance(wanted, bool):
-            return f"{name} {row[name]!r} in the row, {wanted!r} in the sweep"
-    if row.get("run_seed") != set_seeds(sigma, set_index, settings.seed)[1]:
+def _row_check(row: dict[str, Any], settings: SweepSettings) -> str | None:
+    """The stability sweep's own check of a sealed row: its run seed is its task's."""
+    if row.get("run_seed") != set_seeds(row["sigma_param"], row["set"], settings.seed)[1]:
         return f"run_seed {row.get('run_seed')!r} is not the seed of this task"
-    bad = [name for name in RESULT_FIELDS if not _number(row.get(name))]
-    if bad:
-        return f"no finite {', '.join(bad)}"
-    if "schema" not in row:
-        return None  # an unsealed row, checked above field by field
-    if row["schema"] != ROW_SCHEMA:
-        return f"schema {row['schema']!r}, not {ROW_SCHEMA!r}"
-    if row.get("key") != key:
-        return f"key {row.get('key')!r} in the row"
-    if row.get("settings_digest") != settings.digest():
-        return f"settings digest {row.get('settings_digest')!r}, not the sweep's {settings.digest()!r}"
-    if row.get("checksum") != _sha({k: v for k, v in row.items() if k != "checksum"}):
-        return "its checksum does not match its contents (edited after it was written)"
     return None
+
+
+STABILITY = Sweep(
+    kind="stability",
+    settings=SweepSettings,
+    task_fn="pdgc_core.study.sweeps.stability:run_set",
+    identity=("sigma_param", "set"),
+    key=task_key,
+    results=RESULT_FIELDS,
+    order=("sigma_param", "set"),
+    check=_row_check,
+)
 
 
 def stability_tasks(
@@ -325,23 +283,15 @@ def _settings(model: str | ModelSpec, seed: int, budgets: dict[str, Any]) -> Swe
 
 def _tasks(settings: SweepSettings, sigmas: Sequence[float], n_sets: int) -> list[Task]:
     n_sets = check_int(n_sets, "n_sets", 1)
-    sigmas = [float(s) for s in sigmas]
+    sigmas = [exact_strength(s) for s in sigmas]
     if not sigmas:
         raise ValueError("give at least one perturbation strength")
-    keys = [_strength_key(s) for s in sigmas]
-    if len(set(keys)) != len(keys):
+    if len(set(sigmas)) != len(sigmas):
         raise ValueError(f"perturbation strengths repeat: {sigmas}")
     fixed = settings.to_dict()
-    return [
-        Task(task_key(s, j), TASK_FN, {**fixed, "sigma_param": s, "set": j})
-        # Set-major order: a sweep stopped part-way has sets at every strength.
-        for j in range(n_sets)
-        for s in sigmas
-    ]
-
-
-class SweepMismatch(ValueError):
-    """The folder holds a sweep with other settings (or a ``_sweep.json`` that says none)."""
+    # Set-major order: a sweep stopped part-way has sets at every strength.
+    items = ({**fixed, "sigma_param": s, "set": j} for j in range(n_sets) for s in sigmas)
+    return STABILITY.tasks(n_sets * len(sigmas), lambda: items, "--strengths")
 
 
 def stability_sweep(
@@ -360,107 +310,24 @@ def stability_sweep(
     """Run (or resume) the sweep in ``out_dir``: one ``<key>.json`` row per finished task.
 
     The settings that change a row (model, seed, budgets: a :class:`SweepSettings`) are
-    recorded in ``_sweep.json``; resuming a folder with other settings is refused. More
-    strengths or sets may be added. A row there that does not belong (:func:`row_problem`)
-    is run again: ``report.redone`` says which and why.
+    recorded in the folder's settings file; resuming a folder with other settings is refused.
+    More strengths or sets may be added. A row there that does not belong is run again:
+    ``report.redone`` says which and why.
     """
-    run = {"backend": backend, "workers": workers, "address": address, "progress": progress}
-    return _sweep(Path(out_dir), _settings(model, seed, budgets), sigmas, n_sets, run)
-
-
-def _sweep(
-    out: Path, settings: SweepSettings, sigmas: Sequence[float], n_sets: int, run: dict[str, Any]
-) -> RunReport:
-    tasks = _tasks(settings, sigmas, n_sets)
-    recorded = out / SWEEP_FILE
-    if recorded.exists():
-        try:
-            before = _read_settings(recorded)
-        except ValueError as err:
-            raise SweepMismatch(f"{err}; choose another --out folder") from None
-        if before != settings:
-            raise SweepMismatch(
-                f"{out} holds a sweep with other settings ({_diff(before, settings)}); "
-                "choose another --out folder"
-            )
-    else:
-        text = json.dumps({"task": TASK_FN, "settings": settings.to_dict()}, indent=2)
-        atomic_write(recorded, lambda p: p.write_text(text + "\n"))
-    return run_tasks(tasks, out, reject=lambda t, row: row_problem(row, t.key, settings), **run)
-
-
-def _diff(before: SweepSettings, now: SweepSettings) -> str:
-    old, new = before.to_dict(), now.to_dict()
-    return ", ".join(f"{k} {old[k]!r} there, {new[k]!r} here" for k in old if old[k] != new[k])
-
-
-def _read_settings(path: Path) -> SweepSettings:
-    """The settings of a ``_sweep.json``; one line naming it when it is broken."""
-    data = read_json(path)
-    if data.get("task") != TASK_FN:
-        raise ValueError(f"{path} is not a stability sweep's file (task {data.get('task')!r})")
-    return SweepSettings.from_dict(data.get("settings"), path)
-
-
-@dataclass(frozen=True)
-class SweepRows:
-    """A sweep folder's rows: those that belong (``table``, one per (strength, set), sorted)
-    and those left out (file name -> why it does not belong)."""
-
-    settings: SweepSettings
-    table: pd.DataFrame
-    left_out: dict[str, str]
+    settings = _settings(model, seed, budgets)
+    runner = Runner(backend, workers, address, progress)
+    return STABILITY.run(out_dir, settings, _tasks(settings, sigmas, n_sets), runner)
 
 
 def load_sweep(out_dir: str | os.PathLike[str]) -> SweepRows:
-    """Every row of a sweep folder, checked against its ``_sweep.json`` (:func:`row_problem`)."""
-    paths = row_paths(out_dir)
-    if not paths:
-        raise ValueError(f"no finished stability rows in {out_dir}")
-    settings = sweep_settings(out_dir, checked=True)
-    rows, left_out = checked_rows(paths, lambda row, key: row_problem(row, key, settings))
-    if not rows:
-        raise ValueError(f"no stability rows in {out_dir} belong to its sweep: {_said(left_out)}")
-    table = pd.DataFrame(rows).sort_values(["sigma_param", "set"]).reset_index(drop=True)
-    return SweepRows(settings, table, left_out)
-
-
-def checked_rows(
-    paths: Sequence[Path], problem: Callable[[Any, str], str | None]
-) -> tuple[list[dict[str, Any]], dict[str, str]]:
-    """The rows in ``paths`` that belong (``problem(row, key)`` is None) and, by file name, why
-    the others do not."""
-    rows, left_out = [], {}
-    for path in paths:
-        try:
-            row = read_row(path)
-        except ValueError as err:
-            left_out[path.name] = str(err)
-            continue
-        why = problem(row, path.stem)
-        if why is None:
-            rows.append(row)
-        else:
-            left_out[path.name] = why
-    return rows, left_out
-
-
-def _said(left_out: dict[str, str], most: int = 3) -> str:
-    items = [f"{name} ({why})" for name, why in list(left_out.items())[:most]]
-    more = f" and {len(left_out) - most} more" if len(left_out) > most else ""
-    return "; ".join(items) + more
+    """Every row of a sweep folder that belongs to it, and those left out (file name -> why)."""
+    return STABILITY.load(out_dir)
 
 
 def load_table(out_dir: str | os.PathLike[str]) -> pd.DataFrame:
     """Every row of a sweep folder that belongs to its sweep, one per (strength, set), sorted;
     a warning names the rows left out (:func:`load_sweep` returns them)."""
-    rows = load_sweep(out_dir)
-    if rows.left_out:
-        warnings.warn(
-            f"{len(rows.left_out)} row(s) of {out_dir} left out, not of its sweep: {_said(rows.left_out)}",
-            stacklevel=2,
-        )
-    return rows.table
+    return STABILITY.load_table(out_dir)
 
 
 def stability_analysis(
@@ -479,10 +346,10 @@ def stability_analysis(
     """The sweep's table (one row per (strength, set)), run in ``out_dir`` (resumable) or
     in a temporary folder. Raises if any task failed."""
     settings = _settings(model, seed, budgets)
-    run = {"backend": backend, "workers": workers, "address": address, "progress": progress}
+    runner = Runner(backend, workers, address, progress)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(out_dir) if out_dir is not None else Path(tmp)
-        report = _sweep(folder, settings, sigmas, n_sets, run)
+        report = STABILITY.run(folder, settings, _tasks(settings, sigmas, n_sets), runner)
         if report.failed:
             first = next(iter(report.failed.items()))
             raise RuntimeError(f"{len(report.failed)} stability task(s) failed, e.g. {first[0]}: {first[1]}")
@@ -523,13 +390,10 @@ def summary_numbers(summary: pd.DataFrame, prefix: str = "Stab") -> dict[str, tu
 
 
 def sweep_settings(out_dir: str | os.PathLike[str], checked: bool = False) -> Any:
-    """The settings a sweep folder's rows were made with (its ``_sweep.json``): their JSON
+    """The settings a sweep folder's rows were made with (its settings file): their JSON
     form, or with ``checked`` the :class:`SweepSettings`; one line naming the file when it
     is missing or broken."""
-    path = Path(out_dir) / SWEEP_FILE
-    if not path.is_file():
-        raise ValueError(f"{out_dir} is not a stability sweep folder: it has no {SWEEP_FILE}")
-    settings = _read_settings(path)
+    settings = STABILITY.read_settings(out_dir)
     return settings if checked else settings.to_dict()
 
 
@@ -545,8 +409,6 @@ def profile_sweep(
     left by other settings (an edited profile) is started afresh. A profile whose stability
     settings name committed ``rows`` uses that folder at seed 0 (its finished rows are
     reused, missing ones run into it; it is never started afresh)."""
-    import shutil
-
     from pdgc_core.study.profiles import get_profile
     from pdgc_core.utils.paths import repo_root, runs_dir
 

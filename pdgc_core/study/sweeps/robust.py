@@ -1,6 +1,6 @@
-"""When the model is wrong (issue 21): every strategy on each perturbed set of the stability design.
+"""When the model is wrong: every strategy on each perturbed set of the stability design.
 
-The stability sweep (:mod:`pdgc_core.study.stability`) retrains and retunes on each perturbed
+The stability sweep (:mod:`pdgc_core.study.sweeps.stability`) retrains and retunes on each perturbed
 Model 4, so it measures what perfect knowledge of the model buys. A manager never has it:
 here each of the sweep's sets is the true ecosystem, and the strategies are the ones a
 manager would bring to it:
@@ -18,55 +18,65 @@ All are scored on the sweep row's own 100 evaluation episodes (``run_seed + 1``)
 per set, all strategies in it (:func:`run_robust_set`): the strategies share the set's model
 and episodes, each evaluation takes well under a second, and the paired differences need the
 per-episode scores of all of them, which a row per (set, strategy) would have to store.
-Rows go to ``DIR/<key>.json`` (the sweep's keys) through the resumable runner, local or Ray.
+Rows go to ``DIR/<key>.json`` (the sweep's keys), sealed by the sweep base; each records a
+digest of the stability row it was made against (``stability_row``), so that a row made
+against another ``--stability`` sweep is redone.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from pdgc_core.core.artifacts import read_json
 from pdgc_core.core.models import make_model
 from pdgc_core.core.perturb import perturb, perturbed_model
-from pdgc_core.core.streams import Stream
-from pdgc_core.strategies.evaluate import bootstrap_ci, evaluate
+from pdgc_core.strategies.evaluate import evaluate, paired_bootstrap
 from pdgc_core.strategies.policies import CEsc, CMort
-from pdgc_core.study.stability import STUDY_SIGMAS, checked_rows, load_sweep, set_seeds, task_key
+from pdgc_core.study.sweeps.base import sha
+from pdgc_core.study.sweeps.stability import (
+    STABILITY,
+    STUDY_SIGMAS,
+    exact_strength,
+    load_sweep,
+    paired_fields,
+    set_seeds,
+    strategy_fields,
+    task_key,
+)
 from pdgc_core.utils.checks import check_int
-from pdgc_core.utils.files import atomic_write, sha256_bytes
-from pdgc_core.utils.runner import RunReport, Task, host, row_paths, run_tasks
+from pdgc_core.utils.runner import Runner, RunReport, Task, host
 
 __all__ = [
     "MISAPPLIED",
+    "ROBUST",
     "ROBUST_DIR",
-    "ROBUST_SCHEMA",
     "RobustSettings",
     "load_robust",
     "robust_agent_dir",
     "robust_sweep",
     "robust_tasks",
     "run_robust_set",
-    "ship_robust",
     "summarise_robust",
 ]
 
-ROBUST_SCHEMA = "pdgc-robust-row-1"
-ROBUST_FILE = "_robust.json"
-TASK_FN = "pdgc_core.study.uncertainty.robust:run_robust_set"
 ROBUST_DIR = Path(__file__).resolve().parents[2] / "pretrained" / "model4" / "robust"
+TASK_FN = "pdgc_core.study.sweeps.robust:run_robust_set"
 MISAPPLIED = ("CEsc0", "CMort0", "PPO0", "PPO0+GP")  # tuned or trained on the nominal model
 STRATEGIES = ("CEsc", *MISAPPLIED, "robust", "robust+GP")
 SET_COPIED = ("CEsc", "PPO", "PPO+GP")  # the sweep row's per-set means, copied as set_<label>
+PAIRS = [(label, "CEsc") for label in STRATEGIES[1:]] + [("robust", "PPO0"), ("robust+GP", "PPO0+GP")]
+RESULT_FIELDS = (
+    *(f"{label}{end}" for label in STRATEGIES for end in ("", "_ci_low", "_ci_high", "_survival")),
+    *(f"set_{label}" for label in SET_COPIED),
+)
 
 
 def robust_agent_dir(sigma: float, base: str | os.PathLike[str] | None = None) -> Path:
@@ -76,18 +86,24 @@ def robust_agent_dir(sigma: float, base: str | os.PathLike[str] | None = None) -
 
 @dataclass(frozen=True)
 class RobustSettings:
-    """What every row of a robust evaluation is made with (``_robust.json``'s ``settings``).
+    """What every row of a robust evaluation is made with (its settings file's ``settings``).
 
     The nominal rules are the paper's, tuned on Model 4 (``figures/tuned_policies.json``,
     paper profile, seed 0); ``ppo_seed`` is the shipped agent of the median training seed
     (``ppo:pretrained``); ``agents`` the folder of robust agents (None: the shipped ones)."""
 
     sweep_seed: int = 0
-    eval_episodes: int = 100
+    eval_episodes: int = field(
+        default=100,
+        metadata={"help": "episodes per set (at most the sweep's)", "flag": "--episodes", "low": 2},
+    )
     cesc: tuple[float, float] = (0.44, 0.46)
     cmort: tuple[float, float] = (0.14, 0.27)
     ppo_seed: int = 1
-    agents: str | None = None
+    agents: str | None = field(
+        default=None,
+        metadata={"help": "robust agents, DIR/sigma0.12/{ppo,gp} (default: shipped)", "metavar": "DIR"},
+    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sweep_seed", check_int(self.sweep_seed, "sweep_seed", 0))
@@ -102,14 +118,12 @@ class RobustSettings:
             raise ValueError(f"agents must be a folder's path, got {self.agents!r}")
 
     def to_dict(self) -> dict[str, Any]:
-        return json.loads(json.dumps(dataclasses.asdict(self)))
-
-    def digest(self) -> str:
-        return _sha(self.to_dict())[:16]
+        return ROBUST.settings_dict(self)
 
 
-def _sha(data: Any) -> str:
-    return sha256_bytes(json.dumps(data, sort_keys=True, separators=(",", ":")).encode())
+def set_row_digest(set_row: dict[str, Any]) -> str:
+    """A short digest of the stability row's numbers that a robust row is made from."""
+    return sha(set_row)[:16]
 
 
 def run_robust_set(
@@ -122,7 +136,7 @@ def run_robust_set(
     from pdgc_core.rl.pretrained import load_pretrained
 
     t0, cpu0 = time.perf_counter(), time.process_time()
-    cfg = RobustSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in settings.items()})
+    cfg = ROBUST.settings_from(settings, "the task's settings")
     base = make_model("model4")
     rng, run_seed = set_seeds(sigma_param, set, cfg.sweep_seed)
     params = perturb(base, float(sigma_param), rng)
@@ -143,74 +157,38 @@ def run_robust_set(
     ev = evaluate(spec, policies, cfg.eval_episodes, seed=run_seed + 1)
     row: dict[str, Any] = {"sigma_param": float(sigma_param), "set": int(set), "run_seed": run_seed}
     row.update({f"set_{label}": float(set_row[label]) for label in SET_COPIED})
-    summary = ev.summary.set_index("policy")
-    for label in STRATEGIES:
-        r = summary.loc[label]
-        row[label] = float(r["mean_reward"])
-        row[f"{label}_ci_low"], row[f"{label}_ci_high"] = float(r["ci_low"]), float(r["ci_high"])
-        row[f"{label}_survival"] = float(r["survival"])
+    row.update(strategy_fields(ev.summary, STRATEGIES))
     scores = ev.episodes.pivot(index="episode", columns="policy", values="score")
-    boot = np.random.default_rng(np.random.SeedSequence(run_seed, spawn_key=(Stream.STABILITY_BOOTSTRAP,)))
-    idx = boot.integers(0, cfg.eval_episodes, size=(2000, cfg.eval_episodes))
-    pairs = [(label, "CEsc") for label in STRATEGIES[1:]] + [("robust", "PPO0"), ("robust+GP", "PPO0+GP")]
-    for label, other in pairs:
-        d = (scores[label] - scores[other]).to_numpy()
-        lo, hi = bootstrap_ci(d, idx)
-        name = f"diff_{label}" if other == "CEsc" else f"diff_{label}_vs_{other}"
-        row[name], row[f"{name}_ci_low"], row[f"{name}_ci_high"] = float(d.mean()), lo, hi
+    names = {
+        (label, other): f"diff_{label}" if other == "CEsc" else f"diff_{label}_vs_{other}"
+        for label, other in PAIRS
+    }
+    diffs = {name: (scores[label] - scores[other]).to_numpy() for (label, other), name in names.items()}
+    row.update(paired_fields(paired_bootstrap(diffs, run_seed)))
     row.update(
         agent=str(agent.relative_to(ROBUST_DIR.parent)) if cfg.agents is None else str(agent),
+        stability_row=set_row_digest(set_row),
         seconds=round(time.perf_counter() - t0, 3),
         cpu_seconds=round(time.process_time() - cpu0, 3),
         host=host(),
     )
-    return _seal(row, cfg)
+    return ROBUST.seal(row, cfg)
 
 
-def ship_robust(
-    runs: str | os.PathLike[str],
-    sigmas: Sequence[float] = STUDY_SIGMAS,
-    dest: str | os.PathLike[str] = ROBUST_DIR,
-) -> list[Path]:
-    """Copy the robust agents trained under ``runs/sigma<S>/{ppo,gp}`` into ``dest`` (weights
-    and metadata as one all-or-nothing folder, the learning curve beside; the GP saved afresh
-    without its scatter table)."""
-    import shutil
-
-    from pdgc_core.core.artifacts import write_folder
-    from pdgc_core.rl.filenames import PPO_META, PPO_WEIGHTS
-    from pdgc_core.rl.gp import GPPolicy
-
-    done = []
-    for s in sigmas:
-        src, dst = robust_agent_dir(s, runs), robust_agent_dir(s, dest)
-        write_folder(dst / "ppo", {n: (src / "ppo" / n).read_bytes() for n in (PPO_WEIGHTS, PPO_META)})
-        shutil.copy2(src / "ppo" / "progress.csv", dst / "ppo" / "progress.csv")
-        GPPolicy.load(src / "gp", make_model("model4")).save(dst / "gp")
-        done.append(dst)
-    return done
+# the rows of the stability sweep's sets, under its keys: its sweep with other settings and results
+ROBUST = dataclasses.replace(
+    STABILITY, kind="robust", settings=RobustSettings, task_fn=TASK_FN, results=RESULT_FIELDS, check=None
+)
 
 
-def _seal(row: dict[str, Any], settings: RobustSettings) -> dict[str, Any]:
-    row = {k: v for k, v in row.items() if k != "checksum"}
-    row.update(
-        key=task_key(row["sigma_param"], row["set"]), schema=ROBUST_SCHEMA, settings_digest=settings.digest()
-    )
-    return {**row, "checksum": _sha(row)}
-
-
-def _row_problem(row: Any, key: str, settings: RobustSettings) -> str | None:
-    """Why ``row`` (from ``<key>.json``) is not a row of this evaluation (None: it is)."""
-    if not isinstance(row, dict):
-        return f"not a JSON object but {type(row).__name__}"
-    if row.get("schema") != ROBUST_SCHEMA:
-        return f"schema {row.get('schema')!r}, not {ROBUST_SCHEMA!r}"
-    if row.get("key") != key:
-        return f"key {row.get('key')!r} in the row"
-    if row.get("settings_digest") != settings.digest():
-        return "written with other settings"
-    if row.get("checksum") != _sha({k: v for k, v in row.items() if k != "checksum"}):
-        return "its checksum does not match its contents (edited after it was written)"
+def _made_against(task: Task, row: dict[str, Any]) -> str | None:
+    """Why a robust row is not of the stability row its task carries (None: it is)."""
+    wanted = set_row_digest(task.kwargs["set_row"])
+    if row.get("stability_row") != wanted:
+        return (
+            f"made against another stability sweep's row (digest {row.get('stability_row')!r}, "
+            f"this --stability row's {wanted!r})"
+        )
     return None
 
 
@@ -233,8 +211,11 @@ def robust_tasks(
             f"eval_episodes {settings.eval_episodes} would leave its common episodes"
         )
     table = sweep.table
-    tasks = []
-    for s in sigmas:
+    chosen = [exact_strength(s) for s in sigmas]
+    if len(set(chosen)) != len(chosen):
+        raise ValueError(f"--strengths repeat: {list(sigmas)}")
+    items = []
+    for s in chosen:
         rows = table[np.isclose(table["sigma_param"], float(s))].sort_values("set")
         if rows.empty:
             raise ValueError(f"{stability_dir} has no sets at strength {s}")
@@ -244,11 +225,10 @@ def robust_tasks(
             needed = ["run_seed", "cesc_E_X", "cesc_E_Y", *SET_COPIED]
             set_row = {k: v for k, v in record.items() if k in needed or k.startswith("param_")}
             kwargs = {"sigma_param": float(s), "set": int(record["set"])}
-            kwargs.update(set_row=set_row, settings=settings.to_dict())
-            tasks.append(Task(task_key(s, record["set"]), TASK_FN, kwargs))
+            items.append({**kwargs, "set_row": set_row, "settings": settings.to_dict()})
     # set-major order: an evaluation stopped part-way has sets at every strength
-    tasks.sort(key=lambda t: (t.kwargs["set"], t.kwargs["sigma_param"]))
-    return tasks
+    items.sort(key=lambda t: (t["set"], t["sigma_param"]))
+    return ROBUST.tasks(len(items), lambda: items, "--strengths")
 
 
 def robust_sweep(
@@ -270,40 +250,16 @@ def robust_sweep(
         agent = robust_agent_dir(s, settings.agents)
         if not (agent / "ppo").is_dir() or not (agent / "gp").is_dir():
             raise ValueError(f"no robust agent for strength {s} in {agent} (ppo/ and gp/)")
+    runner = Runner(backend, workers, address, progress)
+    runner.check()
     tasks = robust_tasks(stability_dir, settings, sigmas, n_sets)
-    out = Path(out_dir)
-    recorded = out / ROBUST_FILE
-    if recorded.exists():
-        data = read_json(recorded)
-        if data.get("task") != TASK_FN or data.get("settings") != settings.to_dict():
-            raise ValueError(f"{out} holds a robust evaluation with other settings; choose another folder")
-    else:
-        text = json.dumps({"task": TASK_FN, "settings": settings.to_dict()}, indent=2)
-        atomic_write(recorded, lambda p: p.write_text(text + "\n"))
-    run = {"backend": backend, "workers": workers, "address": address, "progress": progress}
-    return run_tasks(tasks, out, reject=lambda t, row: _row_problem(row, t.key, settings), **run)
+    return ROBUST.run(out_dir, settings, tasks, runner, task_check=_made_against)
 
 
 def load_robust(out_dir: str | os.PathLike[str]) -> tuple[pd.DataFrame, dict[str, str]]:
     """The rows of a robust evaluation folder that belong to it, sorted, and those left out."""
-    path = Path(out_dir) / ROBUST_FILE
-    if not path.is_file():
-        raise ValueError(f"{out_dir} is not a robust evaluation folder: it has no {ROBUST_FILE}")
-    raw = read_json(path).get("settings")
-    if not isinstance(raw, dict):
-        raise ValueError(f"{path}: no settings")
-    settings = RobustSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()})
-    rows, left_out = checked_rows(row_paths(out_dir), lambda row, key: _row_problem(row, key, settings))
-    if not rows:
-        raise ValueError(f"no robust rows in {out_dir}")
-    return pd.DataFrame(rows).sort_values(["sigma_param", "set"]).reset_index(drop=True), left_out
-
-
-def _paired(d: np.ndarray, seed: int, n_boot: int = 2000) -> tuple[float, float, float]:
-    """Mean of per-set differences and its percentile bootstrap interval over sets."""
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(Stream.STABILITY_BOOTSTRAP,)))
-    lo, hi = bootstrap_ci(d, rng.integers(0, len(d), size=(n_boot, len(d))))
-    return float(d.mean()), lo, hi
+    rows = ROBUST.load(out_dir)
+    return rows.table, rows.left_out
 
 
 def summarise_robust(table: pd.DataFrame) -> pd.DataFrame:
@@ -321,14 +277,8 @@ def summarise_robust(table: pd.DataFrame) -> pd.DataFrame:
             rec[f"{label}_minus_CEsc_sd"] = (g[label] - g["CEsc"]).std()
             if f"{label}_survival" in g:
                 rec[f"{label}_survival"] = g[f"{label}_survival"].mean()
-        key = round(sigma * 1_000_000)
-        for other in ("PPO0", "CEsc0"):
-            m, lo, hi = _paired((g["robust"] - g[other]).to_numpy(), key)
-            rec[f"robust_vs_{other}"], rec[f"robust_vs_{other}_ci_low"], rec[f"robust_vs_{other}_ci_high"] = (
-                m,
-                lo,
-                hi,
-            )
+        diffs = {f"robust_vs_{other}": (g["robust"] - g[other]).to_numpy() for other in ("PPO0", "CEsc0")}
+        rec.update(paired_fields(paired_bootstrap(diffs, round(sigma * 1_000_000))))
         gain = (g["set_PPO"] - g["CEsc"]).mean()  # the per-set PPO advantage of the stability analysis
         rec["share_kept"] = (g["robust"] - g["CEsc"]).mean() / gain if gain > 0 else float("nan")
         collapsed = np.logical_and.reduce([g[f"{s}_survival"] < 0.5 for s in MISAPPLIED])

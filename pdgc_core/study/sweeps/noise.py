@@ -1,7 +1,7 @@
-"""The noise sweep of issue 20: every strategy under measurement or implementation error.
+"""The noise sweep: every strategy under measurement or implementation error.
 
-One task per (model, noise level, strategy), each a JSON row written by the resumable runner
-(:func:`pdgc_core.utils.runner.run_tasks`). A noise level is a pair ``(s_m, s_i)``:
+One task per (model, noise level, strategy), each a sealed JSON row of the sweep base
+(:class:`pdgc_core.study.sweeps.base.Sweep`). A noise level is a pair ``(s_m, s_i)``:
 measurement error alone (``s_i = 0``) or implementation error alone (``s_m = 0``). Each
 task tunes or trains its strategy under its own noise (policies act on the estimates), then
 scores it on the same ``eval_episodes`` episodes as every other task: the process noise of
@@ -24,14 +24,11 @@ Strategies (:data:`STRATEGIES`):
 
 from __future__ import annotations
 
-import importlib
-import json
-import math
 import os
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -41,14 +38,17 @@ import pandas as pd
 from pdgc_core.core.models import check_noise_level, make_model
 from pdgc_core.strategies.evaluate import evaluate
 from pdgc_core.strategies.tuning import tune
-from pdgc_core.utils.files import sha256_bytes
-from pdgc_core.utils.runner import RunReport, Task, host, load_rows, run_tasks
+from pdgc_core.study.sweeps.base import Sweep, SweepRows
+from pdgc_core.utils.checks import check_int
+from pdgc_core.utils.runner import Runner, RunReport, Task, host
 
 __all__ = [
     "LABELS",
     "LEVELS",
+    "NOISE",
     "STRATEGIES",
     "NoiseSettings",
+    "load_noise",
     "load_noise_table",
     "noise_levels",
     "noise_sweep",
@@ -58,6 +58,7 @@ __all__ = [
 ]
 
 NOISE_VALUES = (0.0, 0.05, 0.1, 0.2, 0.3)
+MODELS = ("model1", "model3", "model4")
 STRATEGIES = ("cesc", "cesc_fixed", "cmort", "precautionary", "ppo", "ppo_stack", "optimal")
 LABELS = {
     "cesc": "CEsc",
@@ -68,46 +69,72 @@ LABELS = {
     "ppo_stack": "PPO (last k estimates)",
     "optimal": "Optimal (DP; CE under measurement error)",
 }
-SCHEMA = 1
-SWEEP_FILE = "_noise_sweep.json"  # not the stability sweep's _sweep.json: the two kinds stay apart
+RESULT_FIELDS = ("mean_reward", "ci_low", "ci_high", "sd_reward", "survival")
+KEY_DECIMALS = 2  # a noise level's decimals in its row's key
+
+
+def exact_level(value: float) -> float:
+    """A noise level in [0, 1) that its key names exactly; a finer one (0.101) would share
+    the row of another (0.10) and is refused."""
+    level = check_noise_level("noise level", float(value))
+    if float(f"{level:.{KEY_DECIMALS}f}") != level:
+        raise ValueError(
+            f"--levels {value!r} is finer than the sweep's {KEY_DECIMALS} decimals "
+            f"(its rows would be those of {level:.{KEY_DECIMALS}f}); round it"
+        )
+    return level
 
 
 def noise_levels(values: Sequence[float] = NOISE_VALUES) -> list[tuple[float, float]]:
-    """Measurement error alone, then implementation error alone: ``(s_m, s_i)`` pairs, (0, 0) once."""
-    levels = [(float(v), 0.0) for v in values]
-    return levels + [(0.0, float(v)) for v in values if v > 0]
+    """Measurement error alone, then implementation error alone: ``(s_m, s_i)`` pairs, (0, 0)
+    once; a repeated or too fine level is refused."""
+    levels = [exact_level(v) for v in values]
+    repeated = sorted({v for v in levels if levels.count(v) > 1})
+    if repeated:
+        raise ValueError(f"--levels repeat {', '.join(map(str, repeated))}; give each level once")
+    return [(v, 0.0) for v in levels] + [(0.0, v) for v in levels if v > 0]
 
 
 LEVELS = noise_levels()
 
 
+def _flag(default: Any, text: str, **more: Any) -> Any:
+    return field(default=default, metadata={"help": text, **more})
+
+
 @dataclass(frozen=True)
 class NoiseSettings:
-    """What makes a row this sweep's row (recorded in ``_sweep.json`` and in every row)."""
+    """What makes a row this sweep's row (its settings file's ``settings``, and every row's)."""
 
-    seed: int = 0
-    eval_episodes: int = 1000
-    tune_episodes: int = 100
-    tune_grid: int | None = None  # None: the study's grids (101 or 51 x 51; 11 for precautionary)
-    train_steps: int = 300_000
-    train_eval_episodes: int = 100  # held-out episodes per score while training (keeps the best)
-    preset: str = "default"
-    stack: int = 4  # estimates the filtering learner sees
-    dp_grid: tuple[int, ...] | None = None  # None: the DP's default grid
+    seed: int = _flag(0, "the sweep's seed", low=0)
+    eval_episodes: int = _flag(1000, "evaluation episodes per task", flag="--episodes")
+    tune_episodes: int = _flag(100, "episodes per grid point when the classical rules are tuned")
+    # None: the study's grids (101 or 51 x 51; 11 for precautionary)
+    tune_grid: int | None = _flag(
+        None, "grid points per axis of the classical rules (default: the study's)", low=2
+    )
+    train_steps: int = _flag(300_000, "PPO steps per task")
+    train_eval_episodes: int = _flag(100, "held-out episodes per score while PPO trains (keeps the best)")
+    preset: str = _flag("default", "PPO hyperparameters")
+    stack: int = _flag(4, "estimates the stacked PPO sees")
+    dp_grid: tuple[int, ...] | None = _flag(None, "", flag=None)  # None: the DP's default grid
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "seed", check_int(self.seed, "seed", 0))
         for name in ("eval_episodes", "tune_episodes", "train_steps", "train_eval_episodes", "stack"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+            object.__setattr__(self, name, check_int(getattr(self, name), name, 1))
+        if self.tune_grid is not None:
+            object.__setattr__(self, "tune_grid", check_int(self.tune_grid, "tune_grid", 2))
+        if not isinstance(self.preset, str):
+            raise ValueError(f"preset must be a preset's name, got {self.preset!r}")
+        if self.dp_grid is not None:
+            grid = tuple(check_int(n, "dp_grid", 2) for n in self.dp_grid)
+            object.__setattr__(self, "dp_grid", grid or None)
 
-    def digest(self) -> str:
-        return sha256_bytes(json.dumps(asdict(self), sort_keys=True).encode())[:16]
 
-
-def task_key(model: str, s_m: float, s_i: float, strategy: str) -> str:
+def task_key(model: str, obs_noise: float, impl_noise: float, strategy: str) -> str:
     """``model3_m0.10_i0.00_cesc``: filename-safe and sorted by model, then level."""
-    return f"{model}_m{s_m:.2f}_i{s_i:.2f}_{strategy}"
+    return f"{model}_m{obs_noise:.{KEY_DECIMALS}f}_i{impl_noise:.{KEY_DECIMALS}f}_{strategy}"
 
 
 def _policy_for(strategy: str, spec: Any, settings: NoiseSettings, seed: int) -> tuple[Any, dict[str, Any]]:
@@ -133,16 +160,6 @@ def _policy_for(strategy: str, spec: Any, settings: NoiseSettings, seed: int) ->
     if strategy == "optimal":
         from pdgc_core.optimal import OptimalPolicy, solve
 
-        solver = importlib.import_module(
-            "pdgc_core.optimal.solve"
-        )  # the module (the package exports the function)
-        if spec.impl_noise > 0 and not getattr(solver, "HANDLES_IMPL_NOISE", False):
-            # a row made by a DP that ignores the action noise would be mislabelled as the optimum
-            raise ValueError(
-                "the DP of this checkout ignores implementation error (pdgc_core.optimal.solve."
-                "HANDLES_IMPL_NOISE is not set): this task waits for it"
-            )
-
         # measurement error: the certainty-equivalent policy, the optimum of the model without it
         target = make_model(spec, obs_noise=0.0)
         grid = list(settings.dp_grid) if settings.dp_grid else None
@@ -155,144 +172,126 @@ def run_noise_task(
     *, model: str, obs_noise: float, impl_noise: float, strategy: str, settings: dict[str, Any]
 ) -> dict[str, Any]:
     """One task: the strategy under noise ``(obs_noise, impl_noise)`` on ``model``, scored on the
-    sweep's common evaluation episodes; one JSON row."""
+    sweep's common evaluation episodes; one sealed JSON row."""
     t0, cpu0 = time.perf_counter(), time.process_time()
-    cfg = NoiseSettings(
-        **{**settings, "dp_grid": tuple(settings["dp_grid"]) if settings.get("dp_grid") else None}
-    )
+    cfg = NOISE.settings_from(settings, "the task's settings")
     spec = make_model(model, obs_noise=obs_noise, impl_noise=impl_noise)
     policy, notes = _policy_for(strategy, spec, cfg, cfg.seed)
     ev = evaluate(spec, {LABELS[strategy]: policy}, cfg.eval_episodes, seed=cfg.seed + 1)
     r = ev.summary.iloc[0]
-    return {
-        "schema": SCHEMA,
+    row = {
         "model": spec.key,
         "obs_noise": float(obs_noise),
         "impl_noise": float(impl_noise),
         "strategy": strategy,
         "label": LABELS[strategy],
-        "mean_reward": float(r["mean_reward"]),
-        "ci_low": float(r["ci_low"]),
-        "ci_high": float(r["ci_high"]),
-        "sd_reward": float(r["sd_reward"]),
-        "survival": float(r["survival"]),
+        **{name: float(r[name]) for name in RESULT_FIELDS},
         "episodes": int(cfg.eval_episodes),
         **notes,
-        "settings_digest": cfg.digest(),
         "seconds": round(time.perf_counter() - t0, 3),
         "cpu_seconds": round(time.process_time() - cpu0, 3),
         "host": host(),
     }
+    return NOISE.seal(row, cfg)
+
+
+NOISE = Sweep(
+    kind="noise",
+    settings=NoiseSettings,
+    task_fn="pdgc_core.study.sweeps.noise:run_noise_task",
+    identity=("model", "obs_noise", "impl_noise", "strategy"),
+    key=task_key,
+    results=RESULT_FIELDS,
+    order=("model", "strategy", "obs_noise", "impl_noise"),
+)
+
+
+def _once(items: Sequence[Any], option: str, name: Any = str) -> None:
+    seen: dict[Any, Any] = {}
+    for item in items:
+        key = name(item)
+        if key in seen:
+            raise ValueError(f"{option} repeat {seen[key]!r} and {item!r} (both {key}); give each once")
+        seen[key] = item
 
 
 def noise_tasks(
-    models: Sequence[str] = ("model1", "model3", "model4"),
+    models: Sequence[str] = MODELS,
     levels: Sequence[tuple[float, float]] = LEVELS,
     strategies: Sequence[str] = STRATEGIES,
     settings: NoiseSettings | None = None,
 ) -> list[Task]:
-    """One :class:`~pdgc_core.utils.runner.Task` per (model, level, strategy)."""
+    """One :class:`~pdgc_core.utils.runner.Task` per (model, level, strategy); repeated models,
+    levels or strategies are refused, naming the option."""
     settings = settings or NoiseSettings()
-    tasks = []
-    for model in models:
-        key = make_model(model).key
-        for s_m, s_i in levels:
-            check_noise_level("obs_noise", s_m), check_noise_level("impl_noise", s_i)
-            for strategy in strategies:
-                if strategy not in STRATEGIES:
-                    raise ValueError(f"unknown strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}")
-                kwargs = {
-                    "model": key,
-                    "obs_noise": float(s_m),
-                    "impl_noise": float(s_i),
-                    "strategy": strategy,
-                    "settings": json.loads(json.dumps(asdict(settings))),
-                }
-                tasks.append(
-                    Task(
-                        task_key(key, s_m, s_i, strategy),
-                        "pdgc_core.study.uncertainty.noise:run_noise_task",
-                        kwargs,
-                    )
-                )
-    return tasks
+    unknown = [s for s in strategies if s not in STRATEGIES]
+    if unknown:
+        raise ValueError(f"unknown strategy {unknown[0]!r}; choose one of {', '.join(STRATEGIES)}")
+    keys = [make_model(m).key for m in models]
+    _once(list(models), "--models", lambda m: make_model(m).key)
+    pairs = [(exact_level(m), exact_level(i)) for m, i in levels]
+    _once(pairs, "--levels", lambda pair: pair)
+    _once(list(strategies), "--strategies")
+    fixed = NOISE.settings_dict(settings)
 
+    def items() -> Any:
+        for key in keys:
+            for s_m, s_i in pairs:
+                for strategy in strategies:
+                    yield {
+                        "model": key,
+                        "obs_noise": s_m,
+                        "impl_noise": s_i,
+                        "strategy": strategy,
+                        "settings": fixed,
+                    }
 
-def _reject(settings: NoiseSettings):
-    def reject(task: Task, row: dict) -> str | None:
-        if row.get("settings_digest") != settings.digest():
-            return "other settings"
-        want = task.kwargs
-        if (row.get("model"), row.get("obs_noise"), row.get("impl_noise"), row.get("strategy")) != (
-            want["model"],
-            want["obs_noise"],
-            want["impl_noise"],
-            want["strategy"],
-        ):
-            return "another task's row"
-        if not all(
-            isinstance(row.get(k), (int, float)) and math.isfinite(row[k])
-            for k in ("mean_reward", "survival")
-        ):
-            return "results missing"
-        return None
-
-    return reject
+    return NOISE.tasks(len(keys) * len(pairs) * len(strategies), items, "--models, --levels and --strategies")
 
 
 def noise_sweep(
     out_dir: str | os.PathLike[str],
     *,
-    models: Sequence[str] = ("model1", "model3", "model4"),
+    models: Sequence[str] = MODELS,
     levels: Sequence[tuple[float, float]] = LEVELS,
     strategies: Sequence[str] = STRATEGIES,
     settings: NoiseSettings | None = None,
-    workers: int = 1,
+    workers: int | None = None,
     backend: str = "local",
     address: str | None = None,
     progress: bool = True,
 ) -> RunReport:
-    """Run every missing task of the sweep into ``out_dir`` (resumable: rows there are kept
-    when they are this sweep's). ``_noise_sweep.json`` records the settings; another sweep's
-    folder is refused."""
-    from pdgc_core.utils.files import atomic_write
-
+    """Run every missing task of the sweep into ``out_dir`` (resumable: sealed rows of this
+    sweep there are kept, any other is redone and named); a folder of another kind or other
+    settings is refused."""
     settings = settings or NoiseSettings()
-    out = Path(out_dir)
-    meta = out / SWEEP_FILE
-    if (out / "_sweep.json").is_file():
-        raise ValueError(f"{out} holds a stability sweep (_sweep.json); give the noise sweep its own folder")
-    mine = {"kind": "pdgc noise sweep", "schema": SCHEMA, "settings": asdict(settings)}
-    mine = json.loads(json.dumps(mine))
-    if meta.is_file():
-        there = json.loads(meta.read_text())
-        if there != mine:
-            raise ValueError(f"{out} holds a noise sweep with other settings ({meta}); use another folder")
-    else:
-        out.mkdir(parents=True, exist_ok=True)
-        text = json.dumps(mine, indent=2)
-        atomic_write(meta, lambda tmp: tmp.write_text(text))
     tasks = noise_tasks(models, levels, strategies, settings)
-    return run_tasks(
-        tasks,
-        out,
-        backend=backend,
-        workers=workers,
-        address=address,
-        progress=progress,
-        reject=_reject(settings),
-    )
+    return NOISE.run(out_dir, settings, tasks, Runner(backend, workers, address, progress))
+
+
+def load_noise(out_dir: str | os.PathLike[str]) -> SweepRows:
+    """The rows of a noise sweep folder that belong to it (with the noise's ``source``) and
+    those left out (file name -> why)."""
+    rows = NOISE.load(out_dir)
+    table = rows.table
+    table["source"] = np.where(table["impl_noise"] > 0, "implementation", "measurement")
+    table.loc[(table["obs_noise"] == 0) & (table["impl_noise"] == 0), "source"] = "none"
+    return rows
 
 
 def load_noise_table(out_dir: str | os.PathLike[str]) -> pd.DataFrame:
-    """Every row of a sweep folder, one line per (model, level, strategy)."""
-    rows = [r for r in load_rows(out_dir) if r.get("schema") == SCHEMA]
-    if not rows:
-        raise ValueError(f"no noise-sweep rows in {out_dir}")
-    table = pd.DataFrame(rows)
-    table["source"] = np.where(table["impl_noise"] > 0, "implementation", "measurement")
-    table.loc[(table["obs_noise"] == 0) & (table["impl_noise"] == 0), "source"] = "none"
-    return table.sort_values(["model", "strategy", "obs_noise", "impl_noise"], ignore_index=True)
+    """Every row of a noise sweep folder that belongs to it, one line per (model, level,
+    strategy); a warning names the rows left out."""
+    import warnings
+
+    from pdgc_core.study.sweeps.base import said_briefly
+
+    rows = load_noise(out_dir)
+    if rows.left_out:
+        warnings.warn(
+            f"{len(rows.left_out)} row(s) of {out_dir} left out: {said_briefly(rows.left_out)}", stacklevel=2
+        )
+    return rows.table
 
 
 def summarise_noise(table: pd.DataFrame) -> pd.DataFrame:

@@ -1,0 +1,54 @@
+"""The noise sweep's summary for readers: its table, figure and rows from a sweep folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import pandas as pd
+
+from pdgc_core.publish import plotting
+from pdgc_core.study.sweeps.noise import load_noise, summarise_noise
+from pdgc_core.utils.files import atomic_write
+
+__all__ = ["noise_table", "summarise_noise_folder", "write_noise_summary"]
+
+TABLE_COLUMNS = {
+    "Model": "Model",
+    "label": "strategy",
+    "obs_noise": "s_m",
+    "impl_noise": "s_i",
+    **{c: c for c in ("mean_reward", "ci_low", "ci_high", "survival", "loss", "rank")},
+}
+
+
+def noise_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """The readers' table of a :func:`summarise_noise` summary (the paper's ``table_noise``)."""
+    shown = summary.assign(Model=summary["model"].str.replace("model", "Model "))
+    return shown[list(TABLE_COLUMNS)].rename(columns=TABLE_COLUMNS)
+
+
+def write_noise_summary(table: pd.DataFrame, out: str | Path, name: str = "") -> pd.DataFrame:
+    """``table_noise[_NAME].csv``, ``fig_noise[_NAME].{png,pdf}`` and every row in
+    ``noise_rows[_NAME].csv`` in ``out``; returns the readers' table."""
+    summary = summarise_noise(table)
+    out, suffix = Path(out), f"_{name}" if name else ""
+    shown = noise_table(summary)
+    atomic_write(out / f"table_noise{suffix}.csv", lambda p: shown.to_csv(p, index=False))
+    fig = plotting.plot_noise(summary)
+    for ext in ("png", "pdf"):
+        target = out / f"fig_noise{suffix}.{ext}"
+        atomic_write(target, lambda p, ext=ext: fig.savefig(p, format=ext, bbox_inches="tight"))
+    plt.close(fig)
+    atomic_write(out / f"noise_rows{suffix}.csv", lambda p: table.to_csv(p, index=False))
+    return shown
+
+
+def summarise_noise_folder(
+    folder: str | Path, figures: str | Path | None = None, name: str = ""
+) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """Table and figure of the rows in ``folder`` that belong to its sweep (written to
+    ``figures``, default the folder itself); returns the table and the rows left out."""
+    rows = load_noise(folder)
+    return write_noise_summary(rows.table, Path(figures) if figures else Path(folder), name), rows.left_out
