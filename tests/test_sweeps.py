@@ -210,11 +210,13 @@ def test_no_output_file_lands_inside_a_sweep_or_run_folder(tmp_path, capsys):
     text = row.read_text()
     evaluate = ["evaluate", "model1", "--policy", "cmort:0.1", "--episodes", "5", "--out"]
     for target in (row, noise / SWEEP_FILE, noise / "new.csv"):
-        assert "lies inside" in _one_line(capsys, [*evaluate, target])
+        assert "is a file of a noise sweep's folder" in _one_line(capsys, [*evaluate, target])
     assert row.read_text() == text
     run = tmp_path / "run"
     shutil.copytree(FIGURES.parent / "pdgc_core/pretrained/model4/robust/sigma0.04/ppo", run)
-    assert "saved" in _one_line(capsys, [*evaluate, run / "progress.csv"])
+    assert "is a file of a saved" in _one_line(capsys, [*evaluate, run / "progress.csv"])
+    (run / "logs").mkdir()
+    assert "lies inside" in _one_line(capsys, [*evaluate, run / "logs" / "x.csv"])
 
 
 def test_a_summary_over_a_row_lacking_a_result_names_it(tmp_path, capsys):

@@ -6,7 +6,7 @@ import argparse
 import json
 import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,7 +17,8 @@ import pandas as pd
 from pdgc_core.core.artifacts import describe_kind, format_kind, refuse_file_inside, saved_kind, sweep_kind
 from pdgc_core.core.models import VARIANTS, ModelSpec, check_noise_level, make_model
 from pdgc_core.utils.checks import grid_int, positive_int, seed_int
-from pdgc_core.utils.files import atomic_write, check_output_file
+from pdgc_core.utils.files import atomic_write, check_output_file, check_output_folder
+from pdgc_core.utils.lazy import resolve
 
 __all__ = [
     "FILE",
@@ -325,8 +326,6 @@ def run_summary(
     import re
     import sys
 
-    from pdgc_core.utils.files import check_output_folder
-
     if run_flags:
         raise ValueError(f"--summarise runs no sweep: drop {', '.join(run_flags)}")
     name = args.name or ""
@@ -390,3 +389,51 @@ def settings_from_args(args: argparse.Namespace, cls: type, **fixed: Any) -> Any
         f.name: getattr(args, f.name) for f, _ in _settings_flags(cls) if getattr(args, f.name) is not None
     }
     return cls(**{**values, **fixed})
+
+
+# --- a sweep's command: its options, its summary and its start, once ------------------------------
+@dataclass(frozen=True)
+class SweepCommand:
+    """What a sweep's command shares with the others: ``settings`` (``"module:Class"``, the
+    settings dataclass whose fields make its flags), its own run options (dest -> flag, the
+    first ``required`` of them needed), and its summary writer ``summarise``
+    (``"module:function"``, ``(folder, figures, name) -> (summary, left_out)``)."""
+
+    settings: str
+    run_flags: Mapping[str, str]
+    required: tuple[str, ...]
+    summarise: str
+    shown: tuple[str, ...] = ()
+
+    def setup(self, parser: argparse.ArgumentParser) -> None:
+        """``--quiet``, the settings' flags, the runner's options and the summary's."""
+        parser.add_argument("--quiet", action="store_true", help="no progress bar")
+        add_settings_flags(
+            parser, resolve(self.settings, "a sweep's settings"), "what every row is made with"
+        )
+        add_runner_options(parser)
+        add_summary_options(parser)
+
+    def given(self, args: argparse.Namespace) -> list[str]:
+        flags = {**self.run_flags, **RUNNER_OPTIONS}
+        own = [flag for dest, flag in flags.items() if getattr(args, dest, None) is not None]
+        return own + settings_given(args, resolve(self.settings, "a sweep's settings"))
+
+    def summary(self, args: argparse.Namespace) -> int:
+        """``--summarise DIR``: the folder's table and figure (:func:`run_summary`)."""
+        return run_summary(args, self.given(args), resolve(self.summarise, "a sweep's summary"), self.shown)
+
+    def start(
+        self, args: argparse.Namespace, inputs: Sequence[tuple[str, Any]] = (), **fixed: Any
+    ) -> tuple[Any, Any]:
+        """The settings and the runner of a run, every option checked before anything is
+        written: the summary's options refused, the required ones present, ``--out`` a
+        folder that may be written and no input, the runner able to run."""
+        refuse_summary_options(args)
+        missing = [self.run_flags[d] for d in self.required if getattr(args, d) is None]
+        if missing:
+            raise ValueError(f"give {', '.join(missing)} (or --summarise DIR)")
+        check_paths([Output("--out", args.out, FOLDER)], inputs)
+        check_output_folder(args.out, "--out")
+        runner = runner_from_args(args, progress=not args.quiet)
+        return settings_from_args(args, resolve(self.settings, "a sweep's settings"), **fixed), runner

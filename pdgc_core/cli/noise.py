@@ -11,78 +11,40 @@ from __future__ import annotations
 
 import argparse
 
-from pdgc_core.cli.common import (
-    FOLDER,
-    RUNNER_OPTIONS,
-    Output,
-    add_runner_options,
-    add_settings_flags,
-    add_summary_options,
-    check_paths,
-    noise_level,
-    print_run,
-    refuse_summary_options,
-    run_summary,
-    runner_from_args,
-    settings_from_args,
-    settings_given,
-)
-from pdgc_core.utils.files import check_output_folder
+from pdgc_core.cli.common import SweepCommand, noise_level, print_run
 
 __all__ = ["cmd_noise", "setup_noise"]
 
-RUN_FLAGS = {
-    "out": "--out",
-    "models": "--models",
-    "levels": "--levels",
-    "strategies": "--strategies",
-    **RUNNER_OPTIONS,
-}
+COMMAND = SweepCommand(
+    settings="pdgc_core.study.sweeps.noise:NoiseSettings",
+    run_flags={"out": "--out", "models": "--models", "levels": "--levels", "strategies": "--strategies"},
+    required=("out",),
+    summarise="pdgc_core.publish.noise:summarise_noise_folder",
+)
 
 
 def cmd_noise(args: argparse.Namespace) -> int:
-    from pdgc_core.study.sweeps.noise import (
-        MODELS,
-        NOISE_VALUES,
-        STRATEGIES,
-        NoiseSettings,
-        noise_levels,
-        noise_sweep,
-    )
-
-    given = [flag for dest, flag in RUN_FLAGS.items() if getattr(args, dest) is not None]
     if args.summarise:
-        from pdgc_core.publish.noise import summarise_noise_folder
+        return COMMAND.summary(args)
+    from pdgc_core.study.sweeps.noise import MODELS, NOISE_VALUES, STRATEGIES, noise_levels, noise_sweep
 
-        return run_summary(args, given + settings_given(args, NoiseSettings), summarise_noise_folder)
-    refuse_summary_options(args)
-    if args.out is None:
-        raise ValueError("give --out DIR (or --summarise DIR)")
-    check_paths([Output("--out", args.out, FOLDER)])
-    check_output_folder(args.out, "--out")
-    runner = runner_from_args(args, progress=not args.quiet)  # before the sweep folder exists
-    settings = settings_from_args(args, NoiseSettings)
+    settings, runner = COMMAND.start(args)  # before the folder exists
     report = noise_sweep(
         args.out,
         models=args.models or list(MODELS),
         levels=noise_levels(NOISE_VALUES if args.levels is None else args.levels),
         strategies=args.strategies or list(STRATEGIES),
         settings=settings,
-        workers=runner.workers,
-        backend=runner.backend,
-        address=runner.address,
-        progress=runner.progress,
+        runner=runner,
     )
     return print_run(report, f"noise sweep in {args.out}")
 
 
 def setup_noise(p: argparse.ArgumentParser) -> None:
-    from pdgc_core.study.sweeps.noise import MODELS, NOISE_VALUES, STRATEGIES, NoiseSettings
+    from pdgc_core.study.sweeps.noise import MODELS, NOISE_VALUES, STRATEGIES
 
     p.add_argument("--out", metavar="DIR", help="folder of the rows (resumes what is there)")
-    p.add_argument(
-        "--models", nargs="+", metavar="MODEL", help=f"models of the sweep (default: {' '.join(MODELS)})"
-    )
+    p.add_argument("--models", nargs="+", metavar="MODEL", help=f"models (default: {' '.join(MODELS)})")
     p.add_argument(
         "--levels", nargs="+", type=noise_level, metavar="S",
         help="noise levels, at most two decimals: each is run as measurement error alone and as "
@@ -92,8 +54,5 @@ def setup_noise(p: argparse.ArgumentParser) -> None:
         "--strategies", nargs="+", choices=STRATEGIES, metavar="NAME",
         help=f"strategies of the sweep: {', '.join(STRATEGIES)} (default: all)",
     )  # fmt: skip
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    add_settings_flags(p, NoiseSettings, "what every row is made with")
-    add_runner_options(p)
-    add_summary_options(p)
+    COMMAND.setup(p)
     p.set_defaults(func=cmd_noise)

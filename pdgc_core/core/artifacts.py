@@ -343,7 +343,8 @@ def refuse_file_inside(path: str | os.PathLike[str], option: str = "--out") -> N
         sweep = sweep_kind(folder) if kind is None else None
         if kind is not None or sweep is not None:
             what = describe_kind(kind) if kind is not None else f"a {sweep} sweep's folder"
-            raise ValueError(f"{option} {path} lies inside {folder}, {what}; write it somewhere else")
+            where = "is a file of" if folder == Path(path).resolve().parent else "lies inside"
+            raise ValueError(f"{option} {path} {where} {what} ({folder}); write it somewhere else")
 
 
 def describe_kind(kind: str) -> str:

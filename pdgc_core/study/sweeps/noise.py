@@ -260,13 +260,14 @@ def noise_sweep(
     backend: str = "local",
     address: str | None = None,
     progress: bool = True,
+    runner: Runner | None = None,
 ) -> RunReport:
     """Run every missing task of the sweep into ``out_dir`` (resumable: sealed rows of this
     sweep there are kept, any other is redone and named); a folder of another kind or other
     settings is refused."""
     settings = settings or NoiseSettings()
     tasks = noise_tasks(models, levels, strategies, settings)
-    return NOISE.run(out_dir, settings, tasks, Runner(backend, workers, address, progress))
+    return NOISE.run(out_dir, settings, tasks, runner or Runner(backend, workers, address, progress))
 
 
 def load_noise(out_dir: str | os.PathLike[str]) -> SweepRows:

@@ -40,7 +40,7 @@ from pdgc_core.core.models import make_model
 from pdgc_core.core.perturb import perturb, perturbed_model
 from pdgc_core.strategies.evaluate import evaluate, paired_bootstrap
 from pdgc_core.strategies.policies import CEsc, CMort
-from pdgc_core.study.sweeps.base import sha
+from pdgc_core.study.sweeps.base import said_briefly, sha
 from pdgc_core.study.sweeps.stability import (
     STABILITY,
     STUDY_SIGMAS,
@@ -201,6 +201,11 @@ def robust_tasks(
     """One task per set of the sweep in ``stability_dir`` at ``sigmas`` (its first ``n_sets``
     sets at each, default all); each carries its sweep row's numbers."""
     sweep = load_sweep(stability_dir)
+    if sweep.left_out:
+        raise ValueError(
+            f"--stability {stability_dir} holds {len(sweep.left_out)} row(s) not of its sweep "
+            f"({said_briefly(sweep.left_out)}); repair or remove them first"
+        )
     if sweep.settings.seed != settings.sweep_seed:
         raise ValueError(
             f"{stability_dir} is the sweep of seed {sweep.settings.seed}, not {settings.sweep_seed}"
@@ -242,6 +247,7 @@ def robust_sweep(
     workers: int | None = None,
     address: str | None = None,
     progress: bool = True,
+    runner: Runner | None = None,
 ) -> RunReport:
     """Run (or resume) the evaluation into ``out_dir``: one ``<key>.json`` row per set;
     a folder made with other settings is refused, a row that does not belong is run again."""
@@ -250,7 +256,7 @@ def robust_sweep(
         agent = robust_agent_dir(s, settings.agents)
         if not (agent / "ppo").is_dir() or not (agent / "gp").is_dir():
             raise ValueError(f"no robust agent for strength {s} in {agent} (ppo/ and gp/)")
-    runner = Runner(backend, workers, address, progress)
+    runner = runner or Runner(backend, workers, address, progress)
     runner.check()
     tasks = robust_tasks(stability_dir, settings, sigmas, n_sets)
     return ROBUST.run(out_dir, settings, tasks, runner, task_check=_made_against)

@@ -305,6 +305,7 @@ def stability_sweep(
     workers: int | None = None,
     address: str | None = None,
     progress: bool = True,
+    runner: Runner | None = None,
     **budgets: Any,
 ) -> RunReport:
     """Run (or resume) the sweep in ``out_dir``: one ``<key>.json`` row per finished task.
@@ -315,7 +316,7 @@ def stability_sweep(
     ``report.redone`` says which and why.
     """
     settings = _settings(model, seed, budgets)
-    runner = Runner(backend, workers, address, progress)
+    runner = runner or Runner(backend, workers, address, progress)
     return STABILITY.run(out_dir, settings, _tasks(settings, sigmas, n_sets), runner)
 
 
