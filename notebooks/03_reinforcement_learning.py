@@ -51,11 +51,12 @@ import pandas as pd
 from IPython.display import display
 
 from pdgc_core import evaluate
+from pdgc_core.core.models import MODEL_KEYS
 from pdgc_core.publish import plotting
 from pdgc_core.study.agents import RLUnavailable, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
 from pdgc_core.study.model_tables import mdp_table
-from pdgc_core.study.profiles import MODEL_KEYS, get_profile
+from pdgc_core.study.profiles import get_profile
 from pdgc_core.utils.paths import output_dir
 
 prof = get_profile(profile)

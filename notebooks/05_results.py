@@ -49,12 +49,13 @@ import numpy as np
 import pandas as pd
 
 from pdgc_core import evaluate, make_model, simulate
+from pdgc_core.core.models import MODEL_KEYS
 from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros, record_results
 from pdgc_core.rl.projections import policy_on_grid, policy_projections
 from pdgc_core.study.agents import RLUnavailable, gp_scatter, rl_policies, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
-from pdgc_core.study.profiles import MODEL_KEYS, get_profile
+from pdgc_core.study.profiles import get_profile
 from pdgc_core.study.results import cmort_tradeoff, ranking_lines, results_table
 from pdgc_core.utils.paths import output_dir
 

@@ -8,7 +8,7 @@ use, so that ``pdgc --help`` starts at once and torch is never imported unless a
 
 from __future__ import annotations
 
-from pdgc_core.study.profiles import MODEL_KEYS
+from pdgc_core.core.models import MODEL_KEYS
 from pdgc_core.utils.lazy import lazy_package
 
 __version__ = "0.1.0"

@@ -180,7 +180,7 @@ def test_a_widget_cell_headless_draws_the_figure_at_the_start_values(monkeypatch
 
 def test_a_bad_tensorboard_folder_is_one_error_line_before_any_training(capsys, tmp_path):
     pytest.importorskip("stable_baselines3")
-    from test_reliability import cli_error
+    from test_misuse import cli_error
 
     afile = tmp_path / "file"
     afile.write_text("x")

@@ -1,4 +1,4 @@
-"""Measurement and implementation noise (issue 20): off is today, on moves only its own part."""
+"""Measurement and implementation noise: off is today, on moves only its own part."""
 
 from __future__ import annotations
 

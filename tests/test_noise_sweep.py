@@ -18,7 +18,7 @@ from pdgc_core.study.sweeps.noise import (
 TINY = NoiseSettings(eval_episodes=40, tune_episodes=20, tune_grid=11)
 
 
-def test_levels_are_the_issue_design() -> None:
+def test_levels_are_the_studys_design() -> None:
     assert len(LEVELS) == 9 and LEVELS[0] == (0.0, 0.0)
     assert sorted({m for m, i in LEVELS if i == 0}) == [0.0, 0.05, 0.1, 0.2, 0.3]
     assert sorted({i for m, i in LEVELS if m == 0}) == [0.0, 0.05, 0.1, 0.2, 0.3]

@@ -279,3 +279,31 @@ def test_conversion_seals_old_rows_once_and_refuses_an_edited_one(tmp_path):
     assert n == len(list(old.glob("model*.json"))) and not (old / "_noise_sweep.json").exists()
     for path in old.glob("model*.json"):
         assert path.read_text() == (FIGURES / "noise" / path.name).read_text()  # as committed
+
+
+def test_the_robust_conversion_finds_each_rows_stability_row(tmp_path):
+    """Robust rows of the old format, sealed anew against the committed stability rows,
+    are the committed robust rows."""
+    import hashlib
+
+    from pdgc_core.study.sweeps.convert import robust_made_from
+
+    def old_sha(data: object) -> str:
+        return hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+    old = tmp_path / "old"
+    shutil.copytree(
+        FIGURES / "robust-full", old, ignore=shutil.ignore_patterns("sigma0.[1-2]*", "*_set0[1-9]*")
+    )
+    settings = json.loads((old / SWEEP_FILE).read_text())["settings"]
+    (old / SWEEP_FILE).unlink()
+    (old / "_robust.json").write_text(json.dumps({"task": "robust", "settings": settings}))
+    for path in sorted(old.glob("sigma*.json")):
+        row = {
+            k: v for k, v in json.loads(path.read_text()).items() if k not in (*SEAL_FIELDS, "stability_row")
+        }
+        row.update(key=path.stem, schema="pdgc-robust-row-1", settings_digest=old_sha(settings)[:16])
+        path.write_text(json.dumps({**row, "checksum": old_sha(row)}))
+    assert convert_folder(old, ROBUST, made_from=robust_made_from(FIGURES / "stability-full")) == 20
+    for path in old.glob("sigma*.json"):
+        assert path.read_text() == (FIGURES / "robust-full" / path.name).read_text()

@@ -61,6 +61,7 @@ from pdgc_core.utils.checks import check_int
 
 __all__ = [
     "MODELS",
+    "MODEL_KEYS",
     "VARIANTS",
     "ModelSpec",
     "Schedule",
@@ -249,6 +250,7 @@ MODELS: dict[str, ModelSpec] = {
         description="three species, two fisheries, r_X drifting down",
     ),
 }
+MODEL_KEYS = tuple(MODELS)  # "model1" ... "model4", in the paper's order
 
 # Each variant: extra schedules and/or a change of growth form, applied to Models 2-4.
 VARIANTS: dict[str, dict[str, Any]] = {

@@ -189,7 +189,7 @@ def record_results(
     profile: str | None = None,
     seed: int | None = None,
 ) -> dict[str, str]:
-    """Macros for every row of a results table (:func:`pdgc_core.study.results_table`):
+    """Macros for every row of a results table (:func:`pdgc_core.study.results.results_table`):
     ``\\M<n><strategy>reward``, ``...low``, ``...high`` (95 % interval), ``...survival`` (per cent),
     ``...harvest``, ``...penalty``, ``...length`` and ``...studyreward`` (the study's reading)."""
     values: dict[str, tuple[object, str]] = {}

@@ -18,11 +18,11 @@ from typing import Any
 import pandas as pd
 
 from pdgc_core.core.artifacts import read_json
-from pdgc_core.core.models import ModelSpec, make_model
+from pdgc_core.core.models import MODEL_KEYS, ModelSpec, make_model
 from pdgc_core.core.simulate import Policy
 from pdgc_core.rl.filenames import GP_SCATTER, PPO_META
 from pdgc_core.rl.pretrained import pretrained_dir
-from pdgc_core.study.profiles import MODEL_KEYS, Profile, get_profile
+from pdgc_core.study.profiles import Profile, get_profile
 from pdgc_core.utils.paths import runs_dir
 
 __all__ = [

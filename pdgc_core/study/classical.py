@@ -12,10 +12,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pdgc_core.core.models import MODELS, ModelSpec, make_model
+from pdgc_core.core.models import MODEL_KEYS, MODELS, ModelSpec, make_model
 from pdgc_core.strategies.policies import CEsc, CMort, Policy
 from pdgc_core.strategies.tuning import TuningResult, tune
-from pdgc_core.study.profiles import MODEL_KEYS, Profile, get_profile
+from pdgc_core.study.profiles import Profile, get_profile
 from pdgc_core.utils.files import atomic_write
 from pdgc_core.utils.paths import output_dir
 

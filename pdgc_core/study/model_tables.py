@@ -7,10 +7,9 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-from pdgc_core.core.models import MODELS, make_model
+from pdgc_core.core.models import MODEL_KEYS, MODELS, make_model
 from pdgc_core.core.simulate import simulate
 from pdgc_core.strategies.policies import CMort
-from pdgc_core.study.profiles import MODEL_KEYS
 
 __all__ = ["EQUATIONS", "equations_table", "mdp_table", "model_table", "unharvested_trajectories"]
 

@@ -28,8 +28,6 @@ from typing import Any
 
 __all__ = ["PROFILES", "OptimalSettings", "Profile", "StabilitySettings", "get_profile"]
 
-MODEL_KEYS = ("model1", "model2", "model3", "model4")
-
 
 @dataclass(frozen=True)
 class StabilitySettings:

@@ -15,9 +15,10 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from pdgc_core.core.models import MODEL_KEYS
 from pdgc_core.rl.filenames import GP_META
 from pdgc_core.strategies.policies import Policy
-from pdgc_core.study.profiles import MODEL_KEYS, Profile, get_profile
+from pdgc_core.study.profiles import Profile, get_profile
 
 __all__ = ["agent_folder", "default_agent_seed", "prepare_seeds", "prepare_task", "seed_policies"]
 

@@ -1,4 +1,5 @@
-"""Misuse that used to give a silent wrong answer or a traceback from inside (issue 11)."""
+"""Misuse refused with a clear message, not a silent wrong answer nor a traceback from inside:
+evaluate's labels and bootstrap, sizes that cannot fit in memory, the Python API's arguments."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Command-line misuse that used to give a silent wrong answer or a traceback (issue 11)."""
+"""Command-line misuse that used to give a silent wrong answer or a traceback."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import os
 import re
 
 import pytest
-from test_reliability import cli_error  # pytest puts tests/ on the path
+from test_misuse import cli_error  # pytest puts tests/ on the path
 
 from pdgc_core import cli
 
@@ -224,7 +224,7 @@ def test_smoothing_an_agent_of_another_model_names_the_model(capsys, tmp_path):
         fit_gp("model3", PPOPolicy.load(ppo), n_episodes=2)
 
 
-# --- outputs never destroy inputs (issue 17) ------------------------------------------------------
+# --- outputs never destroy inputs -----------------------------------------------------------------
 def _saved_copies(tmp_path):
     """Copies of the shipped Model 1 PPO, GP and optimal folders, and their bytes."""
     import shutil
