@@ -243,20 +243,18 @@ def robust_sweep(
     sigmas: Sequence[float] = STUDY_SIGMAS,
     n_sets: int | None = None,
     *,
-    backend: str = "local",
-    workers: int | None = None,
-    address: str | None = None,
-    progress: bool = True,
     runner: Runner | None = None,
+    **run: Any,
 ) -> RunReport:
     """Run (or resume) the evaluation into ``out_dir``: one ``<key>.json`` row per set;
-    a folder made with other settings is refused, a row that does not belong is run again."""
+    a folder made with other settings is refused, a row that does not belong is run again.
+    ``runner`` (or ``run``, its fields: ``workers=1``, ``progress=False``) says where."""
     settings = settings or RobustSettings()
     for s in sigmas:
         agent = robust_agent_dir(s, settings.agents)
         if not (agent / "ppo").is_dir() or not (agent / "gp").is_dir():
             raise ValueError(f"no robust agent for strength {s} in {agent} (ppo/ and gp/)")
-    runner = runner or Runner(backend, workers, address, progress)
+    runner = runner or Runner(**run)
     runner.check()
     tasks = robust_tasks(stability_dir, settings, sigmas, n_sets)
     return ROBUST.run(out_dir, settings, tasks, runner, task_check=_made_against)
