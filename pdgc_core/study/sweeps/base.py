@@ -81,6 +81,7 @@ class Sweep:
     results: tuple[str, ...]  # fields a summary reads: each a finite number in every row
     order: tuple[str, ...]  # the columns the table is sorted by
     check: RowCheck | None = None  # a sweep's own check of a sealed row against the settings
+    key_column: bool = False  # the table keeps each row's key (the robust rows are joined on it)
 
     # --- settings ---------------------------------------------------------------------------
     def settings_dict(self, settings: Any) -> dict[str, Any]:
@@ -270,7 +271,8 @@ class Sweep:
                 continue
             why = self.row_problem(row, path.stem, settings)
             if why is None:
-                rows.append({k: v for k, v in row.items() if k not in SEAL_FIELDS})
+                dropped = [f for f in SEAL_FIELDS if not (f == "key" and self.key_column)]
+                rows.append({k: v for k, v in row.items() if k not in dropped})
             else:
                 left_out[path.name] = why
         if not rows:

@@ -177,7 +177,13 @@ def run_robust_set(
 
 # the rows of the stability sweep's sets, under its keys: its sweep with other settings and results
 ROBUST = dataclasses.replace(
-    STABILITY, kind="robust", settings=RobustSettings, task_fn=TASK_FN, results=RESULT_FIELDS, check=None
+    STABILITY,
+    kind="robust",
+    settings=RobustSettings,
+    task_fn=TASK_FN,
+    results=RESULT_FIELDS,
+    check=None,
+    key_column=True,
 )
 
 
