@@ -51,12 +51,13 @@ import pandas as pd
 from IPython.display import display
 
 from pdgc_core import evaluate
+from pdgc_core.core.models import MODEL_KEYS
 from pdgc_core.publish import plotting
 from pdgc_core.publish.outputs import notebook_figures
 from pdgc_core.study.agents import RLUnavailable, rl_status
 from pdgc_core.study.classical import classical_policies, tuned_policies
 from pdgc_core.study.model_tables import mdp_table
-from pdgc_core.study.profiles import MODEL_KEYS, get_profile
+from pdgc_core.study.profiles import get_profile
 
 prof = get_profile(profile)
 figs = notebook_figures(figures_dir)

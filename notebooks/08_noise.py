@@ -61,12 +61,13 @@ import pdgc_core as pc
 from pdgc_core.core.dynamics import measured, realised_mortality
 from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
+from pdgc_core.publish.noise import noise_table
 from pdgc_core.publish.outputs import notebook_figures, shown
 from pdgc_core.publish.plotting.noise import strategy_names
 from pdgc_core.strategies.policies import CMort
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
-from pdgc_core.study.uncertainty.noise import (
+from pdgc_core.study.sweeps.noise import (
     LABELS,
     NoiseSettings,
     load_noise_table,
@@ -171,8 +172,7 @@ if prof.name == "smoke":
         workers=1, progress=False,
     )  # fmt: skip
     print(report)
-    # the optimum under measurement error only: under implementation error it needs a DP that
-    # takes the expectation over the action noise (the task refuses otherwise)
+    # the optimum at the first two levels (no noise, s_m = 0.2)
     report = noise_sweep(
         rows_dir, models=["model1"], levels=noise_levels([0.0, 0.2])[:2], strategies=["optimal"], settings=tiny,
         workers=1, progress=False,
@@ -198,20 +198,7 @@ if prof.name != "smoke" and len(table) < designed:
             print(f"  {m} {s}: {n} of 9")
 
 # %%
-labelled = table.assign(Model=table["model"].str.replace("model", "Model "))
-cols = [
-    "Model",
-    "label",
-    "obs_noise",
-    "impl_noise",
-    "mean_reward",
-    "ci_low",
-    "ci_high",
-    "survival",
-    "loss",
-    "rank",
-]
-out = labelled[cols].rename(columns={"label": "strategy", "obs_noise": "s_m", "impl_noise": "s_i"})
+out = noise_table(table, stack)  # the readers' names: "Model 3", "PPO (last 4 estimates)", s_m, s_i
 plotting.save_table(
     out,
     "table_noise",
@@ -311,7 +298,9 @@ for model, word in (("model1", "MOne"), ("model3", "Mthree"), ("model4", "Mfour"
     rows = rows.set_index("impl_noise")["mean_reward"]
     have = 0.0 in rows.index and strong in rows.index
     numbers[f"NoiseImplHigh{word}Opt"] = (float(rows[strong]), "{:.2f}") if have else ("n/a", "{}")
-    numbers[f"NoiseImplHigh{word}OptLoss"] = (float(rows[0.0] - rows[strong]), "{:.2f}") if have else ("n/a", "{}")
+    numbers[f"NoiseImplHigh{word}OptLoss"] = (
+        (float(rows[0.0] - rows[strong]), "{:.2f}") if have else ("n/a", "{}")
+    )
 # the sweep's PPO without noise (one training seed per task, a quarter of the study's budget)
 # against CMort, and the largest rise of its Model 4 line along s_m (training noise, not noise)
 zero = table[(table["obs_noise"] == 0) & (table["impl_noise"] == 0)].set_index(["model", "strategy"])

@@ -35,7 +35,8 @@ from types import MappingProxyType
 import pandas as pd
 
 from pdgc_core.core.artifacts import read_json
-from pdgc_core.study.profiles import MODEL_KEYS, STUDY_STABILITY, get_profile
+from pdgc_core.core.models import MODEL_KEYS
+from pdgc_core.study.profiles import STUDY_STABILITY, get_profile
 from pdgc_core.utils.files import atomic_write
 
 __all__ = [
@@ -226,7 +227,7 @@ def record_results(
     profile: str | None = None,
     seed: int | None = None,
 ) -> dict[str, str]:
-    """Macros for every row of a results table (:func:`pdgc_core.study.results_table`):
+    """Macros for every row of a results table (:func:`pdgc_core.study.results.results_table`):
     ``\\M<n><strategy>reward``, ``...low``, ``...high`` (95 % interval), ``...survival`` (per cent),
     ``...harvest``, ``...penalty``, ``...length`` and ``...studyreward`` (the study's reading)."""
     values: dict[str, tuple[object, str]] = {}

@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 
 from pdgc_core.publish.plotting.common import STRATEGY_COLOURS, write_figure
 from pdgc_core.publish.plotting.stability import sets_label
-from pdgc_core.study.uncertainty.robust import load_robust, summarise_robust
+from pdgc_core.study.sweeps.robust import load_robust, summarise_robust
 from pdgc_core.utils.files import atomic_write
 
 __all__ = ["PLOTTED", "plot_robust", "summarise_robust_folder", "write_robust_summary"]

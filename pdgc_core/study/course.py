@@ -10,11 +10,11 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from pdgc_core.core.models import make_model
+from pdgc_core.core.models import MODEL_KEYS, make_model
 from pdgc_core.strategies.policies import Policy
 from pdgc_core.study.agents import RLUnavailable, rl_policies, rl_status
 from pdgc_core.study.classical import classical_policies
-from pdgc_core.study.profiles import MODEL_KEYS, Profile, get_profile
+from pdgc_core.study.profiles import Profile, get_profile
 
 __all__ = ["Strategies", "course_strategies"]
 

@@ -54,7 +54,7 @@ def legend_labels(table: pd.DataFrame, stack: int) -> dict[str, str]:
 def plot_noise(table: pd.DataFrame, stack: int = 4) -> Figure:
     """Rows: models; left column against measurement error s_m (s_i = 0), right against
     implementation error s_i (s_m = 0); one line per strategy with its 95 % interval.
-    ``table`` from :func:`pdgc_core.study.uncertainty.noise.load_noise_table`; ``stack``: the
+    ``table`` from :func:`pdgc_core.study.sweeps.noise.load_noise_table`; ``stack``: the
     estimates the filtering PPO sees."""
     labels = legend_labels(table, stack)
     models = sorted(table["model"].unique())
