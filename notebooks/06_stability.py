@@ -48,7 +48,7 @@ from IPython.display import Image, display
 from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.outputs import notebook_figures, shown
-from pdgc_core.publish.stability import write_summary
+from pdgc_core.publish.sweeps.stability import write_summary
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.study.sweeps.stability import (

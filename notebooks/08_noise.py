@@ -61,9 +61,9 @@ import pdgc_core as pc
 from pdgc_core.core.dynamics import measured, realised_mortality
 from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
-from pdgc_core.publish.noise import noise_table
 from pdgc_core.publish.outputs import notebook_figures, shown
 from pdgc_core.publish.plotting.noise import strategy_names
+from pdgc_core.publish.sweeps.noise import noise_table
 from pdgc_core.strategies.policies import CMort
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile

@@ -56,7 +56,7 @@ from pdgc_core.core.perturb import DYNAMIC_PARAMS, episode_rng, perturb
 from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.outputs import notebook_figures, shown
-from pdgc_core.publish.robust import plot_robust
+from pdgc_core.publish.sweeps.robust import plot_robust
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.study.sweeps.robust import RobustSettings, load_robust, robust_sweep, summarise_robust

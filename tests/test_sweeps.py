@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from pdgc_core.cli import main
-from pdgc_core.publish.noise import noise_table
+from pdgc_core.publish.sweeps.noise import noise_table
 from pdgc_core.study.sweeps.base import SEAL_FIELDS, SWEEP_FILE
 from pdgc_core.study.sweeps.convert import convert_folder
 from pdgc_core.study.sweeps.noise import (

@@ -19,7 +19,7 @@ COMMAND = SweepCommand(
     settings="pdgc_core.study.sweeps.noise:NoiseSettings",
     run_flags={"out": "--out", "models": "--models", "levels": "--levels", "strategies": "--strategies"},
     required=("out",),
-    summarise="pdgc_core.publish.noise:summarise_noise_folder",
+    summarise="pdgc_core.publish.sweeps.noise:summarise_noise_folder",
 )
 
 

@@ -19,7 +19,7 @@ COMMAND = SweepCommand(
     settings="pdgc_core.study.sweeps.robust:RobustSettings",
     run_flags={"out": "--out", "stability": "--stability", "strengths": "--strengths", "sets": "--sets"},
     required=("out",),
-    summarise="pdgc_core.publish.robust:summarise_robust_folder",
+    summarise="pdgc_core.publish.sweeps.robust:summarise_robust_folder",
     shown=("sigma_param", "sets", "CEsc_mean", "CEsc0_mean", "PPO0_mean", "robust_mean", "set_PPO_mean")
     + ("share_kept", "all_misapplied_collapse"),
 )

@@ -17,7 +17,7 @@ COMMAND = SweepCommand(
     settings="pdgc_core.study.sweeps.stability:SweepSettings",
     run_flags={"strengths": "--strengths", "sets": "--sets", "out": "--out", "model": "--model"},
     required=("strengths", "sets", "out"),
-    summarise="pdgc_core.publish.stability:summarise_folder",
+    summarise="pdgc_core.publish.sweeps.stability:summarise_folder",
 )
 
 

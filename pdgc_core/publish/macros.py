@@ -37,6 +37,7 @@ import pandas as pd
 from pdgc_core.core.artifacts import read_json
 from pdgc_core.core.models import MODEL_KEYS
 from pdgc_core.study.profiles import STUDY_STABILITY, get_profile
+from pdgc_core.study.sweeps.base import SWEEP_FILE
 from pdgc_core.utils.files import atomic_write
 
 __all__ = [
@@ -275,7 +276,7 @@ def shipped_seeds(root: Path) -> int:
 
 
 def _noise_settings(root: Path) -> dict:
-    return json.loads((root / "figures" / "noise" / "_noise_sweep.json").read_text())["settings"]
+    return json.loads((root / "figures" / "noise" / SWEEP_FILE).read_text())["settings"]
 
 
 def _noise_design(root: Path) -> int:
