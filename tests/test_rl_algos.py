@@ -99,7 +99,7 @@ def test_pdgc_train_algo_agent_spec_and_smooth(tmp_path, capsys):
     [
         (["--algo", "sac", "--n-steps", "8"], "--algo sac takes no --n-steps"),
         (["--buffer-size", "8"], "--algo ppo takes no --buffer-size"),
-        (["--algo", "tqc", "--resume"], "drop --seeds and --resume"),
+        (["--algo", "tqc", "--resume"], "--algo tqc --resume: this algorithm trains one seed"),
         (["--algo", "sac", "--preset", "paper"], "unknown sac preset 'paper'"),
     ],
 )

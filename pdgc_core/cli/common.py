@@ -263,7 +263,7 @@ def _check_kind(out: Output, where: Path) -> None:
             return  # no saved folder there; the command's own check says what the path is
         there = folder_kind(parent)
         listed = saved_files(parent) or ({MANIFEST, where.name} if where.exists() else set())
-        if there is not None and there != SWEEP and where.name in listed:
+        if there is not None and there != SWEEP and (where.name in listed or where.exists()):
             raise ValueError(
                 f"{out.option} {out.path} is a file of {describe_kind(there)} ({parent}); "
                 "write it somewhere else"

@@ -166,7 +166,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         return _cmd_train_agent(args)
     _refuse_other_algo_flags(args)
     from pdgc_core.rl.policy import FORMAT
-    from pdgc_core.rl.train import ResumeError, train
+    from pdgc_core.rl.train import ResumeError, check_memory, train
     from pdgc_core.utils.files import check_output_folder
 
     logs = [Output("--tensorboard", args.tensorboard, FOLDER)]  # None: not given, not checked
@@ -177,6 +177,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     check_output_folder(args.out, "--out")
     if args.tensorboard is not None:
         check_output_folder(args.tensorboard, "--tensorboard")
+    check_memory(spec, preset_from_args(args), args.stack, args.time_feature, args.eval_episodes)
     _announce_rounding(args)
     if args.seeds is not None:
         from pdgc_core.study.seed_tasks import train_tasks
@@ -247,9 +248,13 @@ def _cmd_train_agent(args: argparse.Namespace) -> int:
     from pdgc_core.rl.algos.registry import AGENT_FORMAT, ALGORITHMS, algorithm_preset
     from pdgc_core.rl.algos.train import train_agent
 
-    if args.seeds is not None or args.resume:
-        raise ValueError(f"--algo {args.algo} trains one seed into a new folder: drop --seeds and --resume")
-    check_paths([Output("--out", args.out, format_kind(AGENT_FORMAT))])
+    for flag, given in (("--seeds", args.seeds is not None), ("--resume", args.resume)):
+        if given:
+            raise ValueError(f"--algo {args.algo} {flag}: this algorithm trains one seed into a new folder")
+    logs = [Output("--tensorboard", args.tensorboard, FOLDER)]
+    check_paths([Output("--out", args.out, format_kind(AGENT_FORMAT)), *logs])
+    if args.curriculum and args.randomise is None:
+        raise ValueError("--curriculum raises the strength of --randomise SIGMA: give it too")
     spec = model_from_args(args)
     preset = algorithm_preset(args.algo, args.preset)
     preset = algorithm_preset(args.algo, preset, **_algo_overrides(args, fields(type(preset))))
@@ -262,6 +267,10 @@ def _cmd_train_agent(args: argparse.Namespace) -> int:
         preset,
         truncate=args.truncate,
         time_feature=args.time_feature,
+        stack=args.stack,
+        randomise=args.randomise,
+        curriculum=args.curriculum,
+        tensorboard=args.tensorboard,
         eval_every=args.eval_every,
         eval_episodes=args.eval_episodes,
         command=_command_line(),

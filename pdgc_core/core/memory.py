@@ -19,6 +19,7 @@ __all__ = [
     "format_bytes",
     "grid_bytes",
     "simulate_bytes",
+    "training_bytes",
     "tune_bytes",
 ]
 
@@ -75,6 +76,14 @@ def tune_bytes(
     each stepping at most ``block`` episodes at once."""
     at_once = min(episodes, block or episodes)
     return episodes * SEED_BYTES + n_jobs * _batch_bytes(spec, at_once, points_per_chunk)
+
+
+def training_bytes(spec: ModelSpec, n_envs: int, transitions: int, obs_size: int, eval_episodes: int) -> int:
+    """Memory of a training run: ``n_envs`` environments stepped together, a buffer of
+    ``transitions`` (float32 observation and next observation, action, reward and flags; a
+    replay buffer or PPO's rollout) of ``obs_size`` inputs each, and the held-out batch."""
+    buffer = transitions * (2 * obs_size + spec.n_harvested + 4) * 4
+    return _batch_bytes(spec, n_envs) + buffer + simulate_bytes(spec, eval_episodes, chunk=eval_episodes)
 
 
 def grid_bytes(n_points: int, n_params: int) -> int:

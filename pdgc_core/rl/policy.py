@@ -39,6 +39,7 @@ __all__ = [
     "PPOPolicy",
     "check_weights",
     "save_policy",
+    "stack_observations",
 ]
 
 FORMAT = "pdgc-ppo-1"
@@ -180,18 +181,8 @@ class PPOPolicy:
         return np.clip(m, 0.0, 1.0).reshape(pop.shape[:-1] + (self.spec.n_harvested,))
 
     def _stacked(self, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
-        """``obs`` appended to the kept history (rows at ``t == 0`` start afresh), flattened."""
-        h = self._history
-        if h is None or h.shape[0] != obs.shape[0]:
-            if not starts.all():
-                raise ValueError("a policy on stacked observations must see every episode from t = 0")
-            h = np.empty((obs.shape[0], self.stack, obs.shape[1]), dtype=np.float32)
-        else:
-            h[:, :-1] = h[:, 1:]
-        h[:, -1] = obs
-        h[starts] = obs[starts, None, :]
-        self._history = h
-        return h.reshape(obs.shape[0], -1).copy()
+        self._history, flat = stack_observations(self._history, obs, starts, self.stack)
+        return flat
 
     @classmethod
     def load(cls, folder: str | Path, spec: ModelSpec | None = None) -> PPOPolicy:
@@ -224,6 +215,23 @@ class PPOPolicy:
     def save(self, folder: str | Path, state_dict: dict[str, torch.Tensor], **metadata: Any) -> Path:
         """Write ``state_dict`` and metadata to ``folder`` (each file written atomically)."""
         return save_policy(folder, state_dict, self.spec, **{**self.metadata, **metadata})
+
+
+def stack_observations(
+    history: np.ndarray | None, obs: np.ndarray, starts: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``obs`` appended to the kept ``history`` of the last ``k`` observations (rows at
+    ``t == 0`` start afresh, as the VecEnv does): the new history and its flattened rows."""
+    h = history
+    if h is None or h.shape[0] != obs.shape[0]:
+        if not starts.all():
+            raise ValueError("a policy on stacked observations must see every episode from t = 0")
+        h = np.empty((obs.shape[0], k, obs.shape[1]), dtype=np.float32)
+    else:
+        h[:, :-1] = h[:, 1:]
+    h[:, -1] = obs
+    h[starts] = obs[starts, None, :]
+    return h, h.reshape(obs.shape[0], -1).copy()
 
 
 def save_policy(

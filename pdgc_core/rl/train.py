@@ -40,6 +40,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from pdgc_core.core.artifacts import (
+    MANIFEST,
     format_kind,
     read_json,
     read_manifest,
@@ -62,7 +63,7 @@ from pdgc_core.utils.files import atomic_write
 from pdgc_core.utils.progress import progress_bar
 
 __all__ = ["HELD_OUT_STREAM", "ResumeError", "TrainResult", "evaluate_held_out", "run_identity", "train"]
-__all__ += ["has_tensorboard"]
+__all__ += ["check_memory", "discard_unfinished_start", "has_tensorboard", "unfinished_start"]
 
 HELD_OUT_STREAM = Stream.HELD_OUT
 CURVE_COLUMNS = [
@@ -365,8 +366,21 @@ def _read_curve(out: Path) -> list[dict[str, Any]]:
     path = out / "progress.csv"
     if not path.is_file():
         return []
-    with path.open() as f:
-        return list(csv.DictReader(f))
+    try:
+        with path.open(newline="") as f:
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            columns = reader.fieldnames or []
+        for row in rows:
+            int(float(row["steps"]))
+    except (OSError, UnicodeDecodeError, csv.Error, KeyError, TypeError, ValueError):
+        columns = []
+    if columns != CURVE_COLUMNS:
+        raise ValueError(
+            f"cannot resume: {path} is not this run's learning curve (columns {', '.join(CURVE_COLUMNS)}); "
+            "restore it or train into a new folder"
+        )
+    return rows
 
 
 def _write_curve(out: Path, rows: list[dict[str, Any]]) -> None:
@@ -589,6 +603,8 @@ def train(
     eval_episodes = check_int(eval_episodes, "eval_episodes", 1)
     cfg = get_preset(preset)
     across = _randomisation(randomise, curriculum, steps)
+    stack = check_int(stack, "stack", 1)
+    check_memory(spec, cfg, stack, time_feature, eval_episodes)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out} exists and is not a folder")
@@ -596,6 +612,9 @@ def train(
         raise ValueError("TensorBoard logs need the tensorboard package (the rl extra: pip install '.[rl]')")
     refuse_other_kind(out, format_kind(POLICY_FORMAT))  # before training: saving would delete its files
     ckpts = _checkpoints(out)
+    if not ckpts and unfinished_start(out, PPO_META):
+        discard_unfinished_start(out, (PPO_META, PPO_WEIGHTS))  # nothing of it can be continued
+        resume = False
     if resume and not ckpts:
         raise ResumeError(f"nothing to resume: no checkpoint in {out / 'checkpoints'}")
     if not resume and ((out / PPO_META).exists() or ckpts):
@@ -656,6 +675,26 @@ def train(
     return TrainResult(out, int(ppo.num_timesteps), run["best"], run["best_steps"], seconds, curve, spec)
 
 
+def unfinished_start(out: Path, meta_name: str) -> bool:
+    """Whether ``out`` holds a run stopped before its first checkpoint: a kept policy whose
+    metadata has no ``total_steps`` (written when a run ends), or only a learning curve."""
+    meta = out / meta_name
+    if not meta.is_file():
+        return (out / "progress.csv").is_file()
+    try:
+        data = json.loads(meta.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return False  # damaged: refused by name where the folder is read
+    return isinstance(data, dict) and "target_steps" in data and "total_steps" not in data
+
+
+def discard_unfinished_start(out: Path, names: tuple[str, ...]) -> None:
+    """Remove what a run stopped before its first checkpoint left, so it starts again cleanly."""
+    for name in (*names, MANIFEST, "progress.csv"):
+        (out / name).unlink(missing_ok=True)
+    shutil.rmtree(out / "checkpoints", ignore_errors=True)
+
+
 def _randomisation(sigma: float | None, curriculum: bool, steps: int) -> Randomisation | None:
     """The run's :class:`Randomisation` (None: the nominal model only)."""
     if sigma is None:
@@ -665,13 +704,34 @@ def _randomisation(sigma: float | None, curriculum: bool, steps: int) -> Randomi
     return Randomisation(sigma, int(CURRICULUM_SHARE * steps) if curriculum else 0)
 
 
-def _finish_metadata(out: Path, total: int, rows: list[dict[str, Any]]) -> None:
-    """Record the total steps in policy.json (rewritten with its weights, all or nothing)."""
-    paths = read_manifest(out, [PPO_META, PPO_WEIGHTS])
-    meta = read_json(paths[PPO_META])
+def _finish_metadata(
+    out: Path, total: int, rows: list[dict[str, Any]], names: tuple[str, str] = (PPO_META, PPO_WEIGHTS)
+) -> None:
+    """Record the total steps in the metadata (rewritten with its weights, all or nothing)."""
+    meta_name, weights_name = names
+    paths = read_manifest(out, [meta_name, weights_name])
+    meta = read_json(paths[meta_name])
     meta["total_steps"] = total
     meta["train_wall_s"] = float(rows[-1]["wall_s"]) if rows else None
-    write_folder(out, {PPO_WEIGHTS: paths[PPO_WEIGHTS].read_bytes(), PPO_META: json.dumps(meta, indent=2)})
+    write_folder(out, {weights_name: paths[weights_name].read_bytes(), meta_name: json.dumps(meta, indent=2)})
+
+
+def check_memory(
+    spec: ModelSpec, preset: Any, stack: int, time_feature: bool, eval_episodes: int, algo: str = "ppo"
+) -> None:
+    """Refuse, before anything is allocated, a run whose environments, buffer (the replay
+    buffer of an off-policy algorithm, PPO's rollout) or held-out batch cannot fit in memory."""
+    from pdgc_core.core.memory import check_fits, training_bytes
+
+    n_obs = (spec.n_species + int(time_feature)) * stack
+    if hasattr(preset, "buffer_size"):
+        transitions = preset.buffer_size  # SB3 allocates the whole buffer at the start
+        what = f"{preset.n_envs} environments and a replay buffer of {preset.buffer_size} transitions"
+    else:
+        transitions = preset.n_envs * preset.n_steps
+        what = f"{preset.n_envs} environments x {preset.n_steps} steps a rollout"
+    need = training_bytes(spec, preset.n_envs, transitions, n_obs, eval_episodes)
+    check_fits(need, f"training {algo} with {what}")
 
 
 def has_tensorboard() -> bool:

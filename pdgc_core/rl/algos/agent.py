@@ -22,6 +22,7 @@ from torch import nn
 from pdgc_core.core.artifacts import jsonable, read_manifest, read_metadata, spec_from_metadata, write_folder
 from pdgc_core.core.models import ModelSpec
 from pdgc_core.rl.algos.registry import AGENT_FORMAT, AGENT_META, AGENT_WEIGHTS, ALGORITHMS
+from pdgc_core.rl.policy import stack_observations
 from pdgc_core.rl.presets import activation_class
 from pdgc_core.rl.vecenv import action_to_mortality
 from pdgc_core.utils.files import sha256_bytes, sha256_file
@@ -55,8 +56,10 @@ class AgentPolicy:
         act = activation_class(self.metadata.get("activation", "tanh"))
         self.squashed = self.algo in ("sac", "td3", "tqc")
         self.time_feature = bool(self.metadata.get("time_feature", False))
+        self.stack = int(self.metadata.get("stack", 1))
         self.recurrent = self.algo == "recurrent-ppo"
-        self.time_aware = self.time_feature or self.recurrent
+        self.time_aware = self.time_feature or self.recurrent or self.stack > 1
+        self._history: np.ndarray | None = None
         self.label = {
             "ppo": "PPO",
             "sac": "SAC",
@@ -80,7 +83,7 @@ class AgentPolicy:
         self.net = nn.Sequential(*mods).eval()
         self._head = lin
         self.lstm: nn.LSTM | None = None
-        n_in = self.spec.n_species + int(self.time_feature)
+        n_in = (self.spec.n_species + int(self.time_feature)) * self.stack
         if self.recurrent:
             lw = {k.removeprefix("lstm."): v for k, v in weights.items() if k.startswith("lstm.")}
             layers = sum(1 for k in lw if k.startswith("weight_ih_l"))
@@ -106,13 +109,19 @@ class AgentPolicy:
     def observe(self, pop: np.ndarray, t: Any = None) -> np.ndarray:
         """The (normalised) observations the actor sees, float32, one row per state."""
         obs = np.clip(pop.reshape(-1, pop.shape[-1]) / self.spec.obs_bound, 0.0, 1.0).astype(np.float32)
+        if (self.time_feature or self.stack > 1) and t is None:
+            raise ValueError(
+                f"this {self.label} agent sees the time or its history: call it as policy(pop, t)"
+            )
+        steps = (
+            None if t is None else np.broadcast_to(np.asarray(t, dtype=float), pop.shape[:-1]).reshape(-1, 1)
+        )
         if self.time_feature:
-            if t is None:
-                raise ValueError(f"this {self.label} agent sees the time: call it as policy(pop, t)")
-            steps = np.broadcast_to(np.asarray(t, dtype=float), pop.shape[:-1]).reshape(-1, 1)
             obs = np.concatenate(
                 [obs, np.minimum(steps / self.spec.max_steps, 1.0).astype(np.float32)], axis=1
             )
+        if self.stack > 1:
+            self._history, obs = stack_observations(self._history, obs, steps[:, 0] == 0, self.stack)
         if self.obs_norm is not None:  # as SB3's VecNormalize: float64 arithmetic, then float32
             clip = float(self.obs_norm["clip"])
             obs = np.clip((obs - self._mean) / self._scale, -clip, clip).astype(np.float32)

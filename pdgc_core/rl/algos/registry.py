@@ -92,6 +92,12 @@ class OffPolicyPreset:
 
     def __post_init__(self) -> None:
         _check_fields(self)
+        if self.top_quantiles_to_drop >= self.n_quantiles:
+            raise ValueError(
+                f"preset field top_quantiles_to_drop must be below n_quantiles ({self.n_quantiles}): "
+                f"dropping {self.top_quantiles_to_drop} of {self.n_quantiles} quantiles per critic "
+                "leaves TQC's critics nothing to learn from"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)

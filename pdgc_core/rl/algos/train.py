@@ -17,20 +17,36 @@ from pdgc_core.core.artifacts import format_kind, refuse_other_kind
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.streams import Stream
 from pdgc_core.rl.algos.agent import AgentPolicy, save_agent
-from pdgc_core.rl.algos.registry import AGENT_FORMAT, AGENT_META, _algorithm, algorithm_preset
+from pdgc_core.rl.algos.registry import AGENT_FORMAT, AGENT_META, AGENT_WEIGHTS, _algorithm, algorithm_preset
 from pdgc_core.rl.presets import ACTIVATIONS
-from pdgc_core.rl.train import _fisher_env, _obs_norm, _write_curve, evaluate_held_out
+from pdgc_core.rl.randomise import Randomisation
+from pdgc_core.rl.train import (
+    _finish_metadata,
+    _fisher_env,
+    _obs_norm,
+    _randomisation,
+    _write_curve,
+    check_memory,
+    discard_unfinished_start,
+    evaluate_held_out,
+    has_tensorboard,
+    unfinished_start,
+)
 from pdgc_core.rl.vecenv import FisheryVecEnv, action_to_mortality
 from pdgc_core.utils.checks import check_int
 
 __all__ = ["AgentResult", "LivePolicy", "actor_weights", "build_model", "live_agent", "train_agent"]
 
 
-def _env(spec: ModelSpec, preset: Any, seed: int, truncate: bool, time_feature: bool, env: Any = None) -> Any:
+def _env(
+    spec: ModelSpec, preset: Any, seed: int, truncate: bool, time_feature: bool, env: Any = None, **how: Any
+) -> Any:
     from stable_baselines3.common.vec_env import VecNormalize
 
     if env is None:
-        env = FisheryVecEnv(spec, preset.n_envs, seed=seed, truncate=truncate, time_feature=time_feature)
+        env = FisheryVecEnv(
+            spec, preset.n_envs, seed=seed, truncate=truncate, time_feature=time_feature, **how
+        )
     if preset.normalize_reward or preset.normalize_obs:
         env = VecNormalize(
             env, norm_obs=preset.normalize_obs, norm_reward=preset.normalize_reward, gamma=preset.gamma
@@ -47,11 +63,15 @@ def build_model(
     truncate: bool = False,
     time_feature: bool = False,
     vec_env: Any = None,
+    stack: int = 1,
+    randomise: Randomisation | None = None,
+    tensorboard: str | None = None,
 ) -> Any:
     """The untrained SB3 model of ``algo`` on a :class:`FisheryVecEnv` (normalised as the
-    preset says); ``vec_env``: another VecEnv instead (the speed benchmark's DummyVecEnv)."""
+    preset says; ``stack`` and ``randomise`` as there); ``vec_env``: another VecEnv instead
+    (the speed benchmark's DummyVecEnv); ``tensorboard``: SB3's log folder."""
     row = _algorithm(algo)
-    env = _env(spec, preset, seed, truncate, time_feature, vec_env)
+    env = _env(spec, preset, seed, truncate, time_feature, vec_env, stack=stack, randomise=randomise)
     if algo in ("ppo", "recurrent-ppo"):
         kwargs = preset.ppo_kwargs()
     else:
@@ -61,7 +81,9 @@ def build_model(
 
             k = spec.n_harvested
             kwargs["action_noise"] = NormalActionNoise(np.zeros(k), np.full(k, preset.action_noise))
-    model = row.cls()(row.policy, env, seed=seed, device="cpu", verbose=0, **kwargs)
+    model = row.cls()(
+        row.policy, env, seed=seed, device="cpu", verbose=0, tensorboard_log=tensorboard, **kwargs
+    )
     if preset.init_mortality is not None:
         a = 2.0 * preset.init_mortality - 1.0
         with torch.no_grad():
@@ -108,10 +130,12 @@ def live_agent(algo: str, model: Any, spec: ModelSpec, **metadata: Any) -> Agent
     act = (model.policy_kwargs or {}).get("activation_fn")
     name = next((k for k, v in ACTIVATIONS.items() if act is not None and act.__name__ == v), "tanh")
     norm = _obs_norm(model)
+    fisher = _fisher_env(model)
     meta = {
         "algo": algo,
         "activation": name,
-        "time_feature": _fisher_env(model).time_feature,
+        "time_feature": fisher.time_feature,
+        **({"stack": fisher.stack} if fisher.stack > 1 else {}),
         "obs_norm": None if norm is None else {k: norm[k] for k in ("mean", "var", "clip", "epsilon")},
         **metadata,
     }
@@ -190,7 +214,7 @@ def evaluate_now(run: dict[str, Any], model: Any) -> bool:
         cb.last = model.num_timesteps
     spec, algo = run["spec"], run["algo"]
     policy = live_agent(algo, model, spec)
-    scores = evaluate_held_out(spec, policy, run["seed"], run["eval_episodes"])
+    scores = evaluate_held_out(spec, policy, run["seed"], run["eval_episodes"], run["randomise"])
     steps = int(model.num_timesteps)
     if scores["eval_mean_reward"] > run["best"]:
         run["best"], run["best_steps"] = scores["eval_mean_reward"], steps
@@ -229,6 +253,10 @@ def train_agent(
     *,
     truncate: bool = False,
     time_feature: bool = False,
+    stack: int = 1,
+    randomise: float | None = None,
+    curriculum: bool = False,
+    tensorboard: str | Path | None = None,
     eval_every: int | None = None,
     eval_episodes: int = 500,
     command: str | None = None,
@@ -237,6 +265,8 @@ def train_agent(
 ) -> AgentResult:
     """Train ``algo`` on ``model`` for ``steps`` environment steps into ``out_dir`` (a new
     folder): the best held-out agent (``agent.pt``, ``agent.json``) and ``progress.csv``.
+    ``stack``, ``randomise``, ``curriculum`` and ``tensorboard`` as in
+    :func:`pdgc_core.rl.train.train` (RecurrentPPO keeps its own history: no ``stack``).
 
     ``on_eval(k, value)`` is called after the ``k``-th held-out score (0-based); returning
     False stops training there (a tuning trial's pruning). No resume: a stopped run starts
@@ -246,11 +276,20 @@ def train_agent(
     steps = check_int(steps, "steps", 1)
     seed = check_int(seed, "seed")
     eval_episodes = check_int(eval_episodes, "eval_episodes", 1)
+    stack = check_int(stack, "stack", 1)
+    if algo == "recurrent-ppo" and stack > 1:
+        raise ValueError("--algo recurrent-ppo --stack: the LSTM keeps its own history; use one or the other")
     cfg = algorithm_preset(algo, preset)
+    across = _randomisation(randomise, curriculum, steps)
+    if tensorboard is not None and not has_tensorboard():
+        raise ValueError("TensorBoard logs need the tensorboard package (the rl extra: pip install '.[rl]')")
+    check_memory(spec, cfg, stack, time_feature, eval_episodes, algo)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out} exists and is not a folder")
     refuse_other_kind(out, format_kind(AGENT_FORMAT))
+    if unfinished_start(out, AGENT_META):
+        discard_unfinished_start(out, (AGENT_META, AGENT_WEIGHTS))  # stopped before it ended: again
     if (out / AGENT_META).exists() or (out / "progress.csv").exists():
         raise ValueError(f"{out} already holds a training run; use a new folder")
     every = check_int(eval_every, "eval_every", 1) if eval_every is not None else max(1, steps // 40)
@@ -263,20 +302,26 @@ def train_agent(
         "eval_episodes": eval_episodes,
         "eval_stream": int(Stream.HELD_OUT),
         "target_steps": steps,
+        **({"randomise": across.to_dict()} if across is not None else {}),
         "command": command
-        or f"pdgc train {spec.key} --algo {algo} --steps {steps} --seed {seed} --out {out}",
+        or f"pdgc train {spec.key} --algo {algo} --steps {steps} --seed {seed} --out {out}"
+        + (f" --stack {stack}" if stack > 1 else "")
+        + (f" --randomise {across.sigma:g}" if across is not None else "")
+        + (" --curriculum" if curriculum else ""),
     }
     out.mkdir(parents=True, exist_ok=True)
     old = torch.get_num_threads()
     torch.set_num_threads(n_threads)
     t0 = time.perf_counter()
     try:
-        sb3 = build_model(algo, spec, cfg, seed, truncate=truncate, time_feature=time_feature)
+        tb = str(tensorboard) if tensorboard is not None else None
+        how = {"truncate": truncate, "time_feature": time_feature, "stack": stack, "randomise": across}
+        sb3 = build_model(algo, spec, cfg, seed, tensorboard=tb, **how)
         run: dict[str, Any] = {"spec": spec, "algo": algo, "seed": seed, "out": out, "meta": meta, "rows": []}
         run.update(eval_every=every, eval_episodes=eval_episodes, best=-math.inf, best_steps=0)
-        run.update(t0=t0, on_eval=on_eval, stopped=False, callback=None)
+        run.update(t0=t0, on_eval=on_eval, stopped=False, callback=None, randomise=across)
         run["callback"] = _callback(run)
-        sb3.learn(steps, callback=run["callback"])
+        sb3.learn(steps, callback=run["callback"], tb_log_name=algo)
         if not run["stopped"] and (not run["rows"] or run["rows"][-1]["steps"] < sb3.num_timesteps):
             evaluate_now(run, sb3)
     finally:
@@ -284,6 +329,7 @@ def train_agent(
     seconds = time.perf_counter() - t0
     rows = run["rows"]
     steps_done = int(sb3.num_timesteps)
+    _finish_metadata(out, steps_done, rows, (AGENT_META, AGENT_WEIGHTS))
     return AgentResult(
         out, algo, steps_done, run["best"], run["best_steps"], seconds, rows, run["stopped"], sb3
     )

@@ -46,10 +46,25 @@ from typing import Any
 import numpy as np
 
 from pdgc_core.rl.algos.registry import ALGORITHMS, algorithm_preset
+from pdgc_core.rl.algos.tune_inputs import (
+    check_fixed,
+    check_runner,
+    check_storage,
+    check_trials_folder,
+    mark_trials_folder,
+)
 from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.runner import Task, read_row, run_tasks
 
-__all__ = ["TuneSettings", "run_trial", "search_space", "summary", "tune_agent"]
+__all__ = [
+    "TuneSettings",
+    "check_fixed",
+    "check_storage",
+    "run_trial",
+    "search_space",
+    "summary",
+    "tune_agent",
+]
 
 NETS = {"64x64": (64, 64), "128x128": (128, 128), "256x256": (256, 256), "64x64x64": (64, 64, 64)}
 OFF_POLICY_NETS = {"64x64": (64, 64), "256x256": (256, 256), "400x300": (400, 300)}
@@ -300,11 +315,13 @@ def tune_agent(
     trials = check_int(trials, "trials", 1)
     workers = check_int(workers, "workers", 1)
     path = Path(storage)
-    if path.exists() and not path.is_file():
-        raise ValueError(f"--storage {path} is not a file")
+    check_storage(path)
+    check_fixed(settings.algo, settings.fixed)
     out = Path(out_dir) if out_dir is not None else path.with_name(f"{path.stem}_trials")
-    path.parent.mkdir(parents=True, exist_ok=True)
     name = f"{settings.model}-{settings.algo}"
+    check_trials_folder(out, path, name, fresh=not path.exists())
+    check_runner(backend, address)  # before the study file is written
+    path.parent.mkdir(parents=True, exist_ok=True)
     pruner = optuna.pruners.MedianPruner(
         n_startup_trials=settings.n_startup_trials, n_warmup_steps=settings.n_warmup_evals
     )
@@ -322,6 +339,7 @@ def tune_agent(
     elif recorded != settings.to_json():
         diff = sorted(k for k in settings.to_json() if recorded.get(k) != settings.to_json()[k])
         raise ValueError(f"--storage {path} holds a study of other settings ({', '.join(diff)} differ)")
+    mark_trials_folder(out, path, name)
     rows = out / "rows"
     failures: dict[str, str] = {}
     stop_ray = _start_ray(backend, address, workers)  # once, not once a round
@@ -342,10 +360,6 @@ def _start_ray(backend: str, address: str | None, workers: int) -> Any:
         raise RuntimeError("the ray backend needs Ray: install the 'distributed' extra") from None
     if ray.is_initialized():
         return lambda: None
-    if address is not None:
-        from pdgc_core.utils.runner import check_ray_address
-
-        check_ray_address(address)
     opts: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
     opts.update({"address": address} if address is not None else {"address": "local", "num_cpus": workers})
     ray.init(**opts)
