@@ -187,7 +187,7 @@ agents = {}
 if reason:
     print(f"PPO is not available here: {reason}. The learning curves cannot be drawn.")
 else:
-    from pdgc_core.study import seed_agents as seed_runs
+    from pdgc_core.study import seed_tasks as seed_runs
 
     t0 = time.perf_counter()
     try:

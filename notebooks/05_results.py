@@ -75,7 +75,7 @@ print(f"profile {prof.name}: {prof.eval_episodes} common evaluation episodes per
 policies, missing, by_seed, shown_seed = {}, {}, {}, {}
 reason = rl_status()
 if not reason:
-    from pdgc_core.study import seed_agents as seed_runs
+    from pdgc_core.study import seed_tasks as seed_runs
 
     try:
         seed_runs.prepare_seeds(prof, MODEL_KEYS, runs=runs_dir)  # nothing to do after notebook 3

@@ -191,7 +191,7 @@ for key in ("model1", "model2", "model3", "model4"):
 tuned = tuned_policies(prof, seed, figs)
 reason = rl_status()
 if reason is None:
-    from pdgc_core.study import seed_agents as seed_runs
+    from pdgc_core.study import seed_tasks as seed_runs
 
     try:
         seed_runs.prepare_seeds(prof, list(optimal), runs=runs_dir)  # nothing to do after notebook 5

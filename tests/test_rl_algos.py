@@ -13,10 +13,10 @@ import torch
 
 from pdgc_core import cli
 from pdgc_core.core.models import make_model
-from pdgc_core.rl.algos.agent import AgentPolicy, load_agent
+from pdgc_core.rl.algos.agent import load_agent
+from pdgc_core.rl.algos.models import LivePolicy
 from pdgc_core.rl.algos.registry import ALGORITHMS, algorithm_preset
-from pdgc_core.rl.algos.train import LivePolicy, train_agent
-from pdgc_core.rl.train import evaluate_held_out
+from pdgc_core.rl.train import evaluate_held_out, train
 from pdgc_core.strategies.policies import parse_policy
 
 # tiny settings: a few hundred steps, small nets, updates from the first transitions on
@@ -41,12 +41,13 @@ def test_each_algorithm_trains_and_its_saved_agent_scores_as_the_live_model(algo
     spec = make_model("model3")
     preset = algorithm_preset(algo, "default", **TINY[algo])
     # one held-out score, at the end: the saved agent is the live model's final actor
-    result = train_agent(spec, algo, 300, 0, tmp_path / "a", preset, eval_every=10_000, eval_episodes=4)
+    result = train(spec, 300, 0, tmp_path / "a", preset, algo=algo, eval_every=10_000, eval_episodes=4)
     assert result.steps >= 300 and result.best_steps == result.steps
-    meta = json.loads((tmp_path / "a" / "agent.json").read_text())
-    assert meta["algo"] == algo and meta["hyperparameters"] == preset.to_dict()
+    name = "policy.json" if algo == "ppo" else "agent.json"  # PPO keeps its own folder format
+    meta = json.loads((tmp_path / "a" / name).read_text())
+    assert meta.get("algo", "ppo") == algo and meta["hyperparameters"] == preset.to_dict()
     assert meta["eval_stream"] == 2
-    loaded = AgentPolicy.load(tmp_path / "a")
+    loaded = load_agent(tmp_path / "a")
     live = LivePolicy(algo, result.model, spec)
     rng = np.random.default_rng(0)
     pops = rng.uniform(0.0, 2.0, size=(3, 50, 3))
@@ -62,7 +63,7 @@ def test_each_algorithm_trains_and_its_saved_agent_scores_as_the_live_model(algo
 def test_the_recurrent_agent_carries_its_state_within_an_episode_and_resets_it_at_t0(tmp_path, one_thread):
     spec = make_model("model3")
     preset = algorithm_preset("recurrent-ppo", "default", **TINY["recurrent-ppo"])
-    train_agent(spec, "recurrent-ppo", 200, 0, tmp_path / "r", preset, eval_every=10_000, eval_episodes=2)
+    train(spec, 200, 0, tmp_path / "r", preset, algo="recurrent-ppo", eval_every=10_000, eval_episodes=2)
     policy = load_agent(tmp_path / "r")
     pop = np.random.default_rng(1).uniform(0.2, 1.5, size=(20, 3))
     first = policy(pop, np.zeros(20))
@@ -99,7 +100,7 @@ def test_pdgc_train_algo_agent_spec_and_smooth(tmp_path, capsys):
     [
         (["--algo", "sac", "--n-steps", "8"], "--algo sac takes no --n-steps"),
         (["--buffer-size", "8"], "--algo ppo takes no --buffer-size"),
-        (["--algo", "tqc", "--resume"], "--algo tqc --resume: this algorithm trains one seed"),
+        (["--algo", "tqc", "--seeds", "0,1"], "--algo tqc --seeds: per-seed tasks train PPO only"),
         (["--algo", "sac", "--preset", "paper"], "unknown sac preset 'paper'"),
     ],
 )
@@ -122,7 +123,6 @@ def test_the_bench_reports_each_algorithms_training_rate_on_both_vecenvs():
 
 def test_agent_spec_reads_a_ppo_folder_too_and_refuses_a_damaged_agent(tmp_path, capsys, one_thread):
     from pdgc_core.rl.presets import get_preset
-    from pdgc_core.rl.train import train
 
     spec = make_model("model3")
     train(spec, 128, 0, tmp_path / "ppo", get_preset("default", n_envs=8, n_steps=16), eval_episodes=2)
@@ -130,9 +130,10 @@ def test_agent_spec_reads_a_ppo_folder_too_and_refuses_a_damaged_agent(tmp_path,
     as_agent = parse_policy(f"agent:{tmp_path / 'ppo'}", spec)
     np.testing.assert_array_equal(as_agent(pop), parse_policy(f"ppo:{tmp_path / 'ppo'}", spec)(pop))
     preset = algorithm_preset("td3", "default", **TINY["td3"])
-    train_agent(spec, "td3", 64, 0, tmp_path / "td3", preset, eval_episodes=2)
+    train(spec, 64, 0, tmp_path / "td3", preset, algo="td3", eval_episodes=2)
     weights = tmp_path / "td3" / "agent.pt"
     weights.write_bytes(weights.read_bytes()[:-8] + b"\0" * 8)
+    capsys.readouterr()  # what training wrote (SB3's warnings) is not the command's
     code, _, err = run(capsys, "evaluate", "model3", "--policy", f"agent:{tmp_path / 'td3'}", "--episodes", 2)
     assert code == 2 and err.startswith("pdgc: error:") and err.count("\n") == 1
     assert "agent.pt" in err

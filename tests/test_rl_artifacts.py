@@ -18,8 +18,10 @@ from test_artifacts import crash_everywhere  # pytest puts tests/ on the path
 from pdgc_core.core.artifacts import MANIFEST, write_folder
 from pdgc_core.core.models import make_model
 from pdgc_core.rl import GPPolicy, PPOPolicy, get_preset
+from pdgc_core.rl.algos.models import build_model
+from pdgc_core.rl.checkpoints import checkpoints, read_checkpoint, save_checkpoint
 from pdgc_core.rl.policy import save_policy
-from pdgc_core.rl.train import _build, _checkpoints, _read_checkpoint, _save_checkpoint, train
+from pdgc_core.rl.train import train
 
 SPEC1 = make_model("model1")
 POP = np.linspace(0.0, 1.2, 9)[:, None]
@@ -94,14 +96,14 @@ def test_crash_while_saving_a_gp(tmp_path):
 
 def test_crash_while_checkpointing_leaves_a_whole_newest_checkpoint(tmp_path):
     small = get_preset("default", n_envs=4, n_steps=16, batch_size=64, n_epochs=1)
-    model = _build(SPEC1, small, 0, False, None)
+    model = build_model("ppo", SPEC1, small, 0)
     out = tmp_path / "run"
     extra = {"best": 0.5, "best_steps": 64, "last_eval": 64}
 
     def save(steps):
         def do():
             model.num_timesteps = steps
-            _save_checkpoint(model, out, extra)
+            save_checkpoint(model, out, extra)
 
         return do
 
@@ -110,12 +112,12 @@ def test_crash_while_checkpointing_leaves_a_whole_newest_checkpoint(tmp_path):
         save(128)()
 
     def read():
-        state = _read_checkpoint(_checkpoints(out)[-1])[0]
+        state = read_checkpoint(checkpoints(out)[-1])[0]
         return state["num_timesteps"]
 
     ops = crash_everywhere(lambda: out, old_ones, save(192), read, 128, 192, may_refuse=False)
     assert ops >= 6
-    assert [p.name for p in _checkpoints(out)] == ["ckpt_0000000128", "ckpt_0000000192"]
+    assert [p.name for p in checkpoints(out)] == ["ckpt_0000000128", "ckpt_0000000192"]
 
 
 # --- schema checks: policy.json and policy.pt ---------------------------------------------------
@@ -255,9 +257,9 @@ def test_truncated_npz_without_manifest_is_refused_by_name(tmp_path):
 def checkpoint(tmp_path_factory):
     out = tmp_path_factory.mktemp("ckpt")
     small = get_preset("default", n_envs=4, n_steps=16, batch_size=64, n_epochs=1)
-    model = _build(SPEC1, small, 0, False, None)
+    model = build_model("ppo", SPEC1, small, 0)
     model.num_timesteps = 64
-    folder = _save_checkpoint(model, out, {"best": 0.5, "best_steps": 64, "last_eval": 64})
+    folder = save_checkpoint(model, out, {"best": 0.5, "best_steps": 64, "last_eval": 64})
     return {p.name: p.read_bytes() for p in folder.iterdir() if p.name != MANIFEST}
 
 
@@ -280,7 +282,7 @@ def test_checkpoint_state_fields(checkpoint, tmp_path, field):
     with pytest.raises(
         ValueError, match=rf"state\.json: field '{field}' is missing.*delete .*ckpt_0000000064"
     ):
-        _read_checkpoint(ckpt)
+        read_checkpoint(ckpt)
 
 
 @pytest.mark.parametrize(
@@ -299,7 +301,7 @@ def test_damaged_checkpoint_files(checkpoint, tmp_path, name, content, message):
         content = torch_bytes(ast.literal_eval(content.removeprefix("torch:")))
     ckpt = _damaged(checkpoint, tmp_path, name, content)
     with pytest.raises(ValueError, match=message):
-        _read_checkpoint(ckpt)
+        read_checkpoint(ckpt)
 
 
 def test_state_json_vecenv_fields(checkpoint, tmp_path):
@@ -307,14 +309,14 @@ def test_state_json_vecenv_fields(checkpoint, tmp_path):
     state["vecenv"].pop("base_seed")
     ckpt = _damaged(checkpoint, tmp_path, "state.json", json.dumps(state).encode())
     with pytest.raises(ValueError, match=r"\(vecenv\): field 'base_seed' is missing"):
-        _read_checkpoint(ckpt)
+        read_checkpoint(ckpt)
 
 
 def test_resume_from_a_checkpoint_changed_after_saving_is_refused(tmp_path):
     small = get_preset("default", n_envs=16, n_steps=64, batch_size=256, n_epochs=1)
     out = tmp_path / "run"
     train("model1", 1024, 0, out, small, eval_every=1024, eval_episodes=5)
-    (ckpt,) = _checkpoints(out)
+    (ckpt,) = checkpoints(out)
     (ckpt / "rng.pt").write_bytes(b"changed")
     with pytest.raises(ValueError, match=r"rng\.pt was changed or damaged.*delete"):
         train("model1", 2048, 0, out, small, eval_every=1024, eval_episodes=5, resume=True)

@@ -116,7 +116,7 @@ def test_ship_pretrained_writes_the_index(tmp_path):
 
 
 def test_profiles_without_training_use_every_shipped_seed():
-    from pdgc_core.study import seed_agents as seed_runs
+    from pdgc_core.study import seed_tasks as seed_runs
 
     by_seed = seed_runs.seed_policies("model1", "smoke")
     assert sorted(by_seed["PPO"]) == sorted(by_seed["PPO+GP"]) == pretrained_seeds("model1")

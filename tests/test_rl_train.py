@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import sys
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +16,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from pdgc_core.core.models import make_model
 from pdgc_core.rl import PPOPolicy, get_preset, train
-from pdgc_core.rl.train import _build
+from pdgc_core.rl.algos.models import build_model
 from pdgc_core.rl.vecenv import action_to_mortality
 from pdgc_core.strategies.evaluate import evaluate
 
@@ -74,7 +73,7 @@ def test_curve_checkpoints_and_metadata(trained):
 def test_saved_policy_acts_exactly_like_sb3(trained):
     out, _ = trained
     ppo = PPOPolicy.load(out)
-    sb3 = _build(ppo.spec, SMALL, 0, False, None)
+    sb3 = build_model("ppo", ppo.spec, SMALL, 0)
     sb3.policy.load_state_dict(torch.load(out / "policy.pt", weights_only=True))
     pop = np.random.default_rng(0).uniform(0, 1.5, (300, 1))
     norm = ppo.obs_norm
@@ -217,11 +216,11 @@ def test_resumed_run_equals_the_uninterrupted_one_byte_for_byte(tmp_path, no_wal
 
 def test_checkpoint_episodes_refused_by_name_and_older_checkpoints_resume(tmp_path):
     from pdgc_core.core.artifacts import MANIFEST, write_folder
-    from pdgc_core.rl.train import EPISODES_FILE, _checkpoints
+    from pdgc_core.rl.checkpoints import EPISODES_FILE, checkpoints
 
     out = tmp_path / "run"
     train("model1", 256, 0, out, TINY, eval_every=128, eval_episodes=5)
-    ckpt = _checkpoints(out)[-1]
+    ckpt = checkpoints(out)[-1]
     files = {p.name: p.read_bytes() for p in ckpt.iterdir() if p.name != MANIFEST}
     state = json.loads(files["state.json"])
     assert len(state["episodes"]["rngs"]) == TINY.n_envs and EPISODES_FILE in files
@@ -269,29 +268,14 @@ train("model3", 1024, 2, sys.argv[1], preset, callback=Slow(), **{run})
 
 
 def test_resume_after_kill_9_equals_the_uninterrupted_run(tmp_path, no_wall_clock):
-    import os
-    import signal
-    import subprocess
-    import time
+    from killed_runs import kill_9_after
 
     full = tmp_path / "full"
     train("model3", 1024, 2, full, TINY, **RESUME_RUN)
     tiny = {k: getattr(TINY, k) for k in ("n_envs", "n_steps", "batch_size", "n_epochs", "lr_schedule")}
-    code = CHILD.format(tiny=tiny, run=RESUME_RUN)
     out = tmp_path / "killed"
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    child = subprocess.Popen([sys.executable, "-c", code, str(out)], env=env)
-    try:
-        deadline = time.monotonic() + 300  # a loaded machine starts Python slowly
-        while not (out / "checkpoints").is_dir() or _newest_checkpoint_steps(out) < 512:
-            assert child.poll() is None and time.monotonic() < deadline, "the child ended before its kill"
-            time.sleep(0.02)
-        time.sleep(0.2)  # somewhere in the next rollout, or in the next checkpoint's writing
-        child.send_signal(signal.SIGKILL)
-    finally:
-        child.kill()
-        child.wait()
-    assert child.returncode == -signal.SIGKILL
+    # killed somewhere in the next rollout, or in the next checkpoint's writing
+    kill_9_after(CHILD.format(tiny=tiny, run=RESUME_RUN), out, 512, 0.2)
     assert _newest_checkpoint_steps(out) < 1024
     train("model3", 1024, 2, out, TINY, resume=True, **RESUME_RUN)
     for name in RUN_FILES:

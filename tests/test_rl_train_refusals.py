@@ -65,13 +65,13 @@ def test_a_run_killed_before_its_first_checkpoint_starts_again_cleanly(
     full = tmp_path / "full"
     train("model3", 256, 1, full, TINY, **RUN)
     out = tmp_path / "killed"
-    module = sys.modules["pdgc_core.rl.train"]
+    module = sys.modules["pdgc_core.rl.train"]  # the loop's name of the checkpoint writer
 
     def killed(*args, **kwargs):  # the first policy.json and progress.csv are written: stop here
         raise _Killed
 
     with monkeypatch.context() as m:
-        m.setattr(module, "_save_checkpoint", killed)
+        m.setattr(module, "save_checkpoint", killed)
         with pytest.raises(_Killed):
             train("model3", 256, 1, out, TINY, **RUN)
     assert (out / "policy.json").is_file() and not (out / "checkpoints").exists()

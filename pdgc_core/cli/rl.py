@@ -143,15 +143,9 @@ def _add_algo_flags(p: argparse.ArgumentParser) -> None:
                            default=argparse.SUPPRESS, help=f.metadata["help"])  # fmt: skip
 
 
-def preset_from_args(args: argparse.Namespace) -> Preset:
-    """The preset named by ``--preset`` with the hyperparameter flags given applied."""
-    overrides = {f.name: getattr(args, f.name) for f in FLAG_FIELDS if hasattr(args, f.name)}
-    return get_preset(args.preset, **overrides)
-
-
-def _announce_rounding(args: argparse.Namespace) -> None:
+def _announce_rounding(args: argparse.Namespace, preset: Preset) -> None:
     """PPO learns in whole rollouts: say what ``--steps`` becomes when it is not a multiple."""
-    rollout = preset_from_args(args).rollout_size
+    rollout = preset.rollout_size
     if args.steps % rollout and not args.quiet:
         total = -(-args.steps // rollout) * rollout
         print(
@@ -161,67 +155,77 @@ def _announce_rounding(args: argparse.Namespace) -> None:
         )
 
 
+def preset_from_args(args: argparse.Namespace) -> Any:
+    """The preset of ``--algo`` named by ``--preset``, with the hyperparameter flags given;
+    flags of another algorithm's preset are refused by name."""
+    from dataclasses import fields
+
+    from pdgc_core.rl.algos.registry import algorithm_preset
+
+    base = algorithm_preset(args.algo, args.preset)
+    return algorithm_preset(args.algo, base, **_algo_overrides(args, fields(type(base))))
+
+
 def cmd_train(args: argparse.Namespace) -> int:
-    if getattr(args, "algo", "ppo") != "ppo":
-        return _cmd_train_agent(args)
-    _refuse_other_algo_flags(args)
+    from pdgc_core.rl.algos.registry import AGENT_FORMAT, ALGORITHMS
     from pdgc_core.rl.policy import FORMAT
     from pdgc_core.rl.train import ResumeError, check_memory, train
     from pdgc_core.utils.files import check_output_folder
 
+    algo = args.algo
+    if algo != "ppo" and args.seeds is not None:
+        raise ValueError(f"--algo {algo} --seeds: per-seed tasks train PPO only; train each seed by itself")
     logs = [Output("--tensorboard", args.tensorboard, FOLDER)]  # None: not given, not checked
-    check_paths(_outputs(args.out, args.seeds, format_kind(FORMAT)) + logs)
+    kind = format_kind(FORMAT if algo == "ppo" else AGENT_FORMAT)
+    check_paths(_outputs(args.out, args.seeds, kind) + logs)
     if args.curriculum and args.randomise is None:
         raise ValueError("--curriculum raises the strength of --randomise SIGMA: give it too")
     spec = model_from_args(args)
     check_output_folder(args.out, "--out")
     if args.tensorboard is not None:
         check_output_folder(args.tensorboard, "--tensorboard")
-    check_memory(spec, preset_from_args(args), args.stack, args.time_feature, args.eval_episodes)
-    _announce_rounding(args)
+    preset = preset_from_args(args)
+    check_memory(spec, preset, args.stack, args.time_feature, args.eval_episodes, algo)
+    if algo in ("ppo", "recurrent-ppo"):
+        _announce_rounding(args, preset)
     if args.seeds is not None:
-        from pdgc_core.study.seed_tasks import train_tasks
-
-        if args.resume:
-            raise ValueError("--seeds resumes each unfinished seed by itself; drop --resume")
-        preset = preset_from_args(args)
-        chosen = args.preset if preset == get_preset(args.preset) else preset.to_dict()  # JSON for the runner
-        options = {"preset": chosen, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
-        options["time_feature"] = args.time_feature
-        options["tensorboard"] = args.tensorboard
-        if args.stack > 1:
-            options["stack"] = args.stack
-        if args.randomise is not None:
-            options.update(randomise=args.randomise, curriculum=args.curriculum)
-        tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
-        line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
-        return _run_seed_tasks(args, tasks, line)
+        return _train_seeds(args, spec, preset)
     try:
         result = train(
-            spec,
-            args.steps,
-            args.seed,
-            args.out,
-            preset_from_args(args),
-            resume=args.resume,
-            truncate=args.truncate,
-            time_feature=args.time_feature,
-            stack=args.stack,
-            randomise=args.randomise,
-            curriculum=args.curriculum,
-            progress=not args.quiet and sys.stderr.isatty(),
-            eval_every=args.eval_every,
-            eval_episodes=args.eval_episodes,
-            command=_command_line(),
-            tensorboard=args.tensorboard,
-        )
+            spec, args.steps, args.seed, args.out, preset, algo=algo, resume=args.resume,
+            truncate=args.truncate, time_feature=args.time_feature, stack=args.stack,
+            randomise=args.randomise, curriculum=args.curriculum,
+            progress=not args.quiet and sys.stderr.isatty(), eval_every=args.eval_every,
+            eval_episodes=args.eval_episodes, command=_command_line(), tensorboard=args.tensorboard,
+        )  # fmt: skip
     except ResumeError as err:
         raise ValueError(err.cli) from None
+    what = spec.name if algo == "ppo" else f"{spec.name} ({ALGORITHMS[algo].summary})"
     print(
-        f"{spec.name}: {result.steps} steps in {result.seconds:.0f} s; best held-out honest reward "
-        f"{result.best_eval_reward:.3f} at {result.best_steps} steps; policy in {result.out_dir}"
+        f"{what}: {result.steps} steps in {result.seconds:.0f} s; best held-out honest reward "
+        f"{result.best_eval_reward:.3f} at {result.best_steps} steps; "
+        f"{'policy' if algo == 'ppo' else 'agent'} in {result.out_dir}"
     )
     return 0
+
+
+def _train_seeds(args: argparse.Namespace, spec: Any, preset: Preset) -> int:
+    """``pdgc train --seeds``: one resumable task per seed on the runner."""
+    from pdgc_core.study.seed_tasks import train_tasks
+
+    if args.resume:
+        raise ValueError("--seeds resumes each unfinished seed by itself; drop --resume")
+    chosen = args.preset if preset == get_preset(args.preset) else preset.to_dict()  # JSON for the runner
+    options = {"preset": chosen, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
+    options["time_feature"] = args.time_feature
+    options["tensorboard"] = args.tensorboard
+    if args.stack > 1:
+        options["stack"] = args.stack
+    if args.randomise is not None:
+        options.update(randomise=args.randomise, curriculum=args.curriculum)
+    tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
+    line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
+    return _run_seed_tasks(args, tasks, line)
 
 
 def _algo_overrides(args: argparse.Namespace, fields_of: Any) -> dict[str, Any]:
@@ -232,55 +236,6 @@ def _algo_overrides(args: argparse.Namespace, fields_of: Any) -> dict[str, Any]:
         flags = ", ".join("--" + w.replace("_", "-") for w in wrong)
         raise ValueError(f"--algo {getattr(args, 'algo', 'ppo')} takes no {flags}")
     return {name: getattr(args, name) for name in sorted(given)}
-
-
-def _refuse_other_algo_flags(args: argparse.Namespace) -> None:
-    """PPO's flags are its preset's; the other algorithms' own flags are refused by name."""
-    from dataclasses import fields
-
-    _algo_overrides(args, fields(Preset))
-
-
-def _cmd_train_agent(args: argparse.Namespace) -> int:
-    """``pdgc train --algo sac|td3|tqc|recurrent-ppo``: :func:`pdgc_core.rl.algorithms.train_agent`."""
-    from dataclasses import fields
-
-    from pdgc_core.rl.algos.registry import AGENT_FORMAT, ALGORITHMS, algorithm_preset
-    from pdgc_core.rl.algos.train import train_agent
-
-    for flag, given in (("--seeds", args.seeds is not None), ("--resume", args.resume)):
-        if given:
-            raise ValueError(f"--algo {args.algo} {flag}: this algorithm trains one seed into a new folder")
-    logs = [Output("--tensorboard", args.tensorboard, FOLDER)]
-    check_paths([Output("--out", args.out, format_kind(AGENT_FORMAT)), *logs])
-    if args.curriculum and args.randomise is None:
-        raise ValueError("--curriculum raises the strength of --randomise SIGMA: give it too")
-    spec = model_from_args(args)
-    preset = algorithm_preset(args.algo, args.preset)
-    preset = algorithm_preset(args.algo, preset, **_algo_overrides(args, fields(type(preset))))
-    result = train_agent(
-        spec,
-        args.algo,
-        args.steps,
-        args.seed,
-        args.out,
-        preset,
-        truncate=args.truncate,
-        time_feature=args.time_feature,
-        stack=args.stack,
-        randomise=args.randomise,
-        curriculum=args.curriculum,
-        tensorboard=args.tensorboard,
-        eval_every=args.eval_every,
-        eval_episodes=args.eval_episodes,
-        command=_command_line(),
-    )
-    print(
-        f"{spec.name} ({ALGORITHMS[args.algo].summary}): {result.steps} steps in {result.seconds:.0f} s; "
-        f"best held-out honest reward {result.best_eval_reward:.3f} at {result.best_steps} steps; "
-        f"agent in {result.out_dir}"
-    )
-    return 0
 
 
 def _outputs(out: str, seeds: list[int] | None, kind: str) -> list[Output]:
@@ -360,7 +315,7 @@ def setup_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", choices=list(PRESETS), default="default", help="hyperparameters")
     p.add_argument(
         "--algo", choices=list(ALGORITHM_NAMES), default="ppo",
-        help="training algorithm (default ppo; the others: preset 'default', no --resume)",
+        help="training algorithm (default ppo; the others: preset 'default', no --seeds)",
     )  # fmt: skip
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in DIR")
     p.add_argument("--truncate", action="store_true", help="cut training episodes at 200 steps")
@@ -411,7 +366,7 @@ def setup_smooth(p: argparse.ArgumentParser) -> None:
     p.set_defaults(func=cmd_smooth)
 
 
-# -- pdgc tune-agent (issue 19.3) ---------------------------------------------------------------
+# -- pdgc tune-agent ----------------------------------------------------------------------------
 def _fix_value(text: str) -> Any:
     """A ``--fix`` value: an integer, a number, layer sizes ``64,64``, or a word."""
     if "," in text:

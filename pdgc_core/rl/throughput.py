@@ -95,8 +95,8 @@ def algorithm_throughput(
     their updates are timed too) on :class:`FisheryVecEnv` and on SB3's ``DummyVecEnv`` of
     the gymnasium env, one after the other in this run, one torch thread."""
     from pdgc_core.core.models import make_model
+    from pdgc_core.rl.algos.models import build_model
     from pdgc_core.rl.algos.registry import algorithm_preset
-    from pdgc_core.rl.algos.train import build_model
 
     spec = make_model(model)
     steps = min(steps, 2_048) if quick else steps

@@ -38,7 +38,7 @@ Stacked observations (the filtering learner)
 ``stack=k`` shows the agent its last ``k`` observations, oldest first (an episode's first
 observation repeated at its start). Under measurement error (``spec.obs_noise``) a feed-forward
 policy on the last ``k`` estimates can average out part of the error, as a filter would; it
-is the learner chosen for issue 20 over sb3-contrib's RecurrentPPO because it keeps the
+is the learner chosen for the noise study over sb3-contrib's RecurrentPPO because it keeps the
 batched VecEnv and PPO's cost per step (an LSTM policy costs several times more per step on
 two cores and cannot use one numba call for all environments' histories).
 

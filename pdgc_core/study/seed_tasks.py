@@ -1,25 +1,43 @@
-"""One PPO agent (and its GP smoothing) per training seed, as independent, resumable tasks.
+"""One PPO agent (and its GP smoothing) per training seed, as independent, resumable tasks:
+the one per-seed task system, for the command line and for the notebooks.
 
 ``pdgc train ... --seeds 0-4`` and ``pdgc smooth ... --seeds 0-4`` build one task per seed
 (:func:`train_tasks`, :func:`smooth_tasks`) and hand them to :func:`pdgc_core.utils.runner.run_tasks`
 (local processes or Ray). Seed ``S`` lives in ``<base>/seed<S>/``. A task whose agent is
 already trained (or smoothed) returns at once, and an interrupted training continues from
 its newest checkpoint, so rerunning a command finishes only what is missing.
+
+The notebooks' learned policies of every seed (:func:`seed_policies`) are trained (and
+smoothed) under a training profile, else the pretrained seeds shipped with the package.
+Under a training profile each (model, seed) is one task (:func:`prepare_seeds`) that trains
+the agent into ``runs/seed<S>/<model>/ppo`` and fits its PPO+GP policy beside it. The agent
+the single-agent figures show is the profile's default seed
+(:func:`~pdgc_core.rl.pretrained.median_seed` of the held-out scores, as for the shipped ones).
+In both, a runner row whose result is no longer there (a folder deleted, an agent out of date)
+is forgotten first (:func:`forget_unfinished`), so that the runner does that task again.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import os
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
 from pdgc_core.core.artifacts import read_json
 from pdgc_core.core.models import ModelSpec, make_model, spec_from_dict
 from pdgc_core.rl.filenames import GP_META, PPO_META
+from pdgc_core.strategies.policies import Policy
+from pdgc_core.study.profiles import MODEL_KEYS, Profile, get_profile
 
 __all__ = [
+    "agent_folder",
+    "default_agent_seed",
     "forget_unfinished",
+    "prepare_seeds",
+    "prepare_task",
     "seed_dir",
+    "seed_policies",
     "smooth_seed",
     "smooth_tasks",
     "spec_kwargs",
@@ -122,17 +140,23 @@ def smooth_seed(
     return {**row, "points": len(scatter), "skipped": False}
 
 
-def forget_unfinished(tasks: Iterable[Any], rows_dir: str | Path) -> list[str]:
-    """Delete the runner rows of tasks whose folder no longer holds their result (a seed
-    folder removed to train it again), so that the runner does not skip them."""
+def _task_finished(task: Any) -> bool:
+    """Whether the folder of a :func:`train_tasks` or :func:`smooth_tasks` task holds its result."""
+    out = Path(task.kwargs["out"])
+    if task.fn.endswith(":train_seed"):
+        return _trained_steps(out) >= task.kwargs["steps"]
+    return (out / GP_META).is_file()
+
+
+def forget_unfinished(
+    tasks: Iterable[Any], rows_dir: str | Path, finished: Callable[[Any], bool] = _task_finished
+) -> list[str]:
+    """Delete the runner rows of tasks whose result is no longer there (``finished(task)`` is
+    false: a seed folder removed to train it again), so that the runner does not skip them."""
     forgotten = []
     for task in tasks:
-        row, out = Path(rows_dir) / f"{task.key}.json", Path(task.kwargs["out"])
-        if task.fn.endswith(":train_seed"):
-            finished = _trained_steps(out) >= task.kwargs["steps"]
-        else:
-            finished = (out / GP_META).is_file()
-        if row.is_file() and not finished:
+        row = Path(rows_dir) / f"{task.key}.json"
+        if row.is_file() and not finished(task):
             row.unlink()
             forgotten.append(task.key)
     return forgotten
@@ -172,3 +196,133 @@ def smooth_tasks(
         )
         for s in seeds
     ]
+
+
+# -- the notebooks' seeds under a training profile, else the shipped ones ------------------------
+def _study() -> Any:
+    """The single-agent orchestration (ensure_agent, rl_policies, agent_dir, runs_dir ...)."""
+    from pdgc_core.study import agents as orchestrate
+
+    return orchestrate
+
+
+def prepare_task(model: str, profile: str, seed: int, runs: str) -> dict[str, Any]:
+    """Runner task: make sure the PPO agent and the PPO+GP policy of ``seed`` exist."""
+    study = _study()
+    prof = get_profile(profile)
+    study.rl_policies(model, prof, seed, runs)  # trains the agent and fits the GP when missing
+    return {"model": model, "seed": int(seed), "folder": str(study.agent_dir(model, prof, runs, seed))}
+
+
+def prepare_seeds(
+    profile: str | Profile,
+    models: Iterable[str] = MODEL_KEYS,
+    seeds: Iterable[int] | None = None,
+    runs: str | os.PathLike[str] | None = None,
+    workers: int | None = None,
+) -> Any:
+    """Train and smooth every (model, seed) of a training profile on the local runner
+    (``workers`` processes, default: the profile's); nothing to do for the others."""
+    from pdgc_core.utils.runner import RunReport, Task, run_tasks
+
+    prof = get_profile(profile)
+    if not prof.train:
+        return RunReport()
+    study = _study()
+    reason = study.rl_status()
+    if reason:
+        raise study.RLUnavailable(reason)
+    from pdgc_core.utils.paths import runs_dir
+
+    base = runs_dir(runs)
+    seeds = list(prof.train_seeds if seeds is None else seeds)
+    tasks = []
+    for model in models:
+        for s in seeds:
+            kwargs = {"model": model, "profile": prof.name, "seed": int(s), "runs": str(base)}
+            tasks.append(Task(f"{model}-seed{s}", "pdgc_core.study.seed_tasks:prepare_task", kwargs))
+    rows = base / "tasks" / prof.name
+
+    def finished(task: Task) -> bool:  # an agent or GP deleted or out of date since: do it again
+        kw = task.kwargs
+        return _finished(study, study.agent_dir(kw["model"], prof, base, kw["seed"]), prof, kw["model"])
+
+    forget_unfinished(tasks, rows, finished)
+    report = run_tasks(tasks, rows, workers=workers or prof.train_workers, progress=False)
+    if not report.ok:
+        failed = "; ".join(f"{k}: {v}" for k, v in report.failed.items())
+        raise study.RLUnavailable(f"training failed for {failed}")
+    return report
+
+
+def _finished(study: Any, agent: Path, prof: Profile, model: str) -> bool:
+    """Whether ``agent`` is trained to the profile's budget with its preset, and its GP
+    fitted on the current grids."""
+    from pdgc_core.rl.gp import GPPolicy
+
+    gp = agent.parent / "gp"
+    steps = prof.train_steps[model]
+    if not study._trained(agent, steps) or not (gp / GP_META).is_file():
+        return False
+    if not study.preset_is_current(agent, study.profile_preset(prof, model)):
+        return False
+    try:
+        return study.gp_is_current(GPPolicy.load(gp))
+    except (OSError, ValueError):
+        return False
+
+
+def agent_folder(
+    model: str, profile: str | Profile, seed: int, runs: str | os.PathLike[str] | None = None
+) -> Path:
+    """Folder of the PPO agent of training ``seed``: under ``runs`` or shipped."""
+    from pdgc_core.rl.pretrained import pretrained_dir
+
+    prof = get_profile(profile)
+    if prof.train:
+        return Path(_study().agent_dir(model, prof, runs, seed))
+    return pretrained_dir(model, "ppo", seed)
+
+
+def default_agent_seed(
+    model: str,
+    profile: str | Profile,
+    seeds: Iterable[int] | None = None,
+    runs: str | os.PathLike[str] | None = None,
+) -> int:
+    """The seed whose agent the single-agent figures show: the shipped default, or under a
+    training profile the median held-out score of the agents trained here (same rule)."""
+    from pdgc_core.rl import PPOPolicy
+    from pdgc_core.rl.pretrained import default_seed, median_seed, selection_scores
+
+    prof = get_profile(profile)
+    if not prof.train:
+        return default_seed(model)
+    seeds = list(prof.train_seeds if seeds is None else seeds)
+    agents = {s: PPOPolicy.load(agent_folder(model, prof, s, runs)) for s in seeds}
+    return median_seed(selection_scores(model, agents))
+
+
+def seed_policies(
+    model: str,
+    profile: str | Profile,
+    seeds: Iterable[int] | None = None,
+    runs: str | os.PathLike[str] | None = None,
+) -> dict[str, dict[int, Policy]]:
+    """``{"PPO": {seed: policy}, "PPO+GP": {seed: policy}}`` of the profile's seeds."""
+    from pdgc_core.rl import GPPolicy, PPOPolicy
+    from pdgc_core.rl.pretrained import load_pretrained, pretrained_seeds
+
+    prof = get_profile(profile)
+    if not prof.train:
+        seeds = pretrained_seeds(model) if seeds is None else list(seeds)
+        return {
+            "PPO": {s: load_pretrained(model, "ppo", s) for s in seeds},
+            "PPO+GP": {s: load_pretrained(model, "gp", s) for s in seeds},
+        }
+    seeds = list(prof.train_seeds if seeds is None else seeds)
+    folders = {s: agent_folder(model, prof, s, runs) for s in seeds}
+    return {
+        "PPO": {s: PPOPolicy.load(f) for s, f in folders.items()},
+        "PPO+GP": {s: GPPolicy.load(f.parent / "gp") for s, f in folders.items()},
+    }

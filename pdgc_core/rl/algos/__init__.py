@@ -4,7 +4,8 @@
   no torch.
 * ``agent``: :class:`~pdgc_core.rl.algos.agent.AgentPolicy`, a saved agent of any algorithm
   as a batch policy (``agent:DIR``), loaded without unpickling.
-* ``train``: :func:`~pdgc_core.rl.algos.train.train_agent` on the batched VecEnv.
+* ``models``: each algorithm's SB3 model on the batched VecEnv and its actor as a policy (trained
+  by :func:`~pdgc_core.rl.train.train`, the one loop for every algorithm).
 * ``tune``: Optuna tuning on the task runner (``pdgc tune-agent``).
 
 Part of the ``rl`` floor: may import ``utils/``, ``core/``, ``strategies/`` and the rest of ``rl/``.

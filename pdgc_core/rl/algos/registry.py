@@ -2,14 +2,13 @@
 
 :data:`ALGORITHMS` is the registry: each row names its SB3 (or sb3-contrib) class and its
 presets (frozen dataclasses, every field with a range, recorded in the saved folder as PPO's
-preset is). :func:`pdgc_core.rl.algos.train.train_agent` trains any of them on
+preset is). :func:`pdgc_core.rl.train.train`, the one training loop, trains any of them on
 :class:`~pdgc_core.rl.vecenv.FisheryVecEnv`, scores the deterministic policy every
-``eval_every`` steps on held-out episodes (seed stream 2) and keeps the best one, as
-:func:`pdgc_core.rl.train.train` does for PPO (which keeps its own resumable loop; this one
-does not resume). The saved folder (``agent.pt``: the actor's weights as tensors,
-``agent.json``: what they mean, ``manifest.json``) loads without unpickling and without SB3
-as :class:`~pdgc_core.rl.algos.agent.AgentPolicy`, which maps a batch of populations to a
-batch of mortalities. Nothing here imports torch.
+``eval_every`` steps on held-out episodes (seed stream 2), keeps the best one and resumes
+after a stop (the off-policy ones with their replay buffer). The saved folder (``agent.pt``:
+the actor's weights as tensors, ``agent.json``: what they mean, ``manifest.json``) loads
+without unpickling as :class:`~pdgc_core.rl.algos.agent.AgentPolicy`, which maps a batch of
+populations to a batch of mortalities. Nothing here imports torch.
 
 Off-policy algorithms (SAC, TD3, TQC) step many environments together: each call of the
 VecEnv adds ``n_envs`` transitions to the replay buffer, ``train_freq`` such calls are made
@@ -155,7 +154,7 @@ _PPO_LIKE = {
     "normalize_reward": True,
     "normalize_obs": True,
 }
-_WHY = "reasoned from PPO's measured default; to be chosen by measurement (issue 19)"
+_WHY = "reasoned from PPO's measured default; to be chosen by measurement"
 OFF_POLICY_DEFAULT = OffPolicyPreset(name="default", description=_WHY)
 RECURRENT_DEFAULT = RecurrentPreset(name="default", description=_WHY, **_PPO_LIKE)
 

@@ -147,7 +147,7 @@ def run_trial(
 ) -> dict[str, Any]:
     """Train one trial's agent into ``out``; its held-out scores, objective and cost as a row.
     It stops at held-out score ``k`` when its best so far is below ``thresholds[k]``."""
-    from pdgc_core.rl.algos.train import train_agent
+    from pdgc_core.rl.train import train
 
     folder = Path(out)
     if folder.exists():  # a run cut short by a stop: the trial starts again
@@ -161,8 +161,8 @@ def run_trial(
 
     cpu0, wall0 = time.process_time(), time.perf_counter()
     preset = algorithm_preset(algo, "default", **overrides)
-    result = train_agent(
-        model, algo, steps, seed, folder, preset, eval_every=eval_every, eval_episodes=eval_episodes,
+    result = train(
+        model, steps, seed, folder, preset, algo=algo, eval_every=eval_every, eval_episodes=eval_episodes,
         on_eval=on_eval, command=f"pdgc tune-agent trial of {algo} on {model}",
     )  # fmt: skip
     return {
