@@ -31,6 +31,7 @@ FLAGS = {
     "--tensorboard": ["--tensorboard", "TB"],
     "--seeds": ["--seeds", "0,1"],
     "--resume": ["--resume"],
+    "--converge": ["--converge"],
 }
 # the pairs refused (with the words the one line must hold); every other pair trains
 REFUSED = {("recurrent-ppo", "--stack"): "keeps its own history"}
@@ -109,7 +110,8 @@ def test_each_training_flag_works_with_each_algorithm_or_is_refused_naming_the_p
         "--stack": ("stack", 3),
         "--time-feature": ("time_feature", True),
         "--truncate": ("truncate", True),
+        "--converge": ("converged", False),  # one held-out score: too few to have plateaued
     }[flag]
     assert meta.get(recorded[0]) == recorded[1] and base_meta.get(recorded[0]) != recorded[1]
-    if flag not in ("--curriculum", "--truncate"):  # 48 steps: no episode starts late or lasts 200
+    if flag not in ("--curriculum", "--truncate", "--converge"):  # 48 steps: no late start, no end
         assert weights != base_weights, f"{flag} trained the same {algo} agent as the plain run"

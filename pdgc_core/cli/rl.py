@@ -197,10 +197,13 @@ def cmd_train(args: argparse.Namespace) -> int:
             randomise=args.randomise, curriculum=args.curriculum,
             progress=not args.quiet and sys.stderr.isatty(), eval_every=args.eval_every,
             eval_episodes=args.eval_episodes, command=_command_line(), tensorboard=args.tensorboard,
+            converge=args.converge,
         )  # fmt: skip
     except ResumeError as err:
         raise ValueError(err.cli) from None
     what = spec.name if algo == "ppo" else f"{spec.name} ({ALGORITHMS[algo].summary})"
+    if args.converge:
+        what += " (converged)" if result.converged else " (not converged: the cap --steps was reached)"
     print(
         f"{what}: {result.steps} steps in {result.seconds:.0f} s; best held-out honest reward "
         f"{result.best_eval_reward:.3f} at {result.best_steps} steps; "
@@ -337,6 +340,11 @@ def setup_train(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--eval-episodes", type=positive_int, default=500, metavar="N",
         help="held-out episodes per score (default 500)",
+    )  # fmt: skip
+    p.add_argument(
+        "--converge", action="store_true",
+        help="stop when the held-out curve has plateaued: the best score of the last third of the "
+        "evaluations no better than the earlier best beyond its 95 %% interval (--steps is the cap)",
     )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(

@@ -70,7 +70,8 @@ from pdgc_core.utils.files import atomic_write
 from pdgc_core.utils.progress import progress_bar
 
 __all__ = ["HELD_OUT_STREAM", "ResumeError", "TrainResult", "evaluate_held_out", "run_identity", "train"]
-__all__ += ["check_memory", "discard_unfinished_start", "has_tensorboard", "unfinished_start"]
+__all__ += ["CONVERGENCE_RULE", "check_memory", "discard_unfinished_start", "has_tensorboard", "plateaued"]
+__all__ += ["unfinished_start"]
 
 HELD_OUT_STREAM = Stream.HELD_OUT
 CURVE_COLUMNS = [
@@ -82,7 +83,14 @@ CURVE_COLUMNS = [
     "eval_mean_length",
     "best_eval_reward",
     "wall_s",
+    "eval_ci95",
 ]
+MIN_EVALS = 6  # held-out scores before the convergence rule may stop a run
+CONVERGENCE_RULE = (
+    "converged: the best held-out score of the last third of the evaluations exceeds the best of "
+    "the earlier ones by less than the 95 % half-width of that earlier best (checked at each "
+    f"evaluation from the {MIN_EVALS}th on; --steps is the cap)"
+)
 _clock = time.perf_counter  # the wall clock of progress.csv (tests replace it)
 
 
@@ -97,6 +105,7 @@ class TrainResult:
     spec: ModelSpec | None = field(default=None, repr=False)  # the model trained on
     algo: str = "ppo"
     stopped_early: bool = False  # stopped by ``on_eval`` (a tuning trial's pruning)
+    converged: bool = False  # stopped by the convergence rule
     model: Any = field(default=None, repr=False)  # the SB3 model at the end of training
 
     @property
@@ -114,11 +123,24 @@ def evaluate_held_out(
     seeds = episode_seeds(seed, n_episodes, stream=HELD_OUT_STREAM)
     params = None if randomise is None else episode_params(spec, randomise.sigma, seeds)
     r = rollout(spec, policy, seeds, params=params)
+    spread = float(np.std(r.reward, ddof=1)) if len(seeds) > 1 else math.nan
     return {
         "eval_mean_reward": float(r.reward.mean()),
         "eval_survival": float(r.survived.mean()),
         "eval_mean_length": float(r.length.mean()),
+        "eval_ci95": 1.96 * spread / math.sqrt(len(seeds)),  # half-width of the mean's interval
     }
+
+
+def plateaued(means: list[float], half_widths: list[float], min_evals: int = MIN_EVALS) -> bool:
+    """The convergence rule (:data:`CONVERGENCE_RULE`) on a held-out curve so far."""
+    n = len(means)
+    if n < max(min_evals, 3):
+        return False
+    cut = n - max(1, n // 3)
+    earlier = int(np.argmax(means[:cut]))
+    width = half_widths[earlier] if math.isfinite(half_widths[earlier]) else 0.0
+    return max(means[cut:]) < means[earlier] + width
 
 
 def _saved_names(algo: str) -> tuple[str, str]:
@@ -165,7 +187,9 @@ def _read_curve(out: Path) -> list[dict[str, Any]]:
             int(float(row["steps"]))
     except (OSError, UnicodeDecodeError, csv.Error, KeyError, TypeError, ValueError):
         columns = []
-    if columns != CURVE_COLUMNS:
+    if columns == CURVE_COLUMNS[:-1]:  # a curve written before the intervals were kept
+        rows = [{**r, "eval_ci95": "nan"} for r in rows]
+    elif columns != CURVE_COLUMNS:
         raise ValueError(
             f"cannot resume: {path} is not this run's learning curve (columns {', '.join(CURVE_COLUMNS)}); "
             "restore it or train into a new folder"
@@ -224,9 +248,12 @@ class _Trainer(BaseCallback):
         for key in ("eval_mean_reward", "eval_survival"):
             self.logger.record(f"eval/{key}", scores[key])
         _write_curve(run["out"], self.rows)
+        means = [float(r["eval_mean_reward"]) for r in self.rows]
+        if run["converge"] and plateaued(means, [float(r["eval_ci95"]) for r in self.rows]):
+            self.stopped = run["converged"] = True
         extra = {"best": run["best"], "best_steps": run["best_steps"], "last_eval": self.last_eval}
-        extra["run"] = run["identity"]
-        extra["wall_s"] = self.rows[-1]["wall_s"]
+        extra.update(run=run["identity"], wall_s=self.rows[-1]["wall_s"], converged=run["converged"])
+        extra["cpu_s"] = round(run["cpu_before"] + time.process_time() - run["cpu0"], 3)
         save_checkpoint(model, run["out"], extra)
         on_eval = run["on_eval"]
         if on_eval is not None and not on_eval(len(self.rows) - 1, scores["eval_mean_reward"]):
@@ -255,23 +282,19 @@ def train(
     callback: BaseCallback | None = None,
     tensorboard: str | Path | None = None,
     on_eval: Callable[[int, float], bool] | None = None,
+    converge: bool = False,
 ) -> TrainResult:
     """Train ``algo`` (a row of :data:`~pdgc_core.rl.algos.registry.ALGORITHMS`) on ``model``
-    for ``steps`` environment steps; see the module docstring.
-
-    ``eval_every`` defaults to about 1/40 of ``steps`` (for PPO at least one rollout). With
-    ``resume=True`` training continues from the newest checkpoint in ``out_dir`` until ``steps``
-    in total; the settings must be the ones recorded there. ``time_feature=True`` shows the
-    agent ``min(t/200, 1)`` besides the populations (:mod:`pdgc_core.rl.vecenv`); ``stack=k``
-    shows it its last ``k`` observations (the filtering learner under measurement error; not
-    for RecurrentPPO, whose LSTM keeps its own history). ``callback`` is an extra SB3
-    callback (tests use it to interrupt a run). ``tensorboard``: a folder for SB3's
-    TensorBoard logs (needs the ``tensorboard`` package). ``randomise=sigma`` trains across
-    models: every episode on its own model perturbed at strength ``sigma``, and the kept agent
-    is the best on held-out episodes perturbed alike; ``curriculum`` raises the strength from
-    0 to ``sigma`` over the first half of ``steps`` (:mod:`pdgc_core.rl.randomise`).
-    ``on_eval(k, value)`` is called after the ``k``-th held-out score (0-based); returning
-    False stops training there (a tuning trial's pruning).
+    for ``steps`` environment steps; see the module docstring. ``eval_every`` defaults to
+    about 1/40 of ``steps``. ``resume=True`` continues from the newest checkpoint in
+    ``out_dir`` (the settings must be the recorded ones). ``time_feature``: the agent sees
+    ``min(t/200, 1)`` too; ``stack=k``: its last ``k`` observations (not RecurrentPPO);
+    ``randomise=sigma``: every episode on its own perturbed model, ``curriculum`` raising the
+    strength over the first half (:mod:`pdgc_core.rl.randomise`). ``callback``: an extra SB3
+    callback; ``tensorboard``: a folder for SB3's logs. ``on_eval(k, value)`` is called after
+    the ``k``-th held-out score; False stops training (a tuning trial's pruning).
+    ``converge=True`` stops when the held-out curve has plateaued (:data:`CONVERGENCE_RULE`;
+    ``steps`` is the cap), and the metadata records ``converged`` and the CPU seconds.
     """
     spec = make_model(model)
     steps = check_int(steps, "steps", 1)
@@ -286,11 +309,13 @@ def train(
     out = Path(out_dir)
     if tensorboard is not None and not has_tensorboard():
         raise ValueError("TensorBoard logs need the tensorboard package (the rl extra: pip install '.[rl]')")
+    tb = str(tensorboard) if tensorboard is not None else None
     identity = run_identity(spec, cfg, seed, truncate, eval_episodes, time_feature, stack, across, algo)
+    if converge:  # recorded only when used: earlier runs' identities stay as they were
+        identity["converge"] = CONVERGENCE_RULE
     resume = _check_folder(out, algo, resume, identity)
-    rollout_size = getattr(cfg, "rollout_size", 1)
-    eval_every = check_int(eval_every, "eval_every", 1) if eval_every is not None else None
-    eval_every = eval_every or max(rollout_size, steps // 40)
+    every = check_int(eval_every, "eval_every", 1) if eval_every is not None else None
+    eval_every = every or max(getattr(cfg, "rollout_size", 1), steps // 40)
     flags = {"truncate": truncate, "time_feature": time_feature, "stack": stack, "curriculum": curriculum}
     meta = {
         **identity,
@@ -303,21 +328,28 @@ def train(
     torch.set_num_threads(n_threads)
     t0 = time.perf_counter()
     try:
-        tb = str(tensorboard) if tensorboard is not None else None
         how = {"truncate": truncate, "time_feature": time_feature, "stack": stack, "randomise": across}
         sb3 = build_model(algo, spec, cfg, seed, tensorboard=tb, **how)
         run = {"spec": spec, "algo": algo, "seed": seed, "out": out, "meta": meta, "eval_every": eval_every}
         run.update(identity=identity, randomise=across, eval_episodes=eval_episodes, on_eval=on_eval)
-        run.update(best=-math.inf, best_steps=0, last_eval=0, wall_before=0.0)
+        run.update(best=-math.inf, best_steps=0, last_eval=0, wall_before=0.0, cpu_before=0.0)
+        run.update(converge=converge, converged=False, cpu0=time.process_time())
         trainer = _learn(sb3, run, steps, resume, progress, callback)
     finally:
         torch.set_num_threads(old_threads)
-    seconds = time.perf_counter() - t0
-    rows = trainer.rows
-    _finish_metadata(out, int(sb3.num_timesteps), rows, _saved_names(algo))
+    return _finish(sb3, run, trainer, time.perf_counter() - t0)
+
+
+def _finish(sb3: Any, run: dict[str, Any], trainer: _Trainer, seconds: float) -> TrainResult:
+    """Complete the saved folder's metadata; the run's result."""
+    rows, steps = trainer.rows, int(sb3.num_timesteps)
+    cpu_s = run["cpu_before"] + time.process_time() - run["cpu0"]
+    ending = {"converged": run["converged"], "train_cpu_s": round(cpu_s, 3)} if run["converge"] else {}
+    _finish_metadata(run["out"], steps, rows, _saved_names(run["algo"]), ending)
     curve = pd.DataFrame(rows, columns=CURVE_COLUMNS).astype(float)
-    result = TrainResult(out, int(sb3.num_timesteps), run["best"], run["best_steps"], seconds, curve, spec)
-    result.algo, result.stopped_early, result.model = algo, trainer.stopped, sb3
+    result = TrainResult(run["out"], steps, run["best"], run["best_steps"], seconds, curve, run["spec"])
+    result.algo, result.model, result.converged = run["algo"], sb3, run["converged"]
+    result.stopped_early = trainer.stopped and not run["converged"]
     return result
 
 
@@ -354,13 +386,14 @@ def _learn(
         state = load_checkpoint(sb3, checkpoints(out)[-1])
         run.update(best=state["best"], best_steps=state["best_steps"], last_eval=state["last_eval"])
         run["wall_before"] = state.get("wall_s", 0.0)
+        run.update(cpu_before=state.get("cpu_s", 0.0), converged=bool(state.get("converged", False)))
         rows = [r for r in _read_curve(out) if int(float(r["steps"])) <= sb3.num_timesteps]
     done = int(sb3.num_timesteps)
     label = f"{run['algo'].upper()} steps"
     bar = progress_bar(steps, label, enabled=progress, unit="step", unit_scale=True, initial=done)
     trainer = _Trainer(run, rows, bar)
     try:
-        if done < steps:
+        if done < steps and not run["converged"]:
             cbs = [trainer] + ([callback] if callback is not None else [])
             sb3.learn(steps - done, callback=cbs, reset_num_timesteps=not resume, tb_log_name=run["algo"])
         if not trainer.stopped and (trainer.last_eval < sb3.num_timesteps or not rows):
@@ -413,14 +446,16 @@ def _randomisation(sigma: float | None, curriculum: bool, steps: int) -> Randomi
 
 
 def _finish_metadata(
-    out: Path, total: int, rows: list[dict[str, Any]], names: tuple[str, str] = (PPO_META, PPO_WEIGHTS)
+    out: Path, total: int, rows: list[dict[str, Any]], names: tuple[str, str], ending: dict[str, Any]
 ) -> None:
-    """Record the total steps in the metadata (rewritten with its weights, all or nothing)."""
+    """Record the total steps (and ``ending``: whether it converged, its CPU seconds) in the
+    metadata, rewritten with its weights, all or nothing."""
     meta_name, weights_name = names
     paths = read_manifest(out, [meta_name, weights_name])
     meta = read_json(paths[meta_name])
     meta["total_steps"] = total
     meta["train_wall_s"] = float(rows[-1]["wall_s"]) if rows else None
+    meta.update(ending)
     write_folder(out, {weights_name: paths[weights_name].read_bytes(), meta_name: json.dumps(meta, indent=2)})
 
 
