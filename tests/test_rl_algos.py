@@ -100,7 +100,6 @@ def test_pdgc_train_algo_agent_spec_and_smooth(tmp_path, capsys):
     [
         (["--algo", "sac", "--n-steps", "8"], "--algo sac takes no --n-steps"),
         (["--buffer-size", "8"], "--algo ppo takes no --buffer-size"),
-        (["--algo", "tqc", "--seeds", "0,1"], "--algo tqc --seeds: per-seed tasks train PPO only"),
         (["--algo", "sac", "--preset", "paper"], "unknown sac preset 'paper'"),
     ],
 )

@@ -35,8 +35,6 @@ FLAGS = {
 }
 # the pairs refused (with the words the one line must hold); every other pair trains
 REFUSED = {("recurrent-ppo", "--stack"): "keeps its own history"}
-for _algo in ("sac", "td3", "tqc", "recurrent-ppo"):
-    REFUSED[(_algo, "--seeds")] = "per-seed tasks train PPO only"
 
 
 def _argv(algo, out, extra=()):

@@ -24,7 +24,7 @@ from pdgc_core.cli.common import (
     seed_int,
     strength,
 )
-from pdgc_core.rl.presets import ACTIVATIONS, FLAG_FIELDS, PRESETS, Preset, field_range, get_preset
+from pdgc_core.rl.presets import ACTIVATIONS, FLAG_FIELDS, PRESETS, Preset, field_range
 
 __all__ = [
     "add_preset_flags",
@@ -173,8 +173,6 @@ def cmd_train(args: argparse.Namespace) -> int:
     from pdgc_core.utils.files import check_output_folder
 
     algo = args.algo
-    if algo != "ppo" and args.seeds is not None:
-        raise ValueError(f"--algo {algo} --seeds: per-seed tasks train PPO only; train each seed by itself")
     logs = [Output("--tensorboard", args.tensorboard, FOLDER)]  # None: not given, not checked
     kind = format_kind(FORMAT if algo == "ppo" else AGENT_FORMAT)
     check_paths(_outputs(args.out, args.seeds, kind) + logs)
@@ -218,8 +216,13 @@ def _train_seeds(args: argparse.Namespace, spec: Any, preset: Preset) -> int:
 
     if args.resume:
         raise ValueError("--seeds resumes each unfinished seed by itself; drop --resume")
-    chosen = args.preset if preset == get_preset(args.preset) else preset.to_dict()  # JSON for the runner
+    from pdgc_core.rl.algos.registry import algorithm_preset
+
+    named = algorithm_preset(args.algo, args.preset)
+    chosen = args.preset if preset == named else preset.to_dict()  # JSON for the runner
     options = {"preset": chosen, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
+    if args.algo != "ppo":
+        options["algo"] = args.algo
     options["time_feature"] = args.time_feature
     options["tensorboard"] = args.tensorboard
     if args.stack > 1:
@@ -318,7 +321,7 @@ def setup_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", choices=list(PRESETS), default="default", help="hyperparameters")
     p.add_argument(
         "--algo", choices=list(ALGORITHM_NAMES), default="ppo",
-        help="training algorithm (default ppo; the others: preset 'default', no --seeds)",
+        help="training algorithm (default ppo; the others have one preset, 'default')",
     )  # fmt: skip
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in DIR")
     p.add_argument("--truncate", action="store_true", help="cut training episodes at 200 steps")

@@ -26,6 +26,7 @@ from typing import Any
 
 from pdgc_core.core.artifacts import read_json
 from pdgc_core.core.models import ModelSpec, make_model, spec_from_dict
+from pdgc_core.rl.algos.registry import AGENT_META
 from pdgc_core.rl.filenames import GP_META, PPO_META
 from pdgc_core.strategies.policies import Policy
 from pdgc_core.study.profiles import MODEL_KEYS, Profile, get_profile
@@ -62,9 +63,12 @@ def _spec(model: str | dict[str, Any] | ModelSpec) -> ModelSpec:
 
 
 def _recorded(folder: Path) -> dict[str, Any]:
-    """The metadata saved with the agent in ``folder``; empty when there is none."""
-    meta = folder / PPO_META
-    return read_json(meta) if meta.is_file() else {}
+    """The metadata saved with the agent in ``folder`` (PPO's, or another algorithm's); empty
+    when there is none."""
+    for name in (PPO_META, AGENT_META):
+        if (folder / name).is_file():
+            return read_json(folder / name)
+    return {}
 
 
 def _trained_steps(folder: Path) -> int:
@@ -86,9 +90,10 @@ def train_seed(
     stack: int = 1,
     randomise: float | None = None,
     curriculum: bool = False,
+    algo: str = "ppo",
 ) -> dict[str, Any]:
-    """Train (or finish training) seed ``seed`` into ``out``; returns a JSON row. ``tensorboard``:
-    a folder whose ``seed<S>`` gets this seed's TensorBoard logs."""
+    """Train (or finish training) seed ``seed`` of ``algo`` into ``out``; returns a JSON row.
+    ``tensorboard``: a folder whose ``seed<S>`` gets this seed's TensorBoard logs."""
     from pdgc_core.rl.train import train
 
     spec, folder = _spec(model), Path(out)
@@ -104,6 +109,7 @@ def train_seed(
         seed,
         folder,
         preset,
+        algo=algo,
         resume=resume,
         truncate=truncate,
         time_feature=time_feature,
@@ -128,14 +134,14 @@ def smooth_seed(
     command: str | None = None,
 ) -> dict[str, Any]:
     """Fit the PPO+GP policy of the agent in ``ppo`` into ``out`` (window episodes of ``seed``)."""
+    from pdgc_core.rl.algos.agent import load_agent
     from pdgc_core.rl.gp import fit_gp
-    from pdgc_core.rl.policy import PPOPolicy
 
     spec, folder = _spec(model), Path(out)
     row: dict[str, Any] = {"model": spec.key, "seed": int(seed), "out": str(folder)}
     if (folder / GP_META).is_file():
         return {**row, "skipped": True}
-    gp, scatter = fit_gp(spec, PPOPolicy.load(ppo, spec), seed=seed, n_episodes=episodes)
+    gp, scatter = fit_gp(spec, load_agent(ppo, spec), seed=seed, n_episodes=episodes)
     gp.save(folder, scatter=scatter, **({"command": command} if command else {}))
     return {**row, "points": len(scatter), "skipped": False}
 
