@@ -116,11 +116,11 @@ def test_ship_pretrained_writes_the_index(tmp_path):
 
 
 def test_profiles_without_training_use_every_shipped_seed():
-    from pdgc_core.study import seed_agents as seed_runs
+    from pdgc_core.study import seed_tasks
 
-    by_seed = seed_runs.seed_policies("model1", "smoke")
+    by_seed = seed_tasks.seed_policies("model1", "smoke")
     assert sorted(by_seed["PPO"]) == sorted(by_seed["PPO+GP"]) == pretrained_seeds("model1")
-    assert seed_runs.default_agent_seed("model1", "smoke") == default_seed("model1")
-    assert seed_runs.prepare_seeds("smoke").ok  # nothing to train
-    folder = seed_runs.agent_folder("model1", "quick", pretrained_seeds("model1")[-1])
+    assert seed_tasks.default_agent_seed("model1", "smoke") == default_seed("model1")
+    assert seed_tasks.prepare_seeds("smoke").ok  # nothing to train
+    folder = seed_tasks.agent_folder("model1", "quick", pretrained_seeds("model1")[-1])
     assert folder == pretrained_dir("model1", "ppo", pretrained_seeds("model1")[-1])

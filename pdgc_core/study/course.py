@@ -50,14 +50,14 @@ def course_strategies(
     """The classical rules from ``tuned`` (model -> tuned values) and the learned agents of
     ``profile`` (its training seeds, trained first under a training profile); a model whose
     agents cannot be had is named in ``missing`` with the reason, once."""
-    from pdgc_core.study import seed_agents
+    from pdgc_core.study import seed_tasks
 
     prof, models = get_profile(profile), list(models)
     out = Strategies({key: classical_policies(key, tuned[key]) for key in models})
     reason = rl_status()
     if not reason:
         try:
-            seed_agents.prepare_seeds(prof, models, runs=runs)  # nothing to do after notebook 3
+            seed_tasks.prepare_seeds(prof, models, runs=runs)  # nothing to do after notebook 3
         except RLUnavailable as err:
             reason = str(err)
     for key in models:
@@ -65,8 +65,8 @@ def course_strategies(
             out.missing[key] = reason
             continue
         try:
-            by_seed = seed_agents.seed_policies(key, prof, runs=runs)
-            shown = seed_agents.default_agent_seed(key, prof, runs=runs)
+            by_seed = seed_tasks.seed_policies(key, prof, runs=runs)
+            shown = seed_tasks.default_agent_seed(key, prof, runs=runs)
             learned, _ = rl_policies(key, prof, shown, runs)
         except (RLUnavailable, FileNotFoundError) as err:
             out.missing[key] = str(err)
