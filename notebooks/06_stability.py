@@ -362,5 +362,5 @@ for sigma in (0.04, 0.12, 0.20, 0.33, 0.5):
 # Up to the study's largest strength, 20 %, a redraw happens about three times in ten million
 # draws: it never matters. It starts to matter around $\sigma_{\mathrm{param}} \approx 1/3$,
 # where a few sets in a thousand need one, and at 50 % the redrawn distribution is visibly
-# truncated. A design without the issue multiplies by a log-normal factor,
+# truncated. A design without that flaw multiplies by a log-normal factor,
 # $P \mapsto e^{g_P - \sigma^2/2} P$, positive by construction and with mean one.

@@ -1,4 +1,4 @@
-"""Print every case of the command-line probe (tests/test_cli_probe.py) with its message.
+"""Print every case of the command-line probe (tests/test_cli_bad_inputs.py) with its message.
 
     python scripts/probe_report.py [--markdown]
 
@@ -17,7 +17,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
-from test_cli_probe import CASES, make_saved, run_case  # noqa: E402
+from test_cli_bad_inputs import CASES, make_saved, run_case  # noqa: E402
 
 
 def main() -> int:

@@ -1,4 +1,4 @@
-"""The classroom (issue 22): output folders of the working copy, progress that stays in a
+"""The classroom: output folders of the working copy, progress that stays in a
 log, the time left of pdgc reproduce, TensorBoard logs of pdgc train."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""A finished notebook's kernel is stopped without SIGINT (issue 17: the error line
+"""A finished notebook's kernel is stopped without SIGINT (else the error line
 "KeyboardInterrupt caught in kernel." in a successful ``make``)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Several DRL algorithms (issue 19): each trains a few hundred steps on the batched VecEnv,
+"""Several DRL algorithms: each trains a few hundred steps on the batched VecEnv,
 its saved folder loads without unpickling and scores exactly as the live SB3 model."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""pdgc tune-agent (issue 19.3): the objective is the held-out stream, pruning reaches the
+"""pdgc tune-agent: the objective is the held-out stream, pruning reaches the
 study through ask-and-tell, and a study killed with kill -9 resumes to the same best trial."""
 
 from __future__ import annotations

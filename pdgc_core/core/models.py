@@ -35,7 +35,7 @@ Differences from the paper's text:
 * Every species is clipped at zero after growth (the text leaves negative values open).
 * Every reset jitters each species by N(0, 0.02^2) in natural units.
 
-Measurement and implementation noise (Sethi et al. 2005; off by default, issue 20): with
+Measurement and implementation noise (Sethi et al. 2005; off by default): with
 ``obs_noise = s_m > 0`` the manager sees ``N_obs = N exp(s_m e - s_m^2/2)`` per species
 (``obs_form="lognormal"``, unbiased and positive; ``"normal"`` gives ``max(N (1 + s_m e), 0)``);
 with ``impl_noise = s_i > 0`` the realised mortality is ``min(M exp(s_i e' - s_i^2/2), 1)``
@@ -173,7 +173,7 @@ class ModelSpec:
 
     @property
     def noisy(self) -> bool:
-        """Whether the manager sees estimates or the harvest misses its target (issue 20)."""
+        """Whether the manager sees estimates or the harvest misses its target."""
         return self.obs_noise > 0 or self.impl_noise > 0
 
     @property
