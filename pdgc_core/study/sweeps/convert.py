@@ -10,7 +10,6 @@ again (rows already sealed in the new format are checked as such).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from collections.abc import Callable
@@ -19,7 +18,7 @@ from typing import Any
 
 from pdgc_core.core.artifacts import read_json
 from pdgc_core.study.sweeps.base import FORMAT, SWEEP_FILE, Sweep
-from pdgc_core.utils.files import atomic_write
+from pdgc_core.utils.files import atomic_write, sha256_bytes
 from pdgc_core.utils.runner import read_row, row_paths
 
 __all__ = ["CONVERTER", "convert_folder"]
@@ -31,7 +30,7 @@ OLD_FILES = {"stability": "_sweep.json", "noise": "_noise_sweep.json", "robust":
 
 def _old_sha(data: Any) -> str:
     text = json.dumps(data, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()
+    return sha256_bytes(text.encode())
 
 
 def _old_settings(kind: str, folder: Path) -> dict[str, Any]:
@@ -48,7 +47,7 @@ def _old_problem(kind: str, row: dict[str, Any], raw: dict[str, Any]) -> str | N
     """Why a row of the old format does not belong (None: it does): its old seal or, for
     the unsealed stability rows, the settings it records field by field."""
     if kind == "noise":
-        digest = hashlib.sha256(json.dumps(raw, sort_keys=True).encode()).hexdigest()[:16]
+        digest = sha256_bytes(json.dumps(raw, sort_keys=True).encode())[:16]
         if row.get("schema") != 1 or row.get("settings_digest") != digest:
             return "not a row of the folder's noise sweep (schema or settings digest)"
         return None
