@@ -8,6 +8,7 @@ import re
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pdgc_core.core.artifacts import MANIFEST_FORMAT
@@ -161,3 +162,19 @@ def test_a_book_page_names_the_run_that_executed_it_not_the_first_to_write_its_f
     last = {"profile": "smoke", "seed": 0, "commit": "new", "finished": "2026-12-18T10:00:00+00:00"}
     assert book.run_stamp(nb, "03_x", last)["commit"] == "new"
     assert book.run_stamp(nb, "03_x", {**last, "profile": "quick"})["commit"] == "old"
+
+
+def test_csv_tables_drop_the_last_bits_that_differ_across_cpus(tmp_path):
+    import pandas as pd
+
+    from pdgc_core.publish.tables import CSV_DIGITS, csv_text, write_csv
+
+    x = np.array([1.6576768686253822, 1 / 3, 19.82, 0.0, -2.5e-7, 123456.789])
+    here, there = pd.DataFrame({"v": x}), pd.DataFrame({"v": x * (1 + 4e-16)})  # a few ulps apart
+    assert csv_text(here) == csv_text(there)
+    write_csv(here, tmp_path / "t.csv")
+    back = pd.read_csv(tmp_path / "t.csv")["v"].to_numpy()
+    np.testing.assert_allclose(
+        back, x, rtol=10.0 ** (1 - CSV_DIGITS), atol=0
+    )  # every number kept to 12 digits
+    assert "0.333333333333\n" in csv_text(here) and "0.3333333333333\n" not in csv_text(here)

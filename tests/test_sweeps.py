@@ -4,7 +4,6 @@ bad input is one line before anything is written."""
 
 from __future__ import annotations
 
-import io
 import json
 import shutil
 from pathlib import Path
@@ -14,6 +13,7 @@ import pytest
 
 from pdgc_core.cli import main
 from pdgc_core.publish.sweeps.noise import noise_table
+from pdgc_core.publish.tables import csv_text
 from pdgc_core.study.sweeps.base import SEAL_FIELDS, SWEEP_FILE
 from pdgc_core.study.sweeps.convert import convert_folder
 from pdgc_core.study.sweeps.noise import (
@@ -44,9 +44,7 @@ ROW = {
 
 
 def _csv(table: pd.DataFrame) -> str:
-    buffer = io.StringIO()
-    table.to_csv(buffer, index=False)
-    return buffer.getvalue()
+    return csv_text(table)  # as the summaries write it
 
 
 def test_committed_rows_load_to_the_tables_made_from_them_before():

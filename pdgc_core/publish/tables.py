@@ -10,13 +10,25 @@ cells naming a species' mortality or escapement (``M_X, M_Y``) are set in math.
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Mapping
+from pathlib import Path
 from types import MappingProxyType
 
 import pandas as pd
 
-__all__ = ["HEADERS", "header", "latex_table"]
+from pdgc_core.utils.files import atomic_write
+
+__all__ = ["CSV_DIGITS", "HEADERS", "csv_text", "header", "latex_table", "write_csv"]
+
+# significant digits of every number a committed CSV table holds. Floating point differs in
+# the last bits across CPUs (numba's and BLAS's vector paths); 12 digits keep every number a
+# table is read for and drop those bits, so that a run on another CPU that computes the same
+# numbers writes the same files. Numbers that differ by more (the learned agents' rows, where
+# torch's kernels differ by about 1e-16 and 200 years of dynamics amplify it to about 1e-9)
+# are compared with pdgc compare --rtol 1e-6 instead.
+CSV_DIGITS = 12
 
 # data column -> printed header (LaTeX)
 HEADERS: Mapping[str, str] = MappingProxyType(
@@ -97,3 +109,15 @@ def latex_table(
     if escape:
         body = _SYMBOL.sub(r"$\1_\2$", body)
     return "\n".join([*lines[: at + 1], body]) + "\n"
+
+
+def csv_text(table: pd.DataFrame) -> str:
+    """``table`` as the CSV text :func:`write_csv` writes (:data:`CSV_DIGITS` digits)."""
+    return table.to_csv(index=False, float_format=f"%.{CSV_DIGITS}g")
+
+
+def write_csv(table: pd.DataFrame, path: str | os.PathLike[str]) -> None:
+    """Write ``table`` (its data's column names, :data:`CSV_DIGITS` significant digits) all
+    or nothing."""
+    text = csv_text(table)
+    atomic_write(Path(path), lambda p: p.write_text(text))

@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 from matplotlib.text import Text
 
 from pdgc_core.publish.outputs import MIN_PRINTED_PT, check_output, printed_widths, shown
-from pdgc_core.publish.tables import latex_table
+from pdgc_core.publish.tables import latex_table, write_csv
 from pdgc_core.utils.files import atomic_write
 
 __all__ = [
@@ -146,7 +146,7 @@ def save_table(
     folder = Path(figures_dir)
     folder.mkdir(parents=True, exist_ok=True)
     csv, tex = folder / f"{name}.csv", folder / f"{name}.tex"
-    atomic_write(csv, lambda p: table.to_csv(p, index=False))
+    write_csv(table, csv)
     latex = latex_table(table, caption=caption, label=f"tab:{name}", float_format=float_format, escape=escape)
     atomic_write(tex, lambda p: p.write_text(latex))
     _report([csv, tex], verbose)

@@ -10,6 +10,7 @@ import pandas as pd
 
 from pdgc_core.publish import plotting
 from pdgc_core.publish.plotting.noise import strategy_names
+from pdgc_core.publish.tables import write_csv
 from pdgc_core.study.sweeps.noise import load_noise, summarise_noise
 from pdgc_core.utils.files import atomic_write
 
@@ -40,13 +41,13 @@ def write_noise_summary(table: pd.DataFrame, out: str | Path, name: str = "", st
     summary = summarise_noise(table)
     out, suffix = Path(out), f"_{name}" if name else ""
     shown = noise_table(summary, stack)
-    atomic_write(out / f"table_noise{suffix}.csv", lambda p: shown.to_csv(p, index=False))
+    write_csv(shown, out / f"table_noise{suffix}.csv")
     fig = plotting.plot_noise(summary, stack)
     for ext in ("png", "pdf"):
         target = out / f"fig_noise{suffix}.{ext}"
         atomic_write(target, lambda p, ext=ext: fig.savefig(p, format=ext, bbox_inches="tight"))
     plt.close(fig)
-    atomic_write(out / f"noise_rows{suffix}.csv", lambda p: table.to_csv(p, index=False))
+    write_csv(table, out / f"noise_rows{suffix}.csv")
     return shown
 
 

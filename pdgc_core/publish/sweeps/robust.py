@@ -11,8 +11,8 @@ from matplotlib.figure import Figure
 
 from pdgc_core.publish.plotting.common import STRATEGY_COLOURS, write_figure
 from pdgc_core.publish.plotting.stability import sets_label
+from pdgc_core.publish.tables import write_csv
 from pdgc_core.study.sweeps.robust import load_robust, summarise_robust
-from pdgc_core.utils.files import atomic_write
 
 __all__ = ["PLOTTED", "plot_robust", "summarise_robust_folder", "write_robust_summary"]
 
@@ -60,13 +60,13 @@ def write_robust_summary(table: pd.DataFrame, out: str | Path, name: str = "") -
     ``robust_rows[_NAME].csv`` in ``out``; returns the summary."""
     summary = summarise_robust(table)
     out, suffix = Path(out), f"_{name}" if name else ""
-    atomic_write(out / f"table_robust{suffix}.csv", lambda p: summary.to_csv(p, index=False))
+    write_csv(summary, out / f"table_robust{suffix}.csv")
     fig = plot_robust(summary)
     for ext in ("png", "pdf"):
         target = out / f"fig_model4_robust{suffix}.{ext}"
         write_figure(fig, target, ext)
     plt.close(fig)
-    atomic_write(out / f"robust_rows{suffix}.csv", lambda p: table.to_csv(p, index=False))
+    write_csv(table, out / f"robust_rows{suffix}.csv")
     return summary
 
 

@@ -7,7 +7,7 @@ from typing import Any
 
 from pdgc_core.publish import plotting
 from pdgc_core.publish.plotting.common import write_figure
-from pdgc_core.publish.tables import latex_table
+from pdgc_core.publish.tables import latex_table, write_csv
 from pdgc_core.study.sweeps.stability import load_sweep, summarise
 from pdgc_core.utils.files import atomic_write
 
@@ -40,11 +40,11 @@ def write_summary(table: Any, out: str | Path, name: str = "") -> Any:
     # not the notebooks' registered outputs (pdgc_core.publish.outputs): any folder, any name
     name = f"table_stability{suffix}"
     latex = latex_table(summary, caption=caption, label=f"tab:{name}")
-    atomic_write(out / f"{name}.csv", lambda p: summary.to_csv(p, index=False))
+    write_csv(summary, out / f"{name}.csv")
     atomic_write(out / f"{name}.tex", lambda p: p.write_text(latex))
     fig = plotting.plot_stability(summary)
     for ext in ("png", "pdf"):
         target = out / f"fig_model4_stability{suffix}.{ext}"
         write_figure(fig, target, ext)
-    atomic_write(out / f"stability_rows{suffix}.csv", lambda p: table.to_csv(p, index=False))
+    write_csv(table, out / f"stability_rows{suffix}.csv")
     return summary
