@@ -25,6 +25,7 @@ import pytest
 
 from pdgc_core import make_model
 from pdgc_core.publish import book, lab
+from pdgc_core.publish.outputs import LAB
 from pdgc_core.publish.widgets import READOUT_CLASS, policy_score
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -190,8 +191,10 @@ def test_lab_opens_runs_moves_a_slider_and_saves_without_a_diff(server):
     assert saved["metadata"]["kernelspec"]["name"] == lab.KERNEL_NAME
     assert any(c.get("outputs") for c in saved["cells"] if c["cell_type"] == "code")
     assert py.read_bytes() == before, "a save changed the unchanged notebook's .py"
-    # its figure went to the working copy's figures/, not to the package's checkout
-    assert (root / "figures" / "fig_model1_cmort_cesc_policies_and_trajectories.png").is_file()
+    # its figure went to the working copy's build/lab/figures/: not to the committed figures/,
+    # nor to the package's checkout
+    assert (root / LAB / "fig_model1_cmort_cesc_policies_and_trajectories.png").is_file()
+    assert not (root / "figures").exists()
     assert shown != moved and start != f"{level:.3f}"
 
 
