@@ -21,8 +21,11 @@ TEX_NEED := latexmk=latexmk pdflatex=texlive-latex-base pdftotext=poppler-utils 
 	-- texlive-latex-recommended texlive-fonts-recommended
 BROWSER_NEED := chromium=chromium
 
+# the paper is built from the paper profile's figures/ only (quick and smoke write build/PROFILE/)
 all: reproduce
-	@if command -v latexmk >/dev/null 2>&1; then $(MAKE) --no-print-directory paper; \
+	@if [ "$(PROFILE)" != paper ] && [ "$(PROFILE)" != paper-retrain ]; then \
+	echo "paper skipped: PROFILE=$(PROFILE) writes build/$(PROFILE)/, the paper comes from PROFILE=paper"; \
+	elif command -v latexmk >/dev/null 2>&1; then $(MAKE) --no-print-directory paper; \
 	else echo "paper skipped: no TeX Live (make paper installs it as root)"; fi
 
 $(BIN)/activate:
