@@ -257,7 +257,7 @@ def solve(
     impl_nodes = 0 if s_i == 0.0 else (impl_nodes or nodes or IMPL_NODES)
     if impl_nodes < 0:
         raise ValueError(f"impl_nodes must be positive, got {impl_nodes}")
-    _check_time(spec, sizes, grids, nodes, impl_nodes, max_seconds, estimate)
+    _check_time(spec, sizes, grids, (xi, wq), impl_nodes, max_seconds, estimate)
     aims = [_aim_table(g, s_i, impl_nodes) for g in grids[:2]] if impl_nodes else []
     fast = method == "fast"
     plan = _Plan(
@@ -347,12 +347,14 @@ def _check_time(
     spec: ModelSpec,
     sizes: Sequence[int],
     grids: list[np.ndarray],
-    nodes: int,
+    rule: tuple[np.ndarray, np.ndarray],
     impl_nodes: int,
     max_seconds: float | None,
     estimate: Callable[[float], None] | None,
 ) -> None:
-    xi, wq = gauss_hermite(nodes) if nodes else (np.empty(0), np.empty(0))
+    """Estimate the solve's CPU time (``rule``: its nodes and weights), say it, refuse past the bound."""
+    xi, wq = rule
+    nodes = xi.size
     cpu = estimate_seconds(spec, grids, xi, wq, impl_nodes)
     if estimate is not None:
         estimate(cpu)

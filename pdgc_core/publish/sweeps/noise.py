@@ -9,10 +9,10 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from pdgc_core.publish import plotting
+from pdgc_core.publish.plotting.common import write_figure
 from pdgc_core.publish.plotting.noise import strategy_names
 from pdgc_core.publish.tables import write_csv
 from pdgc_core.study.sweeps.noise import load_noise, summarise_noise
-from pdgc_core.utils.files import atomic_write
 
 __all__ = ["noise_table", "summarise_noise_folder", "write_noise_summary"]
 
@@ -45,7 +45,7 @@ def write_noise_summary(table: pd.DataFrame, out: str | Path, name: str = "", st
     fig = plotting.plot_noise(summary, stack)
     for ext in ("png", "pdf"):
         target = out / f"fig_noise{suffix}.{ext}"
-        atomic_write(target, lambda p, ext=ext: fig.savefig(p, format=ext, bbox_inches="tight"))
+        write_figure(fig, target, ext)
     plt.close(fig)
     write_csv(table, out / f"noise_rows{suffix}.csv")
     return shown
