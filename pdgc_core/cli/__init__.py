@@ -85,6 +85,10 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
             "when the model is wrong: every strategy on the stability sets, robust agents, local or on Ray",
             "pdgc_core.cli.robust:setup_robust",
         ),
+        "screen": Command(
+            "every DRL algorithm at equal CPU budgets on held-out episodes (resumable, local or on Ray)",
+            "pdgc_core.cli.screen:setup_screen",
+        ),
         "paper": Command(
             "check the manuscript's inputs or build paper/pdgc.pdf", "pdgc_core.cli.publish:setup_paper"
         ),

@@ -300,6 +300,12 @@ def runner_from_args(args: argparse.Namespace, progress: bool = True) -> Any:
     return runner
 
 
+def add_sweep_target(parser: argparse.ArgumentParser, models: Sequence[str]) -> None:
+    """A sweep's ``--out DIR`` (its rows, resumed) and ``--models`` (default ``models``)."""
+    parser.add_argument("--out", metavar="DIR", help="folder of the rows (resumes what is there)")
+    parser.add_argument("--models", nargs="+", metavar="MODEL", help=f"models (default: {' '.join(models)})")
+
+
 def add_summary_options(parser: argparse.ArgumentParser) -> None:
     """``--summarise DIR``, ``--figures DIR`` and ``--name N``: a sweep folder's table and figure."""
     group = parser.add_argument_group("summary of a sweep folder (runs nothing)")

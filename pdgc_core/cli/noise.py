@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from pdgc_core.cli.common import SweepCommand, noise_level, print_run
+from pdgc_core.cli.common import SweepCommand, add_sweep_target, noise_level, print_run
 
 __all__ = ["cmd_noise", "setup_noise"]
 
@@ -43,8 +43,7 @@ def cmd_noise(args: argparse.Namespace) -> int:
 def setup_noise(p: argparse.ArgumentParser) -> None:
     from pdgc_core.study.sweeps.noise import MODELS, NOISE_VALUES, STRATEGIES
 
-    p.add_argument("--out", metavar="DIR", help="folder of the rows (resumes what is there)")
-    p.add_argument("--models", nargs="+", metavar="MODEL", help=f"models (default: {' '.join(MODELS)})")
+    add_sweep_target(p, MODELS)
     p.add_argument(
         "--levels", nargs="+", type=noise_level, metavar="S",
         help="noise levels, at most two decimals: each is run as measurement error alone and as "

@@ -1,3 +1,31 @@
 """The sweeps' summaries for readers, one module per kind of ``pdgc_core.study.sweeps``:
-the table, the figure and every row of a sweep folder (``pdgc stability|noise|robust
---summarise``)."""
+the table, the figure and every row of a sweep folder (``pdgc stability|noise|robust|screen
+--summarise``), each written by :func:`write_summary`."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import pandas as pd
+from matplotlib.figure import Figure
+
+from pdgc_core.publish.plotting.common import write_figure
+from pdgc_core.publish.tables import write_csv
+
+__all__ = ["write_summary"]
+
+
+def write_summary(
+    out: str | Path, name: str, tables: Mapping[str, pd.DataFrame], figures: Mapping[str, Figure]
+) -> None:
+    """Each table as ``<stem>[_NAME].csv`` and each figure as ``<stem>[_NAME].{png,pdf}`` in
+    ``out`` (not the notebooks' registered outputs: any folder, any name); figures closed."""
+    out, suffix = Path(out), f"_{name}" if name else ""
+    for stem, table in tables.items():
+        write_csv(table, out / f"{stem}{suffix}.csv")
+    for stem, fig in figures.items():
+        for ext in ("png", "pdf"):
+            write_figure(fig, out / f"{stem}{suffix}.{ext}", ext)
+        plt.close(fig)

@@ -5,13 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib.pyplot as plt
 import pandas as pd
 
 from pdgc_core.publish import plotting
-from pdgc_core.publish.plotting.common import write_figure
 from pdgc_core.publish.plotting.noise import strategy_names
-from pdgc_core.publish.tables import write_csv
+from pdgc_core.publish.sweeps import write_summary
 from pdgc_core.study.sweeps.noise import load_noise, summarise_noise
 
 __all__ = ["noise_table", "summarise_noise_folder", "write_noise_summary"]
@@ -39,15 +37,9 @@ def write_noise_summary(table: pd.DataFrame, out: str | Path, name: str = "", st
     """``table_noise[_NAME].csv``, ``fig_noise[_NAME].{png,pdf}`` and every row in
     ``noise_rows[_NAME].csv`` in ``out``; returns the readers' table."""
     summary = summarise_noise(table)
-    out, suffix = Path(out), f"_{name}" if name else ""
     shown = noise_table(summary, stack)
-    write_csv(shown, out / f"table_noise{suffix}.csv")
-    fig = plotting.plot_noise(summary, stack)
-    for ext in ("png", "pdf"):
-        target = out / f"fig_noise{suffix}.{ext}"
-        write_figure(fig, target, ext)
-    plt.close(fig)
-    write_csv(table, out / f"noise_rows{suffix}.csv")
+    figures = {"fig_noise": plotting.plot_noise(summary, stack)}
+    write_summary(out, name, {"table_noise": shown, "noise_rows": table}, figures)
     return shown
 
 

@@ -9,9 +9,9 @@ import matplotlib.pyplot as plt
 import pandas as pd
 from matplotlib.figure import Figure
 
-from pdgc_core.publish.plotting.common import STRATEGY_COLOURS, write_figure
+from pdgc_core.publish.plotting.common import STRATEGY_COLOURS
 from pdgc_core.publish.plotting.stability import sets_label
-from pdgc_core.publish.tables import write_csv
+from pdgc_core.publish.sweeps import write_summary
 from pdgc_core.study.sweeps.robust import load_robust, summarise_robust
 
 __all__ = ["PLOTTED", "plot_robust", "summarise_robust_folder", "write_robust_summary"]
@@ -59,14 +59,8 @@ def write_robust_summary(table: pd.DataFrame, out: str | Path, name: str = "") -
     """``table_robust[_NAME].csv``, ``fig_model4_robust[_NAME].{png,pdf}`` and every row in
     ``robust_rows[_NAME].csv`` in ``out``; returns the summary."""
     summary = summarise_robust(table)
-    out, suffix = Path(out), f"_{name}" if name else ""
-    write_csv(summary, out / f"table_robust{suffix}.csv")
-    fig = plot_robust(summary)
-    for ext in ("png", "pdf"):
-        target = out / f"fig_model4_robust{suffix}.{ext}"
-        write_figure(fig, target, ext)
-    plt.close(fig)
-    write_csv(table, out / f"robust_rows{suffix}.csv")
+    tables = {"table_robust": summary, "robust_rows": table}
+    write_summary(out, name, tables, {"fig_model4_robust": plot_robust(summary)})
     return summary
 
 
