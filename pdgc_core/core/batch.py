@@ -19,6 +19,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from pdgc_core.core.clock import clock_inputs, clock_kind
 from pdgc_core.core.dynamics import PARAM_ORDER, measured
 from pdgc_core.core.dynamics import step as dynamics_step
 from pdgc_core.core.models import STEP_LIMIT, ModelSpec
@@ -292,13 +293,14 @@ class FisheryBatch:
         """Estimated population / bound as float32, inside [0, 1] (the agent's view)."""
         return np.clip(self.estimate / self.spec.obs_bound, 0.0, 1.0).astype(np.float32)
 
-    def observe(self, time_feature: bool = False) -> np.ndarray:
-        """:attr:`observation`, with ``time_feature`` the step ``min(t / max_steps, 1)`` appended."""
+    def observe(self, time_feature: object = False) -> np.ndarray:
+        """:attr:`observation`, with the clock ``time_feature`` appended (``True``: the step
+        ``min(t / max_steps, 1)``; the kinds of :mod:`pdgc_core.core.clock`)."""
         obs = self.observation
-        if not time_feature:
+        if clock_kind(time_feature) is None:
             return obs
-        clock = np.minimum(self.t / self.spec.max_steps, 1.0).astype(np.float32)
-        clock = np.broadcast_to(clock[:, None], obs.shape[:-1] + (1,))
+        clock = clock_inputs(self.t, self.spec.max_steps, time_feature)
+        clock = np.broadcast_to(clock, obs.shape[:-1] + clock.shape[-1:])
         return np.concatenate([obs, clock], axis=-1)
 
     def _noise_now(self) -> np.ndarray:

@@ -16,6 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from pdgc_core.core.batch import FisheryBatch
+from pdgc_core.core.clock import clock_setting, clock_width
 from pdgc_core.core.models import ModelSpec, make_model
 
 __all__ = ["FisheryEnv", "make_env"]
@@ -69,14 +70,14 @@ class FisheryEnv(gym.Env):
         *,
         noise: str = "multiplicative",
         truncate: bool = True,
-        time_feature: bool = False,
+        time_feature: bool | str = False,
         **params: Any,
     ) -> None:
         self.spec_model = make_model(model, variant, noise=noise, **params)
         self._batch = FisheryBatch(self.spec_model, 1, truncate=truncate)
-        self.time_feature = bool(time_feature)
+        self.time_feature = clock_setting(time_feature)
         n, k = self.spec_model.n_species, self.spec_model.n_harvested
-        n_obs = n + int(self.time_feature)
+        n_obs = n + clock_width(self.time_feature)
         self.observation_space = spaces.Box(0.0, 1.0, shape=(n_obs,), dtype=np.float32)
         self.action_space = spaces.Box(0.0, 1.0, shape=(k,), dtype=np.float32)
         self._started = False

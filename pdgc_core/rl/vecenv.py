@@ -59,6 +59,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from pdgc_core.core.batch import FisheryBatch, episode_seeds, rngs_from_seeds
+from pdgc_core.core.clock import clock_setting, clock_width
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.streams import Stream
 from pdgc_core.rl.randomise import Randomisation, episode_params
@@ -112,7 +113,7 @@ class FisheryVecEnv(VecEnv):
         *,
         seed: int = 0,
         truncate: bool = False,
-        time_feature: bool = False,
+        time_feature: bool | str = False,
         stack: int = 1,
         randomise: Randomisation | None = None,
     ) -> None:
@@ -122,10 +123,10 @@ class FisheryVecEnv(VecEnv):
         self.steps_done = 0  # environment steps, for a curriculum's strength
         self.spec_model = make_model(model)
         self.truncate = bool(truncate)
-        self.time_feature = bool(time_feature)
+        self.time_feature = clock_setting(time_feature)
         self.batch = FisheryBatch(self.spec_model, int(n_envs), truncate=self.truncate)
         n, k = self.spec_model.n_species, self.spec_model.n_harvested
-        n_obs = n + int(self.time_feature)
+        n_obs = n + clock_width(self.time_feature)
         self._history = np.zeros((int(n_envs), self.stack, n_obs), dtype=np.float32)
         obs_space = spaces.Box(0.0, 1.0, shape=(n_obs * self.stack,), dtype=np.float32)
         act_space = spaces.Box(-1.0, 1.0, shape=(k,), dtype=np.float32)
