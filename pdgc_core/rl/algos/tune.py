@@ -79,6 +79,7 @@ def _ppo_space(suggest: Any, fixed: Mapping[str, Any]) -> dict[str, Any]:
     p["batch_size"] = (n_envs * n_steps) // suggest("categorical", "n_minibatches", [1, 2, 4, 8])
     p["n_epochs"] = suggest("categorical", "n_epochs", [3, 5, 10])
     p["learning_rate"] = suggest("float", "learning_rate", 1e-4, 3e-3, log=True)
+    p["lr_schedule"] = suggest("categorical", "lr_schedule", ["constant", "linear"])
     p["gamma"] = suggest("categorical", "gamma", [0.99, 0.995, 0.999, 1.0])
     p["gae_lambda"] = suggest("categorical", "gae_lambda", [0.9, 0.95, 0.98, 1.0])
     p["clip_range"] = suggest("categorical", "clip_range", [0.1, 0.2, 0.3])
