@@ -32,7 +32,7 @@ def folder(tmp_path_factory):
 def test_a_run_stops_at_its_cpu_budget_and_keeps_its_curve(folder):
     row = load_screen(folder).table.iloc[0]
     cpu = row["curve_cpu_s"]
-    assert cpu[-1] >= TINY.budget > cpu[-2]  # the first check past the budget ends the run
+    assert cpu[-1] >= TINY.budget > max(cpu[:-1], default=0)  # the first check past it ends the run
     assert row["budget_reached"] and row["cpu_s"] >= cpu[-1]
     assert list(np.diff(row["curve_steps"]) > 0) == [True] * (len(cpu) - 1)
     assert row["best"] == max(row["curve_reward"])  # the kept agent is the curve's best

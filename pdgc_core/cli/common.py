@@ -380,6 +380,8 @@ def add_settings_flags(parser: argparse.ArgumentParser, cls: type, title: str) -
                 return int_at_least(text, low, name)
 
             group.add_argument(flag, dest=f.name, type=kind, metavar="N", help=text)
+        elif str(f.type) == "bool":  # a switch: on when given (its default is off)
+            group.add_argument(flag, dest=f.name, action="store_const", const=True, help=f.metadata["help"])
         else:
             group.add_argument(flag, dest=f.name, metavar=f.metadata.get("metavar", "TEXT"), help=text)
 
@@ -410,10 +412,16 @@ class SweepCommand:
     required: tuple[str, ...]
     summarise: str
     shown: tuple[str, ...] = ()
+    updatable: bool = False  # its rows depend on parts of the settings: --update-settings
 
     def setup(self, parser: argparse.ArgumentParser) -> None:
         """``--quiet``, the settings' flags, the runner's options and the summary's."""
         parser.add_argument("--quiet", action="store_true", help="no progress bar")
+        if self.updatable:
+            parser.add_argument(
+                "--update-settings", action="store_true",
+                help="give the folder these settings: the rows they change are redone, the others kept",
+            )  # fmt: skip
         add_settings_flags(
             parser, resolve(self.settings, "a sweep's settings"), "what every row is made with"
         )
@@ -423,6 +431,7 @@ class SweepCommand:
     def given(self, args: argparse.Namespace) -> list[str]:
         flags = {**self.run_flags, **RUNNER_OPTIONS}
         own = [flag for dest, flag in flags.items() if getattr(args, dest, None) is not None]
+        own += ["--update-settings"] if getattr(args, "update_settings", False) else []
         return own + settings_given(args, resolve(self.settings, "a sweep's settings"))
 
     def summary(self, args: argparse.Namespace) -> int:

@@ -4,6 +4,7 @@ summarise one.
 pdgc noise --out figures/noise                                   # the whole design, resumable
 pdgc noise --models model1 --strategies cesc cesc_fixed --out runs/noise --workers 2
 pdgc noise ... --backend ray --address auto                       # on a running Ray cluster
+pdgc noise --out figures/noise --converge --train-seeds 3 --update-settings   # learned rows anew
 pdgc noise --summarise figures/noise [--figures DIR] [--name N]
 """
 
@@ -20,6 +21,7 @@ COMMAND = SweepCommand(
     run_flags={"out": "--out", "models": "--models", "levels": "--levels", "strategies": "--strategies"},
     required=("out",),
     summarise="pdgc_core.publish.sweeps.noise:summarise_noise_folder",
+    updatable=True,
 )
 
 
@@ -36,6 +38,7 @@ def cmd_noise(args: argparse.Namespace) -> int:
         strategies=args.strategies or list(STRATEGIES),
         settings=settings,
         runner=runner,
+        update=args.update_settings,
     )
     return print_run(report, f"noise sweep in {args.out}")
 

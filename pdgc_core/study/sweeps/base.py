@@ -11,7 +11,11 @@ reads. It owns everything the three sweeps share:
 * sealing: every row records the sweep's kind, the schema, its key, the settings it was made
   with and a checksum of the whole row, so that an edited, foreign or cut-short row shows;
 * the field-by-field check of a row (:meth:`Sweep.row_problem`), with the difference shown
-  when its settings are not the sweep's;
+  when its settings are not the sweep's; a sweep whose tasks depend on part of the settings
+  only (``depends``) checks a row against that part, so that a folder's settings may be
+  changed on purpose (``update=True``): the rows a change touches are redone, the others kept;
+* settings fields added after a folder was written (``metadata["added"]``) read as their
+  default there, the behaviour from before they existed;
 * the task list (:meth:`Sweep.tasks`: checked for repeated keys and for memory before it is
   built), the run and its resume through :func:`pdgc_core.utils.runner.run_tasks` (a sealed
   valid row is skipped, any other is redone and named), and loading (:meth:`Sweep.load`).
@@ -82,18 +86,25 @@ class Sweep:
     order: tuple[str, ...]  # the columns the table is sorted by
     check: RowCheck | None = None  # a sweep's own check of a sealed row against the settings
     key_column: bool = False  # the table keeps each row's key (the robust rows are joined on it)
+    # depends(row or task fields) -> the settings fields that task depends on (None: all of them)
+    depends: Callable[[Mapping[str, Any]], Sequence[str]] | None = None
 
     # --- settings ---------------------------------------------------------------------------
     def settings_dict(self, settings: Any) -> dict[str, Any]:
-        """The JSON form of ``settings`` (tuples become lists)."""
-        return json.loads(json.dumps(dataclasses.asdict(settings)))
+        """The JSON form of ``settings`` (tuples become lists). A field added later, at its
+        default, is left out: the settings of folders made before it existed stay as written."""
+        data = json.loads(json.dumps(dataclasses.asdict(settings)))
+        defaults = self._added_defaults()
+        return {k: v for k, v in data.items() if k not in defaults or v != defaults[k]}
 
     def settings_from(self, data: Any, where: object) -> Any:
         """Settings read from ``where``: every field there, nothing else, each valid."""
         if not isinstance(data, dict):
             raise ValueError(f"{where}: the settings should be a JSON object, not {type(data).__name__}")
         names = [f.name for f in dataclasses.fields(self.settings)]
-        unknown, missing = sorted(set(data) - set(names)), [n for n in names if n not in data]
+        added = {f.name for f in dataclasses.fields(self.settings) if f.metadata.get("added")}
+        unknown = sorted(set(data) - set(names))
+        missing = [n for n in names if n not in data and n not in added]
         if unknown:
             raise ValueError(f"{where}: unknown {self.kind} settings {', '.join(unknown)}")
         if missing:
@@ -104,9 +115,24 @@ class Sweep:
         except (TypeError, ValueError) as err:
             raise ValueError(f"{where}: {err}") from None
 
+    def relevant(self, settings: Mapping[str, Any], fields: Mapping[str, Any]) -> dict[str, Any]:
+        """The part of ``settings`` (a JSON form, older ones completed with the added fields'
+        defaults) that the task of ``fields`` depends on."""
+        full = {**self._added_defaults(), **settings}
+        named = all(n in fields for n in self.identity)
+        names = self.depends(fields) if self.depends is not None and named else list(full)
+        return {name: full.get(name) for name in names}
+
+    def _added_defaults(self) -> dict[str, Any]:
+        return {
+            f.name: json.loads(json.dumps(f.default))
+            for f in dataclasses.fields(self.settings)
+            if f.metadata.get("added")
+        }
+
     def diff(self, there: Mapping[str, Any], here: Any) -> str:
         """The settings that differ, ``name X there, Y here``."""
-        mine = self.settings_dict(here)
+        mine = here if isinstance(here, Mapping) else self.settings_dict(here)
         names = sorted(set(there) | set(mine))
         return ", ".join(
             f"{n} {there.get(n)!r} there, {mine.get(n)!r} here" for n in names if there.get(n) != mine.get(n)
@@ -146,18 +172,27 @@ class Sweep:
             )
 
     def open(
-        self, folder: str | os.PathLike[str], settings: Any, note: Mapping[str, Any] | None = None
+        self,
+        folder: str | os.PathLike[str],
+        settings: Any,
+        note: Mapping[str, Any] | None = None,
+        update: bool = False,
     ) -> Path:
         """Make ``folder`` this sweep's (its settings file written) or check that it is: a
-        folder of another kind or other settings, or with rows but no settings file, is refused."""
+        folder of another kind or other settings, or with rows but no settings file, is refused.
+        ``update=True`` (a sweep with ``depends`` only) takes ``settings`` as the folder's new
+        settings instead: its rows are then checked against the part they depend on."""
         folder = Path(folder)
         if (folder / SWEEP_FILE).is_file() or any((folder / n).is_file() for n in OLD_SWEEP_FILES):
             there = self.read_settings(folder)
-            if there != settings:
+            if there != settings and not (update and self.depends is not None):
+                how = " or update them (--update-settings)" if self.depends is not None else ""
                 raise SweepMismatch(
                     f"{folder} holds a {self.kind} sweep with other settings "
-                    f"({self.diff(self.settings_dict(there), settings)}); choose another folder"
+                    f"({self.diff(self.settings_dict(there), settings)}); choose another folder{how}"
                 )
+            if there != settings:
+                self.write_settings(folder, settings, replaced=self.settings_dict(there))
             return folder
         stray = row_paths(folder) if folder.is_dir() else []
         if stray:
@@ -168,10 +203,20 @@ class Sweep:
         self.write_settings(folder, settings, note)
         return folder
 
-    def write_settings(self, folder: Path, settings: Any, note: Mapping[str, Any] | None = None) -> None:
+    def write_settings(
+        self,
+        folder: Path,
+        settings: Any,
+        note: Mapping[str, Any] | None = None,
+        replaced: Mapping[str, Any] | None = None,
+    ) -> None:
+        """The settings file; ``note``: how older rows were converted; ``replaced``: the
+        settings these replace (an update)."""
         data: dict[str, Any] = {"kind": self.kind, "schema": FORMAT, "settings": self.settings_dict(settings)}
         if note:
             data["converted"] = dict(note)
+        if replaced:
+            data["replaced"] = dict(replaced)
         text = json.dumps(data, indent=2)
         atomic_write(folder / SWEEP_FILE, lambda p: p.write_text(text + "\n"))
 
@@ -201,12 +246,13 @@ class Sweep:
             return "its checksum does not match its contents (edited after it was written)"
         if row.get("key") != key:
             return f"it holds the row of {row.get('key')!r}"
-        if row.get("settings") != self.settings_dict(settings):
-            there = row.get("settings")
-            return (
-                f"made with other settings ({self.diff(there if isinstance(there, dict) else {}, settings)})"
-            )
         missing = [n for n in self.identity if n not in row]
+        there = row.get("settings")
+        mine = self.settings_dict(settings)
+        if not isinstance(there, dict) or self.relevant(there, row) != self.relevant(mine, row):
+            there = there if isinstance(there, dict) else {}
+            why = self.diff(self.relevant(there, row), self.relevant(mine, row))
+            return f"made with other settings ({why})"
         if missing or self.key_of(row) != key:
             return f"its fields {', '.join(self.identity)} do not give its key {key!r}"
         bad = [name for name in self.results if not _number(row.get(name))]
@@ -251,12 +297,14 @@ class Sweep:
         tasks: Sequence[Task],
         runner: Runner | None = None,
         task_check: Callable[[Task, dict], str | None] | None = None,
+        update: bool = False,
     ) -> RunReport:
         """Run every task of ``tasks`` whose sealed row is not yet in ``folder`` (made this
-        sweep's first); a row there that does not belong is redone, and the report says why."""
+        sweep's first); a row there that does not belong is redone, and the report says why.
+        ``update``: see :meth:`open`."""
         runner = runner or Runner()
         runner.check()  # before the folder or its settings file exist
-        self.open(folder, settings)
+        self.open(folder, settings, update=update)
         return runner.run(tasks, folder, reject=self._reject(settings, task_check))
 
     def load(self, folder: str | os.PathLike[str]) -> SweepRows:

@@ -13,7 +13,10 @@ Strategies (:data:`STRATEGIES`):
 * ``cesc``, ``cmort``, ``precautionary``: the classical rules tuned on the grid under the noise;
 * ``cesc_fixed``: CEsc tuned without noise, applied to the noisy estimates (the rule a manager
   who ignores the noise would use; the gap to ``cesc`` is the value of re-tuning);
-* ``ppo``: PPO trained under the noise for ``train_steps`` steps;
+* ``ppo``: PPO trained under the noise for ``train_steps`` steps, or until its held-out
+  curve has plateaued with ``converge`` (``train_steps`` the cap), once per training seed
+  (``train_seeds`` of them; the row gives the across-seed mean with its interval over seeds
+  and episodes, each seed's mean, steps and whether it converged);
 * ``ppo_stack``: PPO that sees the last ``stack`` estimates (the filtering learner), when
   :mod:`pdgc_core.rl` offers it;
 * ``optimal``: the DP policy. Under implementation error alone the problem is an MDP and
@@ -27,7 +30,7 @@ from __future__ import annotations
 import os
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -118,10 +121,23 @@ class NoiseSettings:
     preset: str = _flag("default", "PPO hyperparameters")
     stack: int = _flag(4, "estimates the stacked PPO sees")
     dp_grid: tuple[int, ...] | None = _flag(None, "", flag=None)  # None: the DP's default grid
+    converge: bool = _flag(
+        False, "train PPO until its held-out curve plateaus (--train-steps: the cap)", added=True
+    )
+    train_seeds: int = _flag(1, "PPO agents per task, one per training seed", added=True)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "seed", check_int(self.seed, "seed", 0))
-        for name in ("eval_episodes", "tune_episodes", "train_steps", "train_eval_episodes", "stack"):
+        if not isinstance(self.converge, bool):
+            raise ValueError(f"converge must be true or false, got {self.converge!r}")
+        for name in (
+            "eval_episodes",
+            "tune_episodes",
+            "train_steps",
+            "train_eval_episodes",
+            "stack",
+            "train_seeds",
+        ):
             object.__setattr__(self, name, check_int(getattr(self, name), name, 1))
         if self.tune_grid is not None:
             object.__setattr__(self, "tune_grid", check_int(self.tune_grid, "tune_grid", 2))
@@ -132,6 +148,24 @@ class NoiseSettings:
             object.__setattr__(self, "dp_grid", grid or None)
 
 
+_CLASSICAL = ("cesc", "cesc_fixed", "cmort", "precautionary")
+_EVALUATED = ("seed", "eval_episodes")
+_TRAINED = _EVALUATED + ("train_steps", "train_eval_episodes", "preset", "converge", "train_seeds")
+DEPENDS = {
+    **dict.fromkeys(
+        ("cesc", "cesc_fixed", "cmort", "precautionary"), _EVALUATED + ("tune_episodes", "tune_grid")
+    ),
+    "ppo": _TRAINED,
+    "ppo_stack": _TRAINED + ("stack",),
+    "optimal": _EVALUATED + ("dp_grid",),
+}  # strategy -> the settings its rows depend on: a change of the others keeps them
+
+
+def depends(fields: Mapping[str, Any]) -> tuple[str, ...]:
+    """The settings a task's row depends on (by its strategy)."""
+    return DEPENDS[fields["strategy"]]
+
+
 def task_key(model: str, obs_noise: float, impl_noise: float, strategy: str) -> str:
     """``model3_m0.10_i0.00_cesc``: filename-safe and sorted by model, then level."""
     return f"{model}_m{obs_noise:.{KEY_DECIMALS}f}_i{impl_noise:.{KEY_DECIMALS}f}_{strategy}"
@@ -139,24 +173,14 @@ def task_key(model: str, obs_noise: float, impl_noise: float, strategy: str) -> 
 
 def _policy_for(strategy: str, spec: Any, settings: NoiseSettings, seed: int) -> tuple[Any, dict[str, Any]]:
     """The strategy's policy for ``spec`` (tuned, trained or solved under its noise), and notes."""
-    if strategy in ("cesc", "cmort", "precautionary", "cesc_fixed"):
+    if strategy in _CLASSICAL:
         kind = "cesc" if strategy == "cesc_fixed" else strategy
         on = make_model(spec, obs_noise=0.0, impl_noise=0.0) if strategy == "cesc_fixed" else spec
         tuned = tune(on, kind, grid=settings.tune_grid, episodes=settings.tune_episodes, seed=seed, n_jobs=1)
         notes = {f"param_{p}": float(v) for p, v in zip(tuned.params, tuned.best, strict=True)}
         return tuned.policy(spec), notes
     if strategy in ("ppo", "ppo_stack"):
-        from pdgc_core.rl import train  # optional dependency: torch and stable-baselines3
-
-        extra: dict[str, Any] = {}
-        if strategy == "ppo_stack":
-            extra["stack"] = settings.stack
-        with tempfile.TemporaryDirectory() as tmp:
-            folder = Path(tmp) / "ppo"
-            extra["eval_episodes"] = settings.train_eval_episodes
-            result = train(spec, settings.train_steps, seed, folder, settings.preset, **extra)
-            policy = result.policy  # loaded from the folder before it goes
-        return policy, {"train_steps": int(result.steps), "best_steps": int(result.best_steps)}
+        return _trained(strategy, spec, settings, seed)
     if strategy == "optimal":
         from pdgc_core.optimal import OptimalPolicy, solve
 
@@ -168,6 +192,54 @@ def _policy_for(strategy: str, spec: Any, settings: NoiseSettings, seed: int) ->
     raise ValueError(f"unknown strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}")
 
 
+def _trained(strategy: str, spec: Any, settings: NoiseSettings, seed: int) -> tuple[Any, dict[str, Any]]:
+    """PPO (or the stacked PPO) trained under the noise, once per training seed from ``seed``
+    on: one policy, or with ``train_seeds > 1`` a dict seed -> policy; the training notes."""
+    from pdgc_core.rl import train  # optional dependency: torch and stable-baselines3
+
+    extra: dict[str, Any] = {"eval_episodes": settings.train_eval_episodes}
+    if strategy == "ppo_stack":
+        extra["stack"] = settings.stack
+    if settings.converge:
+        extra["converge"] = True
+    policies, runs = {}, []
+    for s in range(seed, seed + settings.train_seeds):
+        with tempfile.TemporaryDirectory() as tmp:
+            result = train(spec, settings.train_steps, s, Path(tmp) / "ppo", settings.preset, **extra)
+            policies[s] = result.policy  # loaded from the folder before it goes
+        runs.append(result)
+    notes: dict[str, Any] = {"train_steps": max(int(r.steps) for r in runs)}
+    notes["best_steps"] = max(int(r.best_steps) for r in runs)
+    if settings.converge:
+        notes["converged"] = all(r.converged for r in runs)
+    if settings.train_seeds > 1:
+        notes.update(
+            seed_train_steps=[int(r.steps) for r in runs], seed_converged=[r.converged for r in runs]
+        )
+        return policies, notes
+    return policies[seed], notes
+
+
+def _scores(spec: Any, label: str, policy: Any, cfg: NoiseSettings) -> dict[str, Any]:
+    """The row's results: one policy's evaluation, or the across-seed mean of several (its
+    interval over seeds and episodes), each seed's mean beside it."""
+    if not isinstance(policy, dict):
+        r = evaluate(spec, {label: policy}, cfg.eval_episodes, seed=cfg.seed + 1).summary.iloc[0]
+        return {name: float(r[name]) for name in RESULT_FIELDS}
+    from pdgc_core.study.across_seeds import evaluate_seeds
+
+    ev = evaluate_seeds(spec, {}, {label: policy}, cfg.eval_episodes, seed=cfg.seed + 1)
+    a = ev.across.iloc[0]
+    return {
+        "mean_reward": float(a["mean"]),
+        "ci_low": float(a["mean_ci_low"]),
+        "ci_high": float(a["mean_ci_high"]),
+        "sd_reward": float(ev.episodes["score"].std(ddof=1)),  # every seed's episodes together
+        "survival": float(a["survival"]),
+        "seed_means": [float(v) for v in ev.per_seed["mean_reward"]],
+    }
+
+
 def run_noise_task(
     *, model: str, obs_noise: float, impl_noise: float, strategy: str, settings: dict[str, Any]
 ) -> dict[str, Any]:
@@ -177,15 +249,13 @@ def run_noise_task(
     cfg = NOISE.settings_from(settings, "the task's settings")
     spec = make_model(model, obs_noise=obs_noise, impl_noise=impl_noise)
     policy, notes = _policy_for(strategy, spec, cfg, cfg.seed)
-    ev = evaluate(spec, {LABELS[strategy]: policy}, cfg.eval_episodes, seed=cfg.seed + 1)
-    r = ev.summary.iloc[0]
     row = {
         "model": spec.key,
         "obs_noise": float(obs_noise),
         "impl_noise": float(impl_noise),
         "strategy": strategy,
         "label": LABELS[strategy],
-        **{name: float(r[name]) for name in RESULT_FIELDS},
+        **_scores(spec, LABELS[strategy], policy, cfg),
         "episodes": int(cfg.eval_episodes),
         **notes,
         "seconds": round(time.perf_counter() - t0, 3),
@@ -203,6 +273,7 @@ NOISE = Sweep(
     key=task_key,
     results=RESULT_FIELDS,
     order=("model", "strategy", "obs_noise", "impl_noise"),
+    depends=depends,
 )
 
 
@@ -261,13 +332,16 @@ def noise_sweep(
     address: str | None = None,
     progress: bool = True,
     runner: Runner | None = None,
+    update: bool = False,
 ) -> RunReport:
     """Run every missing task of the sweep into ``out_dir`` (resumable: sealed rows of this
     sweep there are kept, any other is redone and named); a folder of another kind or other
-    settings is refused."""
+    settings is refused, unless ``update``: then these become its settings, and only the rows
+    that depend on what changed (:data:`DEPENDS`) are redone."""
     settings = settings or NoiseSettings()
     tasks = noise_tasks(models, levels, strategies, settings)
-    return NOISE.run(out_dir, settings, tasks, runner or Runner(backend, workers, address, progress))
+    runner = runner or Runner(backend, workers, address, progress)
+    return NOISE.run(out_dir, settings, tasks, runner, update=update)
 
 
 def load_noise(out_dir: str | os.PathLike[str]) -> SweepRows:
