@@ -8,6 +8,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from pdgc_core.study.sweeps.base import SWEEP_FILE
@@ -53,3 +54,22 @@ def test_an_update_redoes_only_the_rows_that_depend_on_what_changed(tmp_path):
     assert row["ci_low"] <= row["mean_reward"] <= row["ci_high"] and "converged" in row
     again = noise_sweep(out, settings=new, **run)  # the folder's settings now: nothing to redo
     assert sorted(again.skipped) == sorted(ROWS) and not again.done
+
+
+def test_learned_rows_say_their_budget_and_the_ones_at_the_cap_are_hollow():
+    from pdgc_core.publish.plotting.noise import learner_budget, plot_noise
+
+    table = load_noise(FIGURES / "noise").table
+    ppo = table[table["strategy"] == "ppo"]
+    assert learner_budget(ppo) == f"{ppo['train_steps'].max() / 1e6:.1f} M steps, 1 seed"
+    part = table[table["model"] == "model1"].copy()
+    learned = part["strategy"] == "ppo"
+    part["converged"] = None
+    n = int(learned.sum())
+    part.loc[learned, "converged"] = [True] * (n - 1) + [False]  # the last: s_m = 0.3, one panel
+    part["seed_means"] = None
+    part.loc[learned, "seed_means"] = pd.Series([[1.0, 2.0, 3.0]] * n, index=part.index[learned])
+    assert learner_budget(part[learned]) == "to convergence, 3 seeds; 1 at the cap, hollow"
+    fig = plot_noise(part)
+    hollow = [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_markerfacecolor() == "white"]
+    assert len(hollow) == 1 and len(hollow[0].get_xdata()) == 1

@@ -38,11 +38,41 @@ def strategy_names(stack: int) -> dict[str, str]:
     }
 
 
+LEARNED = ("ppo", "ppo_stack")
+
+
+def unconverged(rows: pd.DataFrame) -> np.ndarray:
+    """Rows of learners trained to convergence that reached their step cap unconverged."""
+    if "converged" not in rows:
+        return np.zeros(len(rows), dtype=bool)
+    return rows["converged"].map(lambda v: v is False or v == 0).to_numpy(dtype=bool)
+
+
+def learner_budget(rows: pd.DataFrame) -> str:
+    """How a learner's rows were trained: ``0.3 M steps, 1 seed`` (a fixed budget) or ``to
+    convergence, 3 seeds``, with the number of rows that reached the cap unconverged."""
+    if "train_steps" not in rows and "converged" not in rows:
+        return ""  # rows that do not say how they were trained
+    steps = rows["train_steps"].max() if "train_steps" in rows else np.nan
+    seeds = (
+        rows["seed_means"].map(len).max() if "seed_means" in rows and rows["seed_means"].notna().any() else 1
+    )
+    seeds_text = f"{int(seeds)} seed{'s' * (int(seeds) > 1)}"
+    if "converged" in rows and rows["converged"].notna().any():
+        cap = int(unconverged(rows).sum())
+        return f"to convergence, {seeds_text}" + (f"; {cap} at the cap, hollow" if cap else "")
+    return f"{steps / 1e6:.1f} M steps, {seeds_text}" if np.isfinite(steps) else seeds_text
+
+
 def legend_labels(table: pd.DataFrame, stack: int) -> dict[str, str]:
-    """:func:`strategy_names`, with the models that have rows where a strategy lacks some
-    (the DP of Models 3-4)."""
+    """:func:`strategy_names`, with each learner's budget (:func:`learner_budget`) and the
+    models that have rows where a strategy lacks some (the DP of Models 3-4)."""
     labels = strategy_names(stack)
     models = sorted(table["model"].unique())
+    for key in LEARNED:
+        rows = table[table["strategy"] == key]
+        budget = "" if rows.empty else learner_budget(rows)
+        labels[key] += f" ({budget})" if budget else ""
     for key in labels:
         have = sorted(table.loc[table["strategy"] == key, "model"].unique())
         if have and have != models:
@@ -53,7 +83,8 @@ def legend_labels(table: pd.DataFrame, stack: int) -> dict[str, str]:
 
 def plot_noise(table: pd.DataFrame, stack: int = 4) -> Figure:
     """Rows: models; left column against measurement error s_m (s_i = 0), right against
-    implementation error s_i (s_m = 0); one line per strategy with its 95 % interval.
+    implementation error s_i (s_m = 0); one line per strategy with its 95 % interval, a
+    learner's budget in its label, a hollow marker where it reached its cap unconverged.
     ``table`` from :func:`pdgc_core.study.sweeps.noise.load_noise_table`; ``stack``: the
     estimates the filtering PPO sees."""
     labels = legend_labels(table, stack)
@@ -75,6 +106,9 @@ def plot_noise(table: pd.DataFrame, stack: int = 4) -> Figure:
                     continue
                 x = rows[axis].to_numpy()
                 ax.plot(x, rows["mean_reward"], style, marker="o", ms=3, color=colour, label=labels[key])
+                cap = unconverged(rows)
+                if cap.any():  # a cap reached unconverged: a hollow marker over the point
+                    ax.plot(x[cap], rows["mean_reward"][cap], "o", ms=5, mfc="white", color=colour)
                 ax.fill_between(x, rows["ci_low"], rows["ci_high"], color=colour, alpha=0.12, lw=0)
             ax.set_title(f"{model.replace('model', 'Model ')}: {name} error", fontsize=10)
             if c == 0:

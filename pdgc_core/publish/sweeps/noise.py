@@ -5,10 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from pdgc_core.publish import plotting
-from pdgc_core.publish.plotting.noise import strategy_names
+from pdgc_core.publish.plotting.noise import LEARNED, strategy_names
 from pdgc_core.publish.sweeps import write_summary
 from pdgc_core.study.sweeps.noise import load_noise, summarise_noise
 
@@ -20,6 +21,7 @@ TABLE_COLUMNS = {
     "obs_noise": "s_m",
     "impl_noise": "s_i",
     **{c: c for c in ("mean_reward", "ci_low", "ci_high", "survival", "loss", "rank")},
+    **{c: c for c in ("steps", "seeds", "converged")},  # a learner's budget; empty for the others
 }
 
 
@@ -30,6 +32,11 @@ def noise_table(summary: pd.DataFrame, stack: int = 4) -> pd.DataFrame:
     shown = summary.assign(
         Model=summary["model"].str.replace("model", "Model "), label=summary["strategy"].map(names)
     )
+    learned = shown["strategy"].isin(LEARNED)
+    shown["steps"] = shown["train_steps"].where(learned) if "train_steps" in shown else np.nan
+    seeds = shown["seed_means"].map(len, na_action="ignore") if "seed_means" in shown else np.nan
+    shown["seeds"] = pd.Series(seeds, index=shown.index).fillna(1).where(learned)
+    shown["converged"] = shown["converged"].where(learned) if "converged" in shown else np.nan
     return shown[list(TABLE_COLUMNS)].rename(columns=TABLE_COLUMNS)
 
 
