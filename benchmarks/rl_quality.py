@@ -25,7 +25,7 @@ from pathlib import Path
 import pandas as pd
 
 from pdgc_core.cli.common import positive_int, seed_int, write_csv
-from pdgc_core.rl import GPPolicy, PPOPolicy, load_pretrained
+from pdgc_core.rl import AgentPolicy, GPPolicy, load_pretrained
 from pdgc_core.strategies.tuning import tune
 from pdgc_core.study.across_seeds import SeedEvaluation, evaluate_seeds, parse_seeds
 
@@ -49,7 +49,7 @@ def learned_policies(model: str, seeds: list[int], runs: str | None) -> dict[str
         }
     base = Path(runs)
     return {
-        "PPO": {s: PPOPolicy.load(base / f"seed{s}" / model / "ppo") for s in seeds},
+        "PPO": {s: AgentPolicy.load(base / f"seed{s}" / model / "ppo") for s in seeds},
         "PPO+GP": {s: GPPolicy.load(base / f"seed{s}" / model / "gp") for s in seeds},
     }
 

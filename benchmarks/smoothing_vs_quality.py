@@ -25,19 +25,19 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pdgc_core.rl.filenames import PPO_META
+from pdgc_core.rl.algos.agent import AgentPolicy
+from pdgc_core.rl.filenames import agent_metadata
 from pdgc_core.rl.gp import fit_gp
-from pdgc_core.rl.policy import PPOPolicy
 from pdgc_core.rl.train import train
 from pdgc_core.strategies.evaluate import evaluate
 
 
-def _agent(model: str, steps: int, seed: int, runs: Path) -> tuple[PPOPolicy, float]:
+def _agent(model: str, steps: int, seed: int, runs: Path) -> tuple[AgentPolicy, float]:
     out = runs / model / f"steps{steps}-seed{seed}"
     t0 = time.process_time()
-    if not (out / PPO_META).exists():
+    if agent_metadata(out) is None:
         train(model, steps, seed, out, resume=(out / "checkpoints").is_dir())
-    return PPOPolicy.load(out), time.process_time() - t0
+    return AgentPolicy.load(out), time.process_time() - t0
 
 
 def _paired_interval(diff: np.ndarray, seed: int, n_boot: int = 2000) -> tuple[float, float]:

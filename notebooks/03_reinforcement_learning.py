@@ -161,7 +161,7 @@ if not why_not:
     print(f"mean reward by hand over {len(by_hand)} episodes: {np.mean(by_hand):.3f}")
 
 # %% [markdown]
-# The package never steps episodes one at a time: `PPOPolicy` reads the agent's actor
+# The package never steps episodes one at a time: `AgentPolicy` reads the agent's actor
 # network and maps populations to mortalities for a whole batch of episodes at once, and
 # `simulate` and `evaluate` run it on the batched simulator. Same seeds, same weather, so
 # the episodes must come out the same as the gymnasium loop's:
@@ -169,9 +169,11 @@ if not why_not:
 # %%
 if not why_not:
     from pdgc_core import simulate
-    from pdgc_core.rl import PPOPolicy
+    from pdgc_core.rl import AgentPolicy
+    from pdgc_core.rl.algos.agent import ppo_layers
 
-    as_policy = PPOPolicy(agent.policy.state_dict(), env.unwrapped.spec_model)
+    actor = ppo_layers(agent.policy.state_dict())  # SB3's actor network as plain layers
+    as_policy = AgentPolicy(actor, env.unwrapped.spec_model, {"algo": "ppo"})
     batched = simulate("model1", as_policy, seeds=check_seeds).episodes["reward"].to_numpy()
     assert np.allclose(batched, by_hand, rtol=1e-6, atol=1e-6), "gymnasium and the batched engine disagree"
     print(f"the batched simulator agrees: largest difference {np.abs(batched - by_hand).max():.1e}")

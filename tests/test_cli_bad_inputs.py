@@ -365,13 +365,13 @@ def test_refused_outputs_left_the_inputs_whole(saved):
     """After the probe (whatever order it ran in), the folders outputs were aimed at still
     load: the refusals came before any write."""
     from pdgc_core.optimal.policy import OptimalPolicy
+    from pdgc_core.rl.algos.agent import AgentPolicy
     from pdgc_core.rl.gp import GPPolicy
-    from pdgc_core.rl.policy import PPOPolicy
 
     for _, argv in CASES:
         if "victim" in " ".join(argv):
             run_case(argv, saved)
-    PPOPolicy.load(saved["ppo_victim"])
+    AgentPolicy.load(saved["ppo_victim"])
     GPPolicy.load(saved["gp_victim"])
     OptimalPolicy.load(saved["opt_victim"])
     assert not Path(saved["new"]).exists()

@@ -212,8 +212,8 @@ def test_reproduce_only_matches_exact_names():
 
 def test_smoothing_an_agent_of_another_model_names_the_model(capsys, tmp_path):
     pytest.importorskip("stable_baselines3")
+    from pdgc_core.rl.algos.agent import AgentPolicy
     from pdgc_core.rl.gp import fit_gp
-    from pdgc_core.rl.policy import PPOPolicy
     from pdgc_core.rl.pretrained import pretrained_dir
 
     ppo = pretrained_dir("model1", "ppo")
@@ -221,7 +221,7 @@ def test_smoothing_an_agent_of_another_model_names_the_model(capsys, tmp_path):
     assert f"--ppo {ppo} was trained on Model 1, not Model 3" in err and "pdgc smooth model1" in err
     assert not (tmp_path / "gp").exists()
     with pytest.raises(ValueError, match="trained on Model 1, not Model 3"):
-        fit_gp("model3", PPOPolicy.load(ppo), n_episodes=2)
+        fit_gp("model3", AgentPolicy.load(ppo), n_episodes=2)
 
 
 # --- outputs never destroy inputs -----------------------------------------------------------------

@@ -212,17 +212,17 @@ def test_stacked_ppo_policy_keeps_its_history_per_episode() -> None:
     pytest.importorskip("torch")
     import torch
 
-    from pdgc_core.rl.policy import PPOPolicy
+    from pdgc_core.rl.algos.agent import AgentPolicy
 
     torch.manual_seed(0)
     spec = pc.make_model("model1")
     net = {
-        "mlp_extractor.policy_net.0.weight": torch.randn(4, 3),
-        "mlp_extractor.policy_net.0.bias": torch.zeros(4),
-        "action_net.weight": torch.randn(1, 4),
-        "action_net.bias": torch.zeros(1),
+        "layer0.weight": torch.randn(4, 3),
+        "layer0.bias": torch.zeros(4),
+        "layer1.weight": torch.randn(1, 4),
+        "layer1.bias": torch.zeros(1),
     }
-    policy = PPOPolicy(net, spec, metadata={"stack": 3})
+    policy = AgentPolicy(net, spec, {"algo": "ppo", "stack": 3})
     assert policy.time_aware
     pops = [np.array([[0.5], [0.6]]), np.array([[0.4], [0.7]]), np.array([[0.3], [0.2]])]
     got = [policy(p, np.array([t, t])) for t, p in enumerate(pops)]

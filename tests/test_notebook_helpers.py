@@ -155,10 +155,25 @@ def test_an_agent_trained_with_other_hyperparameters_is_not_reused(tmp_path):
     old = {**get_preset("default").to_dict(), "learning_rate": 1.0}
     (folder / "policy.json").write_text(json.dumps({"hyperparameters": old, "total_steps": 10**9}))
     ensure_agent("model1", prof, seed=0, runs=tmp_path)
-    meta = json.loads((folder / "policy.json").read_text())
+    meta = json.loads((folder / "agent.json").read_text())  # trained again, in the one format
+    assert not (folder / "policy.json").exists()
     assert meta["hyperparameters"] == json.loads(json.dumps(get_preset("default").to_dict()))
     assert meta["total_steps"] >= 2048
     assert not stale_gp.exists()
+
+
+def test_a_first_format_agent_short_of_the_budget_is_trained_afresh_in_the_one_format(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from pdgc_core.rl import get_preset
+
+    prof = replace(PROFILES["smoke"], train=True, train_steps={"model1": 2048})
+    folder = agent_dir("model1", prof, tmp_path, seed=0)
+    (folder / "checkpoints").mkdir(parents=True)
+    first = {"format": "pdgc-ppo-1", "hyperparameters": get_preset("default").to_dict(), "total_steps": 1}
+    (folder / "policy.json").write_text(json.dumps(first))
+    ensure_agent("model1", prof, seed=0, runs=tmp_path)
+    assert json.loads((folder / "agent.json").read_text())["total_steps"] >= 2048
+    assert not (folder / "policy.json").exists()
 
 
 def test_loading_a_trained_agent_reads_its_policy_json_once(tmp_path, monkeypatch):

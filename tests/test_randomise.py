@@ -95,10 +95,10 @@ def test_episode_params_follow_the_perturbation_of_each_seed():
 def test_sigma_zero_is_todays_training_bit_for_bit(tmp_path):
     plain = train("model4", 512, 3, tmp_path / "plain", TINY, **RUN)
     zero = train("model4", 512, 3, tmp_path / "zero", TINY, randomise=0.0, **RUN)
-    assert (tmp_path / "plain/policy.pt").read_bytes() == (tmp_path / "zero/policy.pt").read_bytes()
+    assert (tmp_path / "plain/agent.pt").read_bytes() == (tmp_path / "zero/agent.pt").read_bytes()
     cols = ["steps", "mean_episode_reward", "eval_mean_reward", "best_eval_reward"]
     assert plain.curve[cols].equals(zero.curve[cols])
-    meta = json.loads((tmp_path / "zero/policy.json").read_text())
+    meta = json.loads((tmp_path / "zero/agent.json").read_text())
     assert meta["randomise"] == {"sigma": 0.0, "ramp_steps": 0}
     other = train("model4", 512, 3, tmp_path / "other", TINY, randomise=0.2, **RUN)
     assert other.curve["eval_mean_reward"].tolist() != plain.curve["eval_mean_reward"].tolist()
@@ -123,7 +123,7 @@ def test_resumed_curriculum_run_equals_the_uninterrupted_one(tmp_path, monkeypat
     with pytest.raises(KeyboardInterrupt):
         train("model4", 1024, 2, out, TINY, callback=StopAfter(900), **kw)
     train("model4", 1024, 2, out, TINY, resume=True, **kw)
-    for name in ("policy.pt", "policy.json", "progress.csv"):
+    for name in ("agent.pt", "agent.json", "progress.csv"):
         assert (out / name).read_bytes() == (tmp_path / "full" / name).read_bytes(), name
     with pytest.raises(ValueError, match="randomisation"):
         train("model4", 2048, 2, out, TINY, resume=True, **{**kw, "randomise": 0.1})
@@ -158,7 +158,7 @@ def test_cli_trains_across_models_with_a_curriculum(tmp_path, capsys):
         *tiny,
     ]
     assert main(args + ["--quiet"]) == 0
-    meta = json.loads((out / "policy.json").read_text())
+    meta = json.loads((out / "agent.json").read_text())
     assert meta["randomise"] == {"sigma": 0.12, "ramp_steps": 128}
     with pytest.raises(SystemExit) as err:
         main(["train", "model4", "--steps", "10", "--out", str(tmp_path / "x"), "--randomise", "-0.1"])

@@ -103,7 +103,7 @@ def test_a_stability_task_looks_its_model_up_once(lookups):
 
 def test_rl_training_path_looks_the_name_up_once(lookups, tmp_path):
     pytest.importorskip("stable_baselines3")
-    from pdgc_core.rl import GPPolicy, PPOPolicy
+    from pdgc_core.rl import AgentPolicy, GPPolicy
     from pdgc_core.study.agents import rl_policies
     from pdgc_core.study.profiles import get_profile
 
@@ -119,7 +119,7 @@ def test_rl_training_path_looks_the_name_up_once(lookups, tmp_path):
         assert np.array_equal(learned[label](pop), again[label](pop))
     folder = tmp_path / "seed0" / "model1"
     with pytest.raises(ValueError, match="not for Model 1"):  # the file describes another model
-        PPOPolicy.load(folder / "ppo", make_model("model1", beta=0.3))
+        AgentPolicy.load(folder / "ppo", make_model("model1", beta=0.3))
     with pytest.raises(ValueError, match="not for Model 2"):
         GPPolicy.load(folder / "gp", make_model("model2"))
 

@@ -43,8 +43,7 @@ def test_each_algorithm_trains_and_its_saved_agent_scores_as_the_live_model(algo
     # one held-out score, at the end: the saved agent is the live model's final actor
     result = train(spec, 300, 0, tmp_path / "a", preset, algo=algo, eval_every=10_000, eval_episodes=4)
     assert result.steps >= 300 and result.best_steps == result.steps
-    name = "policy.json" if algo == "ppo" else "agent.json"  # PPO keeps its own folder format
-    meta = json.loads((tmp_path / "a" / name).read_text())
+    meta = json.loads((tmp_path / "a" / "agent.json").read_text())  # one format for every algorithm
     assert meta.get("algo", "ppo") == algo and meta["hyperparameters"] == preset.to_dict()
     assert meta["eval_stream"] == 2
     loaded = load_agent(tmp_path / "a")

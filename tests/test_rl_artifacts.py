@@ -4,6 +4,7 @@ schema check per field at load (each message names the file and what is wrong)."
 from __future__ import annotations
 
 import ast
+import hashlib
 import io
 import json
 
@@ -14,13 +15,14 @@ pytest.importorskip("stable_baselines3")
 
 import torch
 from test_artifacts import crash_everywhere  # pytest puts tests/ on the path
+from test_rl_agent_format import write_first_format
 
 from pdgc_core.core.artifacts import MANIFEST, write_folder
 from pdgc_core.core.models import make_model
-from pdgc_core.rl import GPPolicy, PPOPolicy, get_preset
+from pdgc_core.rl import AgentPolicy, GPPolicy, get_preset
+from pdgc_core.rl.algos.agent import ppo_layers, save_agent
 from pdgc_core.rl.algos.models import build_model
 from pdgc_core.rl.checkpoints import checkpoints, read_checkpoint, save_checkpoint
-from pdgc_core.rl.policy import save_policy
 from pdgc_core.rl.train import train
 
 SPEC1 = make_model("model1")
@@ -55,12 +57,12 @@ def test_crash_while_saving_a_policy_into_a_training_folder(tmp_path):
         def do():
             out.mkdir(exist_ok=True)
             (out / "progress.csv").write_text("steps\n")
-            save_policy(out, actor_state(seed), SPEC1, seed=seed)
+            save_agent(out, ppo_layers(actor_state(seed)), SPEC1, algo="ppo", seed=seed)
 
         return do
 
     def read():
-        ppo = PPOPolicy.load(out)
+        ppo = AgentPolicy.load(out)
         assert ppo.metadata["seed"] in (1, 2)
         return (ppo.metadata["seed"], ppo(POP).tobytes())
 
@@ -120,7 +122,7 @@ def test_crash_while_checkpointing_leaves_a_whole_newest_checkpoint(tmp_path):
     assert [p.name for p in checkpoints(out)] == ["ckpt_0000000128", "ckpt_0000000192"]
 
 
-# --- schema checks: policy.json and policy.pt ---------------------------------------------------
+# --- schema checks: policy.json and policy.pt (the first PPO format), agent.json and agent.pt ----
 def good_policy_files(**meta_changes):
     meta = {"format": "pdgc-ppo-1", "label": "PPO", "model": "model1"}
     meta["model_spec"] = {"model": "model1", "variant": None}
@@ -153,7 +155,7 @@ def test_policy_json_schema(tmp_path, changes, message):
     meta = good_policy_files(**changes)
     write_folder(tmp_path / "p", {"policy.pt": torch_bytes(actor_state(0)), "policy.json": json.dumps(meta)})
     with pytest.raises(ValueError, match=message) as err:
-        PPOPolicy.load(tmp_path / "p")
+        AgentPolicy.load(tmp_path / "p")
     assert "policy.json" in str(err.value) or "policy.pt" in str(err.value)
 
 
@@ -181,20 +183,71 @@ def test_policy_weights_schema(tmp_path, state, message):
     files = {"policy.pt": torch_bytes(state), "policy.json": json.dumps(good_policy_files())}
     write_folder(tmp_path / "p", files)
     with pytest.raises(ValueError, match=message) as err:
-        PPOPolicy.load(tmp_path / "p")
+        AgentPolicy.load(tmp_path / "p")
     assert "policy.pt" in str(err.value)
 
 
-def test_policy_files_changed_after_saving_are_refused(tmp_path):
-    save_policy(tmp_path, actor_state(0), SPEC1, seed=0)
-    assert PPOPolicy.load(tmp_path).metadata["seed"] == 0
-    meta = json.loads((tmp_path / "policy.json").read_text())
+def _agent_bad_weights():
+    good = ppo_layers(actor_state(0))
+    nan = {**good, "layer2.bias": torch.tensor([float("nan")])}
+    gap = {**good, "layer1.weight": torch.zeros(8, 5)}
+    return [
+        ([1, 2, 3], "does not hold named tensors"),
+        ({"a": 1}, "does not hold named tensors"),
+        ({}, "hold no layers"),
+        (nan, "NaN or infinite"),
+        (gap, "layer1 takes 5 inputs, not the 8 of layer0"),
+        (ppo_layers(actor_state(0, n_in=3, n_out=2)), "maps 3 populations to 2 mortalities"),
+    ]
+
+
+@pytest.mark.parametrize(("state", "message"), _agent_bad_weights())
+def test_agent_weights_schema(tmp_path, state, message):
+    save_agent(tmp_path / "a", ppo_layers(actor_state(0)), SPEC1, algo="ppo")
+    meta = json.loads((tmp_path / "a" / "agent.json").read_text())
+    data = torch_bytes(state)
+    meta["weights_sha256"] = hashlib.sha256(data).hexdigest()
+    write_folder(tmp_path / "p", {"agent.pt": data, "agent.json": json.dumps(meta)})
+    with pytest.raises(ValueError, match=message) as err:
+        AgentPolicy.load(tmp_path / "p")
+    assert "agent.pt" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"algo": "a2c"}, "field 'algo' should be one of ppo, sac"),
+        ({"format": "pdgc-ppo-1"}, "not a pdgc-agent-1 policy file"),
+        ({"activation": "sigmoid"}, "field 'activation' should be one of tanh, relu"),
+        ({"obs_norm": {"mean": [0.1], "clip": 10.0, "epsilon": 1e-8}}, "field 'var' is missing"),
+        ({"weights_sha256": None}, "checksum differs"),
+    ],
+)
+def test_agent_json_schema(tmp_path, changes, message):
+    save_agent(tmp_path / "a", ppo_layers(actor_state(0)), SPEC1, algo="ppo")
+    meta = {**json.loads((tmp_path / "a" / "agent.json").read_text()), **changes}
+    files = {"agent.pt": (tmp_path / "a" / "agent.pt").read_bytes(), "agent.json": json.dumps(meta)}
+    write_folder(tmp_path / "p", files)
+    with pytest.raises(ValueError, match=message) as err:
+        AgentPolicy.load(tmp_path / "p")
+    assert "agent.json" in str(err.value) or "agent.pt" in str(err.value)
+
+
+@pytest.mark.parametrize("first_format", [True, False])
+def test_agent_files_changed_after_saving_are_refused(tmp_path, first_format):
+    if first_format:
+        write_first_format(tmp_path, actor_state(0), {"model": "model1", "seed": 0})
+    else:
+        save_agent(tmp_path, ppo_layers(actor_state(0)), SPEC1, algo="ppo", seed=0)
+    name = "policy.json" if first_format else "agent.json"
+    assert AgentPolicy.load(tmp_path).metadata["seed"] == 0
+    meta = json.loads((tmp_path / name).read_text())
     meta["seed"] = 7
-    (tmp_path / "policy.json").write_text(json.dumps(meta))
-    with pytest.raises(ValueError, match=r"policy\.json was changed or damaged after saving"):
-        PPOPolicy.load(tmp_path)
+    (tmp_path / name).write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=rf"{name.replace('.', '[.]')} was changed or damaged after saving"):
+        AgentPolicy.load(tmp_path)
     (tmp_path / MANIFEST).unlink()  # the way out the message offers: load unchecked
-    assert PPOPolicy.load(tmp_path).metadata["seed"] == 7
+    assert AgentPolicy.load(tmp_path).metadata["seed"] == 7
 
 
 # --- schema checks: gp.json and gp.npz ----------------------------------------------------------

@@ -36,7 +36,7 @@ def test_a_run_that_cannot_learn_stops_converged_before_its_cap(tmp_path):
     # a learning rate too small to move the weights: the held-out curve is flat
     frozen = get_preset("default", n_envs=4, n_steps=8, batch_size=16, n_epochs=1, learning_rate=1e-12)
     result = train("model1", 4096, 0, tmp_path / "r", frozen, eval_every=32, eval_episodes=20, converge=True)
-    meta = json.loads((tmp_path / "r" / "policy.json").read_text())
+    meta = json.loads((tmp_path / "r" / "agent.json").read_text())
     assert result.converged and meta["converged"] is True
     assert result.steps < 4096 and meta["total_steps"] == result.steps
     assert meta["train_cpu_s"] > 0 and len(result.curve) >= MIN_EVALS

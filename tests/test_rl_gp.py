@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from pdgc_core.core.models import make_model
-from pdgc_core.rl import GPPolicy, PPOPolicy, fit_gp, load_pretrained
+from pdgc_core.rl import AgentPolicy, GPPolicy, fit_gp, load_pretrained
 from pdgc_core.rl.gp import SINGLE_POINTS, grids, popular_window
 from pdgc_core.strategies.policies import parse_policy
 from pdgc_core.study.profiles import get_profile
@@ -129,7 +129,7 @@ def test_cli_train_and_smooth(tmp_path, capsys):
     cli = pytest.importorskip("pdgc_core.cli")
     out = tmp_path / "m1"
     assert cli.main(["train", "model1", "--steps", "4096", "--out", str(out), "--quiet"]) == 0
-    assert PPOPolicy.load(out).metadata["command"].startswith("pdgc ")
+    assert AgentPolicy.load(out).metadata["command"].startswith("pdgc ")
     assert cli.main(["smooth", "model1", "--ppo", str(out), "--out", str(tmp_path / "gp")]) == 0
     assert GPPolicy.load(tmp_path / "gp").label == "PPO+GP"
     assert cli.main(["train", "model1", "--steps", "10", "--out", str(tmp_path / "none"), "--resume"]) == 2

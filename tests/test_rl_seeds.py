@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pdgc_core.cli import main
-from pdgc_core.rl import GPPolicy, PPOPolicy
+from pdgc_core.rl import AgentPolicy, GPPolicy
 from pdgc_core.study.seed_tasks import train_seed
 
 pytestmark = pytest.mark.slow
@@ -22,7 +22,7 @@ def test_train_and_smooth_seeds(tmp_path, capsys):
     assert main(train) == 0
     out = capsys.readouterr().out
     assert "seed 0:" in out and "seed 1:" in out and "2 done" in out
-    w0, w1 = (PPOPolicy.load(runs / f"seed{s}") for s in (0, 1))
+    w0, w1 = (AgentPolicy.load(runs / f"seed{s}") for s in (0, 1))
     assert (w0.metadata["seed"], w1.metadata["seed"]) == (0, 1)
     assert not np.array_equal(_weights(w0), _weights(w1))  # the seeds differ
 
@@ -32,7 +32,7 @@ def test_train_and_smooth_seeds(tmp_path, capsys):
     shutil.rmtree(runs / "seed1")  # removed to train again: retrained, identically
     assert main(train) == 0
     assert "1 done, 1 already there" in capsys.readouterr().out
-    np.testing.assert_array_equal(_weights(PPOPolicy.load(runs / "seed1")), _weights(w1))
+    np.testing.assert_array_equal(_weights(AgentPolicy.load(runs / "seed1")), _weights(w1))
 
     gps = tmp_path / "gp"
     smooth = ["smooth", "model1", "--ppo", str(runs), "--seeds", "0,1", "--out", str(gps)]
@@ -42,7 +42,7 @@ def test_train_and_smooth_seeds(tmp_path, capsys):
         assert gp.metadata["window_seed"] == s
 
 
-def _weights(policy: PPOPolicy) -> np.ndarray:
+def _weights(policy: AgentPolicy) -> np.ndarray:
     return np.concatenate([p.detach().numpy().ravel() for p in policy.net.parameters()])
 
 
@@ -54,7 +54,7 @@ def test_train_seed_finishes_an_interrupted_run(tmp_path):
     assert again["skipped"] and again["best_eval_reward"] == first["best_eval_reward"]
     longer = train_seed("model1", 16384, 3, str(folder), eval_episodes=10)
     assert longer["resumed"] and longer["steps"] >= 16384
-    assert json.loads((folder / "policy.json").read_text())["total_steps"] >= 16384
+    assert json.loads((folder / "agent.json").read_text())["total_steps"] >= 16384
 
 
 def test_seed_options_are_checked(capsys):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 from dataclasses import dataclass
@@ -15,7 +16,7 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from pdgc_core.core.models import make_model
-from pdgc_core.rl import PPOPolicy, get_preset, train
+from pdgc_core.rl import AgentPolicy, get_preset, train
 from pdgc_core.rl.algos.models import build_model
 from pdgc_core.rl.vecenv import action_to_mortality
 from pdgc_core.strategies.evaluate import evaluate
@@ -46,7 +47,7 @@ def trained(tmp_path_factory):
 
 def test_training_beats_a_random_policy_on_model1(trained):
     out, _ = trained
-    ppo = PPOPolicy.load(out)
+    ppo = AgentPolicy.load(out)
     ev = evaluate("model1", {"PPO": ppo, "random": UniformRandom(1)}, n_episodes=200, seed=3)
     s = ev.summary.set_index("policy")
     assert s.loc["PPO", "ci_low"] > s.loc["random", "ci_high"]
@@ -61,7 +62,7 @@ def test_curve_checkpoints_and_metadata(trained):
     assert curve["best_eval_reward"].iloc[-1] == pytest.approx(curve["eval_mean_reward"].max())
     assert (out / "progress.csv").is_file()
     assert 1 <= len(list((out / "checkpoints").glob("ckpt_*"))) <= 2
-    meta = json.loads((out / "policy.json").read_text())
+    meta = json.loads((out / "agent.json").read_text())
     assert meta["model"] == "model1" and meta["seed"] == 0 and meta["preset"] == "default"
     assert meta["best_eval_reward"] == pytest.approx(result.best_eval_reward)
     assert meta["steps"] == result.best_steps and meta["total_steps"] == result.steps
@@ -72,9 +73,12 @@ def test_curve_checkpoints_and_metadata(trained):
 
 def test_saved_policy_acts_exactly_like_sb3(trained):
     out, _ = trained
-    ppo = PPOPolicy.load(out)
+    ppo = AgentPolicy.load(out)
     sb3 = build_model("ppo", ppo.spec, SMALL, 0)
-    sb3.policy.load_state_dict(torch.load(out / "policy.pt", weights_only=True))
+    saved = torch.load(out / "agent.pt", weights_only=True)
+    actor = [*sb3.policy.mlp_extractor.policy_net[::2], sb3.policy.action_net]  # its linear layers
+    for i, layer in enumerate(actor):
+        layer.load_state_dict({"weight": saved[f"layer{i}.weight"], "bias": saved[f"layer{i}.bias"]})
     pop = np.random.default_rng(0).uniform(0, 1.5, (300, 1))
     norm = ppo.obs_norm
     obs = np.clip(pop / 4, 0, 1).astype(np.float32)
@@ -84,30 +88,33 @@ def test_saved_policy_acts_exactly_like_sb3(trained):
     assert np.array_equal(ppo(pop), expected)
     # batch shapes are kept; a reload gives identical actions
     grid = pop.reshape(3, 100, 1)
-    assert np.array_equal(PPOPolicy.load(out)(grid), ppo(grid))
+    assert np.array_equal(AgentPolicy.load(out)(grid), ppo(grid))
 
 
 def test_loading_refuses_bad_or_missing_files(trained, tmp_path):
     out, _ = trained
-    with pytest.raises(FileNotFoundError, match=r"policy\.json"):
-        PPOPolicy.load(tmp_path)
-    bad = tmp_path / "bad"
-    bad.mkdir()
-    (bad / "policy.json").write_text((out / "policy.json").read_text())
-    (bad / "policy.pt").write_bytes(b"not torch")
-    with pytest.raises(ValueError, match="checksum"):
-        PPOPolicy.load(bad)
-    (bad / "policy.json").write_text("{not json")
-    with pytest.raises(ValueError, match="JSON"):
-        PPOPolicy.load(bad)
-    (bad / "policy.json").write_text(json.dumps({"format": "something-else"}))
-    with pytest.raises(ValueError, match="not a pdgc-ppo"):
-        PPOPolicy.load(bad)
-    meta = json.loads((out / "policy.json").read_text())
-    meta["weights_sha256"] = None
-    (bad / "policy.json").write_text(json.dumps(meta))
-    with pytest.raises(ValueError, match="cannot read policy weights"):
-        PPOPolicy.load(bad)
+    with pytest.raises(FileNotFoundError, match=r"neither agent\.json nor policy\.json"):
+        AgentPolicy.load(tmp_path)
+    # the one format, and the first PPO format (the same metadata in policy.json)
+    for name, fmt, what in (("agent", "pdgc-agent", "agent"), ("policy", "pdgc-ppo", "policy")):
+        meta = json.loads((out / "agent.json").read_text())
+        meta["format"] = f"{fmt}-1"
+        bad = tmp_path / f"bad-{name}"
+        bad.mkdir()
+        (bad / f"{name}.json").write_text(json.dumps(meta))
+        (bad / f"{name}.pt").write_bytes(b"not torch")
+        with pytest.raises(ValueError, match="checksum"):
+            AgentPolicy.load(bad)
+        (bad / f"{name}.json").write_text("{not json")
+        with pytest.raises(ValueError, match="JSON"):
+            AgentPolicy.load(bad)
+        (bad / f"{name}.json").write_text(json.dumps({"format": "something-else"}))
+        with pytest.raises(ValueError, match=f"not a {fmt}"):
+            AgentPolicy.load(bad)
+        meta["weights_sha256"] = hashlib.sha256(b"not torch").hexdigest()
+        (bad / f"{name}.json").write_text(json.dumps(meta))
+        with pytest.raises(ValueError, match=f"cannot read {what} weights"):
+            AgentPolicy.load(bad)
 
 
 def test_train_refuses_to_overwrite_and_bad_arguments(trained, tmp_path):
@@ -141,12 +148,12 @@ def test_train_refuses_to_overwrite_and_bad_arguments(trained, tmp_path):
 def test_resume_refuses_another_run(trained, change, needle):
     out, _ = trained
     args = {"model": "model1", "seed": 0, "preset": SMALL, "truncate": False, "eval_episodes": 50, **change}
-    before = (out / "policy.json").read_text()
+    before = (out / "agent.json").read_text()
     with pytest.raises(ValueError, match="other settings") as err:
         train(args["model"], 50_000, args["seed"], out, args["preset"], resume=True,
               truncate=args["truncate"], eval_episodes=args["eval_episodes"])  # fmt: skip
     assert needle in str(err.value)
-    assert (out / "policy.json").read_text() == before  # nothing was written
+    assert (out / "agent.json").read_text() == before  # nothing was written
 
 
 class StopAfter(BaseCallback):
@@ -172,7 +179,7 @@ def test_resume_after_interruption_reaches_target(tmp_path):
     assert steps == sorted(set(steps)) and steps[-1] >= 8192
     after = (out / "progress.csv").read_text().splitlines()
     assert after[: len(before)] == before  # the curve continues where it stopped
-    assert json.loads((out / "policy.json").read_text())["total_steps"] == result.steps
+    assert json.loads((out / "agent.json").read_text())["total_steps"] == result.steps
     # resuming with other hyperparameters would mix two trainings: refused
     with pytest.raises(ValueError, match="other settings"):
         train("model3", 16384, 1, out, get_preset("default", n_envs=16, n_steps=64), resume=True)
@@ -184,7 +191,7 @@ def test_resume_after_interruption_reaches_target(tmp_path):
 # learning rate falls with the steps done, so a resume must also continue its schedule.
 TINY = get_preset("default", n_envs=4, n_steps=32, batch_size=64, n_epochs=2, lr_schedule="linear")
 RESUME_RUN = {"eval_every": 128, "eval_episodes": 5, "command": "pdgc train (test)"}
-RUN_FILES = ("policy.pt", "policy.json", "progress.csv")
+RUN_FILES = ("agent.pt", "agent.json", "progress.csv")
 
 
 @pytest.fixture

@@ -50,9 +50,8 @@ def _train(tmp_path, capsys, algo, extra, name):
 
 
 def _weights_and_meta(folder):
-    name = "policy" if (folder / "policy.json").is_file() else "agent"
-    meta = json.loads((folder / f"{name}.json").read_text())
-    return (folder / f"{name}.pt").read_bytes(), meta
+    meta = json.loads((folder / "agent.json").read_text())
+    return (folder / "agent.pt").read_bytes(), meta
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from pdgc_core.rl.algos.registry import algorithm_preset
 
 TINY = get_preset("default", n_envs=4, n_steps=32, batch_size=64, n_epochs=2)
 RUN = {"eval_every": 128, "eval_episodes": 3, "command": "pdgc train (test)"}
-FILES = ("policy.pt", "policy.json", "progress.csv")
+FILES = ("agent.pt", "agent.json", "progress.csv")
 
 
 def run(capsys, *argv):
@@ -67,14 +67,14 @@ def test_a_run_killed_before_its_first_checkpoint_starts_again_cleanly(
     out = tmp_path / "killed"
     module = sys.modules["pdgc_core.rl.train"]  # the loop's name of the checkpoint writer
 
-    def killed(*args, **kwargs):  # the first policy.json and progress.csv are written: stop here
+    def killed(*args, **kwargs):  # the first agent.json and progress.csv are written: stop here
         raise _Killed
 
     with monkeypatch.context() as m:
         m.setattr(module, "save_checkpoint", killed)
         with pytest.raises(_Killed):
             train("model3", 256, 1, out, TINY, **RUN)
-    assert (out / "policy.json").is_file() and not (out / "checkpoints").exists()
+    assert (out / "agent.json").is_file() and not (out / "checkpoints").exists()
     train("model3", 256, 1, out, TINY, resume=resume, **RUN)
     for name in FILES:
         assert (out / name).read_bytes() == (full / name).read_bytes(), name

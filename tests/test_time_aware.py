@@ -7,13 +7,11 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-import torch
 
 from pdgc_core.core.batch import FisheryBatch, episode_seeds, rngs_from_seeds
 from pdgc_core.core.models import make_model
 from pdgc_core.core.simulate import rollout
-from pdgc_core.rl import PPOPolicy, get_preset, train
-from pdgc_core.rl.algos.models import build_model
+from pdgc_core.rl import AgentPolicy, get_preset, train
 from pdgc_core.rl.vecenv import action_to_mortality
 from pdgc_core.strategies.policies import parse_policy
 
@@ -33,11 +31,11 @@ def test_observe_appends_the_clock_only_when_asked():
 
 
 def test_time_aware_policy_acts_like_sb3_and_needs_the_step(tmp_path):
-    train("model1", 2048, 0, tmp_path, SMALL, truncate=True, time_feature=True, eval_episodes=10)
-    ppo = PPOPolicy.load(tmp_path)
+    # one held-out score, at the end: the kept agent is the final model's actor
+    run = {"truncate": True, "time_feature": True, "eval_every": 4096, "eval_episodes": 10}
+    sb3 = train("model1", 2048, 0, tmp_path, SMALL, **run).model
+    ppo = AgentPolicy.load(tmp_path)
     assert ppo.time_aware and ppo.label == "PPO (time-aware)"
-    sb3 = build_model("ppo", ppo.spec, SMALL, 0, truncate=True, time_feature=True)
-    sb3.policy.load_state_dict(torch.load(tmp_path / "policy.pt", weights_only=True))
     rng = np.random.default_rng(0)
     pop = rng.uniform(0, 1.5, (300, 1))
     t = rng.integers(0, 200, 300)

@@ -162,14 +162,14 @@ def preset_from_args(args: argparse.Namespace) -> Any:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from pdgc_core.rl.algos.registry import AGENT_FORMAT, ALGORITHMS
-    from pdgc_core.rl.policy import FORMAT
+    from pdgc_core.rl.algos.registry import ALGORITHMS
+    from pdgc_core.rl.filenames import AGENT_FORMAT
     from pdgc_core.rl.train import ResumeError, check_memory, train
     from pdgc_core.utils.files import check_output_folder
 
     algo = args.algo
     logs = [Output("--tensorboard", args.tensorboard, FOLDER)]  # None: not given, not checked
-    kind = format_kind(FORMAT if algo == "ppo" else AGENT_FORMAT)
+    kind = format_kind(AGENT_FORMAT)
     check_paths(_outputs(args.out, args.seeds, kind) + logs)
     if args.curriculum and args.randomise is None:
         raise ValueError("--curriculum raises the strength of --randomise SIGMA: give it too")

@@ -32,7 +32,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from pdgc_core.core.artifacts import read_json, read_manifest, require, write_folder
 from pdgc_core.core.models import ModelSpec
-from pdgc_core.rl.policy import check_weights
+from pdgc_core.rl.algos.agent import check_ppo_state_dict
 from pdgc_core.rl.presets import complete_hyperparameters
 from pdgc_core.rl.randomise import Randomisation
 from pdgc_core.rl.vecenv import FisheryVecEnv
@@ -250,7 +250,7 @@ def _check_tensors(loaded: dict[str, Any], ckpt: Path, on_policy: bool) -> None:
     if not states or not all(isinstance(s, dict) and "state" in s for s in states):
         raise ValueError(f"{ckpt / 'optimizer.pt'} does not hold an optimizer state_dict")
     if on_policy:
-        check_weights(loaded["policy.pt"], ckpt / "policy.pt")
+        check_ppo_state_dict(loaded["policy.pt"], ckpt / "policy.pt")
     elif not isinstance(loaded["policy.pt"], dict) or not all(
         isinstance(v, torch.Tensor) for v in loaded["policy.pt"].values()
     ):

@@ -215,7 +215,7 @@ class Preset:
     normalize_obs: bool = _field(
         False,
         "standardise observations by running mean and variance (SB3 VecNormalize); the "
-        "statistics are saved with the policy and applied by PPOPolicy",
+        "statistics are saved with the policy and applied by AgentPolicy",
     )
     net_arch: tuple[int, ...] = _field((64, 64), "hidden layer sizes of the policy and value networks")
     activation: str = _field("tanh", f"activation of the hidden layers: {', '.join(ACTIVATIONS)}")

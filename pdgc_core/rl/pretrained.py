@@ -1,9 +1,11 @@
 """The policies shipped with the package: ``pdgc_core/pretrained/<model>/seed<S>/{ppo,gp}/``.
 
 Each model ships one PPO agent per training seed, produced by ``pdgc train`` with the default
-preset (the command and seed are in its ``policy.json``) and smoothed by ``pdgc smooth``
-(``gp.json``). ``seeds.json`` beside them lists the seeds, each seed's PPO score on held-out
-episodes and the default seed.
+preset (the command and seed are in its metadata, ``policy.json`` for the agents shipped so
+far, saved in the first PPO format, ``agent.json`` for any trained since) and smoothed by
+``pdgc smooth`` (``gp.json``). Both formats load as
+:class:`~pdgc_core.rl.algos.agent.AgentPolicy`. ``seeds.json`` beside them lists the seeds,
+each seed's PPO score on held-out episodes and the default seed.
 
 The default (``ppo:pretrained``, ``gp:pretrained``) is chosen by :func:`median_seed`: the seed
 whose PPO agent has the median honest mean reward on :data:`SELECTION_EPISODES` held-out
@@ -26,7 +28,7 @@ from typing import Any
 
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.simulate import Policy
-from pdgc_core.rl.filenames import PPO_META, PPO_WEIGHTS
+from pdgc_core.rl.filenames import AGENT_META, AGENT_WEIGHTS, PPO_META, PPO_WEIGHTS, agent_metadata
 from pdgc_core.utils.files import atomic_write
 
 __all__ = [
@@ -49,6 +51,7 @@ PRETRAINED_DIR = Path(__file__).resolve().parent.parent / "pretrained"
 KINDS = ("ppo", "gp", "ppo-t")
 SINGLE_SEED = {"ppo-t": 0}  # kinds shipped for one training seed, in <model>/<kind>/
 SEEDS_FILE = "seeds.json"
+SAVED = (AGENT_WEIGHTS, AGENT_META)  # the files of an agent trained in the one format
 SELECTION_EPISODES = 1000
 SELECTION_SEED = 0  # episode seed of the held-out selection episodes (stream 2)
 RULE = (
@@ -60,9 +63,9 @@ RULE = (
 def _loader(kind: str) -> Callable[..., Policy]:
     """``load(folder, spec=None)`` of the ``kind`` policy class."""
     if kind in ("ppo", "ppo-t"):  # ppo-t: trained with the time feature, a time-aware policy
-        from pdgc_core.rl.policy import PPOPolicy
+        from pdgc_core.rl.algos.agent import AgentPolicy
 
-        return PPOPolicy.load
+        return AgentPolicy.load
     from pdgc_core.rl.gp import GPPolicy
 
     return GPPolicy.load
@@ -166,6 +169,9 @@ def _builder(kind: str) -> Callable[[str, ModelSpec], Policy]:
             policy = load_pretrained(spec, kind, _pretrained_arg(args, kind))
         else:
             policy = _loader(kind)(Path(args))
+            algo = getattr(policy, "algo", "ppo")
+            if algo != "ppo":
+                raise ValueError(f"{args} holds a {policy.label} agent, not PPO: use --policy agent:{args}")
         if (policy.spec.key, policy.spec.variant) != (spec.key, spec.variant):  # type: ignore[attr-defined]
             raise ValueError(f"policy in {args} was trained on {policy.spec.name}, not {spec.name}")  # type: ignore[attr-defined]
         return policy
@@ -188,14 +194,14 @@ def ship_pretrained(
     """Copy the agents trained under ``runs/seed<S>/<model>/{ppo,gp}`` into ``dest`` and
     write each model's ``seeds.json`` with the held-out scores and the default seed."""
     from pdgc_core.core.artifacts import write_folder
+    from pdgc_core.rl.algos.agent import AgentPolicy
     from pdgc_core.rl.gp import GPPolicy
-    from pdgc_core.rl.policy import PPOPolicy
 
     out = {}
     seeds = sorted(int(s) for s in seeds)
     for model in models:
         spec = _base(model)
-        ppo = {s: PPOPolicy.load(Path(runs) / f"seed{s}" / spec.key / "ppo", spec) for s in seeds}
+        ppo = {s: AgentPolicy.load(Path(runs) / f"seed{s}" / spec.key / "ppo", spec) for s in seeds}
         scores = selection_scores(spec, ppo, n_episodes)
         target = Path(dest) / spec.key
         for old in target.glob("seed*"):  # other shipped kinds (ppo-t, optimal) stay
@@ -204,7 +210,9 @@ def ship_pretrained(
         for s in seeds:
             src, dst = Path(runs) / f"seed{s}" / spec.key, target / f"seed{s}"
             # weights and metadata as one all-or-nothing folder, the learning curve beside it
-            write_folder(dst / "ppo", {n: (src / "ppo" / n).read_bytes() for n in (PPO_WEIGHTS, PPO_META)})
+            first_format = getattr(agent_metadata(src / "ppo"), "name", None) == PPO_META
+            names = (PPO_WEIGHTS, PPO_META) if first_format else SAVED
+            write_folder(dst / "ppo", {n: (src / "ppo" / n).read_bytes() for n in names})
             shutil.copy2(src / "ppo" / "progress.csv", dst / "ppo" / "progress.csv")
             # saved afresh in the current format, without the scatter table
             GPPolicy.load(src / "gp", spec).save(dst / "gp")

@@ -3,10 +3,9 @@ keep the best agent, resume after a stop: the one training loop.
 
 ``train(model, steps, seed, out_dir, preset, algo=...)`` writes into ``out_dir``:
 
-* the best agent seen so far (see below): for PPO ``policy.pt`` + ``policy.json``
-  (:class:`~pdgc_core.rl.policy.PPOPolicy`), for the other algorithms ``agent.pt`` +
-  ``agent.json`` (:class:`~pdgc_core.rl.algos.agent.AgentPolicy`); both load with
-  :func:`~pdgc_core.rl.algos.agent.load_agent`;
+* the best agent seen so far (see below): ``agent.pt`` + ``agent.json``, one format for
+  every algorithm (:class:`~pdgc_core.rl.algos.agent.AgentPolicy`, loaded with
+  :func:`~pdgc_core.rl.algos.agent.load_agent`);
 * ``progress.csv``: the learning curve, one row per evaluation (``steps``,
   ``mean_episode_reward`` of recent training episodes, ``eval_mean_reward`` ...);
 * ``checkpoints/ckpt_<steps>/``: the full training state (:mod:`pdgc_core.rl.checkpoints`;
@@ -49,21 +48,18 @@ from pdgc_core.core.batch import episode_seeds
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.simulate import rollout
 from pdgc_core.core.streams import Stream
+from pdgc_core.rl.algos.agent import save_agent
 from pdgc_core.rl.algos.models import actor_weights, build_model, live_agent
-from pdgc_core.rl.algos.registry import AGENT_FORMAT, AGENT_META, AGENT_WEIGHTS, algorithm_preset
+from pdgc_core.rl.algos.registry import algorithm_preset
 from pdgc_core.rl.checkpoints import (
     ResumeError,
     check_same_run,
     checkpoints,
-    fisher_env,
     load_checkpoint,
-    obs_norm,
     run_identity,
     save_checkpoint,
 )
-from pdgc_core.rl.filenames import PPO_META, PPO_WEIGHTS
-from pdgc_core.rl.policy import FORMAT as POLICY_FORMAT
-from pdgc_core.rl.policy import PPOPolicy, save_policy
+from pdgc_core.rl.filenames import AGENT_FORMAT, AGENT_META, AGENT_WEIGHTS
 from pdgc_core.rl.randomise import CURRICULUM_SHARE, Randomisation, episode_params
 from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.files import atomic_write
@@ -143,34 +139,23 @@ def plateaued(means: list[float], half_widths: list[float], min_evals: int = MIN
     return max(means[cut:]) < means[earlier] + width
 
 
-def _saved_names(algo: str) -> tuple[str, str]:
-    """The metadata and weights files of the kept agent of ``algo``."""
-    return (PPO_META, PPO_WEIGHTS) if algo == "ppo" else (AGENT_META, AGENT_WEIGHTS)
+SAVED = (AGENT_META, AGENT_WEIGHTS)  # the kept agent's metadata and weights, every algorithm
 
 
 def _live(run: dict[str, Any], model: Any) -> Any:
     """The current deterministic policy of ``model``, as it would be saved."""
-    spec = run["spec"]
-    if run["algo"] != "ppo":
-        return live_agent(run["algo"], model, spec)
-    fisher = fisher_env(model)
-    meta = {"time_feature": fisher.time_feature, **({"stack": fisher.stack} if fisher.stack > 1 else {})}
-    return PPOPolicy(model.policy.state_dict(), spec, obs_norm=obs_norm(model), metadata=meta)
+    return live_agent(run["algo"], model, run["spec"])
 
 
 def _keep(run: dict[str, Any], model: Any, policy: Any) -> None:
     """Save ``policy`` (the live one) as the run's kept agent."""
-    steps = int(model.num_timesteps)
-    if run["algo"] == "ppo":
-        save_policy(
-            run["out"], model.policy.state_dict(), run["spec"], **run["meta"], steps=steps,
-            best_eval_reward=run["best"], obs_norm=policy.obs_norm,
-        )  # fmt: skip
-    else:
-        meta = {**policy.metadata, **run["meta"], "steps": steps, "best_eval_reward": run["best"]}
-        from pdgc_core.rl.algos.agent import save_agent
-
-        save_agent(run["out"], actor_weights(run["algo"], model), run["spec"], **meta)
+    meta = {
+        **policy.metadata,
+        **run["meta"],
+        "steps": int(model.num_timesteps),
+        "best_eval_reward": run["best"],
+    }
+    save_agent(run["out"], actor_weights(run["algo"], model), run["spec"], **meta)
 
 
 # -- the learning curve ------------------------------------------------------------------------
@@ -345,7 +330,7 @@ def _finish(sb3: Any, run: dict[str, Any], trainer: _Trainer, seconds: float) ->
     rows, steps = trainer.rows, int(sb3.num_timesteps)
     cpu_s = run["cpu_before"] + time.process_time() - run["cpu0"]
     ending = {"converged": run["converged"], "train_cpu_s": round(cpu_s, 3)} if run["converge"] else {}
-    _finish_metadata(run["out"], steps, rows, _saved_names(run["algo"]), ending)
+    _finish_metadata(run["out"], steps, rows, SAVED, ending)
     curve = pd.DataFrame(rows, columns=CURVE_COLUMNS).astype(float)
     result = TrainResult(run["out"], steps, run["best"], run["best_steps"], seconds, curve, run["spec"])
     result.algo, result.model, result.converged = run["algo"], sb3, run["converged"]
@@ -357,9 +342,9 @@ def _check_folder(out: Path, algo: str, resume: bool, identity: dict[str, Any]) 
     """Refuse a folder that cannot take this run; whether training resumes there."""
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out} exists and is not a folder")
-    meta_name, weights_name = _saved_names(algo)
+    meta_name, weights_name = SAVED
     # before training: saving would delete the files of another kind of folder
-    refuse_other_kind(out, format_kind(POLICY_FORMAT if algo == "ppo" else AGENT_FORMAT))
+    refuse_other_kind(out, format_kind(AGENT_FORMAT))
     ckpts = checkpoints(out)
     if not ckpts and unfinished_start(out, meta_name):
         discard_unfinished_start(out, (meta_name, weights_name))  # nothing of it can be continued

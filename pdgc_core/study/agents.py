@@ -20,7 +20,7 @@ import pandas as pd
 from pdgc_core.core.artifacts import read_json
 from pdgc_core.core.models import MODEL_KEYS, ModelSpec, make_model
 from pdgc_core.core.simulate import Policy
-from pdgc_core.rl.filenames import GP_SCATTER, PPO_META
+from pdgc_core.rl.filenames import GP_SCATTER, PPO_FORMAT, agent_metadata
 from pdgc_core.rl.pretrained import pretrained_dir
 from pdgc_core.study.profiles import Profile, get_profile
 from pdgc_core.utils.paths import runs_dir
@@ -32,6 +32,7 @@ __all__ = [
     "gp_is_current",
     "gp_scatter",
     "learning_curve",
+    "require_rl",
     "rl_policies",
     "rl_ready",
     "rl_status",
@@ -47,6 +48,14 @@ def rl_status() -> str | None:
     if importlib.util.find_spec("torch") is None or importlib.util.find_spec("stable_baselines3") is None:
         return "PPO needs the RL extra (torch and stable-baselines3), which is not installed"
     return None
+
+
+def require_rl(what: str) -> None:
+    """Stop ``what`` (a notebook, a study) with one clear :class:`RLUnavailable` when the RL
+    part cannot be used: its code then runs plainly, without a guard around every step."""
+    reason = rl_status()
+    if reason:
+        raise RLUnavailable(f"{what} needs PPO: {reason}; install it with pip install '.[rl]'")
 
 
 def rl_ready(profile: str | Profile, models: Iterable[str] = MODEL_KEYS) -> bool:
@@ -89,10 +98,10 @@ def ensure_agent(
 def _ensure_agent(
     spec: ModelSpec, prof: Profile, seed: int, runs: str | os.PathLike[str] | None, load: bool = False
 ) -> tuple[Path, Any]:
-    """The agent's folder and, with ``load``, its PPO policy (else None). Its ``policy.json``
-    is read once: by the load, whose metadata then decides whether to train further."""
+    """The agent's folder and, with ``load``, its PPO policy (else None). Its metadata is read
+    once: by the load, whose metadata then decides whether to train further."""
     folder = _agent_dir(spec, prof, runs, seed)
-    found = (folder / PPO_META).is_file()
+    found = agent_metadata(folder) is not None
     if not prof.train and not found:
         raise RLUnavailable(f"no pretrained PPO policy for {spec.key} (looked in {folder})")
     ppo = _load_ppo(folder, spec) if found and load else None
@@ -106,9 +115,9 @@ def _ensure_agent(
 
 
 def _load_ppo(folder: Path, spec: ModelSpec) -> Any:
-    from pdgc_core.rl.policy import PPOPolicy
+    from pdgc_core.rl.algos.agent import AgentPolicy
 
-    return PPOPolicy.load(folder, spec)
+    return AgentPolicy.load(folder, spec)
 
 
 def _train_if_needed(spec: ModelSpec, prof: Profile, seed: int, folder: Path, meta: dict | None) -> bool:
@@ -118,9 +127,13 @@ def _train_if_needed(spec: ModelSpec, prof: Profile, seed: int, folder: Path, me
 
     steps = prof.train_steps[spec.key]
     preset = profile_preset(prof, spec.key)
-    if meta is not None and not _preset_matches(meta, preset):
+    first_format = meta is not None and meta.get("format") == PPO_FORMAT
+    if meta is not None and (
+        not _preset_matches(meta, preset) or (first_format and not _reached(meta, steps))
+    ):
         # trained with other hyperparameters (an older default): its agent, checkpoints and
-        # GP would be silently reused, so start this model afresh
+        # GP would be silently reused; or saved in the first PPO format, which training no
+        # longer continues: start this model afresh
         shutil.rmtree(folder.parent)
         meta = None
     if meta is not None and _reached(meta, steps):
@@ -163,8 +176,8 @@ def _preset_matches(meta: dict, preset: Any) -> bool:
 
 def _recorded(folder: Path) -> dict | None:
     """The metadata saved with the agent in ``folder``, None when there is none."""
-    meta = folder / PPO_META
-    return read_json(meta) if meta.is_file() else None
+    meta = agent_metadata(folder)
+    return read_json(meta) if meta is not None else None
 
 
 def _reached(meta: dict, steps: int) -> bool:

@@ -26,8 +26,7 @@ from typing import Any
 
 from pdgc_core.core.artifacts import read_json
 from pdgc_core.core.models import MODEL_KEYS, ModelSpec, make_model, spec_from_dict
-from pdgc_core.rl.algos.registry import AGENT_META
-from pdgc_core.rl.filenames import GP_META, PPO_META
+from pdgc_core.rl.filenames import GP_META, agent_metadata
 from pdgc_core.strategies.policies import Policy
 from pdgc_core.study.profiles import Profile, get_profile
 
@@ -65,10 +64,8 @@ def _spec(model: str | dict[str, Any] | ModelSpec) -> ModelSpec:
 def _recorded(folder: Path) -> dict[str, Any]:
     """The metadata saved with the agent in ``folder`` (PPO's, or another algorithm's); empty
     when there is none."""
-    for name in (PPO_META, AGENT_META):
-        if (folder / name).is_file():
-            return read_json(folder / name)
-    return {}
+    meta = agent_metadata(folder)
+    return read_json(meta) if meta is not None else {}
 
 
 def _trained_steps(folder: Path) -> int:
@@ -298,14 +295,14 @@ def default_agent_seed(
 ) -> int:
     """The seed whose agent the single-agent figures show: the shipped default, or under a
     training profile the median held-out score of the agents trained here (same rule)."""
-    from pdgc_core.rl import PPOPolicy
+    from pdgc_core.rl import AgentPolicy
     from pdgc_core.rl.pretrained import default_seed, median_seed, selection_scores
 
     prof = get_profile(profile)
     if not prof.train:
         return default_seed(model)
     seeds = list(prof.train_seeds if seeds is None else seeds)
-    agents = {s: PPOPolicy.load(agent_folder(model, prof, s, runs)) for s in seeds}
+    agents = {s: AgentPolicy.load(agent_folder(model, prof, s, runs)) for s in seeds}
     return median_seed(selection_scores(model, agents))
 
 
@@ -316,7 +313,7 @@ def seed_policies(
     runs: str | os.PathLike[str] | None = None,
 ) -> dict[str, dict[int, Policy]]:
     """``{"PPO": {seed: policy}, "PPO+GP": {seed: policy}}`` of the profile's seeds."""
-    from pdgc_core.rl import GPPolicy, PPOPolicy
+    from pdgc_core.rl import AgentPolicy, GPPolicy
     from pdgc_core.rl.pretrained import load_pretrained, pretrained_seeds
 
     prof = get_profile(profile)
@@ -329,6 +326,6 @@ def seed_policies(
     seeds = list(prof.train_seeds if seeds is None else seeds)
     folders = {s: agent_folder(model, prof, s, runs) for s in seeds}
     return {
-        "PPO": {s: PPOPolicy.load(f) for s, f in folders.items()},
+        "PPO": {s: AgentPolicy.load(f) for s, f in folders.items()},
         "PPO+GP": {s: GPPolicy.load(f.parent / "gp") for s, f in folders.items()},
     }

@@ -37,19 +37,12 @@ from pdgc_core.rl.presets import (
 )
 
 __all__ = [
-    "AGENT_FORMAT",
-    "AGENT_META",
-    "AGENT_WEIGHTS",
     "ALGORITHMS",
     "Algorithm",
     "OffPolicyPreset",
     "RecurrentPreset",
     "algorithm_preset",
 ]
-
-AGENT_FORMAT = "pdgc-agent-1"
-AGENT_WEIGHTS = "agent.pt"
-AGENT_META = "agent.json"
 
 
 def _check_fields(preset: Any) -> None:
@@ -168,6 +161,7 @@ class Algorithm:
     presets: Mapping[str, Any]
     policy: str  # SB3's policy name
     summary: str
+    label: str  # the agent's name in tables and figures
 
     @property
     def preset_class(self) -> type:
@@ -182,15 +176,30 @@ class Algorithm:
 
 
 ALGORITHMS: Mapping[str, Algorithm] = {
-    "ppo": Algorithm("ppo", "stable_baselines3:PPO", PRESETS, "MlpPolicy", "PPO (stable-baselines3)"),
+    "ppo": Algorithm("ppo", "stable_baselines3:PPO", PRESETS, "MlpPolicy", "PPO (stable-baselines3)", "PPO"),
     "sac": Algorithm(
-        "sac", "stable_baselines3:SAC", {"default": OFF_POLICY_DEFAULT}, "MlpPolicy", "soft actor-critic"
+        "sac",
+        "stable_baselines3:SAC",
+        {"default": OFF_POLICY_DEFAULT},
+        "MlpPolicy",
+        "soft actor-critic",
+        "SAC",
     ),
     "td3": Algorithm(
-        "td3", "stable_baselines3:TD3", {"default": OFF_POLICY_DEFAULT}, "MlpPolicy", "twin delayed DDPG"
+        "td3",
+        "stable_baselines3:TD3",
+        {"default": OFF_POLICY_DEFAULT},
+        "MlpPolicy",
+        "twin delayed DDPG",
+        "TD3",
     ),
     "tqc": Algorithm(
-        "tqc", "sb3_contrib:TQC", {"default": OFF_POLICY_DEFAULT}, "MlpPolicy", "truncated quantile critics"
+        "tqc",
+        "sb3_contrib:TQC",
+        {"default": OFF_POLICY_DEFAULT},
+        "MlpPolicy",
+        "truncated quantile critics",
+        "TQC",
     ),
     "recurrent-ppo": Algorithm(
         "recurrent-ppo",
@@ -198,6 +207,7 @@ ALGORITHMS: Mapping[str, Algorithm] = {
         {"default": RECURRENT_DEFAULT},
         "MlpLstmPolicy",
         "PPO with an LSTM (sb3-contrib)",
+        "RecurrentPPO",
     ),
 }
 

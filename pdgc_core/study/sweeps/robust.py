@@ -131,8 +131,8 @@ def run_robust_set(
 ) -> dict[str, Any]:
     """One task: score every strategy on the perturbed set of the sweep row ``set_row`` (its
     model regenerated from its seeds and checked against the parameters it records)."""
+    from pdgc_core.rl.algos.agent import AgentPolicy
     from pdgc_core.rl.gp import GPPolicy
-    from pdgc_core.rl.policy import PPOPolicy
     from pdgc_core.rl.pretrained import load_pretrained
 
     t0, cpu0 = time.perf_counter(), time.process_time()
@@ -151,7 +151,7 @@ def run_robust_set(
         "CMort0": CMort(np.array(cfg.cmort)),
         "PPO0": load_pretrained(base, "ppo", cfg.ppo_seed),
         "PPO0+GP": load_pretrained(base, "gp", cfg.ppo_seed),
-        "robust": PPOPolicy.load(agent / "ppo", base),
+        "robust": AgentPolicy.load(agent / "ppo", base),
         "robust+GP": GPPolicy.load(agent / "gp", base),
     }
     ev = evaluate(spec, policies, cfg.eval_episodes, seed=run_seed + 1)
