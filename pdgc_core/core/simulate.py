@@ -15,6 +15,7 @@ from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.utils.checks import check_int
 
 __all__ = ["Policy", "Rollout", "SimulationResult", "is_time_aware", "rollout", "simulate", "simulate_seeds"]
+__all__ += ["batch_mortalities", "batch_populations"]
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]
 
@@ -47,6 +48,20 @@ class Rollout:
     survived: np.ndarray  # reached the step limit without a near-extinction
     study_reward: np.ndarray  # the study's reading: total before the final step
     trajectory: dict[str, np.ndarray] | None = None  # (steps, episodes) arrays
+
+
+def batch_populations(spec: ModelSpec, pop: object) -> np.ndarray:
+    """A batch policy's input as floats, refused unless its last axis holds the populations."""
+    pop = np.asarray(pop, dtype=float)
+    if pop.shape[-1:] != (spec.n_species,):
+        raise ValueError(f"populations have shape {pop.shape}; last axis must be {spec.n_species}")
+    return pop
+
+
+def batch_mortalities(spec: ModelSpec, pop: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """Mortalities ``m`` (one row per state of ``pop``) clipped to [0, 1], shaped as ``pop``
+    with its last axis the harvested species."""
+    return np.clip(m, 0.0, 1.0).reshape(pop.shape[:-1] + (spec.n_harvested,))
 
 
 def is_time_aware(policy: object) -> bool:

@@ -48,7 +48,7 @@ from pdgc_core.core.artifacts import (
 )
 from pdgc_core.core.batch import episode_seeds
 from pdgc_core.core.models import ModelSpec, make_model
-from pdgc_core.core.simulate import Policy, simulate
+from pdgc_core.core.simulate import Policy, batch_mortalities, batch_populations, simulate
 from pdgc_core.core.streams import Stream
 from pdgc_core.rl.filenames import GP_ARRAYS, GP_META, GP_SCATTER
 from pdgc_core.rl.gpfit import fit_theta, predictor_weights
@@ -236,17 +236,14 @@ class GPPolicy:
         return cls(spec, inputs, targets, thetas, metadata=meta, alphas=alphas)
 
     def __call__(self, pop: np.ndarray) -> np.ndarray:
-        pop = np.asarray(pop, dtype=float)
-        if pop.shape[-1:] != (self.spec.n_species,):
-            raise ValueError(f"populations have shape {pop.shape}; last axis must be {self.spec.n_species}")
+        pop = batch_populations(self.spec, pop)
         flat = pop.reshape(-1, pop.shape[-1])
         # sklearn's predictive mean, step by step: k(x, inputs) @ alpha, then undo the scaling
         cols = [
             self.y_std[j] * (kernel(flat, self.inputs) @ self.alphas[:, j]) + self.y_mean[j]
             for j, kernel in enumerate(self.kernels_)
         ]
-        m = np.stack(cols, axis=-1)
-        return np.clip(m, 0.0, 1.0).reshape(pop.shape[:-1] + (self.spec.n_harvested,))
+        return batch_mortalities(self.spec, pop, np.stack(cols, axis=-1))
 
     @property
     def kernels(self) -> list[str]:

@@ -2,8 +2,9 @@
 
 * ``registry``: the algorithms, their presets (frozen dataclasses) and the saved files' names;
   no torch.
-* ``agent``: :class:`~pdgc_core.rl.algos.agent.AgentPolicy`, a saved agent of any algorithm
-  as a batch policy (``agent:DIR``), loaded without unpickling.
+* ``agent``: :class:`~pdgc_core.rl.algos.agent.AgentPolicy`, the one actor class and folder
+  format of every algorithm (``agent:DIR``, ``ppo:DIR``), loaded without unpickling; it
+  reads the first PPO format (the shipped agents) too.
 * ``models``: each algorithm's SB3 model on the batched VecEnv and its actor as a policy (trained
   by :func:`~pdgc_core.rl.train.train`, the one loop for every algorithm).
 * ``tune``: Optuna tuning on the task runner (``pdgc tune-agent``).

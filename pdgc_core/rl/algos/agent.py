@@ -36,6 +36,7 @@ from pdgc_core.core.artifacts import (
     write_folder,
 )
 from pdgc_core.core.models import ModelSpec
+from pdgc_core.core.simulate import batch_mortalities, batch_populations
 from pdgc_core.rl.algos.registry import ALGORITHMS
 from pdgc_core.rl.filenames import AGENT_FORMAT, AGENT_META, AGENT_WEIGHTS, PPO_FORMAT, PPO_META, PPO_WEIGHTS
 from pdgc_core.rl.presets import ACTIVATIONS, activation_class
@@ -131,16 +132,13 @@ class AgentPolicy:
         return obs
 
     def __call__(self, pop: np.ndarray, t: Any = None) -> np.ndarray:
-        pop = np.asarray(pop, dtype=float)
-        if pop.shape[-1:] != (self.spec.n_species,):
-            raise ValueError(f"populations have shape {pop.shape}; last axis must be {self.spec.n_species}")
+        pop = batch_populations(self.spec, pop)
         x = torch.from_numpy(self.observe(pop, t))
         with torch.no_grad():
             if self.lstm is not None:
                 x = self._recurrent(x, t)
             a = self.net(x).numpy()
-        m = action_to_mortality(np.clip(a, -1.0, 1.0)).astype(float)
-        return np.clip(m, 0.0, 1.0).reshape(pop.shape[:-1] + (self.spec.n_harvested,))
+        return batch_mortalities(self.spec, pop, action_to_mortality(np.clip(a, -1.0, 1.0)).astype(float))
 
     def _recurrent(self, x: torch.Tensor, t: Any) -> torch.Tensor:
         assert self.lstm is not None
