@@ -49,7 +49,7 @@ from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.outputs import notebook_figures, shown
 from pdgc_core.publish.sweeps.stability import write_summary
-from pdgc_core.study.agents import rl_status
+from pdgc_core.study.agents import require_rl
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.study.sweeps.stability import (
     STUDY_SIGMAS,
@@ -61,16 +61,14 @@ from pdgc_core.study.sweeps.stability import (
 )
 from pdgc_core.utils.paths import repo_root
 
+require_rl("The stability analysis (a PPO agent on every perturbed set)")
 prof = get_profile(profile)
 figs = notebook_figures(figures_dir)
-missing = rl_status()
 print(
     f"profile {prof.name}: strengths {prof.stability.sigmas}, {prof.stability.sets} set(s) each, "
     f"PPO {prof.stability.train_steps:,} steps per set, "
     f"GP grids {prof.stability.gp_axis} x {prof.stability.gp_window} x {prof.stability.gp_window}"
 )
-if missing:
-    print(f"The stability analysis needs PPO: {missing}.")
 
 # %% [markdown]
 # ## One perturbed set, by hand
@@ -109,19 +107,18 @@ assert by_hand == package
 # settings), so the notebook only reads them; `paper-retrain` trains them all again here.
 
 # %%
-if not missing:
-    table = profile_sweep(prof, seed=seed, runs=runs_dir)
-    summary = summarise(table)
-    plotting.save_table(
-        summary,
-        "table_stability",
-        figs,
-        caption="Mean and standard deviation over perturbed parameter sets of the reward "
-        "difference DRL - CEsc on Model 4.",
-    )
-    cols = ["sigma_param", "set", "CEsc", "PPO", "PPO+GP", "diff_PPO", "diff_PPO+GP", "seconds"]
-    display(table[cols].round(2))
-    print(f"{len(table)} sets, {table['seconds'].mean():.0f} s per set on average")
+table = profile_sweep(prof, seed=seed, runs=runs_dir)
+summary = summarise(table)
+plotting.save_table(
+    summary,
+    "table_stability",
+    figs,
+    caption="Mean and standard deviation over perturbed parameter sets of the reward "
+    "difference DRL - CEsc on Model 4.",
+)
+cols = ["sigma_param", "set", "CEsc", "PPO", "PPO+GP", "diff_PPO", "diff_PPO+GP", "seconds"]
+display(table[cols].round(2))
+print(f"{len(table)} sets, {table['seconds'].mean():.0f} s per set on average")
 
 # %% [markdown]
 # ## The advantage against the perturbation strength
@@ -130,24 +127,22 @@ if not missing:
 # dotted line is no advantage at all.
 
 # %%
-if not missing:
-    fig = plotting.plot_stability(summary)
-    plotting.save_figure(fig, "fig_model4_stability", figs)
-    display(summary.round(2))
+fig = plotting.plot_stability(summary)
+plotting.save_figure(fig, "fig_model4_stability", figs)
+display(summary.round(2))
 
 # %% tags=["paper"]
 # numbers for the manuscript (paper/generated/results.tex): the weakest and the strongest
 # perturbation, whatever the profile's list of strengths
-if not missing:
-    numbers = {
-        "StabSets": (prof.stability.sets, "{:d}"),
-        "StabStrengths": (len(prof.stability.sigmas), "{:d}"),
-        "StabTrainSteps": (prof.stability.train_steps, "{:,d}"),
-        # 1 when this profile's sweep is the study's committed design (the paper then shows it once)
-        "StabProfileIsFull": (int(prof.stability.rows == "figures/stability-full"), "{:d}"),
-        **summary_numbers(summary),
-    }
-    record_macros(numbers, source="06_stability", figures_dir=figs, profile=prof.name, seed=seed)
+numbers = {
+    "StabSets": (prof.stability.sets, "{:d}"),
+    "StabStrengths": (len(prof.stability.sigmas), "{:d}"),
+    "StabTrainSteps": (prof.stability.train_steps, "{:,d}"),
+    # 1 when this profile's sweep is the study's committed design (the paper then shows it once)
+    "StabProfileIsFull": (int(prof.stability.rows == "figures/stability-full"), "{:d}"),
+    **summary_numbers(summary),
+}
+record_macros(numbers, source="06_stability", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %% [markdown]
 # **What the figure shows.** A marker above the dotted line means that, on average over
@@ -198,12 +193,9 @@ else:
     display(
         gp_losses[["sigma_param", "set", "CEsc", "PPO", "PPO+GP", "PPO_survival", "PPO+GP_survival"]].round(2)
     )
-    if not missing:
-        both = summary.merge(full_summary, on="sigma_param", how="outer", suffixes=(" (profile)", " (full)"))
-        keep = ["sigma_param"] + [
-            c for c in both.columns if c.startswith(("sets", "PPO_mean", "PPO+GP_mean"))
-        ]
-        display(both[keep].round(2))
+    both = summary.merge(full_summary, on="sigma_param", how="outer", suffixes=(" (profile)", " (full)"))
+    keep = ["sigma_param"] + [c for c in both.columns if c.startswith(("sets", "PPO_mean", "PPO+GP_mean"))]
+    display(both[keep].round(2))
 
 # %% tags=["paper"]
 # numbers of the full design for the manuscript, recorded by this run from the committed rows
@@ -283,23 +275,22 @@ import math
 import numpy as np
 import pandas as pd
 
-if not missing:
-    names = [c for c in table.columns if c.startswith("param_")]
-    X = table[names].to_numpy()
-    y = table["diff_PPO"].to_numpy()
-    rel = X / X.mean(axis=0) - 1  # relative perturbation of each parameter
-    if len(table) > len(names) + 1:
-        coef, *_ = np.linalg.lstsq(np.column_stack([np.ones(len(y)), rel]), y, rcond=None)
-        effects = dict(zip(names, coef[1:], strict=False))
-        print("joint least-squares fit (reward difference per unit relative change):")
-    else:
-        effects = {}
-        for name, col in zip(names, rel.T, strict=False):
-            spread = np.var(col)
-            effects[name] = np.cov(col, y, bias=True)[0, 1] / spread if spread > 0 else 0.0
-        print(f"only {len(table)} sets: one-parameter slopes (indicative at best):")
-    for name, value in sorted(effects.items(), key=lambda kv: -abs(kv[1])):
-        print(f"  {name.removeprefix('param_'):5s} {value:+8.2f}")
+names = [c for c in table.columns if c.startswith("param_")]
+X = table[names].to_numpy()
+y = table["diff_PPO"].to_numpy()
+rel = X / X.mean(axis=0) - 1  # relative perturbation of each parameter
+if len(table) > len(names) + 1:
+    coef, *_ = np.linalg.lstsq(np.column_stack([np.ones(len(y)), rel]), y, rcond=None)
+    effects = dict(zip(names, coef[1:], strict=False))
+    print("joint least-squares fit (reward difference per unit relative change):")
+else:
+    effects = {}
+    for name, col in zip(names, rel.T, strict=False):
+        spread = np.var(col)
+        effects[name] = np.cov(col, y, bias=True)[0, 1] / spread if spread > 0 else 0.0
+    print(f"only {len(table)} sets: one-parameter slopes (indicative at best):")
+for name, value in sorted(effects.items(), key=lambda kv: -abs(kv[1])):
+    print(f"  {name.removeprefix('param_'):5s} {value:+8.2f}")
 
 # %% [markdown] tags=["solution"]
 # A larger death rate $d_Z$ makes the predator more fragile. Near-extinctions of $Z$ are where
@@ -321,25 +312,22 @@ if not missing:
 # %% tags=["solution"]
 from pdgc_core import CEsc, evaluate, make_model, tune
 
-if not missing:
-    rows = []
-    for row in table[table["set"] < 4].itertuples(index=False):
-        set_seed = int(row.run_seed)
-        params = {n.removeprefix("param_"): getattr(row, n) for n in names}
-        model = make_model("model4", **params)
-        cmort = tune(
-            model, "cmort", grid=prof.stability.grid, episodes=prof.tune_episodes, seed=set_seed
-        ).policy()
-        cesc = CEsc([row.cesc_E_X, row.cesc_E_Y], harvested=model.harvested)
-        score = evaluate(model, {"CMort": cmort, "CEsc": cesc}, prof.eval_episodes, seed=set_seed + 1).summary
-        # the same episodes as the row's: its CEsc scores again what it scored in the sweep
-        # (to rounding: the rows may come from another processor)
-        assert abs(score["mean_reward"].iloc[1] - row.CEsc) < 1e-6 * max(1.0, abs(row.CEsc)), row
-        rows.append(
-            {"sigma_param": row.sigma_param, "diff_PPO_CMort": row.PPO - score["mean_reward"].iloc[0]}
-        )
-    versus = pd.DataFrame(rows).groupby("sigma_param")["diff_PPO_CMort"].agg(["mean", "std", "size"])
-    display(versus.round(2))
+rows = []
+for row in table[table["set"] < 4].itertuples(index=False):
+    set_seed = int(row.run_seed)
+    params = {n.removeprefix("param_"): getattr(row, n) for n in names}
+    model = make_model("model4", **params)
+    cmort = tune(
+        model, "cmort", grid=prof.stability.grid, episodes=prof.tune_episodes, seed=set_seed
+    ).policy()
+    cesc = CEsc([row.cesc_E_X, row.cesc_E_Y], harvested=model.harvested)
+    score = evaluate(model, {"CMort": cmort, "CEsc": cesc}, prof.eval_episodes, seed=set_seed + 1).summary
+    # the same episodes as the row's: its CEsc scores again what it scored in the sweep
+    # (to rounding: the rows may come from another processor)
+    assert abs(score["mean_reward"].iloc[1] - row.CEsc) < 1e-6 * max(1.0, abs(row.CEsc)), row
+    rows.append({"sigma_param": row.sigma_param, "diff_PPO_CMort": row.PPO - score["mean_reward"].iloc[0]})
+versus = pd.DataFrame(rows).groupby("sigma_param")["diff_PPO_CMort"].agg(["mean", "std", "size"])
+display(versus.round(2))
 
 # %% [markdown] tags=["solution"]
 # CMort is the stronger classical rule on Model 4 (notebook 5), so the DRL advantage over it

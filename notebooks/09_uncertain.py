@@ -57,17 +57,15 @@ from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.outputs import notebook_figures, shown
 from pdgc_core.publish.sweeps.robust import plot_robust
-from pdgc_core.study.agents import rl_status
+from pdgc_core.study.agents import require_rl
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.study.sweeps.robust import RobustSettings, load_robust, robust_sweep, summarise_robust
 from pdgc_core.study.sweeps.stability import STUDY_SIGMAS
 from pdgc_core.utils.paths import repo_root
 
+require_rl("This notebook (the robust and the nominal PPO agents)")
 prof = get_profile(profile)
 figs = notebook_figures(figures_dir)
-missing = rl_status()
-if missing:
-    print(f"This notebook needs PPO: {missing}.")
 
 # %% [markdown]
 # ## The algorithm once: one episode's model
@@ -117,28 +115,27 @@ print(f"episode seed 11 by hand: r_X = {by_hand['r_X']:.3f}, d_Z = {by_hand['d_Z
 # %%
 committed = repo_root() / "figures" / "robust-full"
 use_committed = prof.name.startswith("paper") and committed.is_dir()
-if not missing:
-    if use_committed:
-        folder = committed
-    else:  # a few sets per strength on fewer episodes (a prefix of the sweep's episodes)
-        folder = figs / f"robust-{prof.name}"
-        n_sets, episodes = (1, 20) if prof.name == "smoke" else (4, 100)
-        sigmas = STUDY_SIGMAS[::2] if prof.name == "smoke" else STUDY_SIGMAS
-        report = robust_sweep(
-            folder,
-            repo_root() / "figures" / "stability-full",
-            RobustSettings(eval_episodes=episodes),
-            sigmas,
-            n_sets,
-            workers=1,
-            progress=False,
-        )
-        assert report.ok, report.failed
-    table, left_out = load_robust(folder)
-    summary = summarise_robust(table)
-    print(f"{len(table)} sets from {shown(folder)}; {table['cpu_seconds'].sum():.0f} CPU-s in all")
-    cols = ["sigma_param", "sets", "CEsc_mean", "set_PPO_mean", "CEsc0_mean", "CMort0_mean", "PPO0_mean"]
-    display(summary[cols + ["robust_mean", "robust+GP_mean"]].round(2))
+if use_committed:
+    folder = committed
+else:  # a few sets per strength on fewer episodes (a prefix of the sweep's episodes)
+    folder = figs / f"robust-{prof.name}"
+    n_sets, episodes = (1, 20) if prof.name == "smoke" else (4, 100)
+    sigmas = STUDY_SIGMAS[::2] if prof.name == "smoke" else STUDY_SIGMAS
+    report = robust_sweep(
+        folder,
+        repo_root() / "figures" / "stability-full",
+        RobustSettings(eval_episodes=episodes),
+        sigmas,
+        n_sets,
+        workers=1,
+        progress=False,
+    )
+    assert report.ok, report.failed
+table, left_out = load_robust(folder)
+summary = summarise_robust(table)
+print(f"{len(table)} sets from {shown(folder)}; {table['cpu_seconds'].sum():.0f} CPU-s in all")
+cols = ["sigma_param", "sets", "CEsc_mean", "set_PPO_mean", "CEsc0_mean", "CMort0_mean", "PPO0_mean"]
+display(summary[cols + ["robust_mean", "robust+GP_mean"]].round(2))
 
 # %% [markdown]
 # ## The figure
@@ -150,16 +147,15 @@ if not missing:
 # nominal model.
 
 # %%
-if not missing:
-    fig = plot_robust(summary)
-    plotting.save_figure(fig, "fig_model4_robust", figs)
-    plotting.save_table(
-        summary,
-        "table_robust",
-        figs,
-        caption="Per strength: every strategy's mean and standard deviation over the perturbed "
-        "sets of its reward and of its difference to per-set CEsc, on the stability rows' episodes.",
-    )
+fig = plot_robust(summary)
+plotting.save_figure(fig, "fig_model4_robust", figs)
+plotting.save_table(
+    summary,
+    "table_robust",
+    figs,
+    caption="Per strength: every strategy's mean and standard deviation over the perturbed "
+    "sets of its reward and of its difference to per-set CEsc, on the stability rows' episodes.",
+)
 
 # %% [markdown]
 # ## The robust agent against the misapplied ones
@@ -172,51 +168,48 @@ if not missing:
 # robust agent's survival there.
 
 # %%
-if not missing:
-    cols = ["sigma_param", "sets"]
-    for other in ("PPO0", "CEsc0"):
-        cols += [f"robust_vs_{other}", f"robust_vs_{other}_ci_low", f"robust_vs_{other}_ci_high"]
-    cols += ["share_kept", "all_misapplied_collapse", "robust_survives_there"]
-    display(summary[cols].round(2))
+cols = ["sigma_param", "sets"]
+for other in ("PPO0", "CEsc0"):
+    cols += [f"robust_vs_{other}", f"robust_vs_{other}_ci_low", f"robust_vs_{other}_ci_high"]
+cols += ["share_kept", "all_misapplied_collapse", "robust_survives_there"]
+display(summary[cols].round(2))
 
 # %% tags=["paper"]
 # numbers for the manuscript, at the weakest and the strongest strength
-if not missing:
-    ends = summary.sort_values("sigma_param").iloc[[0, -1]]
-    numbers = {"RobSets": (len(table), "{:d}"), "RobIsFull": (int(use_committed), "{:d}")}
-    for end, row in zip(("Low", "High"), ends.to_dict("records"), strict=True):
-        numbers[f"RobSigma{end}"] = (100 * row["sigma_param"], "{:.0f}")
-        for label, tag in (
-            ("robust", "Robust"),
-            ("PPO0", "PPOnom"),
-            ("CEsc0", "CEscnom"),
-            ("CEsc", "CEscset"),
-        ):
-            numbers[f"Rob{tag}{end}"] = (row[f"{label}_mean"], "{:.1f}")
-        numbers[f"RobSetPPO{end}"] = (row["set_PPO_mean"], "{:.1f}")
-        for other, tag in (("PPO0", "PPOnom"), ("CEsc0", "CEscnom")):
-            numbers[f"RobVs{tag}{end}"] = (row[f"robust_vs_{other}"], "{:.2f}")
-            numbers[f"RobVs{tag}Lo{end}"] = (row[f"robust_vs_{other}_ci_low"], "{:.2f}")
-            numbers[f"RobVs{tag}Hi{end}"] = (row[f"robust_vs_{other}_ci_high"], "{:.2f}")
-        share = row["share_kept"]
-        numbers[f"RobShare{end}"] = (100 * share, "{:.0f}") if share == share else ("n/a", "{}")
-        # a negative share: the robust agent scores below the per-set CEsc (the text says so)
-        numbers[f"RobShare{end}Negative"] = (int(share < 0), "{:d}")
-        numbers[f"RobShare{end}Abs"] = (100 * abs(share), "{:.0f}") if share == share else ("n/a", "{}")
-    numbers["RobCollapse"] = (int(summary["all_misapplied_collapse"].sum()), "{:d}")
-    record_macros(numbers, source="09_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
+ends = summary.sort_values("sigma_param").iloc[[0, -1]]
+numbers = {"RobSets": (len(table), "{:d}"), "RobIsFull": (int(use_committed), "{:d}")}
+for end, row in zip(("Low", "High"), ends.to_dict("records"), strict=True):
+    numbers[f"RobSigma{end}"] = (100 * row["sigma_param"], "{:.0f}")
+    for label, tag in (
+        ("robust", "Robust"),
+        ("PPO0", "PPOnom"),
+        ("CEsc0", "CEscnom"),
+        ("CEsc", "CEscset"),
+    ):
+        numbers[f"Rob{tag}{end}"] = (row[f"{label}_mean"], "{:.1f}")
+    numbers[f"RobSetPPO{end}"] = (row["set_PPO_mean"], "{:.1f}")
+    for other, tag in (("PPO0", "PPOnom"), ("CEsc0", "CEscnom")):
+        numbers[f"RobVs{tag}{end}"] = (row[f"robust_vs_{other}"], "{:.2f}")
+        numbers[f"RobVs{tag}Lo{end}"] = (row[f"robust_vs_{other}_ci_low"], "{:.2f}")
+        numbers[f"RobVs{tag}Hi{end}"] = (row[f"robust_vs_{other}_ci_high"], "{:.2f}")
+    share = row["share_kept"]
+    numbers[f"RobShare{end}"] = (100 * share, "{:.0f}") if share == share else ("n/a", "{}")
+    # a negative share: the robust agent scores below the per-set CEsc (the text says so)
+    numbers[f"RobShare{end}Negative"] = (int(share < 0), "{:d}")
+    numbers[f"RobShare{end}Abs"] = (100 * abs(share), "{:.0f}") if share == share else ("n/a", "{}")
+numbers["RobCollapse"] = (int(summary["all_misapplied_collapse"].sum()), "{:d}")
+record_macros(numbers, source="09_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %%
 # the verdict per strength, read off the paired intervals over sets
-if not missing:
-    for row in summary.to_dict("records"):
-        lo, hi = row["robust_vs_PPO0_ci_low"], row["robust_vs_PPO0_ci_high"]
-        verdict = "above" if lo > 0 else "below" if hi < 0 else "not distinguishable from"
-        print(
-            f"sigma {row['sigma_param']:.2f}: robust {verdict} nominal PPO "
-            f"({row['robust_vs_PPO0']:+.2f}, interval {lo:+.2f} to {hi:+.2f}); "
-            f"keeps {100 * row['share_kept']:.0f} % of the per-set PPO advantage"
-        )
+for row in summary.to_dict("records"):
+    lo, hi = row["robust_vs_PPO0_ci_low"], row["robust_vs_PPO0_ci_high"]
+    verdict = "above" if lo > 0 else "below" if hi < 0 else "not distinguishable from"
+    print(
+        f"sigma {row['sigma_param']:.2f}: robust {verdict} nominal PPO "
+        f"({row['robust_vs_PPO0']:+.2f}, interval {lo:+.2f} to {hi:+.2f}); "
+        f"keeps {100 * row['share_kept']:.0f} % of the per-set PPO advantage"
+    )
 
 # %% [markdown]
 # **What it shows.** Misapplying a rule fitted to the nominal model costs little at small
@@ -251,18 +244,17 @@ import json
 
 import pandas as pd
 
-if not missing:
-    stab = repo_root() / "figures" / "stability-full"
-    params = pd.DataFrame([json.loads((stab / f"{k}.json").read_text()) for k in table["key"]])
-    names = [c for c in params.columns if c.startswith("param_")]
-    rel = params[names].to_numpy() / np.array([nominal.params[n[6:]] for n in names]) - 1
-    y = table["diff_CEsc0"].to_numpy()
-    if len(y) > len(names) + 1:
-        coef, *_ = np.linalg.lstsq(np.column_stack([np.ones(len(y)), rel]), y, rcond=None)
-        for name, c in sorted(zip(names, coef[1:], strict=True), key=lambda kv: -abs(kv[1]))[:5]:
-            print(f"  {name[6:]:5s} {c:+8.1f} per unit relative change")
-    else:
-        print(f"only {len(y)} sets: too few for ten coefficients")
+stab = repo_root() / "figures" / "stability-full"
+params = pd.DataFrame([json.loads((stab / f"{k}.json").read_text()) for k in table["key"]])
+names = [c for c in params.columns if c.startswith("param_")]
+rel = params[names].to_numpy() / np.array([nominal.params[n[6:]] for n in names]) - 1
+y = table["diff_CEsc0"].to_numpy()
+if len(y) > len(names) + 1:
+    coef, *_ = np.linalg.lstsq(np.column_stack([np.ones(len(y)), rel]), y, rcond=None)
+    for name, c in sorted(zip(names, coef[1:], strict=True), key=lambda kv: -abs(kv[1]))[:5]:
+        print(f"  {name[6:]:5s} {c:+8.1f} per unit relative change")
+else:
+    print(f"only {len(y)} sets: too few for ten coefficients")
 
 # %% [markdown] tags=["solution"]
 # A large coefficient means the nominal escapement targets are far from the right ones when
@@ -283,20 +275,19 @@ from pathlib import Path
 
 from pdgc_core.study.sweeps.robust import ROBUST_DIR
 
-if not missing:
-    with tempfile.TemporaryDirectory() as tmp:
-        shutil.copytree(ROBUST_DIR / "sigma0.04", Path(tmp) / "agents" / "sigma0.20")
-        swapped = robust_sweep(
-            Path(tmp) / "rows",
-            repo_root() / "figures" / "stability-full",
-            RobustSettings(eval_episodes=20, agents=str(Path(tmp) / "agents")),
-            (0.20,),
-            2,
-            workers=1,
-            progress=False,
-        )
-        weak_on_strong, _ = load_robust(Path(tmp) / "rows")
-    own = table[np.isclose(table["sigma_param"], 0.20)].head(2)
-    print("sigma 0.04 agent on sigma 0.20 sets:", weak_on_strong["robust"].round(1).tolist())
-    print("sigma 0.20 agent on the same sets:   ", own["robust"].round(1).tolist(), "(own evaluation)")
-    print(summarise_robust(weak_on_strong)[["sigma_param", "robust_mean"]].round(2).to_string(index=False))
+with tempfile.TemporaryDirectory() as tmp:
+    shutil.copytree(ROBUST_DIR / "sigma0.04", Path(tmp) / "agents" / "sigma0.20")
+    swapped = robust_sweep(
+        Path(tmp) / "rows",
+        repo_root() / "figures" / "stability-full",
+        RobustSettings(eval_episodes=20, agents=str(Path(tmp) / "agents")),
+        (0.20,),
+        2,
+        workers=1,
+        progress=False,
+    )
+    weak_on_strong, _ = load_robust(Path(tmp) / "rows")
+own = table[np.isclose(table["sigma_param"], 0.20)].head(2)
+print("sigma 0.04 agent on sigma 0.20 sets:", weak_on_strong["robust"].round(1).tolist())
+print("sigma 0.20 agent on the same sets:   ", own["robust"].round(1).tolist(), "(own evaluation)")
+print(summarise_robust(weak_on_strong)[["sigma_param", "robust_mean"]].round(2).to_string(index=False))

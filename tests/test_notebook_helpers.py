@@ -208,3 +208,13 @@ def test_loading_a_trained_agent_reads_its_policy_json_once(tmp_path, monkeypatc
     policies, _ = rl_policies("model1", prof, seed=0, runs=tmp_path)
     assert policies["PPO"].metadata["total_steps"] >= 400_000
     assert reads == [folder / PPO_META]
+
+
+def test_require_rl_stops_with_one_clear_error_where_the_rl_part_is_missing(monkeypatch):
+    from pdgc_core.study import agents
+
+    monkeypatch.setattr(agents, "rl_status", lambda: "torch is not installed")
+    with pytest.raises(agents.RLUnavailable, match=r"^Notebook 6 needs PPO: torch is not installed; install"):
+        agents.require_rl("Notebook 6")
+    monkeypatch.setattr(agents, "rl_status", lambda: None)
+    assert agents.require_rl("Notebook 6") is None
