@@ -155,10 +155,25 @@ def test_an_agent_trained_with_other_hyperparameters_is_not_reused(tmp_path):
     old = {**get_preset("default").to_dict(), "learning_rate": 1.0}
     (folder / "policy.json").write_text(json.dumps({"hyperparameters": old, "total_steps": 10**9}))
     ensure_agent("model1", prof, seed=0, runs=tmp_path)
-    meta = json.loads((folder / "policy.json").read_text())
+    meta = json.loads((folder / "agent.json").read_text())  # trained again, in the one format
+    assert not (folder / "policy.json").exists()
     assert meta["hyperparameters"] == json.loads(json.dumps(get_preset("default").to_dict()))
     assert meta["total_steps"] >= 2048
     assert not stale_gp.exists()
+
+
+def test_a_first_format_agent_short_of_the_budget_is_trained_afresh_in_the_one_format(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from pdgc_core.rl import get_preset
+
+    prof = replace(PROFILES["smoke"], train=True, train_steps={"model1": 2048})
+    folder = agent_dir("model1", prof, tmp_path, seed=0)
+    (folder / "checkpoints").mkdir(parents=True)
+    first = {"format": "pdgc-ppo-1", "hyperparameters": get_preset("default").to_dict(), "total_steps": 1}
+    (folder / "policy.json").write_text(json.dumps(first))
+    ensure_agent("model1", prof, seed=0, runs=tmp_path)
+    assert json.loads((folder / "agent.json").read_text())["total_steps"] >= 2048
+    assert not (folder / "policy.json").exists()
 
 
 def test_loading_a_trained_agent_reads_its_policy_json_once(tmp_path, monkeypatch):
@@ -193,3 +208,13 @@ def test_loading_a_trained_agent_reads_its_policy_json_once(tmp_path, monkeypatc
     policies, _ = rl_policies("model1", prof, seed=0, runs=tmp_path)
     assert policies["PPO"].metadata["total_steps"] >= 400_000
     assert reads == [folder / PPO_META]
+
+
+def test_require_rl_stops_with_one_clear_error_where_the_rl_part_is_missing(monkeypatch):
+    from pdgc_core.study import agents
+
+    monkeypatch.setattr(agents, "rl_status", lambda: "torch is not installed")
+    with pytest.raises(agents.RLUnavailable, match=r"^Notebook 6 needs PPO: torch is not installed; install"):
+        agents.require_rl("Notebook 6")
+    monkeypatch.setattr(agents, "rl_status", lambda: None)
+    assert agents.require_rl("Notebook 6") is None
