@@ -45,3 +45,31 @@ def test_env_and_batch_show_the_same_clock(kind):
         obs, *_ = env.step(np.full(env.action_space.shape, 0.1, dtype=np.float32))
         batch.step(np.full((1, env.spec_model.n_harvested), 0.1))
     assert np.array_equal(obs[n:], clock_inputs(3, T, kind))
+
+
+@pytest.mark.parametrize("kind", ["left", "last3"])
+def test_an_agent_trained_on_another_clock_acts_as_the_live_model(tmp_path, kind):
+    pytest.importorskip("stable_baselines3")
+    import torch
+
+    from pdgc_core.rl import get_preset, train
+    from pdgc_core.rl.algos.agent import load_agent
+    from pdgc_core.rl.algos.models import LivePolicy
+
+    preset = get_preset("default", n_envs=8, n_steps=32, batch_size=64, n_epochs=2)
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        run = train(
+            "model1", 256, 0, tmp_path / kind, preset, time_feature=kind, eval_every=10_000, eval_episodes=4
+        )
+        policy = load_agent(run.out_dir)
+        pop = np.random.default_rng(1).uniform(0, 1, (6, 1))
+        t = np.array([0, 50, 196, 197, 198, 199])
+        assert policy.time_aware and policy.label == f"PPO (time-aware, {kind})"
+        assert (
+            policy.metadata["time_feature"] == kind and f"--time-feature {kind}" in policy.metadata["command"]
+        )
+        np.testing.assert_array_equal(policy(pop, t), LivePolicy("ppo", run.model, run.spec)(pop, t))
+    finally:
+        torch.set_num_threads(old)

@@ -31,6 +31,7 @@ import torch
 from stable_baselines3.common.vec_env import VecNormalize
 
 from pdgc_core.core.artifacts import read_json, read_manifest, require, write_folder
+from pdgc_core.core.clock import clock_setting
 from pdgc_core.core.models import ModelSpec
 from pdgc_core.rl.algos.agent import check_ppo_state_dict
 from pdgc_core.rl.presets import complete_hyperparameters
@@ -371,7 +372,7 @@ def run_identity(
     seed: int,
     truncate: bool,
     eval_episodes: int,
-    time_feature: bool = False,
+    time_feature: bool | str = False,
     stack: int = 1,
     randomise: Randomisation | None = None,
     algo: str = "ppo",
@@ -385,7 +386,7 @@ def run_identity(
         "hyperparameters": cfg.to_dict(),
         "truncate": bool(truncate),
         "eval_episodes": int(eval_episodes),
-        "time_feature": bool(time_feature),
+        "time_feature": clock_setting(time_feature),
     }
     if stack > 1:  # recorded only when used: earlier runs' identities stay as they were
         ident["stack"] = int(stack)

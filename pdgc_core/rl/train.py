@@ -45,6 +45,7 @@ from pdgc_core.core.artifacts import (
     write_folder,
 )
 from pdgc_core.core.batch import episode_seeds
+from pdgc_core.core.clock import clock_setting, clock_width
 from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.simulate import rollout
 from pdgc_core.core.streams import Stream
@@ -395,7 +396,8 @@ def _command(
     text = f"pdgc train {spec.key} --steps {steps} --seed {seed} --out {out} --preset {preset}"
     text += f" --algo {algo}" if algo != "ppo" else ""
     text += " --truncate" if flags["truncate"] else ""
-    text += " --time-feature" if flags["time_feature"] else ""
+    kind = clock_setting(flags["time_feature"])
+    text += "" if kind is False else " --time-feature" + ("" if kind is True else f" {kind}")
     text += f" --stack {flags['stack']}" if flags["stack"] > 1 else ""
     text += f" --randomise {across.sigma:g}" if across is not None else ""
     return text + (" --curriculum" if flags["curriculum"] else "")
@@ -445,13 +447,13 @@ def _finish_metadata(
 
 
 def check_memory(
-    spec: ModelSpec, preset: Any, stack: int, time_feature: bool, eval_episodes: int, algo: str = "ppo"
+    spec: ModelSpec, preset: Any, stack: int, time_feature: bool | str, eval_episodes: int, algo: str = "ppo"
 ) -> None:
     """Refuse, before anything is allocated, a run whose environments, buffer (the replay
     buffer of an off-policy algorithm, PPO's rollout) or held-out batch cannot fit in memory."""
     from pdgc_core.core.memory import check_fits, training_bytes
 
-    n_obs = (spec.n_species + int(time_feature)) * stack
+    n_obs = (spec.n_species + clock_width(time_feature)) * stack
     if hasattr(preset, "buffer_size"):
         transitions = preset.buffer_size  # SB3 allocates the whole buffer at the start
         what = f"{preset.n_envs} environments and a replay buffer of {preset.buffer_size} transitions"

@@ -35,6 +35,7 @@ from pdgc_core.core.artifacts import (
     spec_from_metadata,
     write_folder,
 )
+from pdgc_core.core.clock import clock_inputs, clock_setting, clock_width
 from pdgc_core.core.models import ModelSpec
 from pdgc_core.core.simulate import batch_mortalities, batch_populations
 from pdgc_core.rl.algos.registry import ALGORITHMS
@@ -49,13 +50,16 @@ __all__ += ["ppo_layers", "save_agent", "stack_observations"]
 SQUASHED = ("sac", "td3", "tqc")  # actors that end in tanh
 
 
-def agent_label(algo: str, time_feature: bool = False, stack: int = 1) -> str:
-    """The agent's name in tables and figures: ``PPO``, ``PPO (time-aware)``, ``SAC (last 4
-    observations)`` ..."""
+def agent_label(algo: str, time_feature: bool | str = False, stack: int = 1) -> str:
+    """The agent's name in tables and figures: ``PPO``, ``PPO (time-aware)`` (the clock t/T),
+    ``PPO (time-aware, left)`` (another clock), ``SAC (last 4 observations)`` ..."""
     base = ALGORITHMS[algo].label
     if stack > 1:
         return f"{base} (last {stack} observations)"
-    return f"{base} (time-aware)" if time_feature else base
+    kind = clock_setting(time_feature)
+    if kind is False:
+        return base
+    return f"{base} (time-aware)" if kind is True else f"{base} (time-aware, {kind})"
 
 
 class AgentPolicy:
@@ -83,17 +87,17 @@ class AgentPolicy:
     ) -> None:
         self.spec, self.metadata = spec, dict(metadata)
         self.algo = str(self.metadata["algo"])
-        self.time_feature = bool(self.metadata.get("time_feature", False))
+        self.time_feature = clock_setting(self.metadata.get("time_feature", False))
         self.stack = int(self.metadata.get("stack", 1))
         self.recurrent = self.algo == "recurrent-ppo"
-        self.time_aware = self.time_feature or self.recurrent or self.stack > 1
+        self.time_aware = bool(self.time_feature) or self.recurrent or self.stack > 1
         self.label = agent_label(self.algo, self.time_feature, self.stack)
         self._history: np.ndarray | None = None
         self._state: tuple[torch.Tensor, torch.Tensor] | None = None
         self.net, head = _network(weights, self.metadata.get("activation", "tanh"), self.algo in SQUASHED)
         self.lstm = _lstm(weights) if self.recurrent else None
         n_in = self.lstm.input_size if self.lstm is not None else self.net[0].in_features
-        n_obs = (self.spec.n_species + int(self.time_feature)) * self.stack
+        n_obs = (self.spec.n_species + clock_width(self.time_feature)) * self.stack
         if (n_in, head.out_features) != (n_obs, self.spec.n_harvested):
             what = "inputs" if self.time_aware else "populations"
             raise ValueError(
@@ -122,7 +126,7 @@ class AgentPolicy:
         )
         if self.time_feature:
             obs = np.concatenate(
-                [obs, np.minimum(steps / self.spec.max_steps, 1.0).astype(np.float32)], axis=1
+                [obs, clock_inputs(steps[:, 0], self.spec.max_steps, self.time_feature)], axis=1
             )
         if self.stack > 1:
             self._history, obs = stack_observations(self._history, obs, steps[:, 0] == 0, self.stack)
@@ -340,7 +344,7 @@ def save_agent(
     buf = io.BytesIO()
     torch.save({k: v.detach().cpu().clone() for k, v in weights.items()}, buf)
     data = buf.getvalue()
-    label = agent_label(metadata["algo"], bool(metadata.get("time_feature")), int(metadata.get("stack", 1)))
+    label = agent_label(metadata["algo"], metadata.get("time_feature", False), int(metadata.get("stack", 1)))
     meta = {
         "format": AGENT_FORMAT,
         "label": label,

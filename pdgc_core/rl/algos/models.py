@@ -11,6 +11,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from pdgc_core.core.clock import clock_inputs
 from pdgc_core.core.models import ModelSpec
 from pdgc_core.rl.algos.agent import AgentPolicy
 from pdgc_core.rl.algos.registry import _algorithm
@@ -23,7 +24,13 @@ __all__ = ["LivePolicy", "actor_weights", "build_model", "live_agent"]
 
 
 def _env(
-    spec: ModelSpec, preset: Any, seed: int, truncate: bool, time_feature: bool, env: Any = None, **how: Any
+    spec: ModelSpec,
+    preset: Any,
+    seed: int,
+    truncate: bool,
+    time_feature: bool | str,
+    env: Any = None,
+    **how: Any,
 ) -> Any:
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -45,7 +52,7 @@ def build_model(
     seed: int,
     *,
     truncate: bool = False,
-    time_feature: bool = False,
+    time_feature: bool | str = False,
     vec_env: Any = None,
     stack: int = 1,
     randomise: Randomisation | None = None,
@@ -134,15 +141,14 @@ class LivePolicy:
     def __init__(self, algo: str, model: Any, spec: ModelSpec) -> None:
         self.algo, self.model, self.spec = algo, model, spec
         self.time_feature = fisher_env(model).time_feature
-        self.time_aware = self.time_feature or algo == "recurrent-ppo"
+        self.time_aware = bool(self.time_feature) or algo == "recurrent-ppo"
         self._state: Any = None
 
     def __call__(self, pop: np.ndarray, t: Any = None) -> np.ndarray:
         obs = np.clip(pop.reshape(-1, pop.shape[-1]) / self.spec.obs_bound, 0.0, 1.0).astype(np.float32)
         if self.time_feature:
-            steps = np.broadcast_to(np.asarray(t, dtype=float), pop.shape[:-1]).reshape(-1, 1)
-            clock = np.minimum(steps / self.spec.max_steps, 1.0).astype(np.float32)
-            obs = np.concatenate([obs, clock], axis=1)
+            steps = np.broadcast_to(np.asarray(t), pop.shape[:-1]).reshape(-1)
+            obs = np.concatenate([obs, clock_inputs(steps, self.spec.max_steps, self.time_feature)], axis=1)
         env = self.model.get_env()
         if getattr(env, "norm_obs", False):
             obs = env.normalize_obs(obs)
