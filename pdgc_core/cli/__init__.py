@@ -89,6 +89,10 @@ COMMANDS: Mapping[str, Command] = MappingProxyType(
             "every DRL algorithm at equal CPU budgets on held-out episodes (resumable, local or on Ray)",
             "pdgc_core.cli.screen:setup_screen",
         ),
+        "learners": Command(
+            "agents trained to convergence, scored with and without an end-game rule (resumable)",
+            "pdgc_core.cli.learners:setup_learners",
+        ),
         "paper": Command(
             "check the manuscript's inputs or build paper/pdgc.pdf", "pdgc_core.cli.publish:setup_paper"
         ),

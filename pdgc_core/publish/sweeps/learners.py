@@ -1,0 +1,105 @@
+"""The learners study's summary for readers: each variant across training seeds, with and
+without its end game, as a fraction of the DP value, and which variant beats which."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from pdgc_core.core.models import make_model
+from pdgc_core.publish.sweeps import write_summary
+from pdgc_core.publish.sweeps.screen import dp_values
+from pdgc_core.study.across_seeds import across_seeds
+from pdgc_core.study.sweeps.learners import learner_scores, load_learners
+
+__all__ = ["learners_table", "plot_learners", "summarise_learners_folder"]
+
+BASELINE = "ppo-truncated"  # the clocks are compared with the same training without one
+
+
+def learners_table(
+    table: pd.DataFrame, optimum: dict[str, float] | None = None
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """One line per (model, variant, end game or not): across-seed mean [95 % CI] (seeds and
+    episodes resampled), its fraction of the DP value, survival, steps, CPU seconds and the
+    share of seeds that converged; and the probabilities of improvement of each variant over
+    :data:`BASELINE` and of the end game over the agent alone."""
+    optimum = optimum or dp_values()
+    lines, pairs = [], []
+    for model, part in table.groupby("model", sort=False):
+        scores = {}
+        for end_game in (False, True):
+            for (_, variant), runs in learner_scores(part, end_game).items():
+                scores[(variant, end_game)] = runs
+        names = {key: f"{key[0]}{' + end game' if key[1] else ''}" for key in scores}
+        improve = [
+            (names[(v, e)], names[(BASELINE, e)])
+            for v, e in scores
+            if (BASELINE, e) in scores and v != BASELINE
+        ]
+        improve += [(names[(v, True)], names[(v, False)]) for v, e in scores if e]
+        across, better = across_seeds({names[k]: v for k, v in scores.items()}, improve=improve)
+        across = across.set_index("policy")
+        for (variant, end_game), name in names.items():
+            rows = part[part["variant"] == variant]
+            a = across.loc[name]
+            prefix = "end_game_" if end_game else ""
+            lines.append(
+                {
+                    "Model": make_model(model).name,
+                    "variant": variant,
+                    "end_game": end_game,
+                    "seeds": int(a["runs"]),
+                    "mean": a["mean"],
+                    "ci_low": a["mean_ci_low"],
+                    "ci_high": a["mean_ci_high"],
+                    "fraction_of_optimum": a["mean"] / optimum[model],
+                    "survival": float(rows[f"{prefix}survival"].mean()),
+                    "steps": float(rows["steps"].mean()),
+                    "train_cpu_s": float(rows["train_cpu_s"].mean()),
+                    "converged": float(rows["converged"].mean()),
+                }
+            )
+        pairs.append(better.assign(Model=make_model(model).name))
+    return pd.DataFrame(lines), pd.concat(pairs, ignore_index=True)
+
+
+def plot_learners(summary: pd.DataFrame) -> Figure:
+    """Per model, each variant's across-seed mean as a fraction of the DP value with its
+    interval, the agent alone (filled) and with its end game (hollow)."""
+    models = list(dict.fromkeys(summary["Model"]))
+    fig, axes = plt.subplots(1, len(models), figsize=(4.4 * len(models), 3.4), constrained_layout=True)
+    for ax, model in zip(np.atleast_1d(axes), models, strict=True):
+        part = summary[summary["Model"] == model]
+        variants = list(dict.fromkeys(part["variant"]))
+        for end_game, dx, face in ((False, -0.12, None), (True, 0.12, "white")):
+            rows = part[part["end_game"] == end_game].set_index("variant").reindex(variants)
+            scale = rows["fraction_of_optimum"] / rows["mean"]
+            x = np.arange(len(variants)) + dx
+            err = [(rows["mean"] - rows["ci_low"]) * scale, (rows["ci_high"] - rows["mean"]) * scale]
+            label = "with its end game" if end_game else "agent alone"
+            ax.errorbar(x, rows["fraction_of_optimum"], yerr=err, fmt="o", mfc=face, capsize=3, label=label)
+        ax.set_xticks(range(len(variants)), variants, rotation=30, ha="right")
+        ax.set_title(model)
+    np.atleast_1d(axes)[0].set_ylabel("across-seed mean / DP value")
+    np.atleast_1d(axes)[-1].legend(fontsize=8)
+    return fig
+
+
+def summarise_learners_folder(
+    folder: str | Path, figures: str | Path | None = None, name: str = ""
+) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """Tables and figure of the rows in ``folder`` that belong to its study (written to
+    ``figures``, default the folder itself); returns the table and the rows left out."""
+    rows = load_learners(folder)
+    summary, better = learners_table(rows.table)
+    tables = {"table_learners": summary, "table_learners_improvement": better}
+    write_summary(
+        Path(figures) if figures else Path(folder), name, tables, {"fig_learners": plot_learners(summary)}
+    )
+    return summary, rows.left_out

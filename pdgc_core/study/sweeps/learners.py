@@ -1,0 +1,229 @@
+"""The learners study: agents trained to convergence, scored with and without an end game.
+
+One task per (model, variant, training seed), each a sealed JSON row of the sweep base
+(:class:`pdgc_core.study.sweeps.base.Sweep`). A variant (:data:`VARIANTS`) is a way to train
+an agent: an algorithm with its preset and the training flags, e.g. PPO that sees the clock
+as ``1 / (T - t)`` (:mod:`pdgc_core.core.clock`). Each task trains its agent until the
+held-out curve has plateaued (:data:`~pdgc_core.rl.train.CONVERGENCE_RULE`; ``cap`` steps at
+most), tunes the end-game rule on top of it on held-out episodes
+(:func:`~pdgc_core.strategies.endgame.tune_end_game`), and scores both on the same
+``eval_episodes`` evaluation episodes of ``eval_seed``, a seed that neither training nor tuning
+sees. The row keeps every episode's reward of both, so that across-seed statistics
+(:mod:`pdgc_core.study.across_seeds`) can pair seeds and episodes, and the agent's learning
+curve, steps, CPU seconds and whether it converged.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pdgc_core.core.models import make_model
+from pdgc_core.strategies.endgame import tune_end_game
+from pdgc_core.strategies.evaluate import evaluate
+from pdgc_core.study.sweeps.base import Sweep, SweepRows
+from pdgc_core.utils.checks import check_int
+from pdgc_core.utils.runner import Runner, RunReport, Task, host
+
+__all__ = [
+    "LEARNERS",
+    "VARIANTS",
+    "LearnerSettings",
+    "LearnerVariant",
+    "learner_scores",
+    "learner_tasks",
+    "learners_sweep",
+    "load_learners",
+    "run_learner_task",
+]
+
+
+@dataclass(frozen=True)
+class LearnerVariant:
+    """How a variant trains: its algorithm, preset overrides and training flags."""
+
+    algo: str = "ppo"
+    overrides: tuple[tuple[str, Any], ...] = ()
+    flags: tuple[tuple[str, Any], ...] = ()  # train()'s keywords: truncate, time_feature, ...
+    why: str = ""
+
+
+_TIMED = (("truncate", True),)
+VARIANTS: Mapping[str, LearnerVariant] = {
+    "ppo": LearnerVariant(why="PPO, default preset, untruncated training episodes (the shipped agents' way)"),
+    "ppo-truncated": LearnerVariant(flags=_TIMED, why="PPO on 200-year training episodes, no clock"),
+    "ppo-fraction": LearnerVariant(
+        flags=(*_TIMED, ("time_feature", True)), why="PPO on 200-year episodes seeing t/T"
+    ),
+    "ppo-left": LearnerVariant(
+        flags=(*_TIMED, ("time_feature", "left")), why="PPO on 200-year episodes seeing 1/(T - t)"
+    ),
+    "ppo-last3": LearnerVariant(
+        flags=(*_TIMED, ("time_feature", "last3")),
+        why="PPO on 200-year episodes seeing the last 3 years one-hot",
+    ),
+}
+
+
+def _flag(default: Any, text: str, **more: Any) -> Any:
+    return field(default=default, metadata={"help": text, **more})
+
+
+@dataclass(frozen=True)
+class LearnerSettings:
+    """What makes a row this study's row (its settings file's ``settings``, and every row's)."""
+
+    cap: int = _flag(20_000_000, "steps at most: a run stopped here unconverged says so")
+    eval_episodes: int = _flag(1000, "evaluation episodes of every agent (common to all)")
+    eval_seed: int = _flag(
+        11, "seed of the evaluation episodes (one that training and tuning never see)", low=0
+    )
+    train_eval_episodes: int = _flag(500, "held-out episodes per check while training")
+    end_game_episodes: int = _flag(1000, "held-out episodes the end-game level is tuned on")
+    end_game_grid: int = _flag(41, "end-game levels tried per fishery on [0, 1]", low=2)
+
+    def __post_init__(self) -> None:
+        for name in ("cap", "eval_episodes", "train_eval_episodes", "end_game_episodes"):
+            object.__setattr__(self, name, check_int(getattr(self, name), name, 1))
+        object.__setattr__(self, "eval_seed", check_int(self.eval_seed, "eval_seed", 0))
+        object.__setattr__(self, "end_game_grid", check_int(self.end_game_grid, "end_game_grid", 2))
+
+
+def task_key(model: str, variant: str, seed: int) -> str:
+    """``model4_ppo-left_s2``: filename-safe, sorted by model and variant."""
+    return f"{model}_{variant}_s{seed}"
+
+
+def _variant(name: str) -> LearnerVariant:
+    if name not in VARIANTS:
+        raise ValueError(f"unknown variant {name!r}; choose one of {', '.join(VARIANTS)}")
+    return VARIANTS[name]
+
+
+def _train(spec: Any, var: LearnerVariant, seed: int, cfg: LearnerSettings, folder: Path) -> Any:
+    from pdgc_core.rl import train  # optional dependency: torch and stable-baselines3
+    from pdgc_core.rl.algos.registry import algorithm_preset
+
+    preset = algorithm_preset(var.algo, "default", **dict(var.overrides))
+    return train(
+        spec, cfg.cap, seed, folder, preset, algo=var.algo, converge=True,
+        eval_episodes=cfg.train_eval_episodes, **dict(var.flags),
+    )  # fmt: skip
+
+
+def run_learner_task(*, model: str, variant: str, seed: int, settings: dict[str, Any]) -> dict[str, Any]:
+    """One task: ``variant`` trained on ``model`` from ``seed`` to convergence, its end game
+    tuned, both scored on the study's evaluation episodes; one sealed row."""
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    cfg = LEARNERS.settings_from(settings, "the task's settings")
+    spec = make_model(model)
+    with tempfile.TemporaryDirectory() as tmp:
+        result = _train(spec, _variant(variant), seed, cfg, Path(tmp) / "agent")
+        agent = result.policy
+    train_cpu = time.process_time() - cpu0
+    end = tune_end_game(
+        spec, agent, grid=cfg.end_game_grid, episodes=cfg.end_game_episodes, seed=seed, rounds=1
+    )
+    ev = evaluate(spec, {"agent": agent, "end game": end.policy}, cfg.eval_episodes, seed=cfg.eval_seed)
+    summary = ev.summary.set_index("policy")
+    row: dict[str, Any] = {"model": spec.key, "variant": variant, "seed": int(seed), "label": agent.label}
+    for name, prefix in (("agent", ""), ("end game", "end_game_")):
+        r = summary.loc[name]
+        row.update({f"{prefix}{k}": float(r[k]) for k in ("mean_reward", "ci_low", "ci_high", "survival")})
+        row[f"{prefix}episode_rewards"] = ev.episodes.loc[ev.episodes["policy"] == name, "score"].tolist()
+    row["end_game_escapement"] = [None if np.isnan(v) else float(v) for v in end.escapement]  # None: none
+    curve = result.curve
+    row.update(
+        steps=int(result.steps),
+        best_steps=int(result.best_steps),
+        converged=bool(result.converged),
+        train_cpu_s=round(train_cpu, 3),
+        curve_steps=[int(s) for s in curve["steps"]],
+        curve_reward=[float(v) for v in curve["eval_mean_reward"]],
+        cpu_seconds=round(time.process_time() - cpu0, 3),
+        seconds=round(time.perf_counter() - t0, 3),
+        host=host(),
+    )
+    return LEARNERS.seal(row, cfg)
+
+
+def _check_row(row: dict[str, Any], settings: Any) -> str | None:
+    for name in ("episode_rewards", "end_game_episode_rewards"):
+        if len(row.get(name) or []) != settings.eval_episodes:
+            return f"its {name} do not hold {settings.eval_episodes} episodes"
+    return None
+
+
+LEARNERS = Sweep(
+    kind="learners",
+    settings=LearnerSettings,
+    task_fn="pdgc_core.study.sweeps.learners:run_learner_task",
+    identity=("model", "variant", "seed"),
+    key=task_key,
+    results=("mean_reward", "end_game_mean_reward", "steps", "train_cpu_s"),
+    order=("model", "variant", "seed"),
+    check=_check_row,
+)
+
+
+def learner_tasks(
+    models: Sequence[str], variants: Sequence[str], seeds: Sequence[int], settings: Any = None
+) -> list[Task]:
+    """One task per (model, variant, seed), in that order; repeats are refused naming the option."""
+    settings = settings or LearnerSettings()
+    keys = [make_model(m).key for m in models]
+    for name in variants:
+        _variant(name)
+    seeds = [check_int(s, "seed", 0) for s in seeds]
+    for option, given in (("--models", keys), ("--variants", list(variants)), ("--seeds", seeds)):
+        repeated = sorted({str(v) for v in given if given.count(v) > 1})
+        if repeated:
+            raise ValueError(f"{option} repeat {', '.join(repeated)}; give each once")
+    fixed = LEARNERS.settings_dict(settings)
+
+    def items() -> Any:
+        for key in keys:
+            for name in variants:
+                for seed in seeds:
+                    yield {"model": key, "variant": name, "seed": seed, "settings": fixed}
+
+    count = len(keys) * len(variants) * len(seeds)
+    return LEARNERS.tasks(count, items, "--models, --variants and --seeds")
+
+
+def learners_sweep(
+    out_dir: str | os.PathLike[str],
+    *,
+    models: Sequence[str],
+    variants: Sequence[str],
+    seeds: Sequence[int],
+    settings: LearnerSettings | None = None,
+    runner: Runner | None = None,
+) -> RunReport:
+    """Run every missing task of the study into ``out_dir`` (resumable)."""
+    settings = settings or LearnerSettings()
+    tasks = learner_tasks(models, variants, seeds, settings)
+    return LEARNERS.run(out_dir, settings, tasks, runner or Runner())
+
+
+def load_learners(out_dir: str | os.PathLike[str]) -> SweepRows:
+    """The rows of a learners folder that belong to it, and those left out (file -> why)."""
+    return LEARNERS.load(out_dir)
+
+
+def learner_scores(table: pd.DataFrame, end_game: bool = False) -> dict[tuple[str, str], np.ndarray]:
+    """``(model, variant)`` -> its ``(seeds, episodes)`` evaluation rewards (with the end
+    game: those of the agent with its tuned end-game rule), seeds in order."""
+    column = "end_game_episode_rewards" if end_game else "episode_rewards"
+    out = {}
+    for (model, variant), part in table.sort_values("seed").groupby(["model", "variant"], sort=False):
+        out[(model, variant)] = np.asarray(part[column].tolist(), dtype=float)
+    return out
