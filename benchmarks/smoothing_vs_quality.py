@@ -28,7 +28,7 @@ import pandas as pd
 from pdgc_core.rl.filenames import PPO_META
 from pdgc_core.rl.gp import fit_gp
 from pdgc_core.rl.policy import PPOPolicy
-from pdgc_core.rl.train import train
+from pdgc_core.rl.train import TrainSettings, train
 from pdgc_core.strategies.evaluate import evaluate
 
 
@@ -36,7 +36,7 @@ def _agent(model: str, steps: int, seed: int, runs: Path) -> tuple[PPOPolicy, fl
     out = runs / model / f"steps{steps}-seed{seed}"
     t0 = time.process_time()
     if not (out / PPO_META).exists():
-        train(model, steps, seed, out, resume=(out / "checkpoints").is_dir())
+        train(model, TrainSettings(steps, seed), out, resume=(out / "checkpoints").is_dir())
     return PPOPolicy.load(out), time.process_time() - t0
 
 

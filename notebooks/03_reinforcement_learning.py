@@ -248,7 +248,7 @@ else:
 #
 # ## Exercises
 #
-# 1. Train a small agent yourself: `pdgc_core.rl.train("model3", 50_000, 0, "my_run")`.
+# 1. Train a small agent yourself: `pdgc_core.rl.train("model3", pdgc_core.rl.TrainSettings(50_000, 0), "my_run")`.
 #    How does its learning curve compare with the pretrained one?
 # 2. Change the discount factor (presets in `pdgc_core.rl.presets`) to 0.9. What horizon
 #    does the agent now plan for, and how does its evaluation reward change?
@@ -268,7 +268,8 @@ from pdgc_core import rl
 
 small_steps = 8_192 if prof.name == "smoke" else 50_000
 with tempfile.TemporaryDirectory() as tmp:
-    mine = rl.train("model3", small_steps, seed, f"{tmp}/my_run", eval_episodes=prof.eval_episodes)
+    settings = rl.TrainSettings(small_steps, seed, eval_episodes=prof.eval_episodes)
+    mine = rl.train("model3", settings, f"{tmp}/my_run")
     print(
         f"trained {mine.steps:,} steps in {mine.seconds:.0f} s; best held-out reward "
         f"{mine.best_eval_reward:.2f} at {mine.best_steps:,} steps"
@@ -296,9 +297,8 @@ for gamma in (0.99, 0.9):
     )
 short = rl.get_preset("default", gamma=0.9)
 with tempfile.TemporaryDirectory() as tmp:
-    myopic = rl.train(
-        "model3", small_steps, seed, f"{tmp}/gamma09", preset=short, eval_episodes=prof.eval_episodes
-    )
+    settings = rl.TrainSettings(small_steps, seed, preset=short, eval_episodes=prof.eval_episodes)
+    myopic = rl.train("model3", settings, f"{tmp}/gamma09")
 print(
     f"gamma 0.9: best held-out reward {myopic.best_eval_reward:.2f} (gamma 0.99: {mine.best_eval_reward:.2f})"
 )

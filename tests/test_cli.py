@@ -190,8 +190,11 @@ def test_bench_quick_json(capsys, monkeypatch):
 
 
 def test_preset_fields_are_train_flags():
-    from pdgc_core.cli.rl import preset_from_args
+    from pdgc_core.cli.rl import train_settings_from_args
     from pdgc_core.rl.presets import FLAG_FIELDS, get_preset
+
+    def preset_from_args(args):
+        return train_settings_from_args(args).preset
 
     assert all(f.metadata.get("help") for f in FLAG_FIELDS)
     argv = ["train", "model1", "--steps", "10", "--out", "x", "--preset", "paper"]

@@ -276,14 +276,14 @@ def test_outputs_never_write_over_inputs_or_saved_folders(capsys, tmp_path, argv
 def test_the_library_refuses_to_save_over_another_kind(tmp_path):
     pytest.importorskip("stable_baselines3")
     from pdgc_core.core.artifacts import write_folder
-    from pdgc_core.rl.train import train
+    from pdgc_core.rl.train import TrainSettings, train
 
     copies, before = _saved_copies(tmp_path)
     ppo_files = {name: (copies["ppo"] / name).read_bytes() for name in ("policy.pt", "policy.json")}
     with pytest.raises(ValueError, match="holds a saved pdgc-optimal folder"):
         write_folder(copies["opt"], ppo_files)
     with pytest.raises(ValueError, match="holds a saved pdgc-gp folder"):
-        train("model1", 10, 0, copies["gp"])  # refused before any training
+        train("model1", TrainSettings(10, 0), copies["gp"])  # refused before any training
     assert _contents(copies.values()) == before
     write_folder(copies["ppo"], ppo_files)  # the same kind may be saved again
 

@@ -245,12 +245,12 @@ def test_stacked_ppo_policy_keeps_its_history_per_episode() -> None:
 
 def test_stacked_training_resumes_and_refuses_another_stack(tmp_path) -> None:
     pytest.importorskip("stable_baselines3")
-    from pdgc_core.rl.train import ResumeError, train
+    from pdgc_core.rl.train import ResumeError, TrainSettings, train
 
     spec = pc.make_model("model1", obs_noise=0.2)
     out = tmp_path / "run"
-    train(spec, 8192, 0, out, stack=2, eval_episodes=5)
+    train(spec, TrainSettings(8192, 0, stack=2, eval_episodes=5), out)
     with pytest.raises(ResumeError, match="stacked observations"):
-        train(spec, 16384, 0, out, resume=True, stack=3, eval_episodes=5)
-    done = train(spec, 16384, 0, out, resume=True, stack=2, eval_episodes=5)
+        train(spec, TrainSettings(16384, 0, stack=3, eval_episodes=5), out, resume=True)
+    done = train(spec, TrainSettings(16384, 0, stack=2, eval_episodes=5), out, resume=True)
     assert done.steps >= 16384 and done.policy.stack == 2

@@ -17,14 +17,15 @@ from stable_baselines3.common.callbacks import BaseCallback
 from pdgc_core.core.batch import FisheryBatch, param_row, rngs_from_seeds
 from pdgc_core.core.models import make_model
 from pdgc_core.core.perturb import DYNAMIC_PARAMS, episode_rng, perturb, perturbed_model
-from pdgc_core.rl import get_preset, train
+from pdgc_core.rl import TrainSettings, get_preset, train
 from pdgc_core.rl.randomise import Randomisation, episode_params
 from pdgc_core.rl.vecenv import FisheryVecEnv, action_to_mortality
 from pdgc_core.study.sweeps import stability
 
 COMMITTED = Path(__file__).resolve().parents[1] / "figures" / "stability-full"
 TINY = get_preset("default", n_envs=4, n_steps=32, batch_size=64, n_epochs=2)
-RUN = {"eval_every": 128, "eval_episodes": 5, "command": "pdgc train (test)"}
+RUN = {"eval_every": 128, "eval_episodes": 5}
+COMMAND = "pdgc train (test)"  # the same recorded command in every folder
 
 
 def test_stability_uses_the_one_perturbation_function():
@@ -47,8 +48,8 @@ def test_randomisation_checks_and_curriculum():
     for bad in (-0.1, 1.0, float("nan"), True, "0.1"):
         with pytest.raises(ValueError, match="randomisation strength"):
             Randomisation(bad)
-    with pytest.raises(ValueError, match="curriculum needs"):
-        train("model4", 128, 0, "unused", TINY, curriculum=True)
+    with pytest.raises(ValueError, match="--curriculum raises the strength of --randomise"):
+        train("model4", TrainSettings(128, 0, TINY, curriculum=True), "unused")
 
 
 def test_each_episode_runs_on_the_model_its_seed_perturbs():
@@ -93,14 +94,18 @@ def test_episode_params_follow_the_perturbation_of_each_seed():
 
 
 def test_sigma_zero_is_todays_training_bit_for_bit(tmp_path):
-    plain = train("model4", 512, 3, tmp_path / "plain", TINY, **RUN)
-    zero = train("model4", 512, 3, tmp_path / "zero", TINY, randomise=0.0, **RUN)
+    plain = train("model4", TrainSettings(512, 3, TINY, **RUN), tmp_path / "plain", command=COMMAND)
+    zero = train(
+        "model4", TrainSettings(512, 3, TINY, randomise=0.0, **RUN), tmp_path / "zero", command=COMMAND
+    )
     assert (tmp_path / "plain/policy.pt").read_bytes() == (tmp_path / "zero/policy.pt").read_bytes()
     cols = ["steps", "mean_episode_reward", "eval_mean_reward", "best_eval_reward"]
     assert plain.curve[cols].equals(zero.curve[cols])
     meta = json.loads((tmp_path / "zero/policy.json").read_text())
     assert meta["randomise"] == {"sigma": 0.0, "ramp_steps": 0}
-    other = train("model4", 512, 3, tmp_path / "other", TINY, randomise=0.2, **RUN)
+    other = train(
+        "model4", TrainSettings(512, 3, TINY, randomise=0.2, **RUN), tmp_path / "other", command=COMMAND
+    )
     assert other.curve["eval_mean_reward"].tolist() != plain.curve["eval_mean_reward"].tolist()
 
 
@@ -118,15 +123,15 @@ class StopAfter(BaseCallback):
 def test_resumed_curriculum_run_equals_the_uninterrupted_one(tmp_path, monkeypatch):
     monkeypatch.setattr(sys.modules["pdgc_core.rl.train"], "_clock", lambda: 0.0)
     kw = {"randomise": 0.2, "curriculum": True, "truncate": True, **RUN}
-    train("model4", 1024, 2, tmp_path / "full", TINY, **kw)
+    train("model4", TrainSettings(1024, 2, TINY, **kw), tmp_path / "full", command=COMMAND)
     out = tmp_path / "stopped"
     with pytest.raises(KeyboardInterrupt):
-        train("model4", 1024, 2, out, TINY, callback=StopAfter(900), **kw)
-    train("model4", 1024, 2, out, TINY, resume=True, **kw)
+        train("model4", TrainSettings(1024, 2, TINY, **kw), out, callback=StopAfter(900), command=COMMAND)
+    train("model4", TrainSettings(1024, 2, TINY, **kw), out, resume=True, command=COMMAND)
     for name in ("policy.pt", "policy.json", "progress.csv"):
         assert (out / name).read_bytes() == (tmp_path / "full" / name).read_bytes(), name
     with pytest.raises(ValueError, match="randomisation"):
-        train("model4", 2048, 2, out, TINY, resume=True, **{**kw, "randomise": 0.1})
+        train("model4", TrainSettings(2048, 2, TINY, **{**kw, "randomise": 0.1}), out, resume=True)
 
 
 def test_cli_trains_across_models_with_a_curriculum(tmp_path, capsys):
@@ -160,6 +165,7 @@ def test_cli_trains_across_models_with_a_curriculum(tmp_path, capsys):
     assert main(args + ["--quiet"]) == 0
     meta = json.loads((out / "policy.json").read_text())
     assert meta["randomise"] == {"sigma": 0.12, "ramp_steps": 128}
-    with pytest.raises(SystemExit) as err:
-        main(["train", "model4", "--steps", "10", "--out", str(tmp_path / "x"), "--randomise", "-0.1"])
-    assert err.value.code == 2 and "pdgc: error:" in capsys.readouterr().err
+    bad = ["train", "model4", "--steps", "10", "--out", str(tmp_path / "x"), "--randomise", "-0.1"]
+    assert main(bad) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "randomise must be a number in [0, 1)" in err, err

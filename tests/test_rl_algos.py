@@ -16,7 +16,7 @@ from pdgc_core.core.models import make_model
 from pdgc_core.rl.algos.agent import load_agent
 from pdgc_core.rl.algos.models import LivePolicy
 from pdgc_core.rl.algos.registry import ALGORITHMS, algorithm_preset
-from pdgc_core.rl.train import evaluate_held_out, train
+from pdgc_core.rl.train import TrainSettings, evaluate_held_out, train
 from pdgc_core.strategies.policies import parse_policy
 
 # tiny settings: a few hundred steps, small nets, updates from the first transitions on
@@ -41,7 +41,9 @@ def test_each_algorithm_trains_and_its_saved_agent_scores_as_the_live_model(algo
     spec = make_model("model3")
     preset = algorithm_preset(algo, "default", **TINY[algo])
     # one held-out score, at the end: the saved agent is the live model's final actor
-    result = train(spec, 300, 0, tmp_path / "a", preset, algo=algo, eval_every=10_000, eval_episodes=4)
+    result = train(
+        spec, TrainSettings(300, 0, preset, algo=algo, eval_every=10_000, eval_episodes=4), tmp_path / "a"
+    )
     assert result.steps >= 300 and result.best_steps == result.steps
     name = "policy.json" if algo == "ppo" else "agent.json"  # PPO keeps its own folder format
     meta = json.loads((tmp_path / "a" / name).read_text())
@@ -63,7 +65,11 @@ def test_each_algorithm_trains_and_its_saved_agent_scores_as_the_live_model(algo
 def test_the_recurrent_agent_carries_its_state_within_an_episode_and_resets_it_at_t0(tmp_path, one_thread):
     spec = make_model("model3")
     preset = algorithm_preset("recurrent-ppo", "default", **TINY["recurrent-ppo"])
-    train(spec, 200, 0, tmp_path / "r", preset, algo="recurrent-ppo", eval_every=10_000, eval_episodes=2)
+    train(
+        spec,
+        TrainSettings(200, 0, preset, algo="recurrent-ppo", eval_every=10_000, eval_episodes=2),
+        tmp_path / "r",
+    )
     policy = load_agent(tmp_path / "r")
     pop = np.random.default_rng(1).uniform(0.2, 1.5, size=(20, 3))
     first = policy(pop, np.zeros(20))
@@ -124,12 +130,16 @@ def test_agent_spec_reads_a_ppo_folder_too_and_refuses_a_damaged_agent(tmp_path,
     from pdgc_core.rl.presets import get_preset
 
     spec = make_model("model3")
-    train(spec, 128, 0, tmp_path / "ppo", get_preset("default", n_envs=8, n_steps=16), eval_episodes=2)
+    train(
+        spec,
+        TrainSettings(128, 0, get_preset("default", n_envs=8, n_steps=16), eval_episodes=2),
+        tmp_path / "ppo",
+    )
     pop = np.random.default_rng(2).uniform(0.0, 2.0, size=(10, 3))
     as_agent = parse_policy(f"agent:{tmp_path / 'ppo'}", spec)
     np.testing.assert_array_equal(as_agent(pop), parse_policy(f"ppo:{tmp_path / 'ppo'}", spec)(pop))
     preset = algorithm_preset("td3", "default", **TINY["td3"])
-    train(spec, 64, 0, tmp_path / "td3", preset, algo="td3", eval_episodes=2)
+    train(spec, TrainSettings(64, 0, preset, algo="td3", eval_episodes=2), tmp_path / "td3")
     weights = tmp_path / "td3" / "agent.pt"
     weights.write_bytes(weights.read_bytes()[:-8] + b"\0" * 8)
     capsys.readouterr()  # what training wrote (SB3's warnings) is not the command's

@@ -21,7 +21,7 @@ from pdgc_core.rl import GPPolicy, PPOPolicy, get_preset
 from pdgc_core.rl.algos.models import build_model
 from pdgc_core.rl.checkpoints import checkpoints, read_checkpoint, save_checkpoint
 from pdgc_core.rl.policy import save_policy
-from pdgc_core.rl.train import train
+from pdgc_core.rl.train import TrainSettings, train
 
 SPEC1 = make_model("model1")
 POP = np.linspace(0.0, 1.2, 9)[:, None]
@@ -315,8 +315,8 @@ def test_state_json_vecenv_fields(checkpoint, tmp_path):
 def test_resume_from_a_checkpoint_changed_after_saving_is_refused(tmp_path):
     small = get_preset("default", n_envs=16, n_steps=64, batch_size=256, n_epochs=1)
     out = tmp_path / "run"
-    train("model1", 1024, 0, out, small, eval_every=1024, eval_episodes=5)
+    train("model1", TrainSettings(1024, 0, small, eval_every=1024, eval_episodes=5), out)
     (ckpt,) = checkpoints(out)
     (ckpt / "rng.pt").write_bytes(b"changed")
     with pytest.raises(ValueError, match=r"rng\.pt was changed or damaged.*delete"):
-        train("model1", 2048, 0, out, small, eval_every=1024, eval_episodes=5, resume=True)
+        train("model1", TrainSettings(2048, 0, small, eval_every=1024, eval_episodes=5), out, resume=True)

@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from pdgc_core.rl import get_preset, train
+from pdgc_core.rl import TrainSettings, get_preset, train
 from pdgc_core.rl.train import MIN_EVALS, plateaued
 
 
@@ -35,7 +35,11 @@ def test_the_rule_waits_for_its_minimum_of_evaluations():
 def test_a_run_that_cannot_learn_stops_converged_before_its_cap(tmp_path):
     # a learning rate too small to move the weights: the held-out curve is flat
     frozen = get_preset("default", n_envs=4, n_steps=8, batch_size=16, n_epochs=1, learning_rate=1e-12)
-    result = train("model1", 4096, 0, tmp_path / "r", frozen, eval_every=32, eval_episodes=20, converge=True)
+    result = train(
+        "model1",
+        TrainSettings(4096, 0, frozen, eval_every=32, eval_episodes=20, converge=True),
+        tmp_path / "r",
+    )
     meta = json.loads((tmp_path / "r" / "policy.json").read_text())
     assert result.converged and meta["converged"] is True
     assert result.steps < 4096 and meta["total_steps"] == result.steps

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pdgc_core.cli import main
-from pdgc_core.rl import GPPolicy, PPOPolicy
+from pdgc_core.rl import GPPolicy, PPOPolicy, TrainSettings
 from pdgc_core.study.seed_tasks import train_seed
 
 pytestmark = pytest.mark.slow
@@ -48,11 +48,11 @@ def _weights(policy: PPOPolicy) -> np.ndarray:
 
 def test_train_seed_finishes_an_interrupted_run(tmp_path):
     folder = tmp_path / "seed3"
-    first = train_seed("model1", 8192, 3, str(folder), eval_episodes=10)
+    first = train_seed("model1", TrainSettings(8192, 3, eval_episodes=10).to_dict(), str(folder))
     assert not first["skipped"] and first["steps"] >= 8192
-    again = train_seed("model1", 8192, 3, str(folder), eval_episodes=10)
+    again = train_seed("model1", TrainSettings(8192, 3, eval_episodes=10).to_dict(), str(folder))
     assert again["skipped"] and again["best_eval_reward"] == first["best_eval_reward"]
-    longer = train_seed("model1", 16384, 3, str(folder), eval_episodes=10)
+    longer = train_seed("model1", TrainSettings(16384, 3, eval_episodes=10).to_dict(), str(folder))
     assert longer["resumed"] and longer["steps"] >= 16384
     assert json.loads((folder / "policy.json").read_text())["total_steps"] >= 16384
 

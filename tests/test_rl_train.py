@@ -15,7 +15,7 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from pdgc_core.core.models import make_model
-from pdgc_core.rl import PPOPolicy, get_preset, train
+from pdgc_core.rl import PPOPolicy, TrainSettings, get_preset, train
 from pdgc_core.rl.algos.models import build_model
 from pdgc_core.rl.vecenv import action_to_mortality
 from pdgc_core.strategies.evaluate import evaluate
@@ -40,7 +40,7 @@ class UniformRandom:
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     out = tmp_path_factory.mktemp("ppo_m1")
-    result = train("model1", 12_288, 0, out, SMALL, eval_every=4096, eval_episodes=50)
+    result = train("model1", TrainSettings(12_288, 0, SMALL, eval_every=4096, eval_episodes=50), out)
     return out, result
 
 
@@ -113,13 +113,13 @@ def test_loading_refuses_bad_or_missing_files(trained, tmp_path):
 def test_train_refuses_to_overwrite_and_bad_arguments(trained, tmp_path):
     out, _ = trained
     with pytest.raises(ValueError, match="already holds"):
-        train("model1", 1000, 0, out, SMALL)
+        train("model1", TrainSettings(1000, 0, SMALL), out)
     with pytest.raises(ValueError, match="nothing to resume"):
-        train("model1", 1000, 0, tmp_path / "new", SMALL, resume=True)
+        train("model1", TrainSettings(1000, 0, SMALL), tmp_path / "new", resume=True)
     with pytest.raises(ValueError, match="steps"):
-        train("model1", 0, 0, tmp_path / "x", SMALL)
+        train("model1", TrainSettings(0, 0, SMALL), tmp_path / "x")
     with pytest.raises(ValueError, match="preset"):
-        train("model1", 1000, 0, tmp_path / "y", "fancy")
+        train("model1", TrainSettings(1000, 0, "fancy"), tmp_path / "y")
 
 
 @pytest.mark.parametrize(
@@ -143,8 +143,9 @@ def test_resume_refuses_another_run(trained, change, needle):
     args = {"model": "model1", "seed": 0, "preset": SMALL, "truncate": False, "eval_episodes": 50, **change}
     before = (out / "policy.json").read_text()
     with pytest.raises(ValueError, match="other settings") as err:
-        train(args["model"], 50_000, args["seed"], out, args["preset"], resume=True,
-              truncate=args["truncate"], eval_episodes=args["eval_episodes"])  # fmt: skip
+        settings = TrainSettings(50_000, args["seed"], args["preset"], truncate=args["truncate"],
+                                 eval_episodes=args["eval_episodes"])  # fmt: skip
+        train(args["model"], settings, out, resume=True)
     assert needle in str(err.value)
     assert (out / "policy.json").read_text() == before  # nothing was written
 
@@ -163,10 +164,17 @@ class StopAfter(BaseCallback):
 def test_resume_after_interruption_reaches_target(tmp_path):
     out = tmp_path / "run"
     with pytest.raises(KeyboardInterrupt):
-        train("model3", 8192, 1, out, SMALL, eval_every=2048, eval_episodes=20, callback=StopAfter(5000))
+        train(
+            "model3",
+            TrainSettings(8192, 1, SMALL, eval_every=2048, eval_episodes=20),
+            out,
+            callback=StopAfter(5000),
+        )
     before = (out / "progress.csv").read_text().splitlines()
     assert len(before) >= 3  # header and at least two evaluations written before the stop
-    result = train("model3", 8192, 1, out, SMALL, resume=True, eval_every=2048, eval_episodes=20)
+    result = train(
+        "model3", TrainSettings(8192, 1, SMALL, eval_every=2048, eval_episodes=20), out, resume=True
+    )
     assert result.steps >= 8192
     steps = list(result.curve["steps"])
     assert steps == sorted(set(steps)) and steps[-1] >= 8192
@@ -175,15 +183,18 @@ def test_resume_after_interruption_reaches_target(tmp_path):
     assert json.loads((out / "policy.json").read_text())["total_steps"] == result.steps
     # resuming with other hyperparameters would mix two trainings: refused
     with pytest.raises(ValueError, match="other settings"):
-        train("model3", 16384, 1, out, get_preset("default", n_envs=16, n_steps=64), resume=True)
+        train(
+            "model3", TrainSettings(16384, 1, get_preset("default", n_envs=16, n_steps=64)), out, resume=True
+        )
     with pytest.raises(ValueError, match="other settings"):
-        train("model3", 16384, 1, out, SMALL, resume=True, truncate=True)
+        train("model3", TrainSettings(16384, 1, SMALL, truncate=True), out, resume=True)
 
 
 # the resume tests: 128 steps a rollout and a checkpoint each, 1024 in all; kills land mid-rollout. The
 # learning rate falls with the steps done, so a resume must also continue its schedule.
 TINY = get_preset("default", n_envs=4, n_steps=32, batch_size=64, n_epochs=2, lr_schedule="linear")
-RESUME_RUN = {"eval_every": 128, "eval_episodes": 5, "command": "pdgc train (test)"}
+RESUME_RUN = {"eval_every": 128, "eval_episodes": 5}
+COMMAND = "pdgc train (test)"  # the same recorded command in every folder
 RUN_FILES = ("policy.pt", "policy.json", "progress.csv")
 
 
@@ -201,15 +212,27 @@ def _newest_checkpoint_steps(out):
 @pytest.mark.parametrize("truncate", [False, True])  # long episodes redraw noise; cut ones end
 def test_resumed_run_equals_the_uninterrupted_one_byte_for_byte(tmp_path, no_wall_clock, truncate):
     full = tmp_path / "full"
-    train("model3", 1024, 2, full, TINY, truncate=truncate, **RESUME_RUN)
+    train("model3", TrainSettings(1024, 2, TINY, truncate=truncate, **RESUME_RUN), full, command=COMMAND)
     if truncate:  # episodes ended, so the curve holds SB3's episode statistics too
         assert "nan" not in (full / "progress.csv").read_text().splitlines()[-1]
     for kill in (300, 900):  # truncated episodes end at 800: the second resumes their statistics
         out = tmp_path / f"killed_at_{kill}"
         with pytest.raises(KeyboardInterrupt):
-            train("model3", 1024, 2, out, TINY, truncate=truncate, callback=StopAfter(kill), **RESUME_RUN)
+            train(
+                "model3",
+                TrainSettings(1024, 2, TINY, truncate=truncate, **RESUME_RUN),
+                out,
+                callback=StopAfter(kill),
+                command=COMMAND,
+            )
         assert _newest_checkpoint_steps(out) < kill  # resumed from a checkpoint before the stop
-        train("model3", 1024, 2, out, TINY, truncate=truncate, resume=True, **RESUME_RUN)
+        train(
+            "model3",
+            TrainSettings(1024, 2, TINY, truncate=truncate, **RESUME_RUN),
+            out,
+            resume=True,
+            command=COMMAND,
+        )
         for name in RUN_FILES:
             assert (out / name).read_bytes() == (full / name).read_bytes(), f"{name} after a stop at {kill}"
 
@@ -219,7 +242,7 @@ def test_checkpoint_episodes_refused_by_name_and_older_checkpoints_resume(tmp_pa
     from pdgc_core.rl.checkpoints import EPISODES_FILE, checkpoints
 
     out = tmp_path / "run"
-    train("model1", 256, 0, out, TINY, eval_every=128, eval_episodes=5)
+    train("model1", TrainSettings(256, 0, TINY, eval_every=128, eval_episodes=5), out)
     ckpt = checkpoints(out)[-1]
     files = {p.name: p.read_bytes() for p in ckpt.iterdir() if p.name != MANIFEST}
     state = json.loads(files["state.json"])
@@ -233,13 +256,16 @@ def test_checkpoint_episodes_refused_by_name_and_older_checkpoints_resume(tmp_pa
     ]:  # fmt: skip
         write_folder(ckpt, {**files, name: content})
         with pytest.raises(ValueError, match=message) as err:
-            train("model1", 512, 0, out, TINY, eval_every=128, eval_episodes=5, resume=True)
+            train("model1", TrainSettings(512, 0, TINY, eval_every=128, eval_episodes=5), out, resume=True)
         assert str(ckpt) in str(err.value)  # the damaged checkpoint is named
     # a checkpoint from before the episodes were saved resumes with fresh episodes
     old_state = {k: v for k, v in state.items() if k != "episodes"}
     old = {k: v for k, v in files.items() if k != EPISODES_FILE} | {"state.json": json.dumps(old_state)}
     write_folder(ckpt, old)
-    assert train("model1", 512, 0, out, TINY, eval_every=128, eval_episodes=5, resume=True).steps == 512
+    assert (
+        train("model1", TrainSettings(512, 0, TINY, eval_every=128, eval_episodes=5), out, resume=True).steps
+        == 512
+    )
 
 
 def torch_bytes(obj):
@@ -254,7 +280,7 @@ CHILD = """
 import sys, time
 from stable_baselines3.common.callbacks import BaseCallback
 import pdgc_core.rl.train
-from pdgc_core.rl import get_preset, train
+from pdgc_core.rl import TrainSettings, get_preset, train
 
 class Slow(BaseCallback):  # a slow machine: the parent's kill lands mid-rollout
     def _on_step(self):
@@ -263,7 +289,7 @@ class Slow(BaseCallback):  # a slow machine: the parent's kill lands mid-rollout
 
 sys.modules["pdgc_core.rl.train"]._clock = lambda: 0.0
 preset = get_preset("default", **{tiny})
-train("model3", 1024, 2, sys.argv[1], preset, callback=Slow(), **{run})
+train("model3", TrainSettings(1024, 2, preset, **{run}), sys.argv[1], callback=Slow(), command={command!r})
 """
 
 
@@ -271,13 +297,13 @@ def test_resume_after_kill_9_equals_the_uninterrupted_run(tmp_path, no_wall_cloc
     from killed_runs import kill_9_after
 
     full = tmp_path / "full"
-    train("model3", 1024, 2, full, TINY, **RESUME_RUN)
+    train("model3", TrainSettings(1024, 2, TINY, **RESUME_RUN), full, command=COMMAND)
     tiny = {k: getattr(TINY, k) for k in ("n_envs", "n_steps", "batch_size", "n_epochs", "lr_schedule")}
     out = tmp_path / "killed"
     # killed somewhere in the next rollout, or in the next checkpoint's writing
-    kill_9_after(CHILD.format(tiny=tiny, run=RESUME_RUN), out, 512, 0.2)
+    kill_9_after(CHILD.format(tiny=tiny, run=RESUME_RUN, command=COMMAND), out, 512, 0.2)
     assert _newest_checkpoint_steps(out) < 1024
-    train("model3", 1024, 2, out, TINY, resume=True, **RESUME_RUN)
+    train("model3", TrainSettings(1024, 2, TINY, **RESUME_RUN), out, resume=True, command=COMMAND)
     for name in RUN_FILES:
         assert (out / name).read_bytes() == (full / name).read_bytes(), name
 

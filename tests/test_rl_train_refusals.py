@@ -12,11 +12,12 @@ import pytest
 pytest.importorskip("sb3_contrib")
 
 from pdgc_core import cli
-from pdgc_core.rl import get_preset, train
+from pdgc_core.rl import TrainSettings, get_preset, train
 from pdgc_core.rl.algos.registry import algorithm_preset
 
 TINY = get_preset("default", n_envs=4, n_steps=32, batch_size=64, n_epochs=2)
-RUN = {"eval_every": 128, "eval_episodes": 3, "command": "pdgc train (test)"}
+RUN = {"eval_every": 128, "eval_episodes": 3}
+COMMAND = "pdgc train (test)"  # the same recorded command in every folder
 FILES = ("policy.pt", "policy.json", "progress.csv")
 
 
@@ -63,7 +64,7 @@ def test_a_run_killed_before_its_first_checkpoint_starts_again_cleanly(
     resume, tmp_path, monkeypatch, no_wall_clock
 ):
     full = tmp_path / "full"
-    train("model3", 256, 1, full, TINY, **RUN)
+    train("model3", TrainSettings(256, 1, TINY, **RUN), full, command=COMMAND)
     out = tmp_path / "killed"
     module = sys.modules["pdgc_core.rl.train"]  # the loop's name of the checkpoint writer
 
@@ -73,9 +74,9 @@ def test_a_run_killed_before_its_first_checkpoint_starts_again_cleanly(
     with monkeypatch.context() as m:
         m.setattr(module, "save_checkpoint", killed)
         with pytest.raises(_Killed):
-            train("model3", 256, 1, out, TINY, **RUN)
+            train("model3", TrainSettings(256, 1, TINY, **RUN), out, command=COMMAND)
     assert (out / "policy.json").is_file() and not (out / "checkpoints").exists()
-    train("model3", 256, 1, out, TINY, resume=resume, **RUN)
+    train("model3", TrainSettings(256, 1, TINY, **RUN), out, resume=resume, command=COMMAND)
     for name in FILES:
         assert (out / name).read_bytes() == (full / name).read_bytes(), name
 

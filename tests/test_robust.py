@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from pdgc_core.rl import get_preset, train
+from pdgc_core.rl import TrainSettings, get_preset, train
 from pdgc_core.rl.gp import fit_gp
 from pdgc_core.study.sweeps.robust import (
     RobustSettings,
@@ -41,7 +41,11 @@ def agents(tmp_path_factory):
     base = tmp_path_factory.mktemp("agents")
     for s in STRENGTHS:
         folder = robust_agent_dir(s, base)
-        result = train("model4", 256, 0, folder / "ppo", TINY, randomise=s, eval_every=128, eval_episodes=5)
+        result = train(
+            "model4",
+            TrainSettings(256, 0, TINY, randomise=s, eval_every=128, eval_episodes=5),
+            folder / "ppo",
+        )
         gp, _ = fit_gp("model4", result.policy, seed=0, n_episodes=10, n_axis=5, n_window=2)
         gp.save(folder / "gp")
     return base

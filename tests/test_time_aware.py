@@ -12,7 +12,7 @@ import torch
 from pdgc_core.core.batch import FisheryBatch, episode_seeds, rngs_from_seeds
 from pdgc_core.core.models import make_model
 from pdgc_core.core.simulate import rollout
-from pdgc_core.rl import PPOPolicy, get_preset, train
+from pdgc_core.rl import PPOPolicy, TrainSettings, get_preset, train
 from pdgc_core.rl.algos.models import build_model
 from pdgc_core.rl.vecenv import action_to_mortality
 from pdgc_core.strategies.policies import parse_policy
@@ -33,7 +33,9 @@ def test_observe_appends_the_clock_only_when_asked():
 
 
 def test_time_aware_policy_acts_like_sb3_and_needs_the_step(tmp_path):
-    train("model1", 2048, 0, tmp_path, SMALL, truncate=True, time_feature=True, eval_episodes=10)
+    train(
+        "model1", TrainSettings(2048, 0, SMALL, truncate=True, time_feature=True, eval_episodes=10), tmp_path
+    )
     ppo = PPOPolicy.load(tmp_path)
     assert ppo.time_aware and ppo.label == "PPO (time-aware)"
     sb3 = build_model("ppo", ppo.spec, SMALL, 0, truncate=True, time_feature=True)
@@ -49,7 +51,7 @@ def test_time_aware_policy_acts_like_sb3_and_needs_the_step(tmp_path):
     with pytest.raises(ValueError, match="sees the time"):
         ppo(pop)
     with pytest.raises(ValueError, match="other settings"):
-        train("model1", 4096, 0, tmp_path, SMALL, resume=True, truncate=True)
+        train("model1", TrainSettings(4096, 0, SMALL, truncate=True), tmp_path, resume=True)
 
 
 @pytest.mark.parametrize("model", ["model1", "model2", "model3", "model4"])

@@ -7,7 +7,7 @@ import json
 import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,8 +25,10 @@ __all__ = [
     "FOLDER",
     "Output",
     "add_episode_arguments",
+    "add_field_flag",
     "add_model_arguments",
     "add_output_flags",
+    "add_settings_flags",
     "check_paths",
     "check_writable",
     "format_kind",
@@ -39,6 +41,7 @@ __all__ = [
     "positive_int",
     "print_json",
     "seed_int",
+    "settings_from_args",
     "write_csv",
 ]
 
@@ -274,19 +277,24 @@ def _check_kind(out: Output, where: Path) -> None:
 RUNNER_OPTIONS = {"backend": "--backend", "address": "--address", "workers": "--workers"}
 
 
-def add_runner_options(parser: argparse.ArgumentParser) -> None:
+def add_runner_options(
+    parser: argparse.ArgumentParser, workers: str = "processes at once", default_workers: int | None = None
+) -> None:
     """``--backend``, ``--address`` and ``--workers``: where a command's tasks run
-    (:func:`runner_from_args` reads them)."""
+    (:func:`runner_from_args` reads them). ``workers``: what ``--workers`` counts;
+    ``default_workers``: its default (None: all cores of this machine)."""
     from pdgc_core.utils.runner import BACKENDS
 
     group = parser.add_argument_group("where the tasks run")
     group.add_argument("--backend", choices=BACKENDS, help="local processes (default) or a Ray cluster")
     group.add_argument("--address", metavar="ADDR", help="the Ray cluster to join: auto, or HOST:PORT")
+    default = f"default {default_workers}" if default_workers else "default: all cores of this machine"
     group.add_argument(
         "--workers",
         type=positive_int,
+        default=default_workers,
         metavar="K",
-        help="processes at once (default: all cores of this machine)",
+        help=f"{workers} ({default})",
     )
 
 
@@ -347,6 +355,72 @@ def run_summary(
 
 
 # --- flags made from a settings dataclass ---------------------------------------------------------
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _number_or_none(text: str) -> float | None:
+    return None if text.strip().lower() == "none" else _number(text)
+
+
+def _sizes(text: str) -> tuple[int, ...]:
+    return tuple(positive_int(v) for v in text.split(",") if v.strip())
+
+
+# the type of a field (its annotation) -> how its flag reads the text, its metavar
+_FLAG_TYPES = {
+    "float": (_number, "X"),
+    "float | None": (_number_or_none, "X|none"),
+    "tuple[int, ...]": (_sizes, "N,N"),
+}
+
+
+def _int_type(f: Any, flag: str) -> Any:
+    """An integer flag's type: at least the field's ``low`` (or its range's), else 1."""
+    from pdgc_core.utils.checks import int_at_least
+
+    low = f.metadata.get("range", {}).get("low")
+    low = f.metadata.get("low", 1 if low is None else int(low))
+
+    def kind(text: str) -> int:
+        return int_at_least(text, low, flag)
+
+    return kind
+
+
+def add_field_flag(
+    group: Any, f: Any, flag: str, default: Any = None, show_default: bool = True, required: bool = False
+) -> None:
+    """The flag of dataclass field ``f``: its type, metavar and choices from the field's
+    annotation and metadata (``help``, ``range``, ``low``, ``choices``, ``metavar``), its help
+    text with its range and (``show_default``) its default; ``default``: its value when not
+    given (None, or ``argparse.SUPPRESS`` to leave it out)."""
+    from pdgc_core.rl.presets import _range_text
+
+    md, kind = f.metadata, str(f.type)
+    notes = [_range_text(md["range"])] if md.get("range", {}).get("low") is not None else []
+    if show_default and all(f.default is not v for v in (None, False, MISSING)):
+        notes.append(f"default {f.default}")
+    text = md["help"] + (f" ({'; '.join(notes)})" if notes else "")
+    how: dict[str, Any] = {"dest": f.name, "default": default, "help": text, "required": required}
+    if kind == "bool":
+        group.add_argument(flag, action=argparse.BooleanOptionalAction, **how)
+        return
+    if "choices" in md:
+        group.add_argument(flag, choices=list(md["choices"]), **how)
+        return
+    reads, metavar = _FLAG_TYPES.get(kind, (str, "TEXT"))
+    if kind.startswith("int"):
+        reads, metavar = _int_type(f, flag), "N"
+    group.add_argument(flag, type=reads, metavar=md.get("metavar", metavar), **how)
+
+
 def _settings_flags(cls: type) -> list[tuple[Any, str]]:
     """``(field, flag)`` of each field of ``cls`` that has a flag (``metadata["help"]``)."""
     from dataclasses import fields
@@ -359,23 +433,17 @@ def _settings_flags(cls: type) -> list[tuple[Any, str]]:
     return out
 
 
-def add_settings_flags(parser: argparse.ArgumentParser, cls: type, title: str) -> None:
+def add_settings_flags(
+    parser: argparse.ArgumentParser, cls: type, title: str, place: Mapping[str, Any] | None = None
+) -> None:
     """One flag per field of the settings dataclass ``cls`` that has a help text (its default
-    said once, from the dataclass); each is None unless given, so that a caller sees which."""
-    from pdgc_core.utils.checks import int_at_least
-
+    said once, from the dataclass; a field without one: a required flag); each is None unless
+    given, so that a caller sees which. ``place``: field name -> the group its flag goes in
+    (e.g. a mutually exclusive one), instead of the group ``title``."""
     group = parser.add_argument_group(title)
     for f, flag in _settings_flags(cls):
-        text = f.metadata["help"] + ("" if f.default is None else f" (default {f.default})")
-        if str(f.type).startswith("int"):
-            low = f.metadata.get("low", 1)
-
-            def kind(text: str, low: int = low, name: str = flag) -> int:
-                return int_at_least(text, low, name)
-
-            group.add_argument(flag, dest=f.name, type=kind, metavar="N", help=text)
-        else:
-            group.add_argument(flag, dest=f.name, metavar=f.metadata.get("metavar", "TEXT"), help=text)
+        where = (place or {}).get(f.name, group)
+        add_field_flag(where, f, flag, required=f.default is MISSING and f.default_factory is MISSING)
 
 
 def settings_given(args: argparse.Namespace, cls: type) -> list[str]:

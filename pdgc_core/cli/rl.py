@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import shlex
 import sys
 from pathlib import Path
@@ -16,26 +15,28 @@ from typing import Any
 from pdgc_core.cli.common import (
     FOLDER,
     Output,
+    add_field_flag,
     add_model_arguments,
     add_runner_options,
+    add_settings_flags,
     check_paths,
     format_kind,
     model_from_args,
     positive_int,
     runner_from_args,
     seed_int,
-    strength,
+    settings_from_args,
 )
-from pdgc_core.rl.presets import ACTIVATIONS, FLAG_FIELDS, PRESETS, Preset, field_range
+from pdgc_core.rl.presets import FLAG_FIELDS, Preset
 
 __all__ = [
     "add_preset_flags",
     "cmd_smooth",
     "cmd_train",
-    "preset_from_args",
     "seed_list",
     "setup_smooth",
     "setup_train",
+    "train_settings_from_args",
 ]
 
 
@@ -61,48 +62,12 @@ def _run_seed_tasks(args: argparse.Namespace, tasks: list[Any], what: str) -> in
     return 0 if report.ok else 1
 
 
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
-
-
-def _number_or_none(text: str) -> float | None:
-    return None if text.strip().lower() == "none" else _number(text)
-
-
-def _sizes(text: str) -> tuple[int, ...]:
-    return tuple(positive_int(v) for v in text.split(",") if v.strip())
-
-
-# the type of a preset field (its annotation) -> how its flag reads the text, its metavar
-_FLAG_TYPES = {
-    "int": (positive_int, "N"),
-    "float": (_number, "X"),
-    "float | None": (_number_or_none, "X|none"),
-    "tuple[int, ...]": (_sizes, "N,N"),
-    "str": (str, "NAME"),
-}
-
-
 def add_preset_flags(p: argparse.ArgumentParser) -> None:
     """One flag per field of :class:`~pdgc_core.rl.presets.Preset` (``--n-envs 64``,
     ``--normalize-obs``/``--no-normalize-obs``), each overriding the chosen preset."""
     group = p.add_argument_group("hyperparameters (each overrides the one of --preset)")
     for f in FLAG_FIELDS:
-        flag, text = "--" + f.name.replace("_", "-"), f.metadata["help"]
-        text += f" ({field_range(f.name)})" if field_range(f.name) else ""
-        if f.type == "bool":
-            action = argparse.BooleanOptionalAction
-            group.add_argument(flag, action=action, default=argparse.SUPPRESS, help=text)
-            continue
-        kind, metavar = _FLAG_TYPES[str(f.type)]
-        extra = {"choices": list(ACTIVATIONS)} if f.name == "activation" else {"metavar": metavar}
-        group.add_argument(flag, type=kind, default=argparse.SUPPRESS, help=text, **extra)
+        add_field_flag(group, f, "--" + f.name.replace("_", "-"), argparse.SUPPRESS, show_default=False)
 
 
 # the algorithms of pdgc_core.rl.algorithms, named here so that the parser needs no torch
@@ -133,32 +98,33 @@ def _add_algo_flags(p: argparse.ArgumentParser) -> None:
     _ALGO_FIELDS = _other_fields()
     group = p.add_argument_group("settings of the other algorithms (--algo sac|td3|tqc|recurrent-ppo)")
     for f in _ALGO_FIELDS:
-        kind, metavar = _FLAG_TYPES[str(f.type)]
-        group.add_argument("--" + f.name.replace("_", "-"), type=kind, metavar=metavar,
-                           default=argparse.SUPPRESS, help=f.metadata["help"])  # fmt: skip
+        add_field_flag(group, f, "--" + f.name.replace("_", "-"), argparse.SUPPRESS, show_default=False)
 
 
-def _announce_rounding(args: argparse.Namespace, preset: Preset) -> None:
+def _announce_rounding(settings: Any, quiet: bool) -> None:
     """PPO learns in whole rollouts: say what ``--steps`` becomes when it is not a multiple."""
-    rollout = preset.rollout_size
-    if args.steps % rollout and not args.quiet:
-        total = -(-args.steps // rollout) * rollout
+    rollout, steps = settings.preset.rollout_size, settings.steps
+    if steps % rollout and not quiet:
+        total = -(-steps // rollout) * rollout
         print(
-            f"note: PPO learns in whole rollouts of {rollout} steps (preset {args.preset}); "
-            f"--steps {args.steps} trains {total} steps",
+            f"note: PPO learns in whole rollouts of {rollout} steps (preset {settings.preset.name}); "
+            f"--steps {steps} trains {total} steps",
             file=sys.stderr,
         )
 
 
-def preset_from_args(args: argparse.Namespace) -> Any:
-    """The preset of ``--algo`` named by ``--preset``, with the hyperparameter flags given;
+def train_settings_from_args(args: argparse.Namespace) -> Any:
+    """The :class:`~pdgc_core.rl.algos.settings.TrainSettings` of ``pdgc train``'s flags: its own
+    (a flag not given: the field's default), its preset with the hyperparameter flags given;
     flags of another algorithm's preset are refused by name."""
-    from dataclasses import fields
+    from dataclasses import fields, replace
 
     from pdgc_core.rl.algos.registry import algorithm_preset
+    from pdgc_core.rl.algos.settings import TrainSettings
 
-    base = algorithm_preset(args.algo, args.preset)
-    return algorithm_preset(args.algo, base, **_algo_overrides(args, fields(type(base))))
+    named = settings_from_args(args, TrainSettings)
+    overrides = _algo_overrides(args, named.algo, fields(type(named.preset)))
+    return replace(named, preset=algorithm_preset(named.algo, named.preset, **overrides))
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -167,35 +133,29 @@ def cmd_train(args: argparse.Namespace) -> int:
     from pdgc_core.rl.train import ResumeError, check_memory, train
     from pdgc_core.utils.files import check_output_folder
 
-    algo = args.algo
+    settings = train_settings_from_args(args)
+    algo = settings.algo
     logs = [Output("--tensorboard", args.tensorboard, FOLDER)]  # None: not given, not checked
     kind = format_kind(FORMAT if algo == "ppo" else AGENT_FORMAT)
     check_paths(_outputs(args.out, args.seeds, kind) + logs)
-    if args.curriculum and args.randomise is None:
-        raise ValueError("--curriculum raises the strength of --randomise SIGMA: give it too")
     spec = model_from_args(args)
     check_output_folder(args.out, "--out")
     if args.tensorboard is not None:
         check_output_folder(args.tensorboard, "--tensorboard")
-    preset = preset_from_args(args)
-    check_memory(spec, preset, args.stack, args.time_feature, args.eval_episodes, algo)
+    check_memory(spec, settings.preset, settings.stack, settings.time_feature, settings.eval_episodes, algo)
     if algo in ("ppo", "recurrent-ppo"):
-        _announce_rounding(args, preset)
+        _announce_rounding(settings, args.quiet)
     if args.seeds is not None:
-        return _train_seeds(args, spec, preset)
+        return _train_seeds(args, spec, settings)
     try:
         result = train(
-            spec, args.steps, args.seed, args.out, preset, algo=algo, resume=args.resume,
-            truncate=args.truncate, time_feature=args.time_feature, stack=args.stack,
-            randomise=args.randomise, curriculum=args.curriculum,
-            progress=not args.quiet and sys.stderr.isatty(), eval_every=args.eval_every,
-            eval_episodes=args.eval_episodes, command=_command_line(), tensorboard=args.tensorboard,
-            converge=args.converge,
+            spec, settings, args.out, resume=args.resume, progress=not args.quiet and sys.stderr.isatty(),
+            command=_command_line(), tensorboard=args.tensorboard,
         )  # fmt: skip
     except ResumeError as err:
         raise ValueError(err.cli) from None
     what = spec.name if algo == "ppo" else f"{spec.name} ({ALGORITHMS[algo].summary})"
-    if args.converge:
+    if settings.converge:
         what += " (converged)" if result.converged else " (not converged: the cap --steps was reached)"
     print(
         f"{what}: {result.steps} steps in {result.seconds:.0f} s; best held-out honest reward "
@@ -205,37 +165,24 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _train_seeds(args: argparse.Namespace, spec: Any, preset: Preset) -> int:
+def _train_seeds(args: argparse.Namespace, spec: Any, settings: Any) -> int:
     """``pdgc train --seeds``: one resumable task per seed on the runner."""
     from pdgc_core.study.seed_tasks import train_tasks
 
     if args.resume:
         raise ValueError("--seeds resumes each unfinished seed by itself; drop --resume")
-    from pdgc_core.rl.algos.registry import algorithm_preset
-
-    named = algorithm_preset(args.algo, args.preset)
-    chosen = args.preset if preset == named else preset.to_dict()  # JSON for the runner
-    options = {"preset": chosen, "truncate": args.truncate, "eval_episodes": args.eval_episodes}
-    if args.algo != "ppo":
-        options["algo"] = args.algo
-    options["time_feature"] = args.time_feature
-    options["tensorboard"] = args.tensorboard
-    if args.stack > 1:
-        options["stack"] = args.stack
-    if args.randomise is not None:
-        options.update(randomise=args.randomise, curriculum=args.curriculum)
-    tasks = train_tasks(spec, args.steps, args.seeds, args.out, eval_every=args.eval_every, **options)
+    tasks = train_tasks(spec, settings, args.seeds, args.out, tensorboard=args.tensorboard)
     line = "seed {seed}: best held-out honest reward {best_eval_reward:.3f}; policy in {out}"
     return _run_seed_tasks(args, tasks, line)
 
 
-def _algo_overrides(args: argparse.Namespace, fields_of: Any) -> dict[str, Any]:
+def _algo_overrides(args: argparse.Namespace, algo: str, fields_of: Any) -> dict[str, Any]:
     given = {f.name for f in (*FLAG_FIELDS, *_ALGO_FIELDS) if hasattr(args, f.name)}
     known = {f.name for f in fields_of}
     wrong = sorted(given - known)
     if wrong:
         flags = ", ".join("--" + w.replace("_", "-") for w in wrong)
-        raise ValueError(f"--algo {getattr(args, 'algo', 'ppo')} takes no {flags}")
+        raise ValueError(f"--algo {algo} takes no {flags}")
     return {name: getattr(args, name) for name in sorted(given)}
 
 
@@ -306,47 +253,25 @@ def _add_seed_options(p: Any, seed_help: str, seeds_help: str) -> None:
 
 
 def setup_train(p: argparse.ArgumentParser) -> None:
+    """``pdgc train``: the flags of :class:`~pdgc_core.rl.algos.settings.TrainSettings` (made from its
+    fields), the preset's and the other algorithms' hyperparameters, and the run's own options."""
+    from pdgc_core.rl.algos.settings import TrainSettings
+
     add_model_arguments(p)
-    p.add_argument("--steps", type=positive_int, required=True, metavar="N", help="environment steps")
-    seeds_help = "train one agent per seed (e.g. 0-4 or 0,2,7) into DIR/seed<S>, resumable per seed"
-    _add_seed_options(p, "training seed", seeds_help)
+    seeds = p.add_mutually_exclusive_group()
+    seeds.add_argument(
+        "--seeds", type=seed_list, metavar="LIST",
+        help="train one agent per seed (e.g. 0-4 or 0,2,7) into DIR/seed<S>, resumable per seed",
+    )  # fmt: skip
+    add_settings_flags(p, TrainSettings, "what is trained", place={"seed": seeds})
     p.add_argument("--out", required=True, metavar="DIR", help="folder for policy, curve, checkpoints")
-    p.add_argument("--preset", choices=list(PRESETS), default="default", help="hyperparameters")
-    p.add_argument(
-        "--algo", choices=list(ALGORITHM_NAMES), default="ppo",
-        help="training algorithm (default ppo; the others have one preset, 'default')",
-    )  # fmt: skip
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in DIR")
-    p.add_argument("--truncate", action="store_true", help="cut training episodes at 200 steps")
-    p.add_argument(
-        "--time-feature", action="store_true", help="show the agent the step t/200 too (a time-aware agent)"
-    )
-    p.add_argument(
-        "--stack", type=positive_int, default=1, metavar="K",
-        help="show the agent its last K observations (the filtering learner under --obs-noise; default 1)",
-    )  # fmt: skip
-    p.add_argument(
-        "--randomise", type=strength, metavar="SIGMA",
-        help="train across models: each episode on its own model perturbed at strength SIGMA (as Sec. 4)",
-    )  # fmt: skip
-    p.add_argument(
-        "--curriculum", action="store_true", help="raise the --randomise strength from 0 over half the steps"
-    )
-    p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")
-    p.add_argument(
-        "--eval-episodes", type=positive_int, default=500, metavar="N",
-        help="held-out episodes per score (default 500)",
-    )  # fmt: skip
-    p.add_argument(
-        "--converge", action="store_true",
-        help="stop when the held-out curve has plateaued: the best score of the last third of the "
-        "evaluations no better than the earlier best beyond its 95 %% interval (--steps is the cap)",
-    )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(
         "--tensorboard", metavar="DIR", default=None,
         help="write SB3's TensorBoard logs to DIR (view: tensorboard --logdir DIR; default off)",
     )  # fmt: skip
+    add_runner_options(p)  # where the seeds of --seeds run
     add_preset_flags(p)
     _add_algo_flags(p)
     p.set_defaults(func=cmd_train)
@@ -408,9 +333,10 @@ def cmd_tune_agent(args: argparse.Namespace) -> int:
         n_warmup_evals=args.warmup_evals,
         fixed=fixed,
     )
+    runner = runner_from_args(args, progress=not args.quiet and sys.stderr.isatty())
     result = tune_agent(
-        settings, args.trials, args.storage, args.out, workers=args.workers, backend=args.backend,
-        address=args.address, progress=not args.quiet and sys.stderr.isatty(),
+        settings, args.trials, args.storage, args.out, workers=runner.workers, backend=runner.backend,
+        address=runner.address, progress=runner.progress,
     )  # fmt: skip
     if args.json:
         print_json(result)
@@ -436,9 +362,7 @@ def setup_tune_agent(p: argparse.ArgumentParser) -> None:
         help="SQLite file of the study (created, or resumed: the same command continues it)",
     )  # fmt: skip
     p.add_argument("--out", metavar="DIR", help="trials' agents and rows (default: FILE's stem + _trials)")
-    p.add_argument("--workers", type=positive_int, default=1, metavar="K", help="trials at once (default 1)")
-    p.add_argument("--backend", choices=["local", "ray"], default="local", help="runner of the trials")
-    p.add_argument("--address", metavar="ADDR", help="Ray cluster to join ('auto' or host:port)")
+    add_runner_options(p, "trials at once (a round of asked trials)", default_workers=1)
     p.add_argument("--seed", type=seed_int, default=0, metavar="S", help="training seed of every trial")
     p.add_argument("--sampler-seed", type=seed_int, default=0, metavar="S", help="seed of the TPE sampler")
     p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")

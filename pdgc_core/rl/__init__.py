@@ -24,6 +24,7 @@ _EXPORTS = {
     "PPOPolicy": "pdgc_core.rl.policy:PPOPolicy",
     "load_pretrained": "pdgc_core.rl.pretrained:load_pretrained",
     "TrainResult": "pdgc_core.rl.train:TrainResult",
+    "TrainSettings": "pdgc_core.rl.algos.settings:TrainSettings",
     "train": "pdgc_core.rl.train:train",
 }
 

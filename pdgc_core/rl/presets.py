@@ -117,12 +117,21 @@ def _schedule(lr: float, kind: str) -> Any:
     return _Linear(lr) if kind == "linear" else lr
 
 
-def _field(default: Any, help: str, low: float | None = None, high: float | None = None, **how: bool) -> Any:
-    """A preset field with its help text (shown by ``pdgc train --help``) and its range:
-    ``low <= value <= high`` (``open_low=True``: ``low < value``); checked by
-    :meth:`Preset.__post_init__`."""
-    rng = {"low": low, "high": high, "open_low": how.get("open_low", False)}
-    return field(default=default, metadata={"help": help, "range": rng})
+def _field(
+    default: Any,
+    help: str,
+    low: float | None = None,
+    high: float | None = None,
+    open_low: bool = False,
+    open_high: bool = False,
+    **more: Any,
+) -> Any:
+    """A settings field with its help text (shown by ``pdgc train --help``) and its range:
+    ``low <= value <= high`` (``open_low=True``: ``low < value``; ``open_high=True``:
+    ``value < high``); checked by :func:`_check_field` (:meth:`Preset.__post_init__`).
+    ``more``: more of its flag (``choices``, ``metavar``). ``default=MISSING``: required."""
+    rng = {"low": low, "high": high, "open_low": open_low, "open_high": open_high}
+    return field(default=default, metadata={"help": help, "range": rng, **more})
 
 
 def field_range(name: str) -> str:
@@ -136,37 +145,43 @@ def _range_text(rng: Mapping[str, Any]) -> str:
     left = "(" if rng["open_low"] else "["
     if high is None:
         return f"{'>' if rng['open_low'] else '>='} {low:g}"
-    return f"in {left}{low:g}, {high:g}]"
+    right = ")" if rng.get("open_high") else "]"
+    return f"in {left}{low:g}, {high:g}{right}"
 
 
-def _check_field(name: str, kind: str, value: Any, rng: Mapping[str, Any]) -> None:
-    """Refuse ``value`` of field ``name`` unless it has the field's type and lies in its range."""
+def _check_field(
+    name: str, kind: str, value: Any, rng: Mapping[str, Any], label: str = "preset field"
+) -> None:
+    """Refuse ``value`` of field ``name`` (of a ``label``: a preset field, a train setting)
+    unless it has the field's type and lies in its range."""
+    name = f"{label} {name}"
     optional = kind.endswith("| None")
     if value is None and optional:
         return
     base = kind.removesuffix("| None").strip()
     if base == "bool":
         if not isinstance(value, bool):
-            raise ValueError(f"preset field {name} must be true or false, got {value!r}")
+            raise ValueError(f"{name} must be true or false, got {value!r}")
         return
     if base == "str":
         if not isinstance(value, str):
-            raise ValueError(f"preset field {name} must be text, got {value!r}")
+            raise ValueError(f"{name} must be text, got {value!r}")
         return
     if base == "tuple[int, ...]":
         ok = isinstance(value, tuple) and value and all(_is_int(v) and v >= 1 for v in value)
         if not ok:
-            raise ValueError(f"preset field {name} must be one or more layer sizes >= 1, got {value!r}")
+            raise ValueError(f"{name} must be one or more layer sizes >= 1, got {value!r}")
         return
     low, high = rng["low"], rng["high"]
     inside = _is_int(value) if base == "int" else _is_real(value)
     if inside and low is not None:
-        inside = (value > low if rng["open_low"] else value >= low) and (high is None or value <= high)
+        below = high is None or (value < high if rng.get("open_high") else value <= high)
+        inside = (value > low if rng["open_low"] else value >= low) and below
     if not inside:
         what = "an integer" if base == "int" else "a number"
         where = f" {_range_text(rng)}" if rng["low"] is not None else " (finite)"
         none = " or none" if optional else ""
-        raise ValueError(f"preset field {name} must be {what}{where}{none}, got {value!r}")
+        raise ValueError(f"{name} must be {what}{where}{none}, got {value!r}")
 
 
 def _is_int(value: Any) -> bool:
@@ -190,7 +205,9 @@ class Preset:
     n_epochs: int = _field(10, "passes over each rollout", 1)
     learning_rate: float = _field(3e-4, "Adam learning rate", 0, 1, open_low=True)
     lr_schedule: str = _field(
-        "constant", "learning-rate schedule: constant, or linear (decays to 0 at the last step)"
+        "constant",
+        "learning-rate schedule: constant, or linear (decays to 0 at the last step)",
+        choices=SCHEDULES,
     )
     gamma: float = _field(0.99, "discount factor", 0, 1)
     gae_lambda: float = _field(0.95, "GAE lambda", 0, 1)
@@ -218,7 +235,7 @@ class Preset:
         "statistics are saved with the policy and applied by PPOPolicy",
     )
     net_arch: tuple[int, ...] = _field((64, 64), "hidden layer sizes of the policy and value networks")
-    activation: str = _field("tanh", f"activation of the hidden layers: {', '.join(ACTIVATIONS)}")
+    activation: str = _field("tanh", "activation of the hidden layers", choices=tuple(ACTIVATIONS))
     description: str = ""
 
     def __post_init__(self) -> None:

@@ -1,7 +1,8 @@
 """Train any algorithm of the registry (PPO, SAC, TD3, TQC, RecurrentPPO) on a fishery model,
 keep the best agent, resume after a stop: the one training loop.
 
-``train(model, steps, seed, out_dir, preset, algo=...)`` writes into ``out_dir``:
+``train(model, settings, out_dir)`` (``settings``: a
+:class:`~pdgc_core.rl.algos.settings.TrainSettings`) writes into ``out_dir``:
 
 * the best agent seen so far (see below): for PPO ``policy.pt`` + ``policy.json``
   (:class:`~pdgc_core.rl.policy.PPOPolicy`), for the other algorithms ``agent.pt`` +
@@ -50,7 +51,8 @@ from pdgc_core.core.models import ModelSpec, make_model
 from pdgc_core.core.simulate import rollout
 from pdgc_core.core.streams import Stream
 from pdgc_core.rl.algos.models import actor_weights, build_model, live_agent
-from pdgc_core.rl.algos.registry import AGENT_FORMAT, AGENT_META, AGENT_WEIGHTS, algorithm_preset
+from pdgc_core.rl.algos.registry import AGENT_FORMAT, AGENT_META, AGENT_WEIGHTS
+from pdgc_core.rl.algos.settings import TrainSettings
 from pdgc_core.rl.checkpoints import (
     ResumeError,
     check_same_run,
@@ -65,13 +67,12 @@ from pdgc_core.rl.filenames import PPO_META, PPO_WEIGHTS
 from pdgc_core.rl.policy import FORMAT as POLICY_FORMAT
 from pdgc_core.rl.policy import PPOPolicy, save_policy
 from pdgc_core.rl.randomise import CURRICULUM_SHARE, Randomisation, episode_params
-from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.files import atomic_write
 from pdgc_core.utils.progress import progress_bar
 
 __all__ = ["HELD_OUT_STREAM", "ResumeError", "TrainResult", "evaluate_held_out", "run_identity", "train"]
 __all__ += ["CONVERGENCE_RULE", "check_memory", "discard_unfinished_start", "has_tensorboard", "plateaued"]
-__all__ += ["unfinished_start"]
+__all__ += ["TrainSettings", "run_record", "unfinished_start"]
 
 HELD_OUT_STREAM = Stream.HELD_OUT
 CURVE_COLUMNS = [
@@ -262,82 +263,76 @@ class _Trainer(BaseCallback):
 
 def train(
     model: str | ModelSpec,
-    steps: int,
-    seed: int,
+    settings: TrainSettings,
     out_dir: str | Path,
-    preset: Any = "default",
     *,
-    algo: str = "ppo",
     resume: bool = False,
-    truncate: bool = False,
-    time_feature: bool = False,
-    stack: int = 1,
-    randomise: float | None = None,
-    curriculum: bool = False,
     progress: bool = False,
-    eval_every: int | None = None,
-    eval_episodes: int = 500,
     command: str | None = None,
     n_threads: int = 1,
     callback: BaseCallback | None = None,
     tensorboard: str | Path | None = None,
     on_eval: Callable[[int, float], bool] | None = None,
-    converge: bool = False,
 ) -> TrainResult:
-    """Train ``algo`` (a row of :data:`~pdgc_core.rl.algos.registry.ALGORITHMS`) on ``model``
-    for ``steps`` environment steps; see the module docstring. ``eval_every`` defaults to
-    about 1/40 of ``steps``. ``resume=True`` continues from the newest checkpoint in
-    ``out_dir`` (the settings must be the recorded ones). ``time_feature``: the agent sees
-    ``min(t/200, 1)`` too; ``stack=k``: its last ``k`` observations (not RecurrentPPO);
-    ``randomise=sigma``: every episode on its own perturbed model, ``curriculum`` raising the
-    strength over the first half (:mod:`pdgc_core.rl.randomise`). ``callback``: an extra SB3
-    callback; ``tensorboard``: a folder for SB3's logs. ``on_eval(k, value)`` is called after
-    the ``k``-th held-out score; False stops training (a tuning trial's pruning).
-    ``converge=True`` stops when the held-out curve has plateaued (:data:`CONVERGENCE_RULE`;
-    ``steps`` is the cap), and the metadata records ``converged`` and the CPU seconds.
+    """Train ``model`` as ``settings`` say (:class:`~pdgc_core.rl.algos.settings.TrainSettings`:
+    the algorithm, its preset, the steps, the seed, what the agent sees, the held-out scores)
+    into ``out_dir``; see the module docstring.
+
+    The keyword arguments are not settings of the run but of this call: where it writes
+    (``out_dir``; ``tensorboard``, a folder for SB3's logs), how it is watched (``progress``,
+    ``callback``, an extra SB3 callback; ``on_eval(k, value)``, called after the ``k``-th
+    held-out score, False stopping training: a tuning trial's pruning), what it records as
+    its command and how many torch threads it uses. None of them changes what is trained, so
+    ``resume=True`` (continue from the newest checkpoint in ``out_dir``) checks that the
+    settings are the recorded ones and lets these differ.
     """
     spec = make_model(model)
-    steps = check_int(steps, "steps", 1)
-    seed = check_int(seed, "seed")
-    eval_episodes = check_int(eval_episodes, "eval_episodes", 1)
-    cfg = algorithm_preset(algo, preset)
-    across = _randomisation(randomise, curriculum, steps)
-    stack = check_int(stack, "stack", 1)
-    if algo == "recurrent-ppo" and stack > 1:
-        raise ValueError("--algo recurrent-ppo --stack: the LSTM keeps its own history; use one or the other")
-    check_memory(spec, cfg, stack, time_feature, eval_episodes, algo)
+    if not isinstance(settings, TrainSettings):
+        raise ValueError(f"settings must be TrainSettings, got {type(settings).__name__}")
+    algo, cfg, seed, steps = settings.algo, settings.preset, settings.seed, settings.steps
+    across = _randomisation(settings.randomise, settings.curriculum, steps)
+    how = {"truncate": settings.truncate, "time_feature": settings.time_feature, "stack": settings.stack}
+    check_memory(spec, cfg, settings.stack, settings.time_feature, settings.eval_episodes, algo)
     out = Path(out_dir)
     if tensorboard is not None and not has_tensorboard():
         raise ValueError("TensorBoard logs need the tensorboard package (the rl extra: pip install '.[rl]')")
     tb = str(tensorboard) if tensorboard is not None else None
-    identity = run_identity(spec, cfg, seed, truncate, eval_episodes, time_feature, stack, across, algo)
-    if converge:  # recorded only when used: earlier runs' identities stay as they were
-        identity["converge"] = CONVERGENCE_RULE
+    identity, meta = run_record(spec, settings, out, command)
     resume = _check_folder(out, algo, resume, identity)
-    every = check_int(eval_every, "eval_every", 1) if eval_every is not None else None
-    eval_every = every or max(getattr(cfg, "rollout_size", 1), steps // 40)
-    flags = {"truncate": truncate, "time_feature": time_feature, "stack": stack, "curriculum": curriculum}
-    meta = {
-        **identity,
-        "target_steps": steps,
-        "eval_stream": HELD_OUT_STREAM,
-        "command": command or _command(spec, algo, steps, seed, out, cfg.name, across, flags),
-    }
+    eval_every = settings.eval_every or max(getattr(cfg, "rollout_size", 1), steps // 40)
     out.mkdir(parents=True, exist_ok=True)
     old_threads = torch.get_num_threads()
     torch.set_num_threads(n_threads)
     t0 = time.perf_counter()
     try:
-        how = {"truncate": truncate, "time_feature": time_feature, "stack": stack, "randomise": across}
-        sb3 = build_model(algo, spec, cfg, seed, tensorboard=tb, **how)
+        sb3 = build_model(algo, spec, cfg, seed, tensorboard=tb, randomise=across, **how)
         run = {"spec": spec, "algo": algo, "seed": seed, "out": out, "meta": meta, "eval_every": eval_every}
-        run.update(identity=identity, randomise=across, eval_episodes=eval_episodes, on_eval=on_eval)
+        run.update(identity=identity, randomise=across, eval_episodes=settings.eval_episodes, on_eval=on_eval)
         run.update(best=-math.inf, best_steps=0, last_eval=0, wall_before=0.0, cpu_before=0.0)
-        run.update(converge=converge, converged=False, cpu0=time.process_time())
+        run.update(converge=settings.converge, converged=False, cpu0=time.process_time())
         trainer = _learn(sb3, run, steps, resume, progress, callback)
     finally:
         torch.set_num_threads(old_threads)
     return _finish(sb3, run, trainer, time.perf_counter() - t0)
+
+
+def run_record(
+    spec: ModelSpec, settings: TrainSettings, out: Path, command: str | None = None
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The run's identity (compared on resume) and the metadata its saved agent starts with
+    (the identity, the target steps, the held-out stream, the command: ``command`` or the
+    ``pdgc train`` command of these settings)."""
+    across = _randomisation(settings.randomise, settings.curriculum, settings.steps)
+    seen = (settings.time_feature, settings.stack)  # what the agent sees
+    cfg, algo = settings.preset, settings.algo
+    identity = run_identity(
+        spec, cfg, settings.seed, settings.truncate, settings.eval_episodes, *seen, across, algo
+    )
+    if settings.converge:  # recorded only when used: earlier runs' identities stay as they were
+        identity["converge"] = CONVERGENCE_RULE
+    meta = {**identity, "target_steps": settings.steps, "eval_stream": HELD_OUT_STREAM}
+    meta["command"] = command or _command(spec, settings, out, across)
+    return identity, meta
 
 
 def _finish(sb3: Any, run: dict[str, Any], trainer: _Trainer, seconds: float) -> TrainResult:
@@ -403,17 +398,16 @@ def _learn(
     return trainer
 
 
-def _command(
-    spec: ModelSpec, algo: str, steps: int, seed: int, out: Path, preset: str, across: Any, flags: dict
-) -> str:
+def _command(spec: ModelSpec, settings: TrainSettings, out: Path, across: Any) -> str:
     """The ``pdgc train`` command of a run started from the library."""
-    text = f"pdgc train {spec.key} --steps {steps} --seed {seed} --out {out} --preset {preset}"
-    text += f" --algo {algo}" if algo != "ppo" else ""
-    text += " --truncate" if flags["truncate"] else ""
-    text += " --time-feature" if flags["time_feature"] else ""
-    text += f" --stack {flags['stack']}" if flags["stack"] > 1 else ""
+    text = f"pdgc train {spec.key} --steps {settings.steps} --seed {settings.seed} --out {out}"
+    text += f" --preset {settings.preset.name}"
+    text += f" --algo {settings.algo}" if settings.algo != "ppo" else ""
+    text += " --truncate" if settings.truncate else ""
+    text += " --time-feature" if settings.time_feature else ""
+    text += f" --stack {settings.stack}" if settings.stack > 1 else ""
     text += f" --randomise {across.sigma:g}" if across is not None else ""
-    return text + (" --curriculum" if flags["curriculum"] else "")
+    return text + (" --curriculum" if settings.curriculum else "")
 
 
 def unfinished_start(out: Path, meta_name: str) -> bool:

@@ -114,6 +114,7 @@ def _load_ppo(folder: Path, spec: ModelSpec) -> Any:
 def _train_if_needed(spec: ModelSpec, prof: Profile, seed: int, folder: Path, meta: dict | None) -> bool:
     """Train the agent in ``folder`` (``meta``: its saved metadata, if any) when it falls
     short of the profile's budget or preset; whether it trained."""
+    from pdgc_core.rl.algos.settings import TrainSettings
     from pdgc_core.rl.train import has_tensorboard, train
 
     steps = prof.train_steps[spec.key]
@@ -131,7 +132,7 @@ def _train_if_needed(spec: ModelSpec, prof: Profile, seed: int, folder: Path, me
     resume = _has_files(folder / "checkpoints")
     # a profile's trainings log for TensorBoard beside each agent (tensorboard --logdir build/runs)
     tensorboard = folder.parent / "tensorboard" if has_tensorboard() else None
-    train(spec, steps, seed, folder, preset=preset, resume=resume, tensorboard=tensorboard)
+    train(spec, TrainSettings(steps, seed, preset), folder, resume=resume, tensorboard=tensorboard)
     return True
 
 

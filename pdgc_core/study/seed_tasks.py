@@ -77,50 +77,26 @@ def _trained_steps(folder: Path) -> int:
 
 def train_seed(
     model: str | dict[str, Any],
-    steps: int,
-    seed: int,
+    settings: dict[str, Any],
     out: str,
-    preset: str = "default",
-    truncate: bool = False,
-    eval_every: int | None = None,
-    eval_episodes: int = 500,
     command: str | None = None,
-    time_feature: bool = False,
     tensorboard: str | None = None,
-    stack: int = 1,
-    randomise: float | None = None,
-    curriculum: bool = False,
-    algo: str = "ppo",
 ) -> dict[str, Any]:
-    """Train (or finish training) seed ``seed`` of ``algo`` into ``out``; returns a JSON row.
-    ``tensorboard``: a folder whose ``seed<S>`` gets this seed's TensorBoard logs."""
+    """Train (or finish training) the run of ``settings`` (a
+    :meth:`~pdgc_core.rl.algos.settings.TrainSettings.to_dict`, its seed this task's) into ``out``;
+    returns a JSON row. ``tensorboard``: a folder whose ``seed<S>`` gets this seed's logs."""
+    from pdgc_core.rl.algos.settings import TrainSettings
     from pdgc_core.rl.train import train
 
-    spec, folder = _spec(model), Path(out)
-    row: dict[str, Any] = {"model": spec.key, "seed": int(seed), "out": str(folder)}
+    spec, folder, cfg = _spec(model), Path(out), TrainSettings(**settings)
+    row: dict[str, Any] = {"model": spec.key, "seed": cfg.seed, "out": str(folder)}
     meta = _recorded(folder)
-    if int(meta.get("total_steps", 0)) >= steps:
+    if int(meta.get("total_steps", 0)) >= cfg.steps:
         row.update(steps=meta["total_steps"], best_eval_reward=meta["best_eval_reward"])
         return {**row, "best_steps": meta.get("steps"), "seconds": 0.0, "skipped": True}
     resume = (folder / "checkpoints").is_dir() and any((folder / "checkpoints").iterdir())
-    result = train(
-        spec,
-        steps,
-        seed,
-        folder,
-        preset,
-        algo=algo,
-        resume=resume,
-        truncate=truncate,
-        time_feature=time_feature,
-        stack=stack,
-        randomise=randomise,
-        curriculum=curriculum,
-        eval_every=eval_every,
-        eval_episodes=eval_episodes,
-        command=command,
-        tensorboard=seed_dir(tensorboard, seed) if tensorboard else None,
-    )
+    logs = seed_dir(tensorboard, cfg.seed) if tensorboard else None
+    result = train(spec, cfg, folder, resume=resume, command=command, tensorboard=logs)
     row.update(steps=result.steps, best_eval_reward=result.best_eval_reward, best_steps=result.best_steps)
     return {**row, "seconds": result.seconds, "resumed": resume, "skipped": False}
 
@@ -150,7 +126,7 @@ def _task_finished(task: Any) -> bool:
     """Whether the folder of a :func:`train_tasks` or :func:`smooth_tasks` task holds its result."""
     out = Path(task.kwargs["out"])
     if task.fn.endswith(":train_seed"):
-        return _trained_steps(out) >= task.kwargs["steps"]
+        return _trained_steps(out) >= task.kwargs["settings"]["steps"]
     return (out / GP_META).is_file()
 
 
@@ -169,9 +145,13 @@ def forget_unfinished(
 
 
 def train_tasks(
-    model: str | ModelSpec, steps: int, seeds: Iterable[int], base: str | Path, **options: Any
+    model: str | ModelSpec, settings: Any, seeds: Iterable[int], base: str | Path, **options: Any
 ) -> list[Any]:
-    """One runner task per seed: train into ``base/seed<S>`` (``options`` as :func:`train_seed`)."""
+    """One runner task per seed: train as ``settings`` (a
+    :class:`~pdgc_core.rl.algos.settings.TrainSettings`) say, with that seed, into ``base/seed<S>``
+    (``options``: ``command``, ``tensorboard``, as :func:`train_seed`)."""
+    from dataclasses import replace
+
     from pdgc_core.utils.runner import Task
 
     spec = make_model(model)
@@ -179,7 +159,7 @@ def train_tasks(
         Task(
             key=f"train-{spec.key}-seed{s}",
             fn="pdgc_core.study.seed_tasks:train_seed",
-            kwargs={"model": spec_kwargs(spec), "steps": int(steps), "seed": int(s)}
+            kwargs={"model": spec_kwargs(spec), "settings": replace(settings, seed=int(s)).to_dict()}
             | {"out": str(seed_dir(base, s)), **options},
         )
         for s in seeds

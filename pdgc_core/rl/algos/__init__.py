@@ -6,6 +6,8 @@
   as a batch policy (``agent:DIR``), loaded without unpickling.
 * ``models``: each algorithm's SB3 model on the batched VecEnv and its actor as a policy (trained
   by :func:`~pdgc_core.rl.train.train`, the one loop for every algorithm).
+* ``settings``: :class:`~pdgc_core.rl.algos.settings.TrainSettings`, what a training run of
+  any algorithm is made with (its fields make ``pdgc train``'s flags); no torch.
 * ``tune``: Optuna tuning on the task runner (``pdgc tune-agent``).
 
 Part of the ``rl`` floor: may import ``utils/``, ``core/``, ``strategies/`` and the rest of ``rl/``.

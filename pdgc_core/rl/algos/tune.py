@@ -48,13 +48,12 @@ import numpy as np
 from pdgc_core.rl.algos.registry import ALGORITHMS, algorithm_preset
 from pdgc_core.rl.algos.tune_inputs import (
     check_fixed,
-    check_runner,
     check_storage,
     check_trials_folder,
     mark_trials_folder,
 )
 from pdgc_core.utils.checks import check_int
-from pdgc_core.utils.runner import Task, read_row, run_tasks
+from pdgc_core.utils.runner import Task, check_backend, read_row, run_tasks
 
 __all__ = [
     "TuneSettings",
@@ -147,6 +146,7 @@ def run_trial(
 ) -> dict[str, Any]:
     """Train one trial's agent into ``out``; its held-out scores, objective and cost as a row.
     It stops at held-out score ``k`` when its best so far is below ``thresholds[k]``."""
+    from pdgc_core.rl.algos.settings import TrainSettings
     from pdgc_core.rl.train import train
 
     folder = Path(out)
@@ -161,10 +161,9 @@ def run_trial(
 
     cpu0, wall0 = time.process_time(), time.perf_counter()
     preset = algorithm_preset(algo, "default", **overrides)
-    result = train(
-        model, steps, seed, folder, preset, algo=algo, eval_every=eval_every, eval_episodes=eval_episodes,
-        on_eval=on_eval, command=f"pdgc tune-agent trial of {algo} on {model}",
-    )  # fmt: skip
+    settings = TrainSettings(steps, seed, preset, algo, eval_every=eval_every, eval_episodes=eval_episodes)
+    command = f"pdgc tune-agent trial of {algo} on {model}"
+    result = train(model, settings, folder, on_eval=on_eval, command=command)
     return {
         "values": values,
         "objective": float(result.best_eval_reward),  # the kept agent's held-out honest mean
@@ -320,7 +319,7 @@ def tune_agent(
     out = Path(out_dir) if out_dir is not None else path.with_name(f"{path.stem}_trials")
     name = f"{settings.model}-{settings.algo}"
     check_trials_folder(out, path, name, fresh=not path.exists())
-    check_runner(backend, address)  # before the study file is written
+    check_backend(backend, workers, address)  # before the study file is written
     path.parent.mkdir(parents=True, exist_ok=True)
     pruner = optuna.pruners.MedianPruner(
         n_startup_trials=settings.n_startup_trials, n_warmup_steps=settings.n_warmup_evals

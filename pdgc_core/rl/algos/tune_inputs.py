@@ -12,7 +12,7 @@ from typing import Any
 from pdgc_core.rl.algos.registry import algorithm_preset
 from pdgc_core.utils.files import atomic_write
 
-__all__ = ["check_fixed", "check_runner", "check_storage", "check_trials_folder", "mark_trials_folder"]
+__all__ = ["check_fixed", "check_storage", "check_trials_folder", "mark_trials_folder"]
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
 OPTUNA_TABLES = {"studies", "trials", "version_info"}
@@ -82,19 +82,3 @@ def mark_trials_folder(out: Path, storage: Path, name: str) -> None:
     mark = {"storage": str(storage.resolve()), "study": name}
     if not (out / TRIALS_MARK).is_file():
         atomic_write(out / TRIALS_MARK, lambda p: p.write_text(json.dumps(mark, indent=2)))
-
-
-def check_runner(backend: str, address: str | None) -> None:
-    """The runner's refusals, before anything is written."""
-    if backend != "ray":
-        if address is not None:
-            raise ValueError("--address is for --backend ray; the local backend runs on this machine")
-        return
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        raise ValueError("the ray backend needs Ray: install the 'distributed' extra") from None
-    if address is not None:
-        from pdgc_core.utils.runner import check_ray_address
-
-        check_ray_address(address)

@@ -146,15 +146,13 @@ def _policy_for(strategy: str, spec: Any, settings: NoiseSettings, seed: int) ->
         notes = {f"param_{p}": float(v) for p, v in zip(tuned.params, tuned.best, strict=True)}
         return tuned.policy(spec), notes
     if strategy in ("ppo", "ppo_stack"):
-        from pdgc_core.rl import train  # optional dependency: torch and stable-baselines3
+        from pdgc_core.rl import TrainSettings, train  # optional dependency: torch and stable-baselines3
 
-        extra: dict[str, Any] = {}
-        if strategy == "ppo_stack":
-            extra["stack"] = settings.stack
+        stack = settings.stack if strategy == "ppo_stack" else 1
+        how = {"stack": stack, "eval_episodes": settings.train_eval_episodes}
         with tempfile.TemporaryDirectory() as tmp:
             folder = Path(tmp) / "ppo"
-            extra["eval_episodes"] = settings.train_eval_episodes
-            result = train(spec, settings.train_steps, seed, folder, settings.preset, **extra)
+            result = train(spec, TrainSettings(settings.train_steps, seed, settings.preset, **how), folder)
             policy = result.policy  # loaded from the folder before it goes
         return policy, {"train_steps": int(result.steps), "best_steps": int(result.best_steps)}
     if strategy == "optimal":

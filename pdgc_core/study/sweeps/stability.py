@@ -169,7 +169,7 @@ def run_set(
     """One task of the sweep: perturb ``model``, tune CEsc, train PPO, smooth it with a GP
     and score the three on the same ``eval_episodes`` episodes; one sealed JSON row."""
     given = {k: v for k, v in locals().items() if k not in ("sigma_param", "set")}  # the settings
-    from pdgc_core.rl import fit_gp, train  # optional dependency: torch and stable-baselines3
+    from pdgc_core.rl import TrainSettings, fit_gp, train  # optional dependency: torch and stable-baselines3
 
     t0, cpu0 = time.perf_counter(), time.process_time()
     base = make_model(model)  # the task's door: its arguments carry the model's name
@@ -181,7 +181,7 @@ def run_set(
     tuned = tune(spec, "cesc", grid=tune_grid, episodes=tune_episodes, seed=run_seed, n_jobs=1)
     clock["tune"] = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
-        ppo = train(spec, steps=train_steps, seed=run_seed, out_dir=Path(tmp) / "ppo", preset=preset).policy
+        ppo = train(spec, TrainSettings(train_steps, run_seed, preset), Path(tmp) / "ppo").policy
     clock["train"] = time.perf_counter() - t0 - sum(clock.values())
     gp, _ = fit_gp(spec, ppo, seed=run_seed, n_axis=gp_axis, n_window=gp_window)
     clock["gp"] = time.perf_counter() - t0 - sum(clock.values())
