@@ -92,14 +92,15 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         type=noise_level,
         default=0.0,
         metavar="S",
-        help="measurement error s_m in [0, 1): the manager sees N exp(s_m e - s_m^2/2) (default 0)",
+        help="measurement error s_m in [0, 1): the manager sees N exp(s_m e - s_m^2/2) (default %(default)g)",
     )
     parser.add_argument(
         "--impl-noise",
         type=noise_level,
         default=0.0,
         metavar="S",
-        help="implementation error s_i in [0, 1): the fleet realises M exp(s_i e - s_i^2/2) (default 0)",
+        help="implementation error s_i in [0, 1): the fleet realises M exp(s_i e - s_i^2/2) "
+        "(default %(default)g)",
     )
 
 
@@ -145,7 +146,7 @@ def print_run(report: Any, what: str) -> int:
 
 
 def add_episode_arguments(parser: argparse.ArgumentParser, episodes_help: str = "episodes") -> None:
-    """``--episodes N`` (default 100) and ``--seed S`` (default 0)."""
+    """``--episodes N`` and ``--seed S``: how many episodes, and the seed of their seeds."""
     parser.add_argument("--episodes", type=positive_int, default=100, metavar="N", help=episodes_help)
     parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="seed of the episode seeds")
 
@@ -288,7 +289,7 @@ def add_runner_options(
     group = parser.add_argument_group("where the tasks run")
     group.add_argument("--backend", choices=BACKENDS, help="local processes (default) or a Ray cluster")
     group.add_argument("--address", metavar="ADDR", help="the Ray cluster to join: auto, or HOST:PORT")
-    default = f"default {default_workers}" if default_workers else "default: all cores of this machine"
+    default = "default %(default)s" if default_workers else "default: all cores of this machine"
     group.add_argument(
         "--workers",
         type=positive_int,
@@ -474,7 +475,13 @@ class SweepCommand:
     shown: tuple[str, ...] = ()
 
     def setup(self, parser: argparse.ArgumentParser) -> None:
-        """``--quiet``, the settings' flags, the runner's options and the summary's."""
+        """``--quiet``, the settings' flags, the runner's options and the summary's; the usage
+        every sweep shares as the help's last lines."""
+        parser.epilog = (
+            f"'{parser.prog} ... --backend ray --address auto' runs the rows on a running Ray cluster; "
+            f"'{parser.prog} --summarise DIR [--figures DIR] [--name N]' writes the table and figure "
+            "of the finished rows in DIR, running nothing; a rerun of the same command resumes."
+        )
         parser.add_argument("--quiet", action="store_true", help="no progress bar")
         add_settings_flags(
             parser, resolve(self.settings, "a sweep's settings"), "what every row is made with"

@@ -3,8 +3,6 @@ summarise one.
 
 pdgc noise --out figures/noise                                   # the whole design, resumable
 pdgc noise --models model1 --strategies cesc cesc_fixed --out runs/noise --workers 2
-pdgc noise ... --backend ray --address auto                       # on a running Ray cluster
-pdgc noise --summarise figures/noise [--figures DIR] [--name N]
 """
 
 from __future__ import annotations

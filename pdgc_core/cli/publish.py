@@ -146,5 +146,5 @@ def setup_compare(p: argparse.ArgumentParser) -> None:
     p.description = "Compare every CSV table two runs' figures folders share (exit 1 if one differs)."
     p.add_argument("a", help="the reference folder, e.g. figures")
     p.add_argument("b", help="the run to check")
-    p.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance (default: 1e-6)")
+    p.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance (default: %(default)g)")
     p.set_defaults(func=_compare)

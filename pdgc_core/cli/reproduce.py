@@ -36,13 +36,15 @@ def setup_reproduce(p: argparse.ArgumentParser) -> None:
         "the others (or --figures / $PDGC_FIGURES)."
     )
     p.add_argument(
-        "--profile", default="paper", choices=list(PROFILES), help="amount of work (default: paper)"
+        "--profile", default="paper", choices=list(PROFILES), help="amount of work (default: %(default)s)"
     )
-    p.add_argument("--seed", type=seed_int, default=0, help="seed of every random stream (default: 0)")
+    p.add_argument(
+        "--seed", type=seed_int, default=0, help="seed of every random stream (default: %(default)s)"
+    )
     p.add_argument(
         "--only", nargs="+", metavar="NAME", help="run only these notebooks (name or number, e.g. 05)"
     )
-    p.add_argument("--build", default="build", help="build folder (default: build)")
+    p.add_argument("--build", default="build", help="build folder (default: %(default)s)")
     p.add_argument(
         "--figures",
         default=None,

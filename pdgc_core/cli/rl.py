@@ -290,7 +290,7 @@ def setup_smooth(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(
         "--episodes", type=positive_int, default=100, metavar="N",
-        help="PPO episodes that fix the popular windows (default 100)",
+        help="PPO episodes that fix the popular windows (default %(default)s)",
     )  # fmt: skip
     p.set_defaults(func=cmd_smooth)
 
@@ -368,7 +368,7 @@ def setup_tune_agent(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")
     p.add_argument(
         "--eval-episodes", type=positive_int, default=100, metavar="N",
-        help="held-out episodes per score (stream 2; default 100)",
+        help="held-out episodes per score (stream 2; default %(default)s)",
     )  # fmt: skip
     p.add_argument("--startup-trials", type=positive_int, default=5, metavar="N", help="random trials first")
     p.add_argument("--warmup-evals", type=int, default=2, metavar="N", help="scores before pruning may stop")

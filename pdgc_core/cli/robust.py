@@ -3,7 +3,6 @@ wrong), resumable, local or on Ray; or the summary of such a folder.
 
 pdgc robust --out figures/robust-full                  # the committed design, shipped robust agents
 pdgc robust --out runs/rob --strengths 0.12 --sets 3 --backend ray --address auto
-pdgc robust --summarise figures/robust-full [--figures DIR] [--name full]
 """
 
 from __future__ import annotations

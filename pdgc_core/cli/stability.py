@@ -1,8 +1,6 @@
 """``pdgc stability``: run (or resume) the stability sweep of Sec. 4, or summarise one.
 
 pdgc stability --strengths 0.04 0.12 --sets 3 --train-steps 400000 --out runs/stab
-pdgc stability ... --backend ray --address auto        # on a running Ray cluster
-pdgc stability --summarise runs/stab [--figures DIR] [--name full]
 """
 
 from __future__ import annotations
