@@ -172,3 +172,21 @@ def test_the_settings_a_shipped_agent_records_give_its_identity_and_command(fold
         assert start["command"] == meta["command"]
     for key in ("target_steps", "eval_stream", "seed", "preset", "truncate", "eval_episodes"):
         assert start[key] == meta[key], key
+
+
+def test_tune_agent_flags_are_made_from_its_settings_and_parse_back_to_them():
+    from pdgc_core.cli.rl import tune_settings_from_args
+    from pdgc_core.rl.algos.tune import TuneSettings
+
+    def parse(*argv: str) -> TuneSettings:
+        base = ["tune-agent", "model3", "--trials", "3", "--storage", "s.db", "--steps", "256"]
+        return tune_settings_from_args(cli.build_parser("tune-agent").parse_args([*base, *argv]))
+
+    assert parse() == TuneSettings("model3", 256)
+    argv = ["--algo", "sac", "--seed", "2", "--sampler-seed", "4", "--eval-every", "128"]
+    argv += ["--eval-episodes", "3", "--startup-trials", "0", "--warmup-evals", "1", "--fix", "tau=0.01"]
+    direct = TuneSettings("model3", 256, "sac", 2, 4, 128, 3, 0, 1, fixed={"tau": 0.01})
+    assert parse(*argv) == direct
+    for f in fields(TuneSettings):
+        if f.name not in ("model", "fixed"):  # the MODEL argument and --fix
+            assert getattr(direct, f.name) != f.default, f.name  # each flag was read

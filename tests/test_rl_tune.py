@@ -28,7 +28,7 @@ REPO = Path(__file__).resolve().parents[1]
 # three trials of tiny PPO: two random ones, then one from TPE
 FIX = {"n_envs": 8, "n_steps": 16, "net_arch": [8]}
 SETTINGS = TuneSettings(
-    "model3", "ppo", 256, eval_every=128, eval_episodes=3, n_startup_trials=2, n_warmup_evals=1, fixed=FIX
+    "model3", 256, "ppo", eval_every=128, eval_episodes=3, n_startup_trials=2, n_warmup_evals=1, fixed=FIX
 )
 TRIALS = 3
 

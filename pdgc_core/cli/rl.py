@@ -37,6 +37,7 @@ __all__ = [
     "setup_smooth",
     "setup_train",
     "train_settings_from_args",
+    "tune_settings_from_args",
 ]
 
 
@@ -308,9 +309,10 @@ def _fix_value(text: str) -> Any:
     return text
 
 
-def cmd_tune_agent(args: argparse.Namespace) -> int:
-    from pdgc_core.cli.common import print_json
-    from pdgc_core.rl.algos.tune import TuneSettings, tune_agent
+def tune_settings_from_args(args: argparse.Namespace) -> Any:
+    """The :class:`~pdgc_core.rl.algos.tune.TuneSettings` of ``pdgc tune-agent``'s flags (a
+    flag not given: the field's default), its MODEL and its ``--fix`` items."""
+    from pdgc_core.rl.algos.tune import TuneSettings
 
     spec = model_from_args(args)
     if spec.variant or args.param:
@@ -321,18 +323,14 @@ def cmd_tune_agent(args: argparse.Namespace) -> int:
         if not sep or not name.strip() or not text.strip():
             raise ValueError(f"--fix needs NAME=VALUE (e.g. n_envs=64), got {item!r}")
         fixed[name.strip()] = _fix_value(text.strip())
-    settings = TuneSettings(
-        model=spec.key,
-        algo=args.algo,
-        steps=args.steps,
-        seed=args.seed,
-        sampler_seed=args.sampler_seed,
-        eval_every=args.eval_every or 0,
-        eval_episodes=args.eval_episodes,
-        n_startup_trials=args.startup_trials,
-        n_warmup_evals=args.warmup_evals,
-        fixed=fixed,
-    )
+    return settings_from_args(args, TuneSettings, model=spec.key, fixed=fixed)
+
+
+def cmd_tune_agent(args: argparse.Namespace) -> int:
+    from pdgc_core.cli.common import print_json
+    from pdgc_core.rl.algos.tune import tune_agent
+
+    settings = tune_settings_from_args(args)
     runner = runner_from_args(args, progress=not args.quiet and sys.stderr.isatty())
     result = tune_agent(
         settings, args.trials, args.storage, args.out, workers=runner.workers, backend=runner.backend,
@@ -353,29 +351,23 @@ def cmd_tune_agent(args: argparse.Namespace) -> int:
 
 
 def setup_tune_agent(p: argparse.ArgumentParser) -> None:
+    """``pdgc tune-agent``: the flags of :class:`~pdgc_core.rl.algos.tune.TuneSettings` (made
+    from its fields), the study's own options and the runner's."""
+    from pdgc_core.rl.algos.tune import TuneSettings
+
     add_model_arguments(p)
-    p.add_argument("--algo", choices=list(ALGORITHM_NAMES), default="ppo", help="algorithm to tune")
     p.add_argument("--trials", type=positive_int, required=True, metavar="N", help="trials in all")
-    p.add_argument("--steps", type=positive_int, required=True, metavar="S", help="training steps per trial")
     p.add_argument(
         "--storage", required=True, metavar="FILE",
         help="SQLite file of the study (created, or resumed: the same command continues it)",
     )  # fmt: skip
     p.add_argument("--out", metavar="DIR", help="trials' agents and rows (default: FILE's stem + _trials)")
-    add_runner_options(p, "trials at once (a round of asked trials)", default_workers=1)
-    p.add_argument("--seed", type=seed_int, default=0, metavar="S", help="training seed of every trial")
-    p.add_argument("--sampler-seed", type=seed_int, default=0, metavar="S", help="seed of the TPE sampler")
-    p.add_argument("--eval-every", type=positive_int, metavar="N", help="steps between held-out scores")
-    p.add_argument(
-        "--eval-episodes", type=positive_int, default=100, metavar="N",
-        help="held-out episodes per score (stream 2; default %(default)s)",
-    )  # fmt: skip
-    p.add_argument("--startup-trials", type=positive_int, default=5, metavar="N", help="random trials first")
-    p.add_argument("--warmup-evals", type=int, default=2, metavar="N", help="scores before pruning may stop")
+    add_settings_flags(p, TuneSettings, "what defines the study (recorded; a resume must match)")
     p.add_argument(
         "--fix", action="append", default=[], metavar="NAME=VALUE",
         help="a preset setting held fixed, not searched (e.g. n_envs=64, net_arch=64,64)",
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_runner_options(p, "trials at once (a round of asked trials)", default_workers=1)
     p.set_defaults(func=cmd_tune_agent)

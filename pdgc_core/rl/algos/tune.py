@@ -39,7 +39,7 @@ import shutil
 import socket
 import time
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +52,7 @@ from pdgc_core.rl.algos.tune_inputs import (
     check_trials_folder,
     mark_trials_folder,
 )
+from pdgc_core.rl.presets import _check_field, _field
 from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.runner import Task, check_backend, read_row, run_tasks
 
@@ -180,27 +181,29 @@ def run_trial(
 # -- in the driver -----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class TuneSettings:
-    """What defines a tuning study (recorded in the storage; a resume must match)."""
+    """What defines a tuning study (recorded in the storage; a resume must match). Every field
+    but ``model`` (the command's MODEL) and ``fixed`` (its ``--fix``) is a ``pdgc tune-agent``
+    flag, with its help text and range here."""
 
     model: str
-    algo: str
-    steps: int
-    seed: int = 0  # training seed of every trial (and of its held-out episodes)
-    sampler_seed: int = 0
-    eval_every: int = 0  # 0: steps // 10
-    eval_episodes: int = 100
-    n_startup_trials: int = 5
-    n_warmup_evals: int = 2
+    steps: int = _field(MISSING, "training steps per trial", 1, metavar="S")
+    algo: str = _field("ppo", "algorithm to tune", choices=tuple(ALGORITHMS))
+    seed: int = _field(0, "training seed of every trial (and of its held-out episodes)", 0, metavar="S")
+    sampler_seed: int = _field(0, "seed of the TPE sampler", 0, metavar="S")
+    eval_every: int = _field(0, "steps between held-out scores (0: a tenth of --steps)", 0)
+    eval_episodes: int = _field(100, "held-out episodes per score (stream 2)", 1)
+    n_startup_trials: int = _field(5, "random trials first", 0, flag="--startup-trials")
+    n_warmup_evals: int = _field(
+        2, "held-out scores before pruning may stop a trial", 0, flag="--warmup-evals"
+    )
     fixed: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
             raise ValueError(f"unknown algorithm {self.algo!r}; choose one of {', '.join(ALGORITHMS)}")
-        check_int(self.steps, "steps", 1)
-        check_int(self.eval_episodes, "eval_episodes", 1)
-        check_int(self.eval_every, "eval_every", 0)
-        check_int(self.n_startup_trials, "n_startup_trials", 0)
-        check_int(self.n_warmup_evals, "n_warmup_evals", 0)
+        for f in fields(self):
+            if "range" in f.metadata and f.name != "algo":
+                _check_field(f.name, str(f.type), getattr(self, f.name), f.metadata["range"], "tune setting")
 
     @property
     def every(self) -> int:
