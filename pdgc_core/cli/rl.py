@@ -15,18 +15,16 @@ from typing import Any
 from pdgc_core.cli.common import (
     FOLDER,
     Output,
-    add_field_flag,
     add_model_arguments,
     add_runner_options,
-    add_settings_flags,
     check_paths,
     format_kind,
     model_from_args,
     positive_int,
     runner_from_args,
     seed_int,
-    settings_from_args,
 )
+from pdgc_core.cli.flags import add_field_flag, add_settings_flags, settings_from_args
 from pdgc_core.rl.presets import FLAG_FIELDS, Preset
 
 __all__ = [

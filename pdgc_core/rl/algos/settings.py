@@ -2,7 +2,7 @@
 
 Every field carries its help text and its range (the metadata of
 :func:`~pdgc_core.rl.presets._field`, as the presets' fields do), so that ``pdgc train``'s
-flags are made from these fields (:func:`pdgc_core.cli.common.add_settings_flags`: ``stack``
+flags are made from these fields (:func:`pdgc_core.cli.flags.add_settings_flags`: ``stack``
 -> ``--stack K``, ``time_feature`` -> ``--time-feature``) and a value outside its range is
 refused here, in one line naming the setting, for the library and the command line alike.
 Nothing here imports torch.
