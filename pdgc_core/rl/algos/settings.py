@@ -49,7 +49,7 @@ class TrainSettings:
     )
     curriculum: bool = _field(False, "raise the --randomise strength from 0 over half the steps")
     eval_every: int | None = _field(
-        None, "steps between held-out scores (none: about 1/40 of --steps)", 1, metavar="N"
+        None, "steps between held-out scores (default: about 1/40 of --steps)", 1, metavar="N"
     )
     eval_episodes: int = _field(500, "held-out episodes per score", 1, metavar="N")
     converge: bool = _field(
