@@ -52,7 +52,7 @@ def test_an_agent_trained_on_another_clock_acts_as_the_live_model(tmp_path, kind
     pytest.importorskip("stable_baselines3")
     import torch
 
-    from pdgc_core.rl import get_preset, train
+    from pdgc_core.rl import TrainSettings, get_preset, train
     from pdgc_core.rl.algos.agent import load_agent
     from pdgc_core.rl.algos.models import LivePolicy
 
@@ -60,9 +60,8 @@ def test_an_agent_trained_on_another_clock_acts_as_the_live_model(tmp_path, kind
     old = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        run = train(
-            "model1", 256, 0, tmp_path / kind, preset, time_feature=kind, eval_every=10_000, eval_episodes=4
-        )
+        how = {"time_feature": kind, "eval_every": 10_000, "eval_episodes": 4}
+        run = train("model1", TrainSettings(256, 0, preset, **how), tmp_path / kind)
         policy = load_agent(run.out_dir)
         pop = np.random.default_rng(1).uniform(0, 1, (6, 1))
         t = np.array([0, 50, 196, 197, 198, 199])

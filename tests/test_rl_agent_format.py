@@ -18,7 +18,7 @@ import torch
 
 from pdgc_core.core.artifacts import write_folder
 from pdgc_core.core.models import make_model
-from pdgc_core.rl import get_preset, train
+from pdgc_core.rl import TrainSettings, get_preset, train
 from pdgc_core.rl.algos.agent import AgentPolicy, load_agent
 from pdgc_core.rl.algos.models import LivePolicy
 from pdgc_core.rl.checkpoints import obs_norm
@@ -46,7 +46,7 @@ def write_first_format(folder: Path, state: dict, meta: dict) -> Path:
 def _tiny_run(out: Path, **preset_changes):
     """One rollout and one held-out score at its end: the kept agent is the final model's."""
     preset = replace(ONE_ROLLOUT, **preset_changes)
-    result = train("model3", 256, 0, out, preset, eval_every=10_000, eval_episodes=4)
+    result = train("model3", TrainSettings(256, 0, preset, eval_every=10_000, eval_episodes=4), out)
     assert result.best_steps == result.steps
     return result
 

@@ -11,7 +11,7 @@ pytest.importorskip("stable_baselines3")
 from pdgc_core.core.batch import FisheryBatch, episode_seeds, rngs_from_seeds
 from pdgc_core.core.models import make_model
 from pdgc_core.core.simulate import rollout
-from pdgc_core.rl import AgentPolicy, get_preset, train
+from pdgc_core.rl import AgentPolicy, TrainSettings, get_preset, train
 from pdgc_core.rl.vecenv import action_to_mortality
 from pdgc_core.strategies.policies import parse_policy
 
@@ -33,7 +33,7 @@ def test_observe_appends_the_clock_only_when_asked():
 def test_time_aware_policy_acts_like_sb3_and_needs_the_step(tmp_path):
     # one held-out score, at the end: the kept agent is the final model's actor
     run = {"truncate": True, "time_feature": True, "eval_every": 4096, "eval_episodes": 10}
-    sb3 = train("model1", 2048, 0, tmp_path, SMALL, **run).model
+    sb3 = train("model1", TrainSettings(2048, 0, SMALL, **run), tmp_path).model
     ppo = AgentPolicy.load(tmp_path)
     assert ppo.time_aware and ppo.label == "PPO (time-aware)"
     rng = np.random.default_rng(0)
@@ -47,7 +47,7 @@ def test_time_aware_policy_acts_like_sb3_and_needs_the_step(tmp_path):
     with pytest.raises(ValueError, match="sees the time"):
         ppo(pop)
     with pytest.raises(ValueError, match="other settings"):
-        train("model1", 4096, 0, tmp_path, SMALL, resume=True, truncate=True)
+        train("model1", TrainSettings(4096, 0, SMALL, truncate=True), tmp_path, resume=True)
 
 
 @pytest.mark.parametrize("model", ["model1", "model2", "model3", "model4"])

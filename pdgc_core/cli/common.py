@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from pdgc_core.cli.flags import add_settings_flags, settings_from_args, settings_given
 from pdgc_core.core.artifacts import describe_kind, format_kind, refuse_file_inside, saved_kind, sweep_kind
 from pdgc_core.core.models import VARIANTS, ModelSpec, check_noise_level, make_model
 from pdgc_core.utils.checks import grid_int, positive_int, seed_int
@@ -89,14 +90,15 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         type=noise_level,
         default=0.0,
         metavar="S",
-        help="measurement error s_m in [0, 1): the manager sees N exp(s_m e - s_m^2/2) (default 0)",
+        help="measurement error s_m in [0, 1): the manager sees N exp(s_m e - s_m^2/2) (default %(default)g)",
     )
     parser.add_argument(
         "--impl-noise",
         type=noise_level,
         default=0.0,
         metavar="S",
-        help="implementation error s_i in [0, 1): the fleet realises M exp(s_i e - s_i^2/2) (default 0)",
+        help="implementation error s_i in [0, 1): the fleet realises M exp(s_i e - s_i^2/2) "
+        "(default %(default)g)",
     )
 
 
@@ -142,7 +144,7 @@ def print_run(report: Any, what: str) -> int:
 
 
 def add_episode_arguments(parser: argparse.ArgumentParser, episodes_help: str = "episodes") -> None:
-    """``--episodes N`` (default 100) and ``--seed S`` (default 0)."""
+    """``--episodes N`` and ``--seed S``: how many episodes, and the seed of their seeds."""
     parser.add_argument("--episodes", type=positive_int, default=100, metavar="N", help=episodes_help)
     parser.add_argument("--seed", type=seed_int, default=0, metavar="S", help="seed of the episode seeds")
 
@@ -274,19 +276,24 @@ def _check_kind(out: Output, where: Path) -> None:
 RUNNER_OPTIONS = {"backend": "--backend", "address": "--address", "workers": "--workers"}
 
 
-def add_runner_options(parser: argparse.ArgumentParser) -> None:
+def add_runner_options(
+    parser: argparse.ArgumentParser, workers: str = "processes at once", default_workers: int | None = None
+) -> None:
     """``--backend``, ``--address`` and ``--workers``: where a command's tasks run
-    (:func:`runner_from_args` reads them)."""
+    (:func:`runner_from_args` reads them). ``workers``: what ``--workers`` counts;
+    ``default_workers``: its default (None: all cores of this machine)."""
     from pdgc_core.utils.runner import BACKENDS
 
     group = parser.add_argument_group("where the tasks run")
     group.add_argument("--backend", choices=BACKENDS, help="local processes (default) or a Ray cluster")
     group.add_argument("--address", metavar="ADDR", help="the Ray cluster to join: auto, or HOST:PORT")
+    default = "default %(default)s" if default_workers else "default: all cores of this machine"
     group.add_argument(
         "--workers",
         type=positive_int,
+        default=default_workers,
         metavar="K",
-        help="processes at once (default: all cores of this machine)",
+        help=f"{workers} ({default})",
     )
 
 
@@ -352,53 +359,6 @@ def run_summary(
     return 0
 
 
-# --- flags made from a settings dataclass ---------------------------------------------------------
-def _settings_flags(cls: type) -> list[tuple[Any, str]]:
-    """``(field, flag)`` of each field of ``cls`` that has a flag (``metadata["help"]``)."""
-    from dataclasses import fields
-
-    out = []
-    for f in fields(cls):
-        flag = f.metadata.get("flag", "--" + f.name.replace("_", "-"))
-        if "help" in f.metadata and flag is not None:
-            out.append((f, flag))
-    return out
-
-
-def add_settings_flags(parser: argparse.ArgumentParser, cls: type, title: str) -> None:
-    """One flag per field of the settings dataclass ``cls`` that has a help text (its default
-    said once, from the dataclass); each is None unless given, so that a caller sees which."""
-    from pdgc_core.utils.checks import int_at_least
-
-    group = parser.add_argument_group(title)
-    for f, flag in _settings_flags(cls):
-        text = f.metadata["help"] + ("" if f.default is None else f" (default {f.default})")
-        if str(f.type).startswith("int"):
-            low = f.metadata.get("low", 1)
-
-            def kind(text: str, low: int = low, name: str = flag) -> int:
-                return int_at_least(text, low, name)
-
-            group.add_argument(flag, dest=f.name, type=kind, metavar="N", help=text)
-        elif str(f.type) == "bool":  # a switch: on when given (its default is off)
-            group.add_argument(flag, dest=f.name, action="store_const", const=True, help=f.metadata["help"])
-        else:
-            group.add_argument(flag, dest=f.name, metavar=f.metadata.get("metavar", "TEXT"), help=text)
-
-
-def settings_given(args: argparse.Namespace, cls: type) -> list[str]:
-    """The flags of ``cls``' fields given on this command line."""
-    return [flag for f, flag in _settings_flags(cls) if getattr(args, f.name, None) is not None]
-
-
-def settings_from_args(args: argparse.Namespace, cls: type, **fixed: Any) -> Any:
-    """``cls`` from its flags (a flag not given: the field's default) and ``fixed``."""
-    values = {
-        f.name: getattr(args, f.name) for f, _ in _settings_flags(cls) if getattr(args, f.name) is not None
-    }
-    return cls(**{**values, **fixed})
-
-
 # --- a sweep's command: its options, its summary and its start, once ------------------------------
 @dataclass(frozen=True)
 class SweepCommand:
@@ -415,7 +375,13 @@ class SweepCommand:
     updatable: bool = False  # its rows depend on parts of the settings: --update-settings
 
     def setup(self, parser: argparse.ArgumentParser) -> None:
-        """``--quiet``, the settings' flags, the runner's options and the summary's."""
+        """``--quiet``, the settings' flags, the runner's options and the summary's; the usage
+        every sweep shares as the help's last lines."""
+        parser.epilog = (
+            f"'{parser.prog} ... --backend ray --address auto' runs the rows on a running Ray cluster; "
+            f"'{parser.prog} --summarise DIR [--figures DIR] [--name N]' writes the table and figure "
+            "of the finished rows in DIR, running nothing; a rerun of the same command resumes."
+        )
         parser.add_argument("--quiet", action="store_true", help="no progress bar")
         if self.updatable:
             parser.add_argument(

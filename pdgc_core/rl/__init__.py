@@ -25,6 +25,7 @@ _EXPORTS = {
     "load_agent": "pdgc_core.rl.algos.agent:load_agent",
     "load_pretrained": "pdgc_core.rl.pretrained:load_pretrained",
     "TrainResult": "pdgc_core.rl.train:TrainResult",
+    "TrainSettings": "pdgc_core.rl.algos.settings:TrainSettings",
     "train": "pdgc_core.rl.train:train",
 }
 

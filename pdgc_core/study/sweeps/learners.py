@@ -52,7 +52,7 @@ class LearnerVariant:
 
     algo: str = "ppo"
     overrides: tuple[tuple[str, Any], ...] = ()
-    flags: tuple[tuple[str, Any], ...] = ()  # train()'s keywords: truncate, time_feature, ...
+    flags: tuple[tuple[str, Any], ...] = ()  # TrainSettings' fields: truncate, time_feature, ...
     why: str = ""
 
 
@@ -109,14 +109,12 @@ def _variant(name: str) -> LearnerVariant:
 
 
 def _train(spec: Any, var: LearnerVariant, seed: int, cfg: LearnerSettings, folder: Path) -> Any:
-    from pdgc_core.rl import train  # optional dependency: torch and stable-baselines3
+    from pdgc_core.rl import TrainSettings, train  # optional dependency: torch and stable-baselines3
     from pdgc_core.rl.algos.registry import algorithm_preset
 
     preset = algorithm_preset(var.algo, "default", **dict(var.overrides))
-    return train(
-        spec, cfg.cap, seed, folder, preset, algo=var.algo, converge=True,
-        eval_episodes=cfg.train_eval_episodes, **dict(var.flags),
-    )  # fmt: skip
+    how = {"converge": True, "eval_episodes": cfg.train_eval_episodes, **dict(var.flags)}
+    return train(spec, TrainSettings(cfg.cap, seed, preset, var.algo, **how), folder)
 
 
 def run_learner_task(*, model: str, variant: str, seed: int, settings: dict[str, Any]) -> dict[str, Any]:

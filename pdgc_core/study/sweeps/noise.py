@@ -195,17 +195,15 @@ def _policy_for(strategy: str, spec: Any, settings: NoiseSettings, seed: int) ->
 def _trained(strategy: str, spec: Any, settings: NoiseSettings, seed: int) -> tuple[Any, dict[str, Any]]:
     """PPO (or the stacked PPO) trained under the noise, once per training seed from ``seed``
     on: one policy, or with ``train_seeds > 1`` a dict seed -> policy; the training notes."""
-    from pdgc_core.rl import train  # optional dependency: torch and stable-baselines3
+    from pdgc_core.rl import TrainSettings, train  # optional dependency: torch and stable-baselines3
 
-    extra: dict[str, Any] = {"eval_episodes": settings.train_eval_episodes}
-    if strategy == "ppo_stack":
-        extra["stack"] = settings.stack
-    if settings.converge:
-        extra["converge"] = True
+    how: dict[str, Any] = {"eval_episodes": settings.train_eval_episodes, "converge": settings.converge}
+    how["stack"] = settings.stack if strategy == "ppo_stack" else 1
     policies, runs = {}, []
     for s in range(seed, seed + settings.train_seeds):
         with tempfile.TemporaryDirectory() as tmp:
-            result = train(spec, settings.train_steps, s, Path(tmp) / "ppo", settings.preset, **extra)
+            run = TrainSettings(settings.train_steps, s, settings.preset, **how)
+            result = train(spec, run, Path(tmp) / "ppo")
             policies[s] = result.policy  # loaded from the folder before it goes
         runs.append(result)
     notes: dict[str, Any] = {"train_steps": max(int(r.steps) for r in runs)}

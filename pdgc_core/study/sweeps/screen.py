@@ -111,7 +111,7 @@ def _variant(name: str) -> Variant:
 def run_screen_task(*, model: str, variant: str, settings: dict[str, Any]) -> dict[str, Any]:
     """One task: ``variant`` trained on ``model`` for the sweep's CPU budget; one sealed row
     with its held-out curve."""
-    from pdgc_core.rl import train  # optional dependency: torch and stable-baselines3
+    from pdgc_core.rl import TrainSettings, train  # optional dependency: torch and stable-baselines3
     from pdgc_core.rl.algos.registry import algorithm_preset
 
     cfg = SCREEN.settings_from(settings, "the task's settings")
@@ -128,10 +128,9 @@ def run_screen_task(*, model: str, variant: str, settings: dict[str, Any]) -> di
         return cpu[-1] < cfg.budget
 
     with tempfile.TemporaryDirectory() as tmp:
-        result = train(
-            spec, cap, cfg.seed, Path(tmp) / "agent", preset, algo=var.algo,
-            eval_every=every, eval_episodes=cfg.eval_episodes, on_eval=on_eval,
-        )  # fmt: skip
+        how = {"eval_every": every, "eval_episodes": cfg.eval_episodes}
+        run = TrainSettings(cap, cfg.seed, preset, var.algo, **how)
+        result = train(spec, run, Path(tmp) / "agent", on_eval=on_eval)
     curve = result.curve
     row = {
         "model": spec.key,
