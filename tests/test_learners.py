@@ -59,7 +59,11 @@ def test_a_finished_study_resumes_to_nothing_and_its_summary_is_written(folder, 
 
 
 def test_bad_input_is_one_line(tmp_path, capsys):
-    cheap = ["--cap", "8192", "--eval-episodes", "2", "--variants", "ppo", "--quiet"]  # if it ran
+    cheap = ["--cap", "8192", "--episodes", "2", "--variants", "ppo", "--quiet"]  # if it ran
     assert main(["learners", "--out", str(tmp_path / "x"), "--models", "model1", "1", *cheap]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--models repeat model1" in err[0] and not (tmp_path / "x").exists()
+    assert (
+        len(err) == 1
+        and "--models repeat 'model1' and '1' (both model1)" in err[0]
+        and not (tmp_path / "x").exists()
+    )

@@ -82,7 +82,7 @@ def test_the_summary_gives_each_budget_as_a_fraction_of_the_dp_value(folder, tmp
     [
         (["--variants", "dqn"], "invalid choice"),
         (["--budget", "0"], "--budget"),
-        (["--models", "model1", "1"], "--models repeat model1"),
+        (["--models", "model1", "1"], "--models repeat 'model1' and '1' (both model1)"),
     ],
 )
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, argv, said):

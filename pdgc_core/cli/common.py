@@ -307,6 +307,14 @@ def runner_from_args(args: argparse.Namespace, progress: bool = True) -> Any:
     return runner
 
 
+def add_names(parser: argparse.ArgumentParser, flag: str, names: Sequence[str], what: str) -> None:
+    """``flag NAME ...``: some of ``names`` (default: all), ``what`` they are in the help."""
+    parser.add_argument(
+        flag, nargs="+", choices=list(names), metavar="NAME",
+        help=f"{what}: {', '.join(names)} (default: all)",
+    )  # fmt: skip
+
+
 def add_sweep_target(parser: argparse.ArgumentParser, models: Sequence[str]) -> None:
     """A sweep's ``--out DIR`` (its rows, resumed) and ``--models`` (default ``models``)."""
     parser.add_argument("--out", metavar="DIR", help="folder of the rows (resumes what is there)")
@@ -374,9 +382,10 @@ class SweepCommand:
     shown: tuple[str, ...] = ()
     updatable: bool = False  # its rows depend on parts of the settings: --update-settings
 
-    def setup(self, parser: argparse.ArgumentParser) -> None:
+    def setup(self, parser: argparse.ArgumentParser, run: Any) -> None:
         """``--quiet``, the settings' flags, the runner's options and the summary's; the usage
-        every sweep shares as the help's last lines."""
+        every sweep shares as the help's last lines; ``run``: the command's function."""
+        parser.set_defaults(func=run)
         parser.epilog = (
             f"'{parser.prog} ... --backend ray --address auto' runs the rows on a running Ray cluster; "
             f"'{parser.prog} --summarise DIR [--figures DIR] [--name N]' writes the table and figure "

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from pdgc_core.cli.common import SweepCommand, add_sweep_target, print_run
+from pdgc_core.cli.common import SweepCommand, add_names, add_sweep_target, print_run
 
 __all__ = ["cmd_learners", "setup_learners"]
 
@@ -47,10 +47,6 @@ def setup_learners(p: argparse.ArgumentParser) -> None:
     from pdgc_core.study.sweeps.learners import VARIANTS
 
     add_sweep_target(p, MODELS)
-    p.add_argument(
-        "--variants", nargs="+", choices=list(VARIANTS), metavar="NAME",
-        help=f"how the agents train: {', '.join(VARIANTS)} (default: all)",
-    )  # fmt: skip
+    add_names(p, "--variants", list(VARIANTS), "how the agents train")
     p.add_argument("--seeds", metavar="LIST", help="training seeds, e.g. 0-2 or 0,3 (default 0)")
-    COMMAND.setup(p)
-    p.set_defaults(func=cmd_learners)
+    COMMAND.setup(p, cmd_learners)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from pdgc_core.cli.common import SweepCommand, add_sweep_target, noise_level, print_run
+from pdgc_core.cli.common import SweepCommand, add_names, add_sweep_target, noise_level, print_run
 
 __all__ = ["cmd_noise", "setup_noise"]
 
@@ -50,9 +50,5 @@ def setup_noise(p: argparse.ArgumentParser) -> None:
         help="noise levels, at most two decimals: each is run as measurement error alone and as "
         f"implementation error alone (default: {' '.join(map(str, NOISE_VALUES))})",
     )  # fmt: skip
-    p.add_argument(
-        "--strategies", nargs="+", choices=STRATEGIES, metavar="NAME",
-        help=f"strategies of the sweep: {', '.join(STRATEGIES)} (default: all)",
-    )  # fmt: skip
-    COMMAND.setup(p)
-    p.set_defaults(func=cmd_noise)
+    add_names(p, "--strategies", STRATEGIES, "strategies of the sweep")
+    COMMAND.setup(p, cmd_noise)

@@ -54,5 +54,4 @@ def setup_robust(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--sets", type=positive_int, metavar="N", help="the first N sets per strength (default all)"
     )
-    COMMAND.setup(p)
-    p.set_defaults(func=cmd_robust)
+    COMMAND.setup(p, cmd_robust)

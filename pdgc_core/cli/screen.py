@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from pdgc_core.cli.common import SweepCommand, add_sweep_target, print_run
+from pdgc_core.cli.common import SweepCommand, add_names, add_sweep_target, print_run
 
 __all__ = ["cmd_screen", "setup_screen"]
 
@@ -43,9 +43,5 @@ def setup_screen(p: argparse.ArgumentParser) -> None:
     from pdgc_core.study.sweeps.screen import MODELS, VARIANTS
 
     add_sweep_target(p, MODELS)
-    p.add_argument(
-        "--variants", nargs="+", choices=list(VARIANTS), metavar="NAME",
-        help=f"algorithms and their knobs: {', '.join(VARIANTS)} (default: all)",
-    )  # fmt: skip
-    COMMAND.setup(p)
-    p.set_defaults(func=cmd_screen)
+    add_names(p, "--variants", list(VARIANTS), "algorithms and their knobs")
+    COMMAND.setup(p, cmd_screen)

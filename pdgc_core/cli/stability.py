@@ -43,5 +43,4 @@ def setup_stability(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sets", type=positive_int, metavar="N", help="parameter sets per strength")
     p.add_argument("--out", metavar="DIR", help="one <strength>_<set>.json row per finished task (resumable)")
     p.add_argument("--model", help=argparse.SUPPRESS)
-    COMMAND.setup(p)
-    p.set_defaults(func=cmd_stability)
+    COMMAND.setup(p, cmd_stability)

@@ -40,7 +40,16 @@ from pdgc_core.core.memory import check_fits
 from pdgc_core.utils.files import atomic_write, sha256_bytes
 from pdgc_core.utils.runner import Runner, RunReport, Task, read_row, row_paths
 
-__all__ = ["FORMAT", "SEAL_FIELDS", "SWEEP_FILE", "Sweep", "SweepMismatch", "SweepRows", "sha"]
+__all__ = [
+    "FORMAT",
+    "SEAL_FIELDS",
+    "SWEEP_FILE",
+    "Sweep",
+    "SweepMismatch",
+    "SweepRows",
+    "refuse_repeats",
+    "sha",
+]
 
 FORMAT = "pdgc-sweep-1"  # the schema of the settings file and of every sealed row
 SEAL_FIELDS = ("kind", "schema", "key", "settings", "checksum")  # what sealing adds to a row
@@ -338,6 +347,17 @@ class Sweep:
                 f"{len(rows.left_out)} row(s) of {folder} left out, not of its sweep: {said}", stacklevel=2
             )
         return rows.table
+
+
+def refuse_repeats(items: Sequence[Any], option: str, name: Callable[[Any], Any] = str) -> None:
+    """One line naming ``option`` when two of its ``items`` name the same thing (``name``)."""
+    seen: dict[Any, Any] = {}
+    for item in items:
+        key = name(item)
+        if key in seen:
+            both = f"{seen[key]!r} and {item!r} (both {key})" if seen[key] != item else f"{item!r}"
+            raise ValueError(f"{option} repeat {both}; give each once")
+        seen[key] = item
 
 
 def _ident(kwargs: Mapping[str, Any], names: Sequence[str]) -> str:

@@ -29,7 +29,7 @@ import pandas as pd
 from pdgc_core.core.models import make_model
 from pdgc_core.strategies.endgame import tune_end_game
 from pdgc_core.strategies.evaluate import evaluate
-from pdgc_core.study.sweeps.base import Sweep, SweepRows
+from pdgc_core.study.sweeps.base import Sweep, SweepRows, refuse_repeats
 from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.runner import Runner, RunReport, Task, host
 
@@ -82,7 +82,7 @@ class LearnerSettings:
     """What makes a row this study's row (its settings file's ``settings``, and every row's)."""
 
     cap: int = _flag(20_000_000, "steps at most: a run stopped here unconverged says so")
-    eval_episodes: int = _flag(1000, "evaluation episodes of every agent (common to all)")
+    eval_episodes: int = _flag(1000, "evaluation episodes of every agent (common to all)", flag="--episodes")
     eval_seed: int = _flag(
         11, "seed of the evaluation episodes (one that training and tuning never see)", low=0
     )
@@ -181,10 +181,9 @@ def learner_tasks(
     for name in variants:
         _variant(name)
     seeds = [check_int(s, "seed", 0) for s in seeds]
-    for option, given in (("--models", keys), ("--variants", list(variants)), ("--seeds", seeds)):
-        repeated = sorted({str(v) for v in given if given.count(v) > 1})
-        if repeated:
-            raise ValueError(f"{option} repeat {', '.join(repeated)}; give each once")
+    refuse_repeats(list(models), "--models", lambda m: make_model(m).key)
+    refuse_repeats(list(variants), "--variants")
+    refuse_repeats(seeds, "--seeds")
     fixed = LEARNERS.settings_dict(settings)
 
     def items() -> Any:

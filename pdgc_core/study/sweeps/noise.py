@@ -41,7 +41,7 @@ import pandas as pd
 from pdgc_core.core.models import check_noise_level, make_model
 from pdgc_core.strategies.evaluate import evaluate
 from pdgc_core.strategies.tuning import tune
-from pdgc_core.study.sweeps.base import Sweep, SweepRows
+from pdgc_core.study.sweeps.base import Sweep, SweepRows, refuse_repeats
 from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.runner import Runner, RunReport, Task, host
 
@@ -275,15 +275,6 @@ NOISE = Sweep(
 )
 
 
-def _once(items: Sequence[Any], option: str, name: Any = str) -> None:
-    seen: dict[Any, Any] = {}
-    for item in items:
-        key = name(item)
-        if key in seen:
-            raise ValueError(f"{option} repeat {seen[key]!r} and {item!r} (both {key}); give each once")
-        seen[key] = item
-
-
 def noise_tasks(
     models: Sequence[str] = MODELS,
     levels: Sequence[tuple[float, float]] = LEVELS,
@@ -297,10 +288,10 @@ def noise_tasks(
     if unknown:
         raise ValueError(f"unknown strategy {unknown[0]!r}; choose one of {', '.join(STRATEGIES)}")
     keys = [make_model(m).key for m in models]
-    _once(list(models), "--models", lambda m: make_model(m).key)
+    refuse_repeats(list(models), "--models", lambda m: make_model(m).key)
     pairs = [(exact_level(m), exact_level(i)) for m, i in levels]
-    _once(pairs, "--levels", lambda pair: pair)
-    _once(list(strategies), "--strategies")
+    refuse_repeats(pairs, "--levels", lambda pair: pair)
+    refuse_repeats(list(strategies), "--strategies")
     fixed = NOISE.settings_dict(settings)
 
     def items() -> Any:

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from pdgc_core.core.models import make_model
-from pdgc_core.study.sweeps.base import Sweep, SweepRows
+from pdgc_core.study.sweeps.base import Sweep, SweepRows, refuse_repeats
 from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.runner import Runner, RunReport, Task, host
 
@@ -178,10 +178,8 @@ def screen_tasks(
     """One task per (model, variant), models first; repeats are refused naming the option."""
     settings = settings or ScreenSettings()
     keys = [make_model(m).key for m in models]
-    for option, given in (("--models", keys), ("--variants", list(variants))):
-        repeated = sorted({v for v in given if given.count(v) > 1})
-        if repeated:
-            raise ValueError(f"{option} repeat {', '.join(repeated)}; give each once")
+    refuse_repeats(list(models), "--models", lambda m: make_model(m).key)
+    refuse_repeats(list(variants), "--variants")
     for name in variants:
         _variant(name)
     fixed = SCREEN.settings_dict(settings)
