@@ -39,6 +39,27 @@ def test_a_row_is_its_episodes_and_the_end_game_is_scored_on_the_same_ones(folde
             assert row["end_game_mean_reward"] >= min(row["end_game_episode_rewards"])
 
 
+def test_each_agent_is_kept_and_a_row_without_its_agent_is_redone(folder, tmp_path):
+    import shutil
+
+    from pdgc_core.rl.algos.agent import load_agent
+
+    row = load_learners(folder).table.iloc[0]
+    kept = folder / "agents" / "model1_ppo-left_s0"
+    agent = load_agent(kept)
+    assert agent.label == row["label"] == "PPO (time-aware, left)"
+    assert "--variants ppo-left" in agent.metadata["command"]
+    copy = tmp_path / "copy"
+    shutil.copytree(folder, copy)
+    shutil.rmtree(copy / "agents" / "model1_ppo-left_s1")
+    report = learners_sweep(copy, runner=Runner("local", 1), **RUN)
+    assert report.skipped == ["model1_ppo-left_s0"] and list(report.redone) == ["model1_ppo-left_s1"]
+    assert "not in" in report.redone["model1_ppo-left_s1"]
+    again = load_learners(copy).table.set_index("seed")
+    first = load_learners(folder).table.set_index("seed")
+    assert again.loc[1, "episode_rewards"] == first.loc[1, "episode_rewards"]  # made again as it was
+
+
 def test_the_across_seed_table_averages_the_seeds(folder):
     table = load_learners(folder).table
     summary, better = learners_table(table, {"model1": 2.0})

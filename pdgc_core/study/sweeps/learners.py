@@ -10,7 +10,9 @@ most), tunes the end-game rule on top of it on held-out episodes
 ``eval_episodes`` evaluation episodes of ``eval_seed``, a seed that neither training nor tuning
 sees. The row keeps every episode's reward of both, so that across-seed statistics
 (:mod:`pdgc_core.study.across_seeds`) can pair seeds and episodes, and the agent's learning
-curve, steps, CPU seconds and whether it converged.
+curve, steps, CPU seconds and whether it converged. The agent itself is kept beside the rows
+(``agents/<key>/``: ``agent.pt``, ``agent.json``, its learning curve; ``agent:DIR`` loads it),
+and the row names its weights' checksum: a row whose agent is missing or another is redone.
 """
 
 from __future__ import annotations
@@ -108,31 +110,58 @@ def _variant(name: str) -> LearnerVariant:
     return VARIANTS[name]
 
 
-def _train(spec: Any, var: LearnerVariant, seed: int, cfg: LearnerSettings, folder: Path) -> Any:
+def _train(spec: Any, name: str, seed: int, cfg: LearnerSettings, folder: Path) -> Any:
     from pdgc_core.rl import TrainSettings, train  # optional dependency: torch and stable-baselines3
     from pdgc_core.rl.algos.registry import algorithm_preset
 
+    var = _variant(name)
     preset = algorithm_preset(var.algo, "default", **dict(var.overrides))
     how = {"converge": True, "eval_episodes": cfg.train_eval_episodes, **dict(var.flags)}
-    return train(spec, TrainSettings(cfg.cap, seed, preset, var.algo, **how), folder)
+    command = f"pdgc learners --models {spec.key} --variants {name} --seeds {seed}"
+    return train(spec, TrainSettings(cfg.cap, seed, preset, var.algo, **how), folder, command=command)
 
 
-def run_learner_task(*, model: str, variant: str, seed: int, settings: dict[str, Any]) -> dict[str, Any]:
+AGENTS = "agents"  # the study folder's subfolder of kept agents, one per row's key
+KEPT = ("agent.pt", "agent.json", "progress.csv")  # what of a training folder is kept
+
+
+def _keep(trained: Path, dest: Path) -> str:
+    """The agent of a finished training copied to ``dest`` (all or nothing); its weights' sha."""
+    from pdgc_core.core.artifacts import write_folder
+    from pdgc_core.utils.files import sha256_file
+
+    write_folder(dest, {name: (trained / name).read_bytes() for name in KEPT})
+    return sha256_file(dest / KEPT[0])
+
+
+def run_learner_task(
+    *, model: str, variant: str, seed: int, settings: dict[str, Any], agents: str | None = None
+) -> dict[str, Any]:
     """One task: ``variant`` trained on ``model`` from ``seed`` to convergence, its end game
-    tuned, both scored on the study's evaluation episodes; one sealed row."""
+    tuned, both scored on the study's evaluation episodes; one sealed row. ``agents``: the
+    folder the agent is kept in (none: not kept)."""
     t0, cpu0 = time.perf_counter(), time.process_time()
     cfg = LEARNERS.settings_from(settings, "the task's settings")
     spec = make_model(model)
+    kept: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        result = _train(spec, _variant(variant), seed, cfg, Path(tmp) / "agent")
+        result = _train(spec, variant, seed, cfg, Path(tmp) / "agent")
         agent = result.policy
+        if agents is not None:
+            kept["agent_sha256"] = _keep(Path(tmp) / "agent", Path(agents))
     train_cpu = time.process_time() - cpu0
     end = tune_end_game(
         spec, agent, grid=cfg.end_game_grid, episodes=cfg.end_game_episodes, seed=seed, rounds=1
     )
     ev = evaluate(spec, {"agent": agent, "end game": end.policy}, cfg.eval_episodes, seed=cfg.eval_seed)
     summary = ev.summary.set_index("policy")
-    row: dict[str, Any] = {"model": spec.key, "variant": variant, "seed": int(seed), "label": agent.label}
+    row: dict[str, Any] = {
+        "model": spec.key,
+        "variant": variant,
+        "seed": int(seed),
+        "label": agent.label,
+        **kept,
+    }
     for name, prefix in (("agent", ""), ("end game", "end_game_")):
         r = summary.loc[name]
         row.update({f"{prefix}{k}": float(r[k]) for k in ("mean_reward", "ci_low", "ci_high", "survival")})
@@ -173,9 +202,14 @@ LEARNERS = Sweep(
 
 
 def learner_tasks(
-    models: Sequence[str], variants: Sequence[str], seeds: Sequence[int], settings: Any = None
+    models: Sequence[str],
+    variants: Sequence[str],
+    seeds: Sequence[int],
+    settings: Any = None,
+    agents: str | os.PathLike[str] | None = None,
 ) -> list[Task]:
-    """One task per (model, variant, seed), in that order; repeats are refused naming the option."""
+    """One task per (model, variant, seed), in that order, its agent kept under ``agents``;
+    repeats are refused naming the option."""
     settings = settings or LearnerSettings()
     keys = [make_model(m).key for m in models]
     for name in variants:
@@ -190,7 +224,10 @@ def learner_tasks(
         for key in keys:
             for name in variants:
                 for seed in seeds:
-                    yield {"model": key, "variant": name, "seed": seed, "settings": fixed}
+                    task = {"model": key, "variant": name, "seed": seed, "settings": fixed}
+                    if agents is not None:
+                        task["agents"] = str(Path(agents) / task_key(key, name, seed))
+                    yield task
 
     count = len(keys) * len(variants) * len(seeds)
     return LEARNERS.tasks(count, items, "--models, --variants and --seeds")
@@ -207,8 +244,20 @@ def learners_sweep(
 ) -> RunReport:
     """Run every missing task of the study into ``out_dir`` (resumable)."""
     settings = settings or LearnerSettings()
-    tasks = learner_tasks(models, variants, seeds, settings)
-    return LEARNERS.run(out_dir, settings, tasks, runner or Runner())
+    tasks = learner_tasks(models, variants, seeds, settings, Path(out_dir) / AGENTS)
+    return LEARNERS.run(out_dir, settings, tasks, runner or Runner(), task_check=_agent_kept)
+
+
+def _agent_kept(task: Task, row: dict[str, Any]) -> str | None:
+    """Why a row's kept agent does not count: missing, or other weights than the row's."""
+    from pdgc_core.utils.files import sha256_file
+
+    folder = Path(task.kwargs["agents"])
+    if not (folder / KEPT[0]).is_file():
+        return f"its agent is not in {folder}"
+    if sha256_file(folder / KEPT[0]) != row.get("agent_sha256"):
+        return f"the agent in {folder} is not the one it was scored with"
+    return None
 
 
 def load_learners(out_dir: str | os.PathLike[str]) -> SweepRows:
