@@ -307,11 +307,13 @@ def runner_from_args(args: argparse.Namespace, progress: bool = True) -> Any:
     return runner
 
 
-def add_names(parser: argparse.ArgumentParser, flag: str, names: Sequence[str], what: str) -> None:
-    """``flag NAME ...``: some of ``names`` (default: all), ``what`` they are in the help."""
+def add_names(
+    parser: argparse.ArgumentParser, flag: str, names: Sequence[str], what: str, default: str = "all"
+) -> None:
+    """``flag NAME ...``: some of ``names``, ``what`` they are and the ``default`` in the help."""
     parser.add_argument(
         flag, nargs="+", choices=list(names), metavar="NAME",
-        help=f"{what}: {', '.join(names)} (default: all)",
+        help=f"{what}: {', '.join(names)} (default: {default})",
     )  # fmt: skip
 
 

@@ -1,8 +1,9 @@
 """``pdgc learners``: agents trained to convergence, with and without an end game (resumable),
 or the summary of such a folder.
 
-pdgc learners --out figures/learners --models model1 model4 --seeds 0-2   # every variant
+pdgc learners --out figures/learners --models model1 model4 --seeds 0-2   # the clocks
 pdgc learners --out runs/clocks --variants ppo-truncated ppo-left --seeds 0 --cap 2000000
+pdgc learners --out figures/learners --models model4 --variants ppo-robust0.12 --seeds 0-2
 pdgc learners --summarise figures/learners [--figures DIR] [--name N]
 """
 
@@ -28,13 +29,13 @@ def cmd_learners(args: argparse.Namespace) -> int:
     if args.summarise:
         return COMMAND.summary(args)
     from pdgc_core.study.across_seeds import parse_seeds
-    from pdgc_core.study.sweeps.learners import VARIANTS, learners_sweep
+    from pdgc_core.study.sweeps.learners import CLOCK_VARIANTS, learners_sweep
 
     settings, runner = COMMAND.start(args)  # before the folder exists
     report = learners_sweep(
         args.out,
         models=args.models or list(MODELS),
-        variants=args.variants or list(VARIANTS),
+        variants=args.variants or list(CLOCK_VARIANTS),
         seeds=parse_seeds(args.seeds or "0"),
         settings=settings,
         runner=runner,
@@ -44,9 +45,9 @@ def cmd_learners(args: argparse.Namespace) -> int:
 
 def setup_learners(p: argparse.ArgumentParser) -> None:
     """The arguments of ``pdgc learners``."""
-    from pdgc_core.study.sweeps.learners import VARIANTS
+    from pdgc_core.study.sweeps.learners import CLOCK_VARIANTS, VARIANTS
 
     add_sweep_target(p, MODELS)
-    add_names(p, "--variants", list(VARIANTS), "how the agents train")
+    add_names(p, "--variants", list(VARIANTS), "how the agents train", " ".join(CLOCK_VARIANTS))
     p.add_argument("--seeds", metavar="LIST", help="training seeds, e.g. 0-2 or 0,3 (default 0)")
     COMMAND.setup(p, cmd_learners)

@@ -32,10 +32,12 @@ from pdgc_core.core.models import make_model
 from pdgc_core.strategies.endgame import tune_end_game
 from pdgc_core.strategies.evaluate import evaluate
 from pdgc_core.study.sweeps.base import Sweep, SweepRows, refuse_repeats
+from pdgc_core.study.sweeps.stability import STUDY_SIGMAS
 from pdgc_core.utils.checks import check_int
 from pdgc_core.utils.runner import Runner, RunReport, Task, host
 
 __all__ = [
+    "CLOCK_VARIANTS",
     "LEARNERS",
     "VARIANTS",
     "LearnerSettings",
@@ -72,7 +74,17 @@ VARIANTS: Mapping[str, LearnerVariant] = {
         flags=(*_TIMED, ("time_feature", "last3")),
         why="PPO on 200-year episodes seeing the last 3 years one-hot",
     ),
-}
+    **{
+        f"ppo-robust{sigma:.2f}{'-curriculum' * ramp}": LearnerVariant(
+            flags=(("randomise", sigma), ("curriculum", ramp)),
+            why=f"PPO trained across models perturbed at strength {sigma:g}"
+            + (", the strength raised from 0 over the first half" if ramp else ""),
+        )
+        for sigma in STUDY_SIGMAS
+        for ramp in (False, True)
+    },
+}  # the robust agents (trained across models) are for Model 4, whose stability sets pdgc robust scores on
+CLOCK_VARIANTS = ("ppo", "ppo-truncated", "ppo-fraction", "ppo-left", "ppo-last3")  # the default set
 
 
 def _flag(default: Any, text: str, **more: Any) -> Any:
