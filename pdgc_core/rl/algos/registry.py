@@ -14,9 +14,13 @@ Off-policy algorithms (SAC, TD3, TQC) step many environments together: each call
 VecEnv adds ``n_envs`` transitions to the replay buffer, ``train_freq`` such calls are made
 between updates and each update takes ``gradient_steps`` gradient steps, so the ratio of
 gradient steps to transitions is ``gradient_steps / (train_freq * n_envs)`` (1/8 in the
-defaults, against SAC's usual 1). The defaults are reasoned, not yet measured: the choice of
-``train_freq`` and ``gradient_steps`` (speed against learning per sample) must be measured
-on the four models before agents are shipped.
+defaults, against SAC's usual 1). The defaults were reasoned; their evidence is the algorithm
+screen at equal CPU budgets (``pdgc screen``, rows in ``figures/screen/``, one seed, held-out
+best within 100 and 400 CPU-s of a 2-core machine at load 4-6). On Model 4 (DP value 55.4):
+PPO 53.0 and 53.3 (58 k steps per CPU-s), SAC with 256 envs 45.8 and 52.8 (1.3 k), SAC with
+64 envs 50.5 and 51.9 (340), TD3 10.2 and 10.2 (520: it never left a collapsing policy).
+Quartering the updates per transition (256 envs) lets SAC see four times the transitions in
+the same time and ends higher, but starts slower.
 """
 
 from __future__ import annotations
