@@ -69,6 +69,19 @@ VARIANTS: Mapping[str, Variant] = {
     "sac-256": Variant(
         "sac", 1_000, (("n_envs", 256),), "SAC with 256 envs: a quarter of the updates per transition"
     ),
+    "sac-g2": Variant(
+        "sac",
+        1_000,
+        (("gradient_steps", 2),),
+        "SAC, 2 gradient steps per VecEnv step: 1 per 32 transitions",
+    ),
+    "sac-tf4": Variant(
+        "sac",
+        1_000,
+        (("train_freq", 4),),
+        "SAC, updates every 4th VecEnv step: 1 per 32 transitions",
+    ),
+    "sac-b128": Variant("sac", 600, (("batch_size", 128),), "SAC with minibatches of 128 (512 by default)"),
     "td3": Variant("td3", 400, why="TD3, default preset: 64 envs, 8 gradient steps per VecEnv step"),
     "tqc": Variant("tqc", 140, why="TQC, default preset: 64 envs, 8 gradient steps per VecEnv step"),
     "tqc-256": Variant(
