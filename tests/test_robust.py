@@ -16,6 +16,7 @@ from pdgc_core.rl import TrainSettings, get_preset, train
 from pdgc_core.rl.gp import fit_gp
 from pdgc_core.study.sweeps.robust import (
     RobustSettings,
+    load_robust,
     robust_agent_dir,
     robust_sweep,
     summarise_robust,
@@ -200,3 +201,34 @@ def test_the_shipped_robust_agents_are_where_the_evaluation_looks():
     assert sorted(p.name for p in ROBUST_DIR.iterdir()) == [
         f"sigma{s:.2f}" for s in (0.04, 0.08, 0.12, 0.16, 0.2)
     ]
+
+
+def test_a_learners_folders_converged_agents_are_scored_on_the_same_episodes(agents, tmp_path):
+    """The converged strategies, given here by the very agents of the other columns (the
+    shipped nominal PPO and the tiny robust agents), score exactly as those columns do."""
+    import shutil
+
+    from pdgc_core.rl.pretrained import PRETRAINED_DIR
+
+    learners = tmp_path / "learners" / "agents"
+    for s in STRENGTHS:
+        for tail in ("", "-curriculum"):
+            shutil.copytree(
+                robust_agent_dir(s, agents) / "ppo", learners / f"model4_ppo-robust{s:.2f}{tail}_s0"
+            )
+    shutil.copytree(PRETRAINED_DIR / "model4" / "seed1" / "ppo", learners / "model4_ppo_s0")
+    settings = RobustSettings(agents=str(agents), learners=str(tmp_path / "learners"), learner_seeds=1)
+    out = tmp_path / "rows"
+    report = robust_sweep(out, COMMITTED, settings, STRENGTHS, n_sets=1, workers=1, progress=False)
+    assert report.ok, report.failed
+    for r in load_rows(out):
+        assert r["PPOc"] == r["PPO0"] and r["robustc"] == r["robust"] == r["robustc_curriculum"]
+        assert r["PPOc_seeds"] == [r["PPO0"]]
+        assert r["diff_robustc_vs_PPOc"] == pytest.approx(r["robust"] - r["PPO0"], abs=1e-9)
+        assert r["diff_PPOc_vs_CEsc0"] == pytest.approx(r["PPO0"] - r["CEsc0"], abs=1e-9)
+    table, _ = load_robust(out)
+    summary = summarise_robust(table)
+    assert np.allclose(summary["robustc_vs_PPOc"], summary["robust_vs_PPO0"], rtol=0, atol=1e-9)
+    shutil.rmtree(learners / "model4_ppo_s0")
+    with pytest.raises(ValueError, match="lacks 1 agent"):
+        robust_sweep(tmp_path / "x", COMMITTED, settings, STRENGTHS, n_sets=1, workers=1, progress=False)

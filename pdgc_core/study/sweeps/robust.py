@@ -10,6 +10,11 @@ manager would bring to it:
 * ``robust``, ``robust+GP``: the agent trained across models at the set's strength
   (``pdgc train model4 --randomise SIGMA``, shipped in ``pdgc_core/pretrained/model4/robust``),
   trained once, not per set, and its GP smoothing;
+* with ``learners`` (a ``pdgc learners`` folder), the agents trained there to convergence over
+  ``learner_seeds`` training seeds: ``PPOc`` (the nominal PPO, variant ``ppo``), ``robustc``
+  and ``robustc_curriculum`` (variants ``ppo-robust<SIGMA>`` and ``...-curriculum``), each the
+  mean of its seeds' means, with paired differences (per episode, seeds averaged) against
+  ``PPOc`` and ``CEsc0``;
 * ``CEsc``: the sweep's own per-set CEsc, re-scored from the escapements its row records,
   so that every difference to it is paired on the same episodes; the row's per-set PPO and
   PPO+GP means are copied beside them (``set_PPO``, ``set_PPO+GP``).
@@ -104,6 +109,17 @@ class RobustSettings:
         default=None,
         metadata={"help": "robust agents, DIR/sigma0.12/{ppo,gp} (default: shipped)", "metavar": "DIR"},
     )
+    learners: str | None = field(
+        default=None,
+        metadata={
+            "help": "a pdgc learners folder: its converged nominal and robust agents are scored too",
+            "metavar": "DIR",
+            "added": True,
+        },
+    )
+    learner_seeds: int = field(
+        default=3, metadata={"help": "training seeds of the learners' agents (0 .. N-1)", "added": True}
+    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sweep_seed", check_int(self.sweep_seed, "sweep_seed", 0))
@@ -114,11 +130,49 @@ class RobustSettings:
             if len(value) != 2 or not all(0 <= v <= 1 for v in value):
                 raise ValueError(f"{name} must be two numbers in [0, 1], got {getattr(self, name)!r}")
             object.__setattr__(self, name, value)
-        if self.agents is not None and not isinstance(self.agents, str):
-            raise ValueError(f"agents must be a folder's path, got {self.agents!r}")
+        for name in ("agents", "learners"):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), str):
+                raise ValueError(f"{name} must be a folder's path, got {getattr(self, name)!r}")
+        object.__setattr__(self, "learner_seeds", check_int(self.learner_seeds, "learner_seeds", 1))
 
     def to_dict(self) -> dict[str, Any]:
         return ROBUST.settings_dict(self)
+
+
+LEARNED = {"PPOc": "ppo", "robustc": "ppo-robust{:.2f}", "robustc_curriculum": "ppo-robust{:.2f}-curriculum"}
+
+
+def learner_agents(folder: str | os.PathLike[str], sigma: float, seeds: int) -> dict[str, list[Path]]:
+    """Each converged strategy's agent folders in a ``pdgc learners`` folder, one a seed."""
+    from pdgc_core.study.sweeps.learners import AGENTS
+    from pdgc_core.study.sweeps.learners import task_key as learner_key
+
+    return {
+        label: [Path(folder) / AGENTS / learner_key("model4", variant.format(sigma), s) for s in range(seeds)]
+        for label, variant in LEARNED.items()
+    }
+
+
+def _learned_fields(
+    spec: Any, base: Any, cfg: RobustSettings, sigma: float, run_seed: int, cesc0: np.ndarray
+) -> dict[str, Any]:
+    """The converged agents' means on the set's episodes (each seed's, and their mean) and their
+    paired differences (per episode, seeds averaged) against PPOc and ``cesc0``'s scores."""
+    from pdgc_core.rl.algos.agent import load_agent
+
+    out: dict[str, Any] = {}
+    means = {}
+    for label, folders in learner_agents(cfg.learners, sigma, cfg.learner_seeds).items():
+        agents = {f"{label}@{i}": load_agent(f, base) for i, f in enumerate(folders)}
+        ev = evaluate(spec, agents, cfg.eval_episodes, seed=run_seed + 1)
+        runs = np.stack(
+            [ev.episodes.loc[ev.episodes["policy"] == name, "score"].to_numpy() for name in agents]
+        )
+        means[label] = runs.mean(axis=0)
+        out[label], out[f"{label}_seeds"] = float(runs.mean()), [float(v) for v in runs.mean(axis=1)]
+    diffs = {f"diff_{k}_vs_PPOc": means[k] - means["PPOc"] for k in LEARNED if k != "PPOc"}
+    diffs |= {f"diff_{k}_vs_CEsc0": means[k] - cesc0 for k in LEARNED}
+    return out | paired_fields(paired_bootstrap(diffs, run_seed))
 
 
 def set_row_digest(set_row: dict[str, Any]) -> str:
@@ -165,6 +219,9 @@ def run_robust_set(
     }
     diffs = {name: (scores[label] - scores[other]).to_numpy() for (label, other), name in names.items()}
     row.update(paired_fields(paired_bootstrap(diffs, run_seed)))
+    if cfg.learners is not None:
+        cesc0 = scores["CEsc0"].to_numpy()
+        row.update(_learned_fields(spec, base, cfg, float(sigma_param), run_seed, cesc0))
     row.update(
         agent=str(agent.relative_to(ROBUST_DIR.parent)) if cfg.agents is None else str(agent),
         stability_row=set_row_digest(set_row),
@@ -260,6 +317,16 @@ def robust_sweep(
         agent = robust_agent_dir(s, settings.agents)
         if not (agent / "ppo").is_dir() or not (agent / "gp").is_dir():
             raise ValueError(f"no robust agent for strength {s} in {agent} (ppo/ and gp/)")
+        if settings.learners is not None:
+            missing = [
+                f for fs in learner_agents(settings.learners, s, settings.learner_seeds).values() for f in fs
+            ]
+            missing = [f for f in missing if not f.is_dir()]
+            if missing:
+                raise ValueError(
+                    f"--learners {settings.learners} lacks {len(missing)} agent(s) at strength {s} "
+                    f"(e.g. {missing[0].name}): train them with pdgc learners first"
+                )
     runner = runner or Runner(**run)
     runner.check()
     tasks = robust_tasks(stability_dir, settings, sigmas, n_sets)
@@ -276,8 +343,10 @@ def summarise_robust(table: pd.DataFrame) -> pd.DataFrame:
     """Per strength: each strategy's mean and standard deviation over sets of its reward and
     of its difference to per-set CEsc, its mean survival; the robust agent against the
     nominal PPO and CEsc (mean per-set difference and a paired bootstrap interval over sets);
-    the share of the per-set PPO advantage (over per-set CEsc) that the robust agent keeps; and
-    the sets where every misapplied rule collapses (survival below one half)."""
+    the share of the per-set PPO advantage (over per-set CEsc) that the robust agent keeps; the
+    sets where every misapplied rule collapses (survival below one half); and, for rows with a
+    learners folder's converged agents, their means and the converged robust agents (with and
+    without the curriculum) against the converged nominal PPO and the nominal CEsc."""
     out = []
     for sigma, g in table.groupby("sigma_param"):
         rec: dict[str, Any] = {"sigma_param": sigma, "sets": len(g)}
@@ -288,6 +357,12 @@ def summarise_robust(table: pd.DataFrame) -> pd.DataFrame:
             if f"{label}_survival" in g:
                 rec[f"{label}_survival"] = g[f"{label}_survival"].mean()
         diffs = {f"robust_vs_{other}": (g["robust"] - g[other]).to_numpy() for other in ("PPO0", "CEsc0")}
+        if "PPOc" in g and g["PPOc"].notna().all():  # the converged agents of a learners folder
+            for label in LEARNED:
+                rec[f"{label}_mean"], rec[f"{label}_sd"] = g[label].mean(), g[label].std()
+            for label in ("robustc", "robustc_curriculum"):
+                diffs[f"{label}_vs_PPOc"] = (g[label] - g["PPOc"]).to_numpy()
+                diffs[f"{label}_vs_CEsc0"] = (g[label] - g["CEsc0"]).to_numpy()
         rec.update(paired_fields(paired_bootstrap(diffs, round(sigma * 1_000_000))))
         gain = (g["set_PPO"] - g["CEsc"]).mean()  # the per-set PPO advantage of the stability analysis
         rec["share_kept"] = (g["robust"] - g["CEsc"]).mean() / gain if gain > 0 else float("nan")
