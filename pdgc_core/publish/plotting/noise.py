@@ -72,7 +72,9 @@ def legend_labels(table: pd.DataFrame, stack: int) -> dict[str, str]:
     for key in LEARNED:
         rows = table[table["strategy"] == key]
         budget = "" if rows.empty else learner_budget(rows)
-        labels[key] += f" ({budget})" if budget else ""
+        if budget:  # "PPO (0.3 M steps, 1 seed)", "PPO (last 4 estimates; 0.3 M steps, 1 seed)"
+            name = labels[key]
+            labels[key] = f"{name[:-1]}; {budget})" if name.endswith(")") else f"{name} ({budget})"
     for key in labels:
         have = sorted(table.loc[table["strategy"] == key, "model"].unique())
         if have and have != models:
