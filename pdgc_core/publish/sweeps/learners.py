@@ -15,11 +15,12 @@ from pdgc_core.core.models import make_model
 from pdgc_core.publish.sweeps import write_summary
 from pdgc_core.publish.sweeps.screen import dp_values
 from pdgc_core.study.across_seeds import across_seeds
-from pdgc_core.study.sweeps.learners import learner_scores, load_learners
+from pdgc_core.study.sweeps.learners import VARIANTS, learner_scores, load_learners
 
 __all__ = ["learners_table", "plot_learners", "summarise_learners_folder"]
 
-BASELINE = "ppo-truncated"  # the clocks are compared with the same training without one
+# every variant is compared with PPO as shipped and with the same 200-year training without a clock
+BASELINES = ("ppo", "ppo-truncated")
 
 
 def learners_table(
@@ -28,7 +29,7 @@ def learners_table(
     """One line per (model, variant, end game or not): across-seed mean [95 % CI] (seeds and
     episodes resampled), its fraction of the DP value, survival, steps, CPU seconds and the
     share of seeds that converged; and the probabilities of improvement of each variant over
-    :data:`BASELINE` and of the end game over the agent alone."""
+    :data:`BASELINES` and of the end game over the agent alone."""
     optimum = optimum or dp_values()
     lines, pairs = [], []
     for model, part in table.groupby("model", sort=False):
@@ -38,9 +39,10 @@ def learners_table(
                 scores[(variant, end_game)] = runs
         names = {key: f"{key[0]}{' + end game' if key[1] else ''}" for key in scores}
         improve = [
-            (names[(v, e)], names[(BASELINE, e)])
+            (names[(v, e)], names[(base, e)])
+            for base in BASELINES
             for v, e in scores
-            if (BASELINE, e) in scores and v != BASELINE
+            if (base, e) in scores and v != base
         ]
         improve += [(names[(v, True)], names[(v, False)]) for v, e in scores if e]
         across, better = across_seeds({names[k]: v for k, v in scores.items()}, improve=improve)
@@ -76,7 +78,7 @@ def plot_learners(summary: pd.DataFrame) -> Figure:
     fig, axes = plt.subplots(1, len(models), figsize=(4.4 * len(models), 3.4), constrained_layout=True)
     for ax, model in zip(np.atleast_1d(axes), models, strict=True):
         part = summary[summary["Model"] == model]
-        variants = list(dict.fromkeys(part["variant"]))
+        variants = [v for v in VARIANTS if v in set(part["variant"])]  # in the study's order
         for end_game, dx, face in ((False, -0.12, None), (True, 0.12, "white")):
             rows = part[part["end_game"] == end_game].set_index("variant").reindex(variants)
             scale = rows["fraction_of_optimum"] / rows["mean"]
@@ -84,7 +86,9 @@ def plot_learners(summary: pd.DataFrame) -> Figure:
             err = [(rows["mean"] - rows["ci_low"]) * scale, (rows["ci_high"] - rows["mean"]) * scale]
             label = "with its end game" if end_game else "agent alone"
             ax.errorbar(x, rows["fraction_of_optimum"], yerr=err, fmt="o", mfc=face, capsize=3, label=label)
-        ax.set_xticks(range(len(variants)), variants, rotation=30, ha="right")
+        seeds = part.drop_duplicates("variant").set_index("variant")["seeds"]
+        ticks = [f"{v} ({seeds[v]} seed{'s' if seeds[v] > 1 else ''})" for v in variants]
+        ax.set_xticks(range(len(variants)), ticks, rotation=30, ha="right")
         ax.set_title(model)
     np.atleast_1d(axes)[0].set_ylabel("across-seed mean / DP value")
     np.atleast_1d(axes)[-1].legend(fontsize=8)
