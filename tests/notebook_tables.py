@@ -186,9 +186,15 @@ def optimal_gap(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
 def noise(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
     _columns(
         table,
-        ["Model", "strategy", "s_m", "s_i", "mean_reward", "ci_low", "ci_high", "survival", "loss", "rank"],
+        ["Model", "strategy", "s_m", "s_i", "mean_reward", "ci_low", "ci_high", "survival", "loss", "rank"]
+        + ["steps", "seeds", "converged"],
     )
     _finite(table, "s_m", "s_i", "mean_reward", "ci_low", "ci_high")
+    # a learner's budget on its rows, on no other
+    learned = table["strategy"].str.startswith("PPO")
+    assert table.loc[~learned, ["steps", "seeds", "converged"]].isna().all().all(), "a rule with a budget"
+    _finite(table[learned], "steps", "seeds")
+    assert (table.loc[learned, "seeds"] >= 1).all() and (table.loc[learned, "steps"] >= 1).all()
     _within(table, "ci_low", "mean_reward", "ci_high")
     _fraction(table, "survival")
     assert ((table["s_m"] == 0) | (table["s_i"] == 0)).all(), "a level with both errors at once"
