@@ -18,9 +18,10 @@ defaults, against SAC's usual 1). The defaults were reasoned; their evidence is 
 screen at equal CPU budgets (``pdgc screen``, rows in ``figures/screen/``, one seed, held-out
 best within 100 and 400 CPU-s of a 2-core machine at load 4-6). On Model 4 (DP value 55.4):
 PPO 53.0 and 53.3 (58 k steps per CPU-s), SAC with 256 envs 45.8 and 52.8 (1.3 k), SAC with
-64 envs 50.5 and 51.9 (340), TD3 10.2 and 10.2 (520: it never left a collapsing policy).
-Quartering the updates per transition (256 envs) lets SAC see four times the transitions in
-the same time and ends higher, but starts slower.
+64 envs 50.5 and 51.9 (340), TQC with 256 envs 30.0 and 50.6 (620), TQC with 64 envs 30.4 and
+49.2 (190), TD3 10.2 and 10.2 (520: it never left a collapsing policy). Quartering the
+updates per transition (256 envs) lets SAC and TQC see four times the transitions in the
+same time and end higher, but start slower; none reaches PPO at either budget.
 """
 
 from __future__ import annotations
