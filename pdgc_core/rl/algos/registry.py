@@ -21,7 +21,8 @@ PPO 53.0 and 53.3 (58 k steps per CPU-s), SAC with 256 envs 45.8 and 52.8 (1.3 k
 64 envs 50.5 and 51.9 (340), TQC with 256 envs 30.0 and 50.6 (620), TQC with 64 envs 30.4 and
 49.2 (190), TD3 10.2 and 10.2 (520: it never left a collapsing policy). Quartering the
 updates per transition (256 envs) lets SAC and TQC see four times the transitions in the
-same time and end higher, but start slower; none reaches PPO at either budget.
+same time and end higher, but start slower; none reaches PPO at either budget. On Model 1
+PPO reaches 1.61 (DP value 2.07) and SAC, TQC and TD3 never leave a collapsing policy.
 """
 
 from __future__ import annotations
