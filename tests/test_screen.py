@@ -12,7 +12,8 @@ import pandas as pd
 import pytest
 
 from pdgc_core.cli import main
-from pdgc_core.publish.sweeps.screen import budgets_of, dp_values, screen_table, summarise_screen_folder
+from pdgc_core.publish.sweeps import dp_values
+from pdgc_core.publish.sweeps.screen import budgets_of, screen_table, summarise_screen_folder
 from pdgc_core.study.sweeps.screen import SCREEN, ScreenSettings, budget_scores, load_screen, screen_sweep
 from pdgc_core.utils.runner import Runner
 

@@ -48,6 +48,7 @@ def test_an_update_redoes_only_the_rows_that_depend_on_what_changed(tmp_path):
     assert (out / f"{ROWS[0]}.json").read_text() == committed[ROWS[0]]  # the classical row kept
     saved = json.loads((out / SWEEP_FILE).read_text())
     assert saved["settings"]["train_seeds"] == 2 and saved["replaced"]["train_steps"] == 300_000
+    assert saved["converted"] == json.loads((FIGURES / "noise" / SWEEP_FILE).read_text())["converted"]
     row = json.loads((out / f"{ROWS[1]}.json").read_text())
     assert len(row["seed_means"]) == 2 and len(row["seed_converged"]) == 2
     assert np.isclose(row["mean_reward"], np.mean(row["seed_means"]), rtol=0, atol=1e-12)

@@ -13,8 +13,11 @@ from matplotlib.figure import Figure
 
 from pdgc_core.publish.plotting.common import write_figure
 from pdgc_core.publish.tables import write_csv
+from pdgc_core.utils.paths import repo_root
 
-__all__ = ["write_summary"]
+__all__ = ["dp_values", "write_summary"]
+
+DP_VALUES = "figures/table_optimal_gap.csv"  # the DP's expected value of each model
 
 
 def write_summary(
@@ -29,3 +32,11 @@ def write_summary(
         for ext in ("png", "pdf"):
             write_figure(fig, out / f"{stem}{suffix}.{ext}", ext)
         plt.close(fig)
+
+
+def dp_values(path: str | Path | None = None) -> dict[str, float]:
+    """``model1`` ... -> the DP's expected value (the optimum's row of the optimality table)."""
+    table = pd.read_csv(path or repo_root() / DP_VALUES).dropna(subset=["dp_value"])
+    return {
+        m.replace("Model ", "model"): float(v) for m, v in zip(table["Model"], table["dp_value"], strict=True)
+    }

@@ -12,8 +12,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from pdgc_core.core.models import make_model
-from pdgc_core.publish.sweeps import write_summary
-from pdgc_core.publish.sweeps.screen import dp_values
+from pdgc_core.publish.sweeps import dp_values, write_summary
 from pdgc_core.study.across_seeds import across_seeds
 from pdgc_core.study.sweeps.learners import VARIANTS, learner_scores, load_learners
 

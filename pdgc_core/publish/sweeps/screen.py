@@ -8,26 +8,15 @@ from typing import Any
 import pandas as pd
 
 from pdgc_core.publish.plotting.screen import plot_screen
-from pdgc_core.publish.sweeps import write_summary
+from pdgc_core.publish.sweeps import dp_values, write_summary
 from pdgc_core.study.sweeps.screen import VARIANTS, budget_scores, load_screen
-from pdgc_core.utils.paths import repo_root
 
-__all__ = ["budgets_of", "dp_values", "screen_table", "summarise_screen_folder", "write_screen_summary"]
-
-DP_VALUES = "figures/table_optimal_gap.csv"  # the DP's expected value of each model
+__all__ = ["budgets_of", "screen_table", "summarise_screen_folder", "write_screen_summary"]
 
 
 def budgets_of(budget: float) -> tuple[float, float]:
     """The equal CPU budgets a screen compares at: a quarter of its budget, and all of it."""
     return (budget / 4, float(budget))
-
-
-def dp_values(path: str | Path | None = None) -> dict[str, float]:
-    """``model1`` ... -> the DP's expected value (the optimum's row of the optimality table)."""
-    table = pd.read_csv(path or repo_root() / DP_VALUES).dropna(subset=["dp_value"])
-    return {
-        m.replace("Model ", "model"): float(v) for m, v in zip(table["Model"], table["dp_value"], strict=True)
-    }
 
 
 def screen_table(table: pd.DataFrame, optimum: dict[str, float], budgets: tuple[float, ...]) -> pd.DataFrame:

@@ -200,8 +200,9 @@ class Sweep:
                     f"{folder} holds a {self.kind} sweep with other settings "
                     f"({self.diff(self.settings_dict(there), settings)}); choose another folder{how}"
                 )
-            if there != settings:
-                self.write_settings(folder, settings, replaced=self.settings_dict(there))
+            if there != settings:  # an update: the conversion record of older rows stays
+                converted = read_json(folder / SWEEP_FILE).get("converted")
+                self.write_settings(folder, settings, converted, replaced=self.settings_dict(there))
             return folder
         stray = row_paths(folder) if folder.is_dir() else []
         if stray:
