@@ -185,7 +185,8 @@ def test_tune_agent_flags_are_made_from_its_settings_and_parse_back_to_them():
     assert parse() == TuneSettings("model3", 256)
     argv = ["--algo", "sac", "--seed", "2", "--sampler-seed", "4", "--eval-every", "128"]
     argv += ["--eval-episodes", "3", "--startup-trials", "0", "--warmup-evals", "1", "--fix", "tau=0.01"]
-    direct = TuneSettings("model3", 256, "sac", 2, 4, 128, 3, 0, 1, fixed={"tau": 0.01})
+    argv += ["--truncate", "--time-feature", "last3"]
+    direct = TuneSettings("model3", 256, "sac", 2, 4, 128, 3, 0, 1, True, "last3", fixed={"tau": 0.01})
     assert parse(*argv) == direct
     for f in fields(TuneSettings):
         if f.name not in ("model", "fixed"):  # the MODEL argument and --fix

@@ -135,3 +135,31 @@ def test_a_trial_asked_but_not_yet_described_when_the_driver_stopped_gets_its_se
     overrides = described.user_attrs["overrides"]
     assert overrides["batch_size"] == 128 // frozen.params["n_minibatches"]
     assert overrides["n_envs"] == 8 and described.user_attrs["thresholds"][1] == 3.0
+
+
+def test_a_tuned_time_aware_study_trains_time_aware_truncated_trials(tmp_path):
+    import torch
+
+    torch.set_num_threads(1)
+    settings = TuneSettings(
+        "model1", 128, "ppo", eval_every=128, eval_episodes=2, n_startup_trials=1, truncate=True,
+        time_feature="left", fixed=FIX,
+    )  # fmt: skip
+    result = tune_agent(settings, 1, tmp_path / "study.db")
+    agent = load_agent(result["best_agent"])
+    assert agent.metadata["truncate"] is True and agent.metadata["time_feature"] == "left"
+    assert agent.time_aware
+
+
+def test_a_study_recorded_before_a_setting_existed_resumes_with_its_default_and_refuses_another(tmp_path):
+    storage = tmp_path / "study.db"
+    tune_agent(SETTINGS, 1, storage)
+    study = optuna.load_study(study_name="model3-ppo", storage=f"sqlite:///{storage}")
+    old = {k: v for k, v in study.user_attrs["settings"].items() if k not in ("truncate", "time_feature")}
+    study.set_user_attr("settings", old)  # as a study of the settings without them recorded it
+    again = tune_agent(SETTINGS, 2, storage)  # resumes (nothing differs) and runs one trial more
+    assert again["complete"] + again["pruned"] == 2 and not again["failures"]
+    from dataclasses import replace
+
+    with pytest.raises(ValueError, match=r"other settings \(truncate differ\)"):
+        tune_agent(replace(SETTINGS, truncate=True), 1, storage)

@@ -10,7 +10,7 @@ Nothing here imports torch.
 
 from __future__ import annotations
 
-from dataclasses import MISSING, asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from numbers import Integral
 from typing import Any
 
@@ -18,7 +18,7 @@ from pdgc_core.core.clock import CLOCKS, clock_setting
 from pdgc_core.rl.algos.registry import ALGORITHMS, algorithm_preset
 from pdgc_core.rl.presets import _NO_RANGE, PRESETS, _check_field, _field
 
-__all__ = ["TrainSettings"]
+__all__ = ["TrainSettings", "train_field"]
 
 _LABEL = "train setting"
 _ALGOS = tuple(ALGORITHMS)
@@ -93,3 +93,11 @@ class TrainSettings:
         d = asdict(self)
         d["preset"] = self.preset.to_dict()
         return d
+
+
+def train_field(name: str) -> Any:
+    """A new field for another settings dataclass, the same as :class:`TrainSettings`' field
+    ``name`` (its default, help text and range), so that a setting passed on to training is
+    described once."""
+    f = next(f for f in fields(TrainSettings) if f.name == name)
+    return field(default=f.default, metadata=dict(f.metadata))

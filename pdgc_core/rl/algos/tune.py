@@ -45,7 +45,9 @@ from typing import Any
 
 import numpy as np
 
+from pdgc_core.core.clock import clock_setting
 from pdgc_core.rl.algos.registry import ALGORITHMS, algorithm_preset
+from pdgc_core.rl.algos.settings import train_field
 from pdgc_core.rl.algos.tune_inputs import (
     check_fixed,
     check_storage,
@@ -145,6 +147,8 @@ def run_trial(
     eval_episodes: int,
     thresholds: list[float | None],
     out: str,
+    truncate: bool = False,
+    time_feature: bool | str = False,
 ) -> dict[str, Any]:
     """Train one trial's agent into ``out``; its held-out scores, objective and cost as a row.
     It stops at held-out score ``k`` when its best so far is below ``thresholds[k]``."""
@@ -163,7 +167,8 @@ def run_trial(
 
     cpu0, wall0 = time.process_time(), time.perf_counter()
     preset = algorithm_preset(algo, "default", **overrides)
-    settings = TrainSettings(steps, seed, preset, algo, eval_every=eval_every, eval_episodes=eval_episodes)
+    how = {"truncate": truncate, "time_feature": time_feature}
+    settings = TrainSettings(steps, seed, preset, algo, eval_every=eval_every, eval_episodes=eval_episodes, **how)
     command = f"pdgc tune-agent trial of {algo} on {model}"
     result = train(model, settings, folder, on_eval=on_eval, command=command)
     return {
@@ -197,13 +202,16 @@ class TuneSettings:
     n_warmup_evals: int = _field(
         2, "held-out scores before pruning may stop a trial", 0, flag="--warmup-evals"
     )
+    truncate: bool = train_field("truncate")
+    time_feature: bool | str = train_field("time_feature")
     fixed: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "time_feature", clock_setting(self.time_feature))
         if self.algo not in ALGORITHMS:
             raise ValueError(f"unknown algorithm {self.algo!r}; choose one of {', '.join(ALGORITHMS)}")
         for f in fields(self):
-            if "range" in f.metadata and f.name != "algo":
+            if "range" in f.metadata and f.name not in ("algo", "time_feature"):
                 _check_field(f.name, str(f.type), getattr(self, f.name), f.metadata["range"], "tune setting")
 
     @property
@@ -271,6 +279,8 @@ def _task(settings: TuneSettings, frozen: Any, out: Path) -> Task:
         "eval_episodes": settings.eval_episodes,
         "thresholds": frozen.user_attrs["thresholds"],
         "out": str(out / "agents" / key),
+        "truncate": settings.truncate,
+        "time_feature": settings.time_feature,
     }
     return Task(key, "pdgc_core.rl.algos.tune:run_trial", kwargs)
 
@@ -336,12 +346,7 @@ def tune_agent(
         pruner=pruner,
         load_if_exists=True,
     )
-    recorded = study.user_attrs.get("settings")
-    if recorded is None:
-        study.set_user_attr("settings", settings.to_json())
-    elif recorded != settings.to_json():
-        diff = sorted(k for k in settings.to_json() if recorded.get(k) != settings.to_json()[k])
-        raise ValueError(f"--storage {path} holds a study of other settings ({', '.join(diff)} differ)")
+    _check_recorded(study, settings, path)
     mark_trials_folder(out, path, name)
     rows = out / "rows"
     failures: dict[str, str] = {}
@@ -351,6 +356,21 @@ def tune_agent(
     finally:
         stop_ray()
     return summary(study, failures)
+
+
+def _check_recorded(study: Any, settings: TuneSettings, path: Path) -> None:
+    """Record the study's settings, or refuse a resume with other ones. A setting missing from
+    what a study recorded (one added to :class:`TuneSettings` since) reads as its default."""
+    recorded = study.user_attrs.get("settings")
+    now = settings.to_json()
+    if recorded is None:
+        study.set_user_attr("settings", now)
+        return
+    defaults = {f.name: f.default for f in fields(TuneSettings) if f.default is not MISSING}
+    recorded = {**{k: defaults[k] for k in now if k not in recorded and k in defaults}, **recorded}
+    diff = sorted(k for k in now if recorded.get(k) != now[k])
+    if diff:
+        raise ValueError(f"--storage {path} holds a study of other settings ({', '.join(diff)} differ)")
 
 
 def _start_ray(backend: str, address: str | None, workers: int) -> Any:
