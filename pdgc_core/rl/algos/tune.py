@@ -167,8 +167,8 @@ def run_trial(
 
     cpu0, wall0 = time.process_time(), time.perf_counter()
     preset = algorithm_preset(algo, "default", **overrides)
-    how = {"truncate": truncate, "time_feature": time_feature}
-    settings = TrainSettings(steps, seed, preset, algo, eval_every=eval_every, eval_episodes=eval_episodes, **how)
+    how = {"truncate": truncate, "time_feature": time_feature, "eval_episodes": eval_episodes}
+    settings = TrainSettings(steps, seed, preset, algo, eval_every=eval_every, **how)
     command = f"pdgc tune-agent trial of {algo} on {model}"
     result = train(model, settings, folder, on_eval=on_eval, command=command)
     return {
