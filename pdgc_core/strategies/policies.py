@@ -200,9 +200,10 @@ POLICY_KINDS: Mapping[str, PolicyKind] = MappingProxyType(
             "ppo-t:DIR|pretrained", "pdgc_core.rl.pretrained:build_ppo_t", "PPO that also sees the step t/200"
         ),
         "agent": PolicyKind(
-            "agent:DIR",
+            "agent:DIR|pretrained[@S]",
             "pdgc_core.rl.algos.agent:build_agent",
-            "a trained agent of any algorithm (pdgc train --algo ppo|sac|td3|tqc|recurrent-ppo)",
+            "a trained agent of any algorithm (pdgc train --algo ppo|sac|td3|tqc|recurrent-ppo); "
+            "pretrained: the best learned agent shipped for the model",
         ),
         "optimal": PolicyKind(
             "optimal:DIR|pretrained",

@@ -368,8 +368,12 @@ def build_agent(args: str, spec: ModelSpec) -> AgentPolicy:
     if not args:
         raise ValueError("policy 'agent:' needs a folder written by 'pdgc train' (any --algo)")
     if args == "pretrained" or args.startswith("pretrained@"):
-        raise ValueError("no agents of other algorithms are shipped yet; use ppo:pretrained or agent:DIR")
-    policy = load_agent(args)
+        from pdgc_core.rl.pretrained import _pretrained_arg
+        from pdgc_core.rl.pretrained_agents import load_shipped_agent
+
+        policy = load_shipped_agent(spec, _pretrained_arg(args, "agent"))
+    else:
+        policy = load_agent(args)
     if (policy.spec.key, policy.spec.variant) != (spec.key, spec.variant):
         raise ValueError(f"policy in {args} was trained on {policy.spec.name}, not {spec.name}")
     return policy

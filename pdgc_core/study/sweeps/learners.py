@@ -58,6 +58,23 @@ class LearnerVariant:
     overrides: tuple[tuple[str, Any], ...] = ()
     flags: tuple[tuple[str, Any], ...] = ()  # TrainSettings' fields: truncate, time_feature, ...
     why: str = ""
+    tuned: bool = False  # overrides and flags: the model's tuned settings (pdgc_core.rl.algos.tuned)
+
+    def how(self, model: str) -> tuple[dict[str, Any], dict[str, Any]]:
+        """The preset overrides and training flags of this variant on ``model``."""
+        if not self.tuned:
+            return dict(self.overrides), dict(self.flags)
+        from pdgc_core.rl.algos.tuned import tuned_for
+
+        best = tuned_for(model)
+        return _plain(best.overrides), _plain(best.flags)
+
+
+def _plain(values: Mapping[str, Any]) -> dict[str, Any]:
+    """As a JSON row holds it (tuples as lists), so that a row's record compares equal."""
+    import json
+
+    return json.loads(json.dumps(dict(values)))
 
 
 _TIMED = (("truncate", True),)
@@ -73,6 +90,9 @@ VARIANTS: Mapping[str, LearnerVariant] = {
     "ppo-last3": LearnerVariant(
         flags=(*_TIMED, ("time_feature", "last3")),
         why="PPO on 200-year episodes seeing the last 3 years one-hot",
+    ),
+    "ppo-tuned": LearnerVariant(
+        tuned=True, why="PPO with the model's tuned settings: the best trial of its Optuna study"
     ),
     **{
         f"ppo-robust{sigma:.2f}{'-curriculum' * ramp}": LearnerVariant(
@@ -122,13 +142,14 @@ def _variant(name: str) -> LearnerVariant:
     return VARIANTS[name]
 
 
-def _train(spec: Any, name: str, seed: int, cfg: LearnerSettings, folder: Path) -> Any:
+def _train(spec: Any, name: str, seed: int, cfg: LearnerSettings, folder: Path, tuned: Any) -> Any:
     from pdgc_core.rl import TrainSettings, train  # optional dependency: torch and stable-baselines3
     from pdgc_core.rl.algos.registry import algorithm_preset
 
     var = _variant(name)
-    preset = algorithm_preset(var.algo, "default", **dict(var.overrides))
-    how = {"converge": True, "eval_episodes": cfg.train_eval_episodes, **dict(var.flags)}
+    overrides, flags = (tuned["overrides"], tuned["flags"]) if var.tuned else var.how(spec.key)
+    preset = algorithm_preset(var.algo, "default", **overrides)
+    how = {"converge": True, "eval_episodes": cfg.train_eval_episodes, **flags}
     command = f"pdgc learners --models {spec.key} --variants {name} --seeds {seed}"
     return train(spec, TrainSettings(cfg.cap, seed, preset, var.algo, **how), folder, command=command)
 
@@ -147,17 +168,24 @@ def _keep(trained: Path, dest: Path) -> str:
 
 
 def run_learner_task(
-    *, model: str, variant: str, seed: int, settings: dict[str, Any], agents: str | None = None
+    *,
+    model: str,
+    variant: str,
+    seed: int,
+    settings: dict[str, Any],
+    agents: str | None = None,
+    tuned: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """One task: ``variant`` trained on ``model`` from ``seed`` to convergence, its end game
     tuned, both scored on the study's evaluation episodes; one sealed row. ``agents``: the
-    folder the agent is kept in (none: not kept)."""
+    folder the agent is kept in (none: not kept); ``tuned``: a tuned variant's overrides and
+    flags, as the driver read them."""
     t0, cpu0 = time.perf_counter(), time.process_time()
     cfg = LEARNERS.settings_from(settings, "the task's settings")
     spec = make_model(model)
     kept: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        result = _train(spec, variant, seed, cfg, Path(tmp) / "agent")
+        result = _train(spec, variant, seed, cfg, Path(tmp) / "agent", tuned)
         agent = result.policy
         if agents is not None:
             kept["agent_sha256"] = _keep(Path(tmp) / "agent", Path(agents))
@@ -174,6 +202,8 @@ def run_learner_task(
         "label": agent.label,
         **kept,
     }
+    if tuned is not None:  # what it was trained with, checked when the row is read again
+        row["overrides"], row["flags"] = tuned["overrides"], tuned["flags"]
     for name, prefix in (("agent", ""), ("end game", "end_game_")):
         r = summary.loc[name]
         row.update({f"{prefix}{k}": float(r[k]) for k in ("mean_reward", "ci_low", "ci_high", "survival")})
@@ -195,6 +225,14 @@ def run_learner_task(
 
 
 def _check_row(row: dict[str, Any], settings: Any) -> str | None:
+    var = VARIANTS.get(row.get("variant", ""))
+    if var is not None and var.tuned:
+        try:
+            overrides, flags = var.how(row["model"])
+        except ValueError as e:
+            return str(e)
+        if (row.get("overrides"), row.get("flags")) != (overrides, flags):
+            return f"it was trained with other settings than the tuned ones of {row['model']}"
     for name in ("episode_rewards", "end_game_episode_rewards"):
         if len(row.get(name) or []) != settings.eval_episodes:
             return f"its {name} do not hold {settings.eval_episodes} episodes"
@@ -225,7 +263,8 @@ def learner_tasks(
     settings = settings or LearnerSettings()
     keys = [make_model(m).key for m in models]
     for name in variants:
-        _variant(name)
+        for key in keys:
+            _variant(name).how(key)  # a tuned variant of a model with no tuned settings: one line
     seeds = [check_int(s, "seed", 0) for s in seeds]
     refuse_repeats(list(models), "--models", lambda m: make_model(m).key)
     refuse_repeats(list(variants), "--variants")
@@ -237,6 +276,9 @@ def learner_tasks(
             for name in variants:
                 for seed in seeds:
                     task = {"model": key, "variant": name, "seed": seed, "settings": fixed}
+                    if VARIANTS[name].tuned:
+                        overrides, flags = VARIANTS[name].how(key)
+                        task["tuned"] = {"overrides": overrides, "flags": flags}
                     if agents is not None:
                         task["agents"] = str(Path(agents) / task_key(key, name, seed))
                     yield task

@@ -1,0 +1,80 @@
+"""The tuned settings of each model: the best trial of its committed Optuna study.
+
+Each model's study (``pdgc tune-agent``, committed as ``figures/agents/tune-<model>.db``) searched
+the PPO space of :func:`pdgc_core.rl.algos.tune.search_space` with 1 M-step trials scored on
+held-out episodes. :data:`TUNED` writes its best trial out, so that training with the tuned
+settings needs no study file and a reader sees what was chosen, and on what evidence.
+:func:`tuned_from_study` reads the same record from a study file; the test suite checks that
+the two agree, so a study resumed or redone cannot silently part from the settings used.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+__all__ = ["TUNED", "Tuned", "tuned_for", "tuned_from_study"]
+
+
+@dataclass(frozen=True)
+class Tuned:
+    """The best trial of one model's study: what it trains with and the evidence for it."""
+
+    model: str
+    algo: str
+    overrides: Mapping[str, Any]  # preset overrides of the best trial
+    flags: Mapping[str, Any] = field(default_factory=dict)  # the study's truncate, time_feature
+    study: str = ""  # the study file, relative to the repository
+    trial: int = -1  # the best trial's number
+    value: float = float("nan")  # its held-out honest mean (stream 2)
+    trials: int = 0  # finished trials of the study
+    steps: int = 0  # training steps per trial
+    cpu_s: float = 0.0  # CPU seconds of all its trials
+
+
+def tuned_from_study(storage: str | Path) -> Tuned:
+    """The :class:`Tuned` record of the study in SQLite file ``storage`` (its best complete trial,
+    ties to the earlier one, as :func:`pdgc_core.rl.algos.tune.summary` chooses)."""
+    import optuna
+    from optuna.trial import TrialState
+
+    path = Path(storage)
+    if not path.is_file():
+        raise FileNotFoundError(f"no tuning study in {path}")
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    (name,) = optuna.get_all_study_names(f"sqlite:///{path}")
+    study = optuna.load_study(study_name=name, storage=f"sqlite:///{path}")
+    settings = study.user_attrs["settings"]
+    done = [t for t in study.trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)]
+    complete = [t for t in done if t.state == TrialState.COMPLETE]
+    if not complete:
+        raise ValueError(f"the study in {path} has no complete trial")
+    best = max(complete, key=lambda t: (t.value, -t.number))
+    flags = {k: settings[k] for k in ("truncate", "time_feature") if settings.get(k)}
+    return Tuned(
+        model=settings["model"],
+        algo=settings["algo"],
+        overrides=dict(best.user_attrs["overrides"]),
+        flags=flags,
+        study=path.name,
+        trial=best.number,
+        value=float(best.value),
+        trials=len(done),
+        steps=int(settings["steps"]),
+        cpu_s=round(sum(float(t.user_attrs.get("cpu_s", 0.0)) for t in done), 1),
+    )
+
+
+# model -> its tuned settings (written out from tuned_from_study of figures/agents/tune-<model>.db)
+TUNED: Mapping[str, Tuned] = MappingProxyType({})
+
+
+def tuned_for(model: str) -> Tuned:
+    """The tuned settings of ``model`` (a key of :data:`TUNED`), or one line saying there are none."""
+    if model not in TUNED:
+        known = ", ".join(TUNED) or "none yet"
+        raise ValueError(f"no tuned settings for {model} (tuned: {known}); run pdgc tune-agent {model}")
+    return TUNED[model]

@@ -1,0 +1,140 @@
+"""The best learned agents, shipped: ``pdgc_core/pretrained/<model>/agent/seed<S>/``.
+
+Each model ships the agents of one variant of the learners study (``pdgc learners``: trained
+until the held-out curve plateaus, :data:`pdgc_core.rl.train.CONVERGENCE_RULE`), one per
+training seed, copied from the study's kept agents with their learning curve. Beside each
+agent, ``end_game.json`` holds the level its end-game rule was tuned to on held-out episodes
+(:func:`pdgc_core.strategies.endgame.tune_end_game`), so that the agent with the rule is
+shipped too. ``agent/seeds.json`` names the variant, the study row of each seed (its steps,
+CPU seconds, whether it converged) and the default seed, chosen by
+:func:`pdgc_core.rl.pretrained.median_seed` on the same held-out episodes as the PPO agents'.
+
+``agent:pretrained`` loads the default seed's agent, ``agent:pretrained@3`` seed 3;
+:func:`load_shipped_agent` with ``end_game=True`` wraps it in its end-game rule.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pdgc_core.core.models import ModelSpec
+from pdgc_core.rl.pretrained import (
+    PRETRAINED_DIR,
+    RULE,
+    SELECTION_EPISODES,
+    SELECTION_SEED,
+    _base,
+    median_seed,
+    selection_scores,
+)
+from pdgc_core.utils.files import atomic_write
+
+__all__ = ["AGENT_KIND", "load_shipped_agent", "ship_agents", "shipped_agent_dir", "shipped_agents"]
+
+AGENT_KIND = "agent"  # the folder under <model>/
+END_GAME_FILE = "end_game.json"
+ROW_FACTS = ("variant", "label", "steps", "best_steps", "converged", "train_cpu_s", "agent_sha256")
+
+
+def _root(root: str | Path | None) -> Path:
+    return PRETRAINED_DIR if root is None else Path(root)
+
+
+def shipped_agents(model: str | ModelSpec, root: str | Path | None = None) -> dict[str, Any]:
+    """The index (``agent/seeds.json``) of the agents shipped for ``model`` (under ``root``)."""
+    spec = _base(model)
+    path = _root(root) / spec.key / AGENT_KIND / "seeds.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"no shipped agents for {spec.name}: {path} is missing")
+    return json.loads(path.read_text())
+
+
+def shipped_agent_dir(
+    model: str | ModelSpec, seed: int | None = None, root: str | Path | None = None
+) -> Path:
+    """The folder of the shipped agent of ``model`` for training ``seed`` (default: the index's)."""
+    spec = _base(model)
+    index = shipped_agents(spec, root)
+    seed = int(index["default"]) if seed is None else int(seed)
+    if str(seed) not in index["scores"]:
+        raise ValueError(
+            f"no shipped agent seed {seed} for {spec.name}; shipped seeds: {', '.join(index['scores'])}"
+        )
+    return _root(root) / spec.key / AGENT_KIND / f"seed{seed}"
+
+
+def load_shipped_agent(
+    model: str | ModelSpec, seed: int | None = None, end_game: bool = False, root: str | Path | None = None
+) -> Any:
+    """The shipped agent of ``model`` (an :class:`~pdgc_core.rl.algos.agent.AgentPolicy`), or
+    with ``end_game`` that agent under its tuned end-game rule."""
+    from pdgc_core.rl.algos.agent import AgentPolicy
+
+    spec = _base(model)
+    folder = shipped_agent_dir(spec, seed, root)
+    agent = AgentPolicy.load(folder, spec)
+    if not end_game:
+        return agent
+    from pdgc_core.strategies.endgame import end_game as with_end_game
+
+    level = json.loads((folder / END_GAME_FILE).read_text())["escapement"]
+    return with_end_game(spec, agent, np.array([np.nan if v is None else v for v in level], dtype=float))
+
+
+def ship_agents(
+    learners: str | Path,
+    variants: Mapping[str, str],
+    seeds: Iterable[int],
+    dest: str | Path | None = None,
+    n_episodes: int = SELECTION_EPISODES,
+) -> dict[str, dict[str, Any]]:
+    """Copy the kept agents of the learners folder ``learners`` (model -> its ``variants``
+    entry, training ``seeds``) into ``dest/<model>/agent/`` with their end-game levels, and
+    write each model's index. Every row must be there and whole (one line naming what is not)."""
+    from pdgc_core.core.artifacts import write_folder
+    from pdgc_core.rl.algos.agent import AgentPolicy
+    from pdgc_core.study.sweeps.learners import AGENTS, KEPT, load_learners, task_key
+
+    rows = load_learners(learners).table
+    seeds = sorted(int(s) for s in seeds)
+    out = {}
+    for model, variant in variants.items():
+        spec = _base(model)
+        chosen = {}
+        for s in seeds:
+            match = rows[(rows["model"] == spec.key) & (rows["variant"] == variant) & (rows["seed"] == s)]
+            if match.empty:
+                raise ValueError(
+                    f"{learners} has no row of {spec.key} {variant} seed {s}: run pdgc learners first"
+                )
+            chosen[s] = match.iloc[0].to_dict()
+        src = {s: Path(learners) / AGENTS / task_key(spec.key, variant, s) for s in seeds}
+        scores = selection_scores(spec, {s: AgentPolicy.load(src[s], spec) for s in seeds}, n_episodes)
+        target = _root(dest) / spec.key / AGENT_KIND
+        for s in seeds:
+            rule = {"escapement": chosen[s]["end_game_escapement"], "final_year": spec.max_steps - 1}
+            files: dict[str, Any] = {n: (src[s] / n).read_bytes() for n in KEPT}
+            files[END_GAME_FILE] = json.dumps(rule, indent=2).encode()
+            write_folder(target / f"seed{s}", files)
+        index = {
+            "model": spec.key,
+            "variant": variant,
+            "rule": RULE.format(n=n_episodes, seed=SELECTION_SEED),
+            "selection_episodes": n_episodes,
+            "selection_stream": 2,
+            "scores": {str(s): scores[s] for s in seeds},
+            "default": median_seed(scores),
+            "rows": {str(s): {k: _plain(chosen[s][k]) for k in ROW_FACTS} for s in seeds},
+        }
+        atomic_write(target / "seeds.json", lambda p, d=index: p.write_text(json.dumps(d, indent=2)))
+        out[spec.key] = index
+    return out
+
+
+def _plain(value: Any) -> Any:
+    return value.item() if isinstance(value, np.generic) else value
