@@ -44,8 +44,9 @@ SOLVED = (
     "05_results",
     "06_stability",
     "07_optimal",
-    "08_noise",
-    "09_uncertain",
+    "08_learning",
+    "09_noise",
+    "10_uncertain",
 )
 
 

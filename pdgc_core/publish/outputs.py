@@ -66,8 +66,9 @@ NOTEBOOKS: Mapping[str, str] = MappingProxyType(
         "05_results": "Sec. 5, Apps. A-B",
         "06_stability": "Sec. 4 (stability analysis), Sec. 5.2",
         "07_optimal": "Sec. 7 (beyond the study): the optimum by dynamic programming",
-        "08_noise": "Sec. 8 (beyond the study): noisy stock estimates and imperfect harvests",
-        "09_uncertain": "Sec. 9 (beyond the study): when the model is wrong (robust agents)",
+        "08_learning": "Sec. 8 (beyond the study): how close learning gets to the optimum",
+        "09_noise": "Sec. 9 (beyond the study): noisy stock estimates and imperfect harvests",
+        "10_uncertain": "Sec. 10 (beyond the study): when the model is wrong (robust agents)",
     }
 )
 
@@ -264,26 +265,26 @@ OUTPUTS: tuple[Output, ...] = (
     Output(
         "table_noise",
         "table",
-        "08_noise",
+        "09_noise",
         "each strategy's mean reward and survival under measurement or implementation error",
     ),
     Output(
         "fig_noise",
         "figure",
-        "08_noise",
+        "09_noise",
         "mean reward against measurement error and against implementation error, per strategy and model",
     ),
     Output(
         "fig_model4_robust",
         "figure",
-        "09_uncertain",
+        "10_uncertain",
         "every strategy (nominal, robust, per set) on the perturbed Model 4 sets, against the strength",
         needs_rl=True,
     ),
     Output(
         "table_robust",
         "table",
-        "09_uncertain",
+        "10_uncertain",
         "the numbers of the robust figure, the robust agent against the nominal ones",
         needs_rl=True,
     ),

@@ -1,4 +1,4 @@
-"""Figure of notebook 8: each strategy's mean reward against measurement and implementation error."""
+"""Figure of notebook 9: each strategy's mean reward against measurement and implementation error."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from matplotlib.figure import Figure
 
 from pdgc_core.publish.plotting.common import strategy_colour
 
-__all__ = ["plot_noise"]  # the figure; its names are read by notebook 8 from here
+__all__ = ["plot_noise"]  # the figure; its names are read by notebook 9 from here
 
 # strategy key of the sweep -> (strategy in the palette, line style): a variant keeps its
 # strategy's colour

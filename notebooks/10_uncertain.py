@@ -12,7 +12,7 @@
 # ---
 
 # %% [markdown]
-# # 9. When the model is wrong
+# # 10. When the model is wrong
 #
 # **The question.** Notebook 6 perturbed Model 4 and, on each perturbed ecosystem, tuned
 # CEsc and trained PPO *on that very ecosystem*. It asks whether DRL is better when it knows
@@ -198,7 +198,7 @@ for end, row in zip(("Low", "High"), ends.to_dict("records"), strict=True):
     numbers[f"RobShare{end}Negative"] = (int(share < 0), "{:d}")
     numbers[f"RobShare{end}Abs"] = (100 * abs(share), "{:.0f}") if share == share else ("n/a", "{}")
 numbers["RobCollapse"] = (int(summary["all_misapplied_collapse"].sum()), "{:d}")
-record_macros(numbers, source="09_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
+record_macros(numbers, source="10_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %%
 # the verdict per strength, read off the paired intervals over sets

@@ -12,7 +12,7 @@
 # ---
 
 # %% [markdown]
-# # 8. Noisy estimates and imperfect harvests
+# # 9. Noisy estimates and imperfect harvests
 #
 # **The question.** Every strategy so far assumed two things the study names as its
 # limits: *full observation* (the manager measures the stock $N_t$ exactly) and *perfect
@@ -327,7 +327,7 @@ for key in LABELS:
         gaps[key] = f"{name} on Model{'s' * (len(short) > 1)} {models}"
 numbers["NoiseMissingRows"] = (designed - len(table), "{:d}")
 numbers["NoiseMissing"] = ("; ".join(gaps.values()) or "none", "{}")
-record_macros(numbers, source="08_noise", figures_dir=figs, profile=prof.name, seed=seed)
+record_macros(numbers, source="09_noise", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %% [markdown]
 # **What the figure shows.** Read each panel from left to right: how much reward each
