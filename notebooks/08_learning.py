@@ -55,7 +55,8 @@ from pdgc_core.core.simulate import rollout
 from pdgc_core.core.streams import Stream
 from pdgc_core.publish.outputs import notebook_figures
 from pdgc_core.publish.sweeps.learners import learners_table, plot_learners
-from pdgc_core.publish.sweeps.screen import budgets_of, dp_values, plot_screen, screen_table
+from pdgc_core.publish.sweeps import dp_values
+from pdgc_core.publish.sweeps.screen import budgets_of, plot_screen, screen_table
 from pdgc_core.strategies.endgame import end_game, tune_end_game
 from pdgc_core.strategies.policies import CEsc
 from pdgc_core.study.profiles import get_profile
