@@ -44,30 +44,54 @@ figures_dir = None
 runs_dir = None
 
 # %%
+import contextlib
+import tempfile
+import time
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 from IPython.display import display
 
 from pdgc_core.core.batch import episode_seeds
 from pdgc_core.core.clock import CLOCKS, clock_inputs
-from pdgc_core.core.models import make_model
+from pdgc_core.core.models import MODEL_KEYS, make_model
 from pdgc_core.core.simulate import rollout
 from pdgc_core.core.streams import Stream
+from pdgc_core.publish import plotting
+from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.outputs import notebook_figures
-from pdgc_core.publish.sweeps.learners import learners_table, plot_learners
 from pdgc_core.publish.sweeps import dp_values
+from pdgc_core.publish.sweeps.learners import (
+    against_study,
+    learners_table,
+    plot_learner_curves,
+    plot_learners,
+)
 from pdgc_core.publish.sweeps.screen import budgets_of, plot_screen, screen_table
+from pdgc_core.publish.sweeps.tuning import plot_tuning, tuning_table
 from pdgc_core.strategies.endgame import end_game, tune_end_game
-from pdgc_core.strategies.policies import CEsc
+from pdgc_core.strategies.evaluate import evaluate
+from pdgc_core.strategies.policies import CEsc, parse_policy
+from pdgc_core.study.agents import require_rl
+from pdgc_core.study.classical import classical_policies, tuned_policies
+from pdgc_core.study.optimum import gap_by_year, shape_vs_time, solve_cached
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.study.sweeps.learners import load_learners
 from pdgc_core.study.sweeps.screen import load_screen
 from pdgc_core.utils.paths import repo_root
+from pdgc_core.utils.paths import runs_dir as runs_folder
 
+require_rl("This notebook (agents trained, tuned and shipped)")
+import torch
+
+torch.set_num_threads(1)
 prof = get_profile(profile)
 figs = notebook_figures(figures_dir)
+runs = runs_folder(runs_dir)
 rows_dir = repo_root() / "figures"
 optimum = dp_values()
+numbers = {}  # the paper's macros of this chapter
 print(f"profile {prof.name}; DP values: " + ", ".join(f"{m} {v:.3f}" for m, v in optimum.items()))
 
 # %% [markdown]
@@ -96,6 +120,58 @@ for name, curve in (("rising", rising), ("flat", flat)):
     mine, package = converged_by_hand(curve, width), plateaued(curve, width)
     print(f"{name}: by hand {mine}, package {package}")
     assert mine == package
+
+# %% [markdown]
+# ## Training to convergence, by hand
+#
+# The loop the package runs, written out with stable-baselines3's PPO on our batched
+# `FisheryVecEnv` (Model 3, 256 fisheries stepped together): learn a chunk of steps, score the
+# current actor on held-out episodes, ask the rule, stop or go on. A cap ends the loop in any
+# case; a run that reaches it has not converged and says so. (SB3's PPO starts with an
+# exploration noise of 1 in the action, half the whole range of mortalities; a smaller one,
+# `log_std_init=-1.5`, keeps the first policies from crashing the stocks.)
+
+# %%
+from stable_baselines3 import PPO
+
+from pdgc_core.rl.algos.models import live_agent
+from pdgc_core.rl.train import plateaued
+from pdgc_core.rl.vecenv import FisheryVecEnv
+
+spec3 = make_model("model3")
+chunk = {"smoke": 2_048, "quick": 32_768}.get(prof.name, 131_072)
+cap, n_check = 12 * chunk, (20 if prof.name == "smoke" else 200)
+checks = episode_seeds(seed, n_check, stream=Stream.HELD_OUT)
+agent = PPO(
+    "MlpPolicy", FisheryVecEnv(spec3, 256, seed=seed), n_steps=32, batch_size=2048, n_epochs=5,
+    learning_rate=1e-3, policy_kwargs={"log_std_init": -1.5}, seed=seed, device="cpu", verbose=0,
+)  # fmt: skip
+means, widths, cpu0 = [], [], time.process_time()
+while agent.num_timesteps < cap and not plateaued(means, widths):
+    agent.learn(chunk, reset_num_timesteps=False)
+    r = rollout(spec3, live_agent("ppo", agent, spec3), checks).reward
+    means.append(float(r.mean()))
+    widths.append(float(1.96 * r.std(ddof=1) / np.sqrt(r.size)))
+stopped = "converged" if plateaued(means, widths) else "stopped at the cap, not converged"
+print(f"by hand: {agent.num_timesteps:,} steps, {time.process_time() - cpu0:.0f} CPU-s, {stopped}")
+print("held-out means:", np.round(means, 2))
+
+# %% [markdown]
+# The package's `train` is this loop with the rest a long run needs: the default preset (with
+# observation and reward normalisation), the kept agent (the best check's), the curve saved
+# beside it, checkpoints and resume. `converge=True` turns the rule on; `steps` is the cap.
+
+# %%
+from pdgc_core.rl import TrainSettings, train
+
+with tempfile.TemporaryDirectory() as tmp:
+    how = TrainSettings(cap, seed, eval_every=chunk, eval_episodes=n_check, converge=True)
+    result = train(spec3, how, Path(tmp) / "agent")
+print(
+    f"package: {result.steps:,} steps, converged {result.converged}, best held-out "
+    f"{result.best_eval_reward:.2f} at {result.best_steps:,} steps"
+)
+display(result.curve[["steps", "eval_mean_reward"]].round(2).T)
 
 # %% [markdown]
 # ## The clocks by hand
@@ -147,8 +223,14 @@ assert tuned.table["mean_reward"].max() >= max(tried.values()) - 1e-12 or tuned.
 screen = load_screen(rows_dir / "screen")
 budgets = budgets_of(screen.settings.budget)
 print(f"{len(screen.table)} screen rows; budgets {budgets} CPU-s")
-display(screen_table(screen.table, optimum, budgets).round(3))
+screened = screen_table(screen.table, optimum, budgets)
+display(screened.round(3))
+plotting.save_table(
+    screened, "table_screen", figs,
+    caption="Each algorithm's best held-out mean within equal CPU budgets, as a fraction of the DP value.",
+)  # fmt: skip
 fig = plot_screen(screen.table, optimum, budgets)
+plotting.save_figure(fig, "fig_screen", figs)
 
 # %% [markdown]
 # ## To convergence, with and without the end game, across seeds
@@ -160,9 +242,243 @@ fig = plot_screen(screen.table, optimum, budgets)
 # %%
 learners = load_learners(rows_dir / "learners")
 summary, better = learners_table(learners.table, optimum)
-display(summary.round(3))
-display(better.round(3))
-fig = plot_learners(summary)
+clocks = summary[~summary["variant"].str.startswith(("ppo-robust", "ppo-tuned"))]
+display(clocks.round(3))
+plotting.save_table(
+    clocks, "table_learners", figs,
+    caption="PPO trained to convergence with each time input, across training seeds: the "
+    "across-seed mean honest reward [95 % CI] on 1000 evaluation episodes, its fraction of the "
+    "DP value, survival, steps and training CPU seconds per agent, alone and with its tuned end game.",
+)  # fmt: skip
+fig = plot_learners(clocks)
+plotting.save_figure(fig, "fig_learners", figs)
+
+# %% [markdown]
+# Which time input wins? Each variant against the same 200-year training without a clock
+# (`ppo-truncated`) and against PPO as shipped (untruncated training episodes), as the
+# probability that a random seed of one beats a random seed of the other (1000 paired
+# evaluation episodes, seeds and episodes resampled).
+
+# %%
+pairs = better[~better["policy"].str.startswith(("ppo-robust", "ppo-tuned"))]
+display(pairs.round(3))
+vs_plain = pairs[
+    (pairs["over"] == "ppo-truncated") & pairs["policy"].isin(["ppo-fraction", "ppo-left", "ppo-last3"])
+]
+display(vs_plain.pivot(index="policy", columns="Model", values="probability").round(2))
+
+# %% [markdown]
+# **The learning curves.** Each seed's held-out curve against training steps; a cross marks
+# a run that reached the cap without converging. Most runs stop at the sixth check or soon
+# after: the curve is flat by then.
+
+# %%
+fig = plot_learner_curves(learners.table, optimum, ["ppo", "ppo-truncated", "ppo-left", "ppo-last3"])
+plotting.save_figure(fig, "fig_learner_curves", figs)
+
+# %% [markdown]
+# ## Tuning with Optuna
+#
+# `pdgc tune-agent MODEL --trials 30 --steps 1000000 --fix n_envs=256` searches PPO's
+# settings (net size, activation, learning rate and its schedule, rollout length, passes,
+# $\gamma$, GAE $\lambda$, clipping, entropy, initial exploration) with the TPE sampler; each
+# trial trains 1 M steps and is scored on held-out episodes (seed stream 2), and the median
+# pruner stops a trial whose curve falls below the median of the finished ones. The study
+# files are committed; this cell only reads them.
+
+# %%
+studies = {m: rows_dir / "agents" / f"tune-{m}.db" for m in MODEL_KEYS}
+studies = {m: p for m, p in studies.items() if p.is_file()}
+tuning = tuning_table(studies, optimum)
+display(tuning.round(4))
+plotting.save_table(
+    tuning, "table_tuning", figs,
+    caption="The Optuna study of each model: trials (complete, pruned), CPU hours, the best "
+    "trial's held-out mean and its fraction of the DP value, and its settings.",
+)  # fmt: skip
+fig = plot_tuning(studies, optimum)
+plotting.save_figure(fig, "fig_tuning", figs)
+
+# %% [markdown]
+# ## The best agents, shipped
+#
+# The best variant of each model, trained to convergence for 5 seeds, is shipped with the
+# package as `agent:pretrained@0` ... `@4` (`agent:pretrained`: the median seed), each with
+# its tuned end-game rule. Beside it, the study's PPO agents (`ppo:pretrained@S`, 1.2 M
+# steps), on the same 1000 evaluation episodes.
+
+# %%
+from pdgc_core.rl.pretrained import pretrained_seeds
+from pdgc_core.rl.pretrained_agents import load_shipped_agent, shipped_agents
+
+cfg = learners.settings
+shipped = {}
+for m in MODEL_KEYS:
+    with contextlib.suppress(FileNotFoundError):  # a model with no shipped agents yet
+        shipped[m] = shipped_agents(m)["variant"]
+study_rewards = {}
+for m in shipped:
+    ppo = {str(s): parse_policy(f"ppo:pretrained@{s}", m) for s in pretrained_seeds(m)}
+    ev = evaluate(m, ppo, cfg.eval_episodes, seed=cfg.eval_seed)
+    study_rewards[m] = np.array(
+        [ev.episodes.loc[ev.episodes["policy"] == s, "score"].to_numpy() for s in ppo]
+    )
+best, best_pairs = against_study(learners.table, shipped, study_rewards, optimum)
+display(best.round(3))
+display(best_pairs.round(3))
+plotting.save_table(
+    best, "table_best_agents", figs,
+    caption="The best learned agent of each model (trained to convergence, 5 seeds), alone and "
+    "with its end game, beside the study's PPO agents: across-seed mean honest reward [95 % CI] "
+    "on the same 1000 evaluation episodes, and its fraction of the DP value.",
+)  # fmt: skip
+
+# %% [markdown]
+# ## Does smoothing still cost?
+#
+# The study smoothed each PPO agent with a Gaussian process over the states its episodes
+# visit (App. C, `fit_gp`), and found that the smooth policy scores about as well. Is that
+# still so for agents trained to convergence? The converged PPO agents of the learners study
+# (untruncated episodes, no clock: the study's kind of agent, 3 seeds) are smoothed on the
+# study's grids and scored beside the study's own PPO and PPO+GP on the same evaluation
+# episodes. (A time-aware agent's policy has the year as one more input, and what it does
+# with it is concentrated in the last few years: a GP over the population states with the
+# study's windows has nothing to say there, so it is not smoothed.)
+
+# %%
+from pdgc_core.rl.algos.agent import load_agent
+from pdgc_core.rl.gp import fit_gp
+from pdgc_core.study.across_seeds import across_seeds
+from pdgc_core.study.sweeps.learners import task_key
+
+grids = {"n_axis": prof.stability.gp_axis, "n_window": prof.stability.gp_window}
+smooth_lines, smooth_pairs = [], []
+for m in sorted(set(learners.table["model"])):
+    rows = learners.table[(learners.table["model"] == m) & (learners.table["variant"] == "ppo")]
+    if rows.empty:
+        continue
+    policies = {}
+    for s in rows["seed"]:
+        agent = load_agent(rows_dir / "learners" / "agents" / task_key(m, "ppo", int(s)))
+        policies[f"converged PPO@{s}"] = agent
+        policies[f"converged PPO+GP@{s}"] = fit_gp(m, agent, int(s), prof.gp_episodes, **grids)[0]
+    for s in pretrained_seeds(m):
+        policies[f"study PPO@{s}"] = parse_policy(f"ppo:pretrained@{s}", m)
+        policies[f"study PPO+GP@{s}"] = parse_policy(f"gp:pretrained@{s}", m)
+    ev = evaluate(m, policies, cfg.eval_episodes, seed=cfg.eval_seed)
+    per = ev.episodes.assign(kind=ev.episodes["policy"].str.split("@").str[0])
+    scores = {
+        k: np.array([g["score"].to_numpy() for _, g in part.groupby("policy")])
+        for k, part in per.groupby("kind")
+    }
+    pairs = [("converged PPO+GP", "converged PPO"), ("study PPO+GP", "study PPO")]
+    across, better = across_seeds(scores, improve=pairs)
+    for _, a in across.iterrows():
+        smooth_lines.append(
+            {
+                "Model": make_model(m).name, "policy": a["policy"], "seeds": int(a["runs"]), "mean": a["mean"],
+                "ci_low": a["mean_ci_low"], "ci_high": a["mean_ci_high"],
+                "fraction_of_optimum": a["mean"] / optimum[m],
+            }
+        )  # fmt: skip
+    smooth_pairs.append(better.assign(Model=make_model(m).name))
+smoothing = pd.DataFrame(smooth_lines)
+display(smoothing.round(3))
+display(pd.concat(smooth_pairs, ignore_index=True).round(3))
+plotting.save_table(
+    smoothing, "table_smoothing", figs,
+    caption="PPO and its GP smoothing, for agents trained to convergence and for the study's "
+    "agents: across-seed mean honest reward [95 % CI] on the same 1000 evaluation episodes.",
+)  # fmt: skip
+
+# %% [markdown]
+# ## What the remaining gap is made of
+#
+# Along an episode the optimum's value-to-go $V_t$ splits a strategy's shortfall by year:
+# the loss of year $t$ is $V_t(s_t) - r_t - V_{t+1}(s_{t+1})$, and the years add up to
+# $V_0(s_0)$ minus the episode's reward (`gap_by_year`). Summed from the first year, the
+# curve ends at the strategy's gap; a jump at the end is the final sell-off it missed.
+
+# %%
+years, gaps, shapes = [], [], {}
+classical = tuned_policies(prof, seed, figs)
+rich = {"model1": (1.0,), "model4": (0.9, 0.9, 0.3)}
+for m in (k for k in rich if k in shipped):
+    grid, nodes = ((prof.optimal.grid1,), None) if m == "model1" and prof.optimal.grid1 else (None, None)
+    if m != "model1":
+        grid, nodes = prof.optimal.grid3, prof.optimal.nodes3
+    opt = solve_cached(m, grid, nodes, runs)
+    agent = load_shipped_agent(m)
+    policies = {
+        "CEsc": classical_policies(m, classical[m])["CEsc"],
+        "PPO": parse_policy("ppo:pretrained", m),
+        "best agent": agent,
+        "best agent + end game": load_shipped_agent(m, end_game=True),
+    }
+    y, g = gap_by_year(opt, policies, prof.optimal.episodes, seed)
+    years.append(y)
+    gaps.append(g)
+    shapes[make_model(m).name] = {
+        "optimal": shape_vs_time(opt, rich[m]),
+        "best agent": shape_vs_time(agent, rich[m]),
+        "best agent + end game": shape_vs_time(load_shipped_agent(m, end_game=True), rich[m]),
+    }
+years = pd.concat(years, ignore_index=True)
+gaps = pd.concat(gaps, ignore_index=True)
+display(gaps.round(3))
+plotting.save_table(
+    gaps, "table_gap_by_year", figs,
+    caption="Each strategy's gap to the optimum (DP value-to-go minus realised reward, mean over "
+    "the episodes), with the share of it lost in the final year and in the last ten years.",
+)  # fmt: skip
+fig = plotting.plot_gap_by_year(years, ["CEsc", "PPO", "best agent", "best agent + end game"])
+plotting.save_figure(fig, "fig_gap_by_year", figs)
+
+# %% [markdown]
+# **The best agent's policy beside the optimum**, from a well-stocked state at every step
+# (the projection of notebook 7's `fig_optimal_escapement_vs_time`).
+
+# %%
+fig = plotting.plot_policies_vs_time(shapes)
+plotting.save_figure(fig, "fig_best_agent_vs_optimal", figs)
+
+# %%
+word = {"model1": "Mone", "model2": "Mtwo", "model3": "Mthree", "model4": "Mfour"}
+for _, r in best.iterrows():
+    key = word[make_model(r["Model"]).key]
+    tag = {"study PPO": "Study", "best agent": "Best", "best agent + end game": "Bestend"}[r["policy"]]
+    numbers[f"{key}{tag}frac"] = (100 * r["fraction_of_optimum"], "{:.1f}")
+    numbers[f"{key}{tag}reward"] = (r["mean"], "{:.2f}")
+for _, r in gaps.iterrows():
+    key = word[r["model"]]
+    tag = {"CEsc": "CEsc", "PPO": "Study", "best agent": "Best", "best agent + end game": "Bestend"}[
+        r["policy"]
+    ]
+    numbers[f"{key}{tag}finalshare"] = (100 * r["final_share"], "{:.0f}")
+for _, r in tuning.iterrows():
+    key = word[make_model(r["Model"]).key]
+    numbers[f"{key}Tunetrials"] = (r["trials"], "{:d}")
+    numbers[f"{key}Tunefrac"] = (100 * r["fraction_of_optimum"], "{:.1f}")
+    numbers[f"{key}Tunecpuh"] = (r["cpu_h"], "{:.2f}")
+for _, r in clocks.iterrows():
+    key = word[make_model(r["Model"]).key]
+    name = {"ppo": "Plain", "ppo-truncated": "Truncated", "ppo-fraction": "Fraction", "ppo-left": "Left"}.get(
+        r["variant"], "Lastthree"
+    )
+    numbers[f"{key}Clock{name}{'end' if r['end_game'] else ''}frac"] = (
+        100 * r["fraction_of_optimum"],
+        "{:.1f}",
+    )
+for _, r in smoothing.iterrows():
+    key = word[make_model(r["Model"]).key]
+    tag = {
+        "converged PPO": "Conv",
+        "converged PPO+GP": "Convgp",
+        "study PPO": "Studyppo",
+        "study PPO+GP": "Studygp",
+    }
+    numbers[f"{key}{tag[r['policy']]}reward"] = (r["mean"], "{:.2f}")
+record_macros(numbers, source="08_learning", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %% [markdown]
 # ## Exercises

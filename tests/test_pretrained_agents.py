@@ -95,3 +95,43 @@ def test_the_tuned_record_of_a_study_is_its_best_complete_trial(tmp_path):
     assert (record.trial, record.value) == (result["best_trial"], result["best_value"])
     assert record.overrides == result["best_overrides"] and record.flags == {"truncate": True}
     assert record.trials == 2 and record.steps == 128
+
+
+def test_the_tuning_table_names_each_studys_best_trial_and_counts_its_trials(tmp_path):
+    from pdgc_core.publish.sweeps.tuning import study_trials, tuning_table
+    from pdgc_core.rl.algos.tune import TuneSettings, tune_agent
+
+    settings = TuneSettings(
+        "model1", 128, "ppo", eval_every=64, eval_episodes=2, n_startup_trials=2, fixed=BEST.overrides
+    )
+    result = tune_agent(settings, 3, tmp_path / "s.db")
+    line = tuning_table({"model1": tmp_path / "s.db"}, {"model1": 2.0}).iloc[0]
+    assert (line["best_trial"], line["best_held_out"]) == (result["best_trial"], result["best_value"])
+    assert line["fraction_of_optimum"] == result["best_value"] / 2.0
+    assert line["trials"] == 3 == line["complete"] + line["pruned"] and line["clock"] == "none"
+    trials = study_trials(tmp_path / "s.db")
+    assert line["cpu_h"] == pytest.approx(trials["cpu_s"].sum() / 3600, rel=1e-12)
+
+
+def test_the_best_agents_table_averages_seeds_and_divides_by_the_dp_value():
+    import pandas as pd
+
+    from pdgc_core.publish.sweeps.learners import against_study
+
+    rng = np.random.default_rng(0)
+    rewards = rng.normal(50, 5, size=(3, 40))
+    table = pd.DataFrame(
+        {
+            "model": "model4", "variant": "x", "seed": [2, 0, 1],
+            "episode_rewards": [list(r) for r in rewards],
+            "end_game_episode_rewards": [list(r + 1.0) for r in rewards],
+        }
+    )  # fmt: skip
+    study = rng.normal(45, 5, size=(5, 40))
+    lines, pairs = against_study(table, {"model4": "x"}, {"model4": study}, {"model4": 55.0})
+    got = lines.set_index("policy")
+    assert got.loc["best agent", "mean"] == pytest.approx(rewards.mean(), rel=1e-12)
+    assert got.loc["best agent + end game", "mean"] == pytest.approx(rewards.mean() + 1.0, rel=1e-12)
+    assert got.loc["study PPO", "fraction_of_optimum"] == pytest.approx(study.mean() / 55.0, rel=1e-12)
+    assert got.loc["best agent", "seeds"] == 3 and got.loc["study PPO", "seeds"] == 5
+    assert set(pairs["over"]) == {"study PPO"} and (pairs["probability"] > 0.5).all()

@@ -47,6 +47,11 @@ class EndGame:
         object.__setattr__(self, "final_step", check_int(self.final_step, "final_step", 0))
 
     @property
+    def spec(self) -> ModelSpec:
+        """The model of the base policy (an error for a base that names none)."""
+        return self.base.spec  # type: ignore[attr-defined]
+
+    @property
     def label(self) -> str:
         return f"{getattr(self.base, 'label', type(self.base).__name__)} + end game"
 

@@ -6,12 +6,13 @@ import json
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from pdgc_core.core.models import ModelSpec, make_model
-from pdgc_core.core.simulate import simulate
+from pdgc_core.core.simulate import is_time_aware, simulate
 from pdgc_core.optimal.policy import META, OptimalPolicy
 from pdgc_core.optimal.solve import default_nodes, make_grids, solve
 from pdgc_core.optimal.validate import start_value
@@ -77,14 +78,16 @@ def gap_table(evaluations: Mapping[str, Evaluation], dp_values: Mapping[str, flo
 
 
 def escapement(policy: object, pop: np.ndarray, t: np.ndarray | int | None = None) -> np.ndarray:
-    """Levels left after the policy's harvest, one per harvested species ``(..., k)``."""
+    """Levels left after the policy's harvest, one per harvested species ``(..., k)``; ``t`` is
+    passed to a time-aware policy only (:func:`~pdgc_core.core.simulate.is_time_aware`)."""
     spec = policy.spec  # type: ignore[attr-defined]
-    m = policy(pop, t) if t is not None else policy(pop)  # type: ignore[operator]
+    m = policy(pop, t) if t is not None and is_time_aware(policy) else policy(pop)  # type: ignore[operator]
     return np.asarray(pop)[..., list(spec.harvested)] * (1.0 - m)
 
 
-def shape_vs_time(policy: OptimalPolicy, state: Sequence[float]) -> pd.DataFrame:
-    """Optimal escapement of each harvested species from ``state`` at every step."""
+def shape_vs_time(policy: Any, state: Sequence[float]) -> pd.DataFrame:
+    """Escapement of each harvested species from ``state`` at every step, by ``policy`` (the
+    optimal one, or any policy with a ``spec``)."""
     spec = policy.spec
     steps = np.arange(spec.max_steps)
     pop = np.broadcast_to(np.asarray(state, dtype=float), (steps.size, spec.n_species))

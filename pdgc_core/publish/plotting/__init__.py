@@ -29,7 +29,13 @@ from pdgc_core.publish.plotting.common import (
 from pdgc_core.publish.plotting.learning import plot_learning_curves
 from pdgc_core.publish.plotting.models import plot_fixed_points, plot_unharvested
 from pdgc_core.publish.plotting.noise import plot_noise
-from pdgc_core.publish.plotting.optimal import plot_gap, plot_shape_vs_time, plot_shape_vs_z
+from pdgc_core.publish.plotting.optimal import (
+    plot_gap,
+    plot_gap_by_year,
+    plot_policies_vs_time,
+    plot_shape_vs_time,
+    plot_shape_vs_z,
+)
 from pdgc_core.publish.plotting.results import (
     plot_cmort_tradeoff,
     plot_episode_histograms,
@@ -51,10 +57,12 @@ __all__ = [
     "plot_episode_histograms",
     "plot_fixed_points",
     "plot_gap",
+    "plot_gap_by_year",
     "plot_learning_curves",
     "plot_managed_timeseries",
     "plot_model1_policies",
     "plot_noise",
+    "plot_policies_vs_time",
     "plot_policy_projections",
     "plot_reward_distributions",
     "plot_seed_means",

@@ -45,6 +45,8 @@ STRATEGY_COLOURS: Mapping[str, str] = MappingProxyType(
         "PPO (time-aware)": "#a6761d",
         "robust PPO": "#666666",
         "robust PPO+GP": "#e6ab02",
+        "best agent": "#386cb0",
+        "best agent + end game": "#bf5b17",
     }
 )
 SPECIES_COLOURS: Mapping[str, str] = MappingProxyType({"X": "#1f77b4", "Y": "#ff7f0e", "Z": "#2ca02c"})

@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 
 from pdgc_core.publish.plotting.common import SPECIES_COLOURS, strategy_colour
 
-__all__ = ["plot_gap", "plot_shape_vs_time", "plot_shape_vs_z"]
+__all__ = ["plot_gap", "plot_gap_by_year", "plot_policies_vs_time", "plot_shape_vs_time", "plot_shape_vs_z"]
 
 
 def plot_gap(table: pd.DataFrame, order: list[str]) -> Figure:
@@ -74,4 +74,53 @@ def plot_shape_vs_z(
         ax.set_xlabel("predator Z")
         ax.set_ylabel("escapement")
         ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+_STYLES = ("-", "--", ":", "-.")
+
+
+def plot_policies_vs_time(shapes: Mapping[str, Mapping[str, pd.DataFrame]]) -> Figure:
+    """Escapement against time from one state, per model (``shapes``: model -> policy ->
+    :func:`~pdgc_core.study.optimum.shape_vs_time` frame): one colour per species, one line
+    style per policy (the first, solid, is the optimum)."""
+    fig, axes = plt.subplots(
+        1, len(shapes), figsize=(3.8 * len(shapes), 3.2), squeeze=False, layout="constrained"
+    )
+    for ax, (name, by_policy) in zip(axes[0], shapes.items(), strict=True):
+        for style, (label, frame) in zip(_STYLES, by_policy.items(), strict=False):
+            for col in (c for c in frame.columns if c.startswith("E_")):
+                sp = col[2:]
+                ax.plot(
+                    frame["t"],
+                    frame[col],
+                    ls=style,
+                    color=SPECIES_COLOURS[sp],
+                    lw=1.2,
+                    label=f"{label}, {sp}",
+                )
+        ax.set_title(name)
+        ax.set_xlabel("step t")
+        ax.set_ylabel("escapement (left after harvest)")
+        ax.legend(fontsize=6)
+    return fig
+
+
+def plot_gap_by_year(years: pd.DataFrame, order: list[str]) -> Figure:
+    """Per model, each strategy's loss against the optimum summed from the first year to year
+    ``t`` (:func:`~pdgc_core.study.optimum.gap_by_year`): the curve ends at the strategy's gap,
+    and a jump in the last year is the sell-off it missed."""
+    models = list(dict.fromkeys(years["model"]))
+    fig, axes = plt.subplots(
+        1, len(models), figsize=(3.8 * len(models), 3.2), squeeze=False, layout="constrained"
+    )
+    for ax, model in zip(axes[0], models, strict=True):
+        part = years[years["model"] == model]
+        for label in (p for p in order if p in set(part["policy"])):
+            rows = part[part["policy"] == label].sort_values("t")
+            ax.plot(rows["t"], rows["loss"].cumsum(), color=strategy_colour(label), lw=1.2, label=label)
+        ax.set_title(model.replace("model", "Model "))
+        ax.set_xlabel("step t")
+        ax.set_ylabel("loss against the optimum, years 0..t")
+        ax.legend(fontsize=7)
     return fig

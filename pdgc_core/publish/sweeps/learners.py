@@ -16,7 +16,13 @@ from pdgc_core.publish.sweeps import dp_values, write_summary
 from pdgc_core.study.across_seeds import across_seeds
 from pdgc_core.study.sweeps.learners import VARIANTS, learner_scores, load_learners
 
-__all__ = ["learners_table", "plot_learners", "summarise_learners_folder"]
+__all__ = [
+    "against_study",
+    "learners_table",
+    "plot_learner_curves",
+    "plot_learners",
+    "summarise_learners_folder",
+]
 
 # every variant is compared with PPO as shipped and with the same 200-year training without a clock
 BASELINES = ("ppo", "ppo-truncated")
@@ -92,6 +98,68 @@ def plot_learners(summary: pd.DataFrame) -> Figure:
     np.atleast_1d(axes)[0].set_ylabel("across-seed mean / DP value")
     np.atleast_1d(axes)[-1].legend(fontsize=8)
     return fig
+
+
+def plot_learner_curves(table: pd.DataFrame, optimum: dict[str, float], variants: list[str]) -> Figure:
+    """Per model, the held-out curve of every seed of ``variants`` as a fraction of the DP value
+    against training steps (one colour per variant; a cross where a run stopped unconverged)."""
+    models = list(dict.fromkeys(table["model"]))
+    fig, axes = plt.subplots(
+        1, len(models), figsize=(4.4 * len(models), 3.2), squeeze=False, layout="constrained"
+    )
+    for ax, model in zip(axes[0], models, strict=True):
+        for colour, variant in enumerate(variants):
+            runs = table[(table["model"] == model) & (table["variant"] == variant)]
+            for i, (_, run) in enumerate(runs.iterrows()):
+                steps = np.asarray(run["curve_steps"]) / 1e6
+                frac = np.asarray(run["curve_reward"]) / optimum[model]
+                ax.plot(steps, frac, color=f"C{colour}", lw=1, alpha=0.8, label=variant if i == 0 else None)
+                if not run["converged"]:
+                    ax.plot(steps[-1], frac[-1], "x", color=f"C{colour}")
+        ax.set_ylim(max(0.0, ax.get_ylim()[0]), 1.02)
+        ax.set_title(make_model(model).name)
+        ax.set_xlabel("training steps (millions)")
+    axes[0][0].set_ylabel("held-out mean / DP value")
+    axes[0][-1].legend(fontsize=7)
+    return fig
+
+
+def against_study(
+    table: pd.DataFrame,
+    variants: dict[str, str],
+    study: dict[str, np.ndarray],
+    optimum: dict[str, float] | None = None,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The best agent of each model (``variants``: model -> its variant in ``table``), alone and
+    with its end game, beside the study's PPO agents (``study``: model -> their ``(seeds,
+    episodes)`` rewards on the same evaluation episodes): across-seed mean [95 % CI], fraction of
+    the DP value, and the probabilities that the best agent beats the study's PPO."""
+    optimum = optimum or dp_values()
+    lines, pairs = [], []
+    for model, variant in variants.items():
+        part = table[table["model"] == model]
+        scores = {
+            "study PPO": np.asarray(study[model], dtype=float),
+            "best agent": learner_scores(part)[(model, variant)],
+            "best agent + end game": learner_scores(part, end_game=True)[(model, variant)],
+        }
+        improve = [("best agent", "study PPO"), ("best agent + end game", "study PPO")]
+        across, better = across_seeds(scores, improve=improve)
+        for _, a in across.iterrows():
+            lines.append(
+                {
+                    "Model": make_model(model).name,
+                    "policy": a["policy"],
+                    "variant": "" if a["policy"] == "study PPO" else variant,
+                    "seeds": int(a["runs"]),
+                    "mean": a["mean"],
+                    "ci_low": a["mean_ci_low"],
+                    "ci_high": a["mean_ci_high"],
+                    "fraction_of_optimum": a["mean"] / optimum[model],
+                }
+            )
+        pairs.append(better.assign(Model=make_model(model).name))
+    return pd.DataFrame(lines), pd.concat(pairs, ignore_index=True) if pairs else pd.DataFrame()
 
 
 def summarise_learners_folder(
