@@ -186,6 +186,40 @@ if by_seed:
     record_macros(seed_numbers, source="05_results", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %% [markdown]
+# **The best learned agents beside the study's.** Notebook 8 trains each model's best learner
+# to convergence (tuned where a tuning study chose its settings) and ships five seeds of it
+# (`agent:pretrained@S`). On the same episodes as above, across seeds: the study's PPO, that
+# agent, and that agent with its tuned end-game rule.
+
+# %%
+from pdgc_core.rl.pretrained_agents import load_shipped_agent, shipped_agents
+
+best_results = {}
+for key in (k for k in MODEL_KEYS if k in by_seed):
+    try:
+        shipped_seeds = [int(s) for s in shipped_agents(key)["scores"]]
+    except FileNotFoundError:  # no best agent shipped for this model
+        continue
+    learned = {
+        "PPO": by_seed[key]["PPO"],
+        "best agent": {s: load_shipped_agent(key, s) for s in shipped_seeds},
+        "best agent + end game": {s: load_shipped_agent(key, s, end_game=True) for s in shipped_seeds},
+    }
+    fixed = {k: policies[key][k] for k in ("CEsc", "CMort")}
+    best_results[key] = across_seeds.evaluate_seeds(key, fixed, learned, prof.eval_episodes, seed)
+if best_results:
+    best_rows = across_seeds.seed_table(best_results)
+    best_rows = best_rows[best_rows["seed"].isin(["all", "tuned"])].drop(columns=["model", "seed"])
+    print(best_rows.round(3).to_string(index=False))
+    plotting.save_table(
+        best_rows,
+        "table_seed_means_best_agents",
+        figs,
+        caption="The study's PPO and the best learned agent of each model (trained to convergence; "
+        "alone and with its end-game rule), across training seeds, beside the tuned classical rules.",
+    )
+
+# %% [markdown]
 # **How much does the conclusion depend on the seed?** The lines above give, per model, the
 # range of the learned strategies' per-seed means, the worst seed against tuned CMort and
 # the probability of improvement over each classical rule. With the shipped agents (five

@@ -68,6 +68,7 @@ figures_dir = None
 runs_dir = None
 
 # %%
+import contextlib
 import time
 
 import numpy as np
@@ -184,7 +185,8 @@ for key in ("model1", "model2", "model3", "model4"):
 # harvest plus penalties. "Fraction of optimum" divides by the optimal policy's simulated
 # mean on those episodes. PPO and PPO+GP are each model's median training seed, the agent
 # notebook 5 shows. "PPO (time-aware)" is PPO trained with the step $t/200$ added to what
-# it sees (`ppo-t:pretrained`).
+# it sees (`ppo-t:pretrained`). "best agent" is the best learned agent shipped for the model
+# (`agent:pretrained`, trained to convergence; notebook 8), alone and with its end-game rule.
 
 # %%
 tuned = tuned_policies(prof, seed, figs)
@@ -196,12 +198,26 @@ for key in optimal:
         from pdgc_core.rl import load_pretrained
 
         policies["PPO (time-aware)"] = load_pretrained(key, "ppo-t")
+        from pdgc_core.rl.pretrained_agents import load_shipped_agent
+
+        with contextlib.suppress(FileNotFoundError):  # the best learned agent, where one is shipped
+            policies["best agent"] = load_shipped_agent(key)
+            policies["best agent + end game"] = load_shipped_agent(key, end_game=True)
     evaluations[key] = evaluate(key, policies, n_eval, seed)
 for key, why in strategies.missing.items():
     print(f"{key}: without the learned strategies ({why})")
 shown_seed = strategies.shown_seed
 print("PPO and PPO+GP: the agent of the median training seed, as in notebook 5:", shown_seed)
-order = [OptimalPolicy.label, "CEsc", "CMort", "PPO", "PPO+GP", "PPO (time-aware)"]
+order = [
+    OptimalPolicy.label,
+    "CEsc",
+    "CMort",
+    "PPO",
+    "PPO+GP",
+    "PPO (time-aware)",
+    "best agent",
+    "best agent + end game",
+]
 table = gap_table(evaluations, dp_value)
 table["_o"] = table["policy"].map(order.index)
 table = table.sort_values(["model", "_o"]).drop(columns="_o").reset_index(drop=True)
@@ -224,6 +240,7 @@ plotting.save_figure(fig, "fig_optimal_gap", figs)
 # every strategy's mean as a percentage of the optimum
 word = {"Model 1": "Mone", "Model 2": "Mtwo", "Model 3": "Mthree", "Model 4": "Mfour"}
 label = {"CEsc": "CEsc", "CMort": "CMort", "PPO": "PPO", "PPO+GP": "PPOGP", "PPO (time-aware)": "PPOtime"}
+label |= {"best agent": "Bestagent", "best agent + end game": "Bestagentend"}
 gap_numbers = {"OptimalEpisodes": (n_eval, "{:d}")}
 for row in table.itertuples():
     if row.policy == OptimalPolicy.label:

@@ -328,9 +328,9 @@ display(best.round(3))
 display(best_pairs.round(3))
 plotting.save_table(
     best, "table_best_agents", figs,
-    caption="The best learned agent of each model (trained to convergence, 5 seeds), alone and "
-    "with its end game, beside the study's PPO agents: across-seed mean honest reward [95 % CI] "
-    "on the same 1000 evaluation episodes, and its fraction of the DP value.",
+    caption="The best learned agent of each model (its variant; trained to convergence, seeds as "
+    "given), alone and with its end game, beside the study's PPO agents: across-seed mean honest "
+    "reward [95 % CI] on the same 1000 evaluation episodes, and its fraction of the DP value.",
 )  # fmt: skip
 
 # %% [markdown]
@@ -341,7 +341,7 @@ plotting.save_table(
 # still so for agents trained to convergence? The converged PPO agents of the learners study
 # (untruncated episodes, no clock: the study's kind of agent, 3 seeds) are smoothed on the
 # study's grids and scored beside the study's own PPO and PPO+GP on the same evaluation
-# episodes. (A time-aware agent's policy has the year as one more input, and what it does
+# episodes (the learners' 1000 under the paper profile). (A time-aware agent's policy has the year as one more input, and what it does
 # with it is concentrated in the last few years: a GP over the population states with the
 # study's windows has nothing to say there, so it is not smoothed.)
 
@@ -352,6 +352,7 @@ from pdgc_core.study.across_seeds import across_seeds
 from pdgc_core.study.sweeps.learners import task_key
 
 grids = {"n_axis": prof.stability.gp_axis, "n_window": prof.stability.gp_window}
+n_smooth = cfg.eval_episodes if prof.name.startswith("paper") else prof.eval_episodes
 smooth_lines, smooth_pairs = [], []
 for m in sorted(set(learners.table["model"])):
     rows = learners.table[(learners.table["model"] == m) & (learners.table["variant"] == "ppo")]
@@ -365,7 +366,7 @@ for m in sorted(set(learners.table["model"])):
     for s in pretrained_seeds(m):
         policies[f"study PPO@{s}"] = parse_policy(f"ppo:pretrained@{s}", m)
         policies[f"study PPO+GP@{s}"] = parse_policy(f"gp:pretrained@{s}", m)
-    ev = evaluate(m, policies, cfg.eval_episodes, seed=cfg.eval_seed)
+    ev = evaluate(m, policies, n_smooth, seed=cfg.eval_seed)
     per = ev.episodes.assign(kind=ev.episodes["policy"].str.split("@").str[0])
     scores = {
         k: np.array([g["score"].to_numpy() for _, g in part.groupby("policy")])
@@ -478,6 +479,25 @@ for _, r in smoothing.iterrows():
         "study PPO+GP": "Studygp",
     }
     numbers[f"{key}{tag[r['policy']]}reward"] = (r["mean"], "{:.2f}")
+screen_word = {
+    "ppo": "PPO",
+    "sac": "SAC",
+    "sac-256": "SACwide",
+    "td3": "TDthree",
+    "tqc": "TQC",
+    "tqc-256": "TQCwide",
+}
+screen_word["recurrent-ppo"] = "RecurrentPPO"
+for _, r in screened[screened["budget"] == max(budgets)].iterrows():
+    if r["variant"] in screen_word:
+        key = word[make_model(r["Model"]).key]
+        numbers[f"{key}Screen{screen_word[r['variant']]}frac"] = (100 * r["fraction_of_optimum"], "{:.0f}")
+clock_word = {"ppo-fraction": "Fraction", "ppo-left": "Left", "ppo-last3": "Lastthree"}
+for _, r in vs_plain.iterrows():
+    numbers[f"{word[make_model(r['Model']).key]}Clock{clock_word[r['policy']]}prob"] = (
+        r["probability"],
+        "{:.2f}",
+    )
 record_macros(numbers, source="08_learning", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %% [markdown]

@@ -242,6 +242,13 @@ OUTPUTS: tuple[Output, ...] = (
         needs_rl=True,
     ),
     Output(
+        "table_seed_means_best_agents",
+        "table",
+        "05_results",
+        "the study's PPO and the best learned agent of each model across seeds, beside the classical rules",
+        needs_rl=True,
+    ),
+    Output(
         "table_optimal_gap",
         "table",
         "07_optimal",
