@@ -162,7 +162,8 @@ def optimal_gap(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
     from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS
 
     _columns(table, ["Model", *EVALUATION_COLUMNS, "fraction_of_optimum", "dp_value"])
-    policies = ["Optimal (DP)", *CLASSICAL, *([*LEARNED, "PPO (time-aware)"] if rl else [])]
+    best = ["best agent", "best agent + end game"]
+    policies = ["Optimal (DP)", *CLASSICAL, *([*LEARNED, "PPO (time-aware)", *best] if rl else [])]
     expected = {(m, p) for m in table["Model"].unique() for p in policies}
     assert set(table["Model"]) <= set(MODELS) and "Model 1" in set(table["Model"])
     _one_row_each(table, ["Model", "policy"], expected)
@@ -254,6 +255,86 @@ def robust(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
     assert (table["all_misapplied_collapse"] <= table["sets"]).all()
 
 
+def _across(table: pd.DataFrame) -> None:
+    """Across-seed lines: a mean within its interval, a count of seeds, the fraction of the DP
+    value the mean over that model's DP value."""
+    _within(table, "ci_low", "mean", "ci_high")
+    assert (table["seeds"] >= 1).all()
+    from pdgc_core.publish.sweeps import dp_values
+
+    dp = {f"Model {k[-1]}": v for k, v in dp_values().items()}
+    assert np.allclose(table["fraction_of_optimum"], table["mean"] / table["Model"].map(dp), rtol=1e-9)
+
+
+def screen(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(
+        table,
+        ["Model", "variant", "budget", "best", "fraction_of_optimum", "best_steps", "steps_per_cpu_s"]
+        + ["reached", "what"],
+    )
+    _one_row_each(
+        table,
+        ["Model", "variant", "budget"],
+        set(zip(table["Model"], table["variant"], table["budget"], strict=True)),
+    )
+    for _, rows in table.groupby(["Model", "variant"]):  # a larger budget never scores less
+        assert rows.sort_values("budget")["best"].is_monotonic_increasing
+
+
+def learners(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(
+        table,
+        ["Model", "variant", "end_game", "seeds", "mean", "ci_low", "ci_high", "fraction_of_optimum"]
+        + ["survival", "steps", "train_cpu_s", "converged"],
+    )
+    _across(table)
+    _fraction(table, "survival")
+    _fraction(table, "converged")
+    _one_row_each(
+        table,
+        ["Model", "variant", "end_game"],
+        {(m, v, e) for m, v in zip(table["Model"], table["variant"], strict=True) for e in (False, True)},
+    )
+
+
+def tuning(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    assert list(table.columns[:10]) == [
+        "Model", "trials", "complete", "pruned", "steps_per_trial", "cpu_h", "best_trial", "best_held_out",
+        "fraction_of_optimum", "clock",
+    ]  # fmt: skip
+    assert (table["complete"] + table["pruned"] <= table["trials"]).all() and (table["complete"] >= 1).all()
+    assert (table["best_trial"] < table["trials"]).all() and (table["cpu_h"] > 0).all()
+    assert table["Model"].is_unique and set(table["Model"]) <= set(MODELS)
+
+
+def best_agents(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(
+        table, ["Model", "policy", "variant", "seeds", "mean", "ci_low", "ci_high", "fraction_of_optimum"]
+    )
+    _across(table)
+    kinds = ["study PPO", "best agent", "best agent + end game"]
+    _one_row_each(table, ["Model", "policy"], {(m, k) for m in table["Model"] for k in kinds})
+
+
+def smoothing(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(table, ["Model", "policy", "seeds", "mean", "ci_low", "ci_high", "fraction_of_optimum"])
+    _across(table)
+    kinds = ["converged PPO", "converged PPO+GP", "study PPO", "study PPO+GP"]
+    _one_row_each(table, ["Model", "policy"], {(m, k) for m in table["Model"] for k in kinds})
+
+
+def gap_by_year(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(table, ["model", "policy", "gap", "se", "final_share", "last10_share", "episodes"])
+    _finite(table, "gap", "se", "final_share", "last10_share")
+    assert (table["se"] >= 0).all() and (table["episodes"] == prof.optimal.episodes).all()
+
+
+def seed_means_best_agents(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _within(table, "ci_low", "mean_reward", "ci_high")
+    kinds = ["CEsc", "CMort", "PPO", "best agent", "best agent + end game"]
+    _one_row_each(table, ["Model", "policy"], {(m, k) for m in table["Model"] for k in kinds})
+
+
 TABLE_CHECKS: dict[str, Callable[[pd.DataFrame, Profile, bool], None]] = {
     "table_models.csv": models_table,
     "table_mdp.csv": mdp_table,
@@ -265,6 +346,13 @@ TABLE_CHECKS: dict[str, Callable[[pd.DataFrame, Profile, bool], None]] = {
     "table_optimal_gap.csv": optimal_gap,
     "table_noise.csv": noise,
     "table_robust.csv": robust,
+    "table_screen.csv": screen,
+    "table_learners.csv": learners,
+    "table_tuning.csv": tuning,
+    "table_best_agents.csv": best_agents,
+    "table_smoothing.csv": smoothing,
+    "table_gap_by_year.csv": gap_by_year,
+    "table_seed_means_best_agents.csv": seed_means_best_agents,
 }
 
 
