@@ -506,11 +506,60 @@ record_macros(numbers, source="08_learning", figures_dir=figs, profile=prof.name
 # 1. Run the convergence rule on a curve that rises slowly and steadily. How many checks
 #    does it need before it can stop, and why can it never stop earlier than the sixth?
 # 2. The end game on Model 4 fishes both X and Y down in the final year. Tune it for the
-#    shipped PPO agent (`ppo:pretrained`) and compare its level with notebook 7's optimal
+#    study's PPO agent (`ppo:pretrained`) and compare its levels with the optimal
 #    escapement in the final year.
+# 3. Which of PPO's settings mattered in the Model 4 tuning study? Ask Optuna for the
+#    importance of each parameter, and compare the best trial's settings with the default
+#    preset's.
+
+# %% [markdown] tags=["solution"]
+# ### Solution 1: a slowly rising curve
 #
-# **Solutions.** (1) The rule compares the last third of the checks with the earlier ones,
-# and needs six checks first (`MIN_EVALS`): a steadily rising curve keeps its best in the
-# last third, so the rule never stops it before the cap. (2) `tune_end_game("model4",
-# parse_policy("ppo:pretrained", "model4"))` gives (0.05, 0.05): the final year fishes both
-# down to the near-extinction threshold, as the optimum does when nothing comes after.
+# The rule compares the best of the last third of the checks with the best before it, and
+# needs six checks first (`MIN_EVALS`, so that a third is at least two checks). A curve that
+# keeps rising has its best in the last third at every check, so the rule lets it run to the
+# cap; once it flattens, the last third stops beating the earlier best by more than the
+# half-width, and the run stops.
+
+# %% tags=["solution"]
+from pdgc_core.rl.train import MIN_EVALS
+
+slow = list(50 + 0.5 * np.arange(30))  # rises by half a unit per check, a half-width of 1
+stops = [n for n in range(1, 31) if plateaued(slow[:n], [1.0] * n)]
+print(f"MIN_EVALS = {MIN_EVALS}; the slowly rising curve stops at check {stops[0] if stops else None}")
+bent = slow[:10] + [slow[9]] * 20  # rises for 10 checks, then flat
+print("rising then flat: stops at check", next(n for n in range(1, 31) if plateaued(bent[:n], [1.0] * n)))
+
+# %% [markdown] tags=["solution"]
+# ### Solution 2: the end game of Model 4
+#
+# The tuned levels sit near the lowest escapement from which the stocks still clear the
+# near-extinction threshold after a year's growth, as the optimum's final-year escapement
+# does: nothing comes after the last year.
+
+# %% tags=["solution"]
+ppo4 = parse_policy("ppo:pretrained", "model4")
+end4 = tune_end_game("model4", ppo4, grid=21, episodes=prof.eval_episodes, seed=seed)
+print("tuned final-year escapement (X, Y):", np.round(end4.escapement, 3), f"gain {end4.gain:+.2f}")
+if "Model 4" in shapes:
+    last_year = shapes["Model 4"]["optimal"].iloc[-1]
+    print("optimal escapement at t = 199 from (0.9, 0.9, 0.3):", last_year[["E_X", "E_Y"]].round(3).tolist())
+
+# %% [markdown] tags=["solution"]
+# ### Solution 3: what mattered in the tuning
+#
+# Optuna's fANOVA importances attribute the variance of the trials' scores to each
+# parameter; with 30 trials they are rough, but they tell which knobs to fix in a larger study.
+
+# %% tags=["solution"]
+import optuna
+
+optuna.logging.set_verbosity(optuna.logging.WARNING)
+if "model4" in studies:
+    storage = f"sqlite:///{studies['model4']}"
+    study4 = optuna.load_study(study_name=optuna.get_all_study_names(storage)[0], storage=storage)
+    if len(study4.get_trials(states=(optuna.trial.TrialState.COMPLETE,))) >= 2:
+        fanova = optuna.importance.FanovaImportanceEvaluator(seed=seed)
+        importance = optuna.importance.get_param_importances(study4, evaluator=fanova)
+        display(pd.Series(importance, name="importance").round(3).to_frame())
+    print("best trial's settings:", study4.best_trial.params)

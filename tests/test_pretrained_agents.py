@@ -135,3 +135,11 @@ def test_the_best_agents_table_averages_seeds_and_divides_by_the_dp_value():
     assert got.loc["study PPO", "fraction_of_optimum"] == pytest.approx(study.mean() / 55.0, rel=1e-12)
     assert got.loc["best agent", "seeds"] == 3 and got.loc["study PPO", "seeds"] == 5
     assert set(pairs["over"]) == {"study PPO"} and (pairs["probability"] > 0.5).all()
+
+
+@pytest.mark.parametrize("model", sorted(tuned.TUNED))
+def test_the_tuned_settings_are_the_best_trial_of_the_committed_study(model):
+    from pdgc_core.utils.paths import repo_root
+
+    recorded = tuned.TUNED[model]
+    assert tuned.tuned_from_study(repo_root() / "figures" / "agents" / recorded.study) == recorded

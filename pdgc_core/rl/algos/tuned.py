@@ -27,7 +27,7 @@ class Tuned:
     algo: str
     overrides: Mapping[str, Any]  # preset overrides of the best trial
     flags: Mapping[str, Any] = field(default_factory=dict)  # the study's truncate, time_feature
-    study: str = ""  # the study file, relative to the repository
+    study: str = ""  # the study file's name in figures/agents/
     trial: int = -1  # the best trial's number
     value: float = float("nan")  # its held-out honest mean (stream 2)
     trials: int = 0  # finished trials of the study
