@@ -242,11 +242,11 @@ plotting.save_figure(fig, "fig_screen", figs)
 # %%
 learners = load_learners(rows_dir / "learners")
 summary, better = learners_table(learners.table, optimum)
-clocks = summary[~summary["variant"].str.startswith(("ppo-robust", "ppo-tuned"))]
+clocks = summary[~summary["variant"].str.startswith("ppo-robust")]
 display(clocks.round(3))
 plotting.save_table(
     clocks, "table_learners", figs,
-    caption="PPO trained to convergence with each time input, across training seeds: the "
+    caption="PPO trained to convergence with each time input or with the model's tuned settings, across training seeds: the "
     "across-seed mean honest reward [95 % CI] on 1000 evaluation episodes, its fraction of the "
     "DP value, survival, steps and training CPU seconds per agent, alone and with its tuned end game.",
 )  # fmt: skip
@@ -260,7 +260,7 @@ plotting.save_figure(fig, "fig_learners", figs)
 # evaluation episodes, seeds and episodes resampled).
 
 # %%
-pairs = better[~better["policy"].str.startswith(("ppo-robust", "ppo-tuned"))]
+pairs = better[~better["policy"].str.startswith("ppo-robust")]
 display(pairs.round(3))
 vs_plain = pairs[
     (pairs["over"] == "ppo-truncated") & pairs["policy"].isin(["ppo-fraction", "ppo-left", "ppo-last3"])
@@ -273,7 +273,7 @@ display(vs_plain.pivot(index="policy", columns="Model", values="probability").ro
 # after: the curve is flat by then.
 
 # %%
-fig = plot_learner_curves(learners.table, optimum, ["ppo", "ppo-truncated", "ppo-left", "ppo-last3"])
+fig = plot_learner_curves(learners.table, optimum, ["ppo", "ppo-truncated", "ppo-left", "ppo-last3", "ppo-tuned"])
 plotting.save_figure(fig, "fig_learner_curves", figs)
 
 # %% [markdown]
@@ -464,7 +464,7 @@ for _, r in tuning.iterrows():
 for _, r in clocks.iterrows():
     key = word[make_model(r["Model"]).key]
     name = {"ppo": "Plain", "ppo-truncated": "Truncated", "ppo-fraction": "Fraction", "ppo-left": "Left"}.get(
-        r["variant"], "Lastthree"
+        r["variant"], "Lastthree" if r["variant"] == "ppo-last3" else "Tuned"
     )
     numbers[f"{key}Clock{name}{'end' if r['end_game'] else ''}frac"] = (
         100 * r["fraction_of_optimum"],
