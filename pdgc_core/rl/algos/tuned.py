@@ -69,7 +69,38 @@ def tuned_from_study(storage: str | Path) -> Tuned:
 
 
 # model -> its tuned settings (written out from tuned_from_study of figures/agents/tune-<model>.db)
-TUNED: Mapping[str, Tuned] = MappingProxyType({})
+TUNED: Mapping[str, Tuned] = MappingProxyType(
+    {
+        # PPO, 1 M steps a trial, n_envs fixed at 256, 200 held-out episodes a check, 8 random
+        # trials first, pruning after 3 checks: 20 complete, 10 pruned
+        "model4": Tuned(
+            model="model4",
+            algo="ppo",
+            overrides={
+                "n_envs": 256,
+                "n_steps": 32,
+                "batch_size": 2048,
+                "n_epochs": 10,
+                "learning_rate": 0.0005783837264393703,
+                "lr_schedule": "constant",
+                "gamma": 0.99,
+                "gae_lambda": 0.9,
+                "clip_range": 0.2,
+                "ent_coef": 0.0001,
+                "log_std_init": -0.6874154597160518,
+                "net_arch": [128, 128],
+                "activation": "relu",
+            },
+            flags={},
+            study="tune-model4.db",
+            trial=22,
+            value=52.9420142009556,
+            trials=30,
+            steps=1000000,
+            cpu_s=1262.4,
+        ),
+    }
+)
 
 
 def tuned_for(model: str) -> Tuned:
