@@ -27,6 +27,7 @@ TINY = LearnerSettings(
 BEST = tuned.Tuned(
     "model1", "ppo", {"n_envs": 8, "n_steps": 16, "net_arch": [8]}, {"truncate": True, "time_feature": "left"}
 )
+SHIPPED_TUNED = dict(tuned.TUNED)  # as committed (the fixture below patches the module's)
 RUN = {"models": ["model1"], "variants": ["ppo-tuned"], "seeds": [0, 1, 2], "settings": TINY}
 
 
@@ -137,9 +138,29 @@ def test_the_best_agents_table_averages_seeds_and_divides_by_the_dp_value():
     assert set(pairs["over"]) == {"study PPO"} and (pairs["probability"] > 0.5).all()
 
 
-@pytest.mark.parametrize("model", sorted(tuned.TUNED))
+@pytest.mark.parametrize("model", sorted(SHIPPED_TUNED))
 def test_the_tuned_settings_are_the_best_trial_of_the_committed_study(model):
     from pdgc_core.utils.paths import repo_root
 
-    recorded = tuned.TUNED[model]
+    recorded = SHIPPED_TUNED[model]
     assert tuned.tuned_from_study(repo_root() / "figures" / "agents" / recorded.study) == recorded
+
+
+def test_the_shipped_variant_is_chosen_on_held_out_episodes_with_its_end_game(study):
+    from pdgc_core.rl.train import evaluate_held_out
+
+    spec = make_model("model1")
+    chosen, means = pretrained_agents.choose_variant(
+        study, "model1", ["ppo-tuned", "ppo"], [0, 1], n_episodes=20
+    )
+    assert chosen == "ppo-tuned" and list(means) == ["ppo-tuned"]  # ppo has no rows: not a candidate
+    table = load_learners(study).table.set_index("seed")
+    by_hand = []
+    for s in (0, 1):
+        level = np.array([np.nan if v is None else v for v in table.loc[s, "end_game_escapement"]])
+        agent = load_agent(study / "agents" / f"model1_ppo-tuned_s{s}")
+        policy = end_game(spec, agent, level)
+        by_hand.append(evaluate_held_out(spec, policy, pretrained_agents.CHOICE_SEED, 20)["eval_mean_reward"])
+    assert means["ppo-tuned"] == pytest.approx(np.mean(by_hand), rel=1e-12)
+    with pytest.raises(ValueError, match="no variant of Model 1 has a row for every seed"):
+        pretrained_agents.choose_variant(study, "model1", ["ppo-tuned"], [0, 7], n_episodes=5)

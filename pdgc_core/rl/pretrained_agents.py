@@ -34,10 +34,19 @@ from pdgc_core.rl.pretrained import (
 )
 from pdgc_core.utils.files import atomic_write
 
-__all__ = ["AGENT_KIND", "load_shipped_agent", "ship_agents", "shipped_agent_dir", "shipped_agents"]
+__all__ = [
+    "AGENT_KIND",
+    "CHOICE_SEED",
+    "choose_variant",
+    "load_shipped_agent",
+    "ship_agents",
+    "shipped_agent_dir",
+    "shipped_agents",
+]
 
 AGENT_KIND = "agent"  # the folder under <model>/
 END_GAME_FILE = "end_game.json"
+CHOICE_SEED = 100  # episode seed (stream 2) of the episodes the shipped variant is chosen on
 ROW_FACTS = ("variant", "label", "steps", "best_steps", "converged", "train_cpu_s", "agent_sha256")
 
 
@@ -134,6 +143,44 @@ def ship_agents(
         atomic_write(target / "seeds.json", lambda p, d=index: p.write_text(json.dumps(d, indent=2)))
         out[spec.key] = index
     return out
+
+
+def choose_variant(
+    learners: str | Path,
+    model: str | ModelSpec,
+    variants: Iterable[str],
+    seeds: Iterable[int],
+    n_episodes: int = SELECTION_EPISODES,
+) -> tuple[str, dict[str, float]]:
+    """The variant to ship for ``model``: of ``variants`` with a row for every one of ``seeds``
+    in the learners folder, the one whose agents under their end-game rules have the highest
+    mean honest reward over the seeds, on ``n_episodes`` held-out episodes (stream 2, episode
+    seed :data:`CHOICE_SEED`, which neither training, nor the end game's tuning, nor the
+    evaluation sees). Returns it and every candidate's mean."""
+    from pdgc_core.rl.algos.agent import AgentPolicy
+    from pdgc_core.rl.train import evaluate_held_out
+    from pdgc_core.strategies.endgame import end_game
+    from pdgc_core.study.sweeps.learners import AGENTS, load_learners, task_key
+
+    spec = _base(model)
+    rows = load_learners(learners).table
+    rows = rows[rows["model"] == spec.key]
+    seeds = sorted(int(s) for s in seeds)
+    means = {}
+    for variant in variants:
+        mine = rows[rows["variant"] == variant].set_index("seed")
+        if not set(seeds) <= set(mine.index):
+            continue
+        scores = []
+        for s in seeds:
+            agent = AgentPolicy.load(Path(learners) / AGENTS / task_key(spec.key, variant, s), spec)
+            level = np.array([np.nan if v is None else v for v in mine.loc[s, "end_game_escapement"]])
+            policy = end_game(spec, agent, level)
+            scores.append(evaluate_held_out(spec, policy, CHOICE_SEED, n_episodes)["eval_mean_reward"])
+        means[variant] = float(np.mean(scores))
+    if not means:
+        raise ValueError(f"no variant of {spec.name} has a row for every seed {seeds} in {learners}")
+    return max(means, key=lambda v: (means[v], v)), means
 
 
 def _plain(value: Any) -> Any:
