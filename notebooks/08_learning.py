@@ -139,7 +139,7 @@ from pdgc_core.rl.train import plateaued
 from pdgc_core.rl.vecenv import FisheryVecEnv
 
 spec3 = make_model("model3")
-chunk = {"smoke": 2_048, "quick": 32_768}.get(prof.name, 131_072)
+chunk = {"smoke": 2_048, "quick": 32_768}.get(prof.name, 65_536)
 cap, n_check = 12 * chunk, (20 if prof.name == "smoke" else 200)
 checks = episode_seeds(seed, n_check, stream=Stream.HELD_OUT)
 agent = PPO(
@@ -232,6 +232,16 @@ plotting.save_table(
 fig = plot_screen(screen.table, optimum, budgets)
 plotting.save_figure(fig, "fig_screen", figs)
 
+
+# %% [markdown]
+# **What it shows.** At equal CPU time PPO is ahead on both models. On Model 4 (one seed,
+# held-out best within 400 CPU-s) PPO reaches 0.97 of the DP value; the best off-policy
+# variants, SAC with 256 environments or updating every fourth VecEnv step, reach 0.96 after
+# a slow start, TQC 0.92 and TD3 never leaves a collapsing policy. SAC's knobs move it by a
+# few hundredths, not past PPO: PPO runs about 58,000 environment steps per CPU second here,
+# SAC 340 to 1,400. On Model 1 every off-policy learner pushes the stock over its tipping
+# point early and never learns to fish again.
+
 # %% [markdown]
 # ## To convergence, with and without the end game, across seeds
 #
@@ -267,13 +277,25 @@ vs_plain = pairs[
 ]
 display(vs_plain.pivot(index="policy", columns="Model", values="probability").round(2))
 
+
+# %% [markdown]
+# **What it shows.** On Model 1 a clock that marks the last years (`1/(T - t)` or the
+# one-hot) lets PPO learn the final-year sell-off by itself, and every seed beats the same
+# training without a clock. On Model 4 every clock beats the same 200-year training without
+# one, but untruncated training (the shipped agents' way, where the clock cannot help) is
+# better still: the clocked agents fish harder as the horizon nears and lose more episodes to
+# a near-extinction (survival about 0.77 against 0.97). The end-game rule gives any agent the
+# sell-off without that cost.
+
 # %% [markdown]
 # **The learning curves.** Each seed's held-out curve against training steps; a cross marks
 # a run that reached the cap without converging. Most runs stop at the sixth check or soon
 # after: the curve is flat by then.
 
 # %%
-fig = plot_learner_curves(learners.table, optimum, ["ppo", "ppo-truncated", "ppo-left", "ppo-last3", "ppo-tuned"])
+fig = plot_learner_curves(
+    learners.table, optimum, ["ppo", "ppo-truncated", "ppo-left", "ppo-last3", "ppo-tuned"]
+)
 plotting.save_figure(fig, "fig_learner_curves", figs)
 
 # %% [markdown]
@@ -392,6 +414,15 @@ plotting.save_table(
     "agents: across-seed mean honest reward [95 % CI] on the same 1000 evaluation episodes.",
 )  # fmt: skip
 
+
+# %% [markdown]
+# **What it shows.** Smoothing never helps a converged agent here, and it costs it more
+# than it costs the study's agents: on Model 4 the smoothed policy gives up about three
+# hundredths of the optimum against one for the study's agents, and the probability that the
+# smoothed policy beats its agent is near zero. One reading: a converged policy has more
+# structure for the smoother to flatten. The study's finding that smoothing costs little
+# holds for rough agents.
+
 # %% [markdown]
 # ## What the remaining gap is made of
 #
@@ -434,6 +465,13 @@ plotting.save_table(
 )  # fmt: skip
 fig = plotting.plot_gap_by_year(years, ["CEsc", "PPO", "best agent", "best agent + end game"])
 plotting.save_figure(fig, "fig_gap_by_year", figs)
+
+
+# %% [markdown]
+# **What it shows.** CEsc loses steadily, year after year, on Model 4 (it cannot follow the
+# predator or the drift); the learned agents lose little per year, and much of what they
+# still miss comes in the final year, the sell-off. The end game removes that jump. What is
+# left is spread thinly over the years, in the states the agents visit.
 
 # %% [markdown]
 # **The best agent's policy beside the optimum**, from a well-stocked state at every step
