@@ -16,12 +16,15 @@ between updates and each update takes ``gradient_steps`` gradient steps, so the 
 gradient steps to transitions is ``gradient_steps / (train_freq * n_envs)`` (1/8 in the
 defaults, against SAC's usual 1). The defaults were reasoned; their evidence is the algorithm
 screen at equal CPU budgets (``pdgc screen``, rows in ``figures/screen/``, one seed, held-out
-best within 100 and 400 CPU-s of a 2-core machine at load 4-6). On Model 4 (DP value 55.4):
+best within 100 and 400 CPU-s of a 2-core machine at load 3-6). On Model 4 (DP value 55.1):
 PPO 53.0 and 53.3 (58 k steps per CPU-s), SAC with 256 envs 45.8 and 52.8 (1.3 k), SAC with
 64 envs 50.5 and 51.9 (340), TQC with 256 envs 30.0 and 50.6 (620), TQC with 64 envs 30.4 and
-49.2 (190), TD3 10.2 and 10.2 (520: it never left a collapsing policy). Quartering the
-updates per transition (256 envs) lets SAC and TQC see four times the transitions in the
-same time and end higher, but start slower; none reaches PPO at either budget. On Model 1
+49.2 (190), RecurrentPPO 49.7 and 52.2 (8.5 k), TD3 10.2 and 10.2 (520: it never left a
+collapsing policy). SAC's knobs, on 64 envs: updating every 4th VecEnv step 51.5 and 52.9
+(1.3 k), 2 gradient steps per update 49.5 and 52.0 (1.4 k; both 1 gradient step per 32
+transitions), minibatches of 128 50.5 and 50.8 (810). Fewer updates per transition (256
+envs, or the same 64 updated less often) let SAC and TQC see more transitions in the same
+time and end higher, but start slower; none reaches PPO at either budget. On Model 1
 PPO reaches 1.61 (DP value 2.07) and SAC, TQC and TD3 never leave a collapsing policy.
 """
 
