@@ -345,7 +345,19 @@ for m in shipped:
     study_rewards[m] = np.array(
         [ev.episodes.loc[ev.episodes["policy"] == s, "score"].to_numpy() for s in ppo]
     )
-best, best_pairs = against_study(learners.table, shipped, study_rewards, optimum)
+# the optimum on the same episodes: its simulated mean is the fairest yardstick (the DP's own
+# value carries the grid's error, -0.7 % to +0.8 % by model; notebook 7)
+opt = {}
+for m in shipped:
+    grid, nodes = ((prof.optimal.grid1,), None) if m == "model1" and prof.optimal.grid1 else (None, None)
+    if m != "model1":
+        grid, nodes = prof.optimal.grid3, prof.optimal.nodes3
+    opt[m] = solve_cached(m, grid, nodes, runs)
+sim_opt = {
+    m: float(evaluate(m, {"opt": p}, cfg.eval_episodes, seed=cfg.eval_seed).summary["mean_reward"].iloc[0])
+    for m, p in opt.items()
+}
+best, best_pairs = against_study(learners.table, shipped, study_rewards, optimum, sim_opt)
 display(best.round(3))
 display(best_pairs.round(3))
 plotting.save_table(
@@ -436,10 +448,6 @@ years, gaps, shapes = [], [], {}
 classical = tuned_policies(prof, seed, figs)
 rich = {"model1": (1.0,), "model4": (0.9, 0.9, 0.3)}
 for m in (k for k in rich if k in shipped):
-    grid, nodes = ((prof.optimal.grid1,), None) if m == "model1" and prof.optimal.grid1 else (None, None)
-    if m != "model1":
-        grid, nodes = prof.optimal.grid3, prof.optimal.nodes3
-    opt = solve_cached(m, grid, nodes, runs)
     agent = load_shipped_agent(m)
     policies = {
         "CEsc": classical_policies(m, classical[m])["CEsc"],
@@ -447,11 +455,11 @@ for m in (k for k in rich if k in shipped):
         "best agent": agent,
         "best agent + end game": load_shipped_agent(m, end_game=True),
     }
-    y, g = gap_by_year(opt, policies, prof.optimal.episodes, seed)
+    y, g = gap_by_year(opt[m], policies, prof.optimal.episodes, seed)
     years.append(y)
     gaps.append(g)
     shapes[make_model(m).name] = {
-        "optimal": shape_vs_time(opt, rich[m]),
+        "optimal": shape_vs_time(opt[m], rich[m]),
         "best agent": shape_vs_time(agent, rich[m]),
         "best agent + end game": shape_vs_time(load_shipped_agent(m, end_game=True), rich[m]),
     }
@@ -487,6 +495,7 @@ for _, r in best.iterrows():
     key = word[make_model(r["Model"]).key]
     tag = {"study PPO": "Study", "best agent": "Best", "best agent + end game": "Bestend"}[r["policy"]]
     numbers[f"{key}{tag}frac"] = (100 * r["fraction_of_optimum"], "{:.1f}")
+    numbers[f"{key}{tag}simfrac"] = (100 * r["fraction_of_simulated"], "{:.1f}")
     numbers[f"{key}{tag}reward"] = (r["mean"], "{:.2f}")
 for _, r in gaps.iterrows():
     key = word[r["model"]]

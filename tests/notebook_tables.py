@@ -309,9 +309,14 @@ def tuning(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
 
 def best_agents(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
     _columns(
-        table, ["Model", "policy", "variant", "seeds", "mean", "ci_low", "ci_high", "fraction_of_optimum"]
+        table,
+        ["Model", "policy", "variant", "seeds", "mean", "ci_low", "ci_high", "fraction_of_optimum"]
+        + ["fraction_of_simulated"],
     )
     _across(table)
+    # the optimum's simulated mean is one number per model: the two fractions keep one ratio
+    ratio = table["fraction_of_optimum"] / table["fraction_of_simulated"]
+    assert np.allclose(ratio, ratio.groupby(table["Model"]).transform("first"), rtol=1e-9)
     kinds = ["study PPO", "best agent", "best agent + end game"]
     _one_row_each(table, ["Model", "policy"], {(m, k) for m in table["Model"] for k in kinds})
 

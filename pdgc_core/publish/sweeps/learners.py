@@ -129,11 +129,13 @@ def against_study(
     variants: dict[str, str],
     study: dict[str, np.ndarray],
     optimum: dict[str, float] | None = None,
+    simulated: dict[str, float] | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The best agent of each model (``variants``: model -> its variant in ``table``), alone and
     with its end game, beside the study's PPO agents (``study``: model -> their ``(seeds,
     episodes)`` rewards on the same evaluation episodes): across-seed mean [95 % CI], fraction of
-    the DP value, and the probabilities that the best agent beats the study's PPO."""
+    the DP value and, given ``simulated`` (model -> the optimal policy's mean reward on the
+    same episodes), of that mean; and the probabilities that the best agent beats the study's PPO."""
     optimum = optimum or dp_values()
     lines, pairs = [], []
     for model, variant in variants.items():
@@ -156,6 +158,7 @@ def against_study(
                     "ci_low": a["mean_ci_low"],
                     "ci_high": a["mean_ci_high"],
                     "fraction_of_optimum": a["mean"] / optimum[model],
+                    **({} if simulated is None else {"fraction_of_simulated": a["mean"] / simulated[model]}),
                 }
             )
         pairs.append(better.assign(Model=make_model(model).name))
