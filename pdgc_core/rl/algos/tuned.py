@@ -71,6 +71,34 @@ def tuned_from_study(storage: str | Path) -> Tuned:
 # model -> its tuned settings (written out from tuned_from_study of figures/agents/tune-<model>.db)
 TUNED: Mapping[str, Tuned] = MappingProxyType(
     {
+        # PPO seeing the last three years one-hot, on 200-year training episodes (the clock
+        # that Model 1 learned the final sell-off with); otherwise as Model 4's study
+        "model1": Tuned(
+            model="model1",
+            algo="ppo",
+            overrides={
+                "n_envs": 256,
+                "n_steps": 32,
+                "batch_size": 1024,
+                "n_epochs": 10,
+                "learning_rate": 0.00024109776647645404,
+                "lr_schedule": "constant",
+                "gamma": 0.99,
+                "gae_lambda": 0.98,
+                "clip_range": 0.3,
+                "ent_coef": 0.001,
+                "log_std_init": -1.9544118812404372,
+                "net_arch": [256, 256],
+                "activation": "relu",
+            },
+            flags={"truncate": True, "time_feature": "last3"},
+            study="tune-model1.db",
+            trial=14,
+            value=2.07823826323098,
+            trials=30,
+            steps=1000000,
+            cpu_s=1684.4,
+        ),
         # PPO, 1 M steps a trial, n_envs fixed at 256, 200 held-out episodes a check, 8 random
         # trials first, pruning after 3 checks: 20 complete, 10 pruned
         "model4": Tuned(
