@@ -108,14 +108,17 @@ def plot_learner_curves(table: pd.DataFrame, optimum: dict[str, float], variants
         1, len(models), figsize=(4.4 * len(models), 3.2), squeeze=False, layout="constrained"
     )
     for ax, model in zip(axes[0], models, strict=True):
-        for colour, variant in enumerate(variants):
+        for variant in variants:
             runs = table[(table["model"] == model) & (table["variant"] == variant)]
-            for i, (_, run) in enumerate(runs.iterrows()):
+            colour = None  # the axes' next colour for the first seed, the same for the others
+            for _, run in runs.iterrows():
                 steps = np.asarray(run["curve_steps"]) / 1e6
                 frac = np.asarray(run["curve_reward"]) / optimum[model]
-                ax.plot(steps, frac, color=f"C{colour}", lw=1, alpha=0.8, label=variant if i == 0 else None)
+                label = variant if colour is None else None
+                (line,) = ax.plot(steps, frac, color=colour, lw=1, alpha=0.8, label=label)
+                colour = line.get_color()
                 if not run["converged"]:
-                    ax.plot(steps[-1], frac[-1], "x", color=f"C{colour}")
+                    ax.plot(steps[-1], frac[-1], "x", color=colour)
         ax.set_ylim(max(0.0, ax.get_ylim()[0]), 1.02)
         ax.set_title(make_model(model).name)
         ax.set_xlabel("training steps (millions)")
