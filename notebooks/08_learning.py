@@ -446,7 +446,7 @@ plotting.save_table(
 # %%
 years, gaps, shapes = [], [], {}
 classical = tuned_policies(prof, seed, figs)
-rich = {"model1": (1.0,), "model4": (0.9, 0.9, 0.3)}
+rich = {"model1": (1.0,), "model2": (0.9, 0.9, 0.3), "model3": (0.9, 0.9, 0.3), "model4": (0.9, 0.9, 0.3)}
 for m in (k for k in rich if k in shipped):
     agent = load_shipped_agent(m)
     policies = {
