@@ -321,6 +321,17 @@ plotting.save_table(
 fig = plot_tuning(studies, optimum)
 plotting.save_figure(fig, "fig_tuning", figs)
 
+
+# %% [markdown]
+# **What it shows, and a caution.** The best trial of each study scores above the default
+# preset's 1 M-step runs on held-out episodes. But a trial's objective is the best of its ten
+# checks, each a mean of 200 episodes, and the study keeps the best of 30 trials: a maximum of
+# noisy estimates, biased upward. On Model 1, where one episode's reward varies most, the best
+# trial's held-out mean is above the DP value itself. Trained again to convergence and scored
+# on the 1000 evaluation episodes, its settings fall back below the untuned clocks (the table
+# of the learners above, variant `ppo-tuned`). On Model 4 the tuned settings hold up: they
+# beat the default preset across seeds. A study's best value is a selection, not a
+# measurement; the measurement is the retrained agent on episodes the study never saw.
 # %% [markdown]
 # ## The best agents, shipped
 #
