@@ -99,6 +99,33 @@ TUNED: Mapping[str, Tuned] = MappingProxyType(
             steps=1000000,
             cpu_s=1684.4,
         ),
+        # as Model 4's study
+        "model3": Tuned(
+            model="model3",
+            algo="ppo",
+            overrides={
+                "n_envs": 256,
+                "n_steps": 16,
+                "batch_size": 1024,
+                "n_epochs": 10,
+                "learning_rate": 0.00016204828082429451,
+                "lr_schedule": "constant",
+                "gamma": 0.99,
+                "gae_lambda": 0.98,
+                "clip_range": 0.2,
+                "ent_coef": 0.0,
+                "log_std_init": -1.2420475423829491,
+                "net_arch": [128, 128],
+                "activation": "relu",
+            },
+            flags={},
+            study="tune-model3.db",
+            trial=22,
+            value=70.70895021693843,
+            trials=30,
+            steps=1000000,
+            cpu_s=1381.1,
+        ),
         # PPO, 1 M steps a trial, n_envs fixed at 256, 200 held-out episodes a check, 8 random
         # trials first, pruning after 3 checks: 20 complete, 10 pruned
         "model4": Tuned(
