@@ -386,7 +386,8 @@ plotting.save_table(
 # still so for agents trained to convergence? The converged PPO agents of the learners study
 # (untruncated episodes, no clock: the study's kind of agent, 3 seeds) are smoothed on the
 # study's grids and scored beside the study's own PPO and PPO+GP on the same evaluation
-# episodes (the learners' 1000 under the paper profile). (A time-aware agent's policy has the year as one more input, and what it does
+# episodes (200 of the learners' evaluation episodes under the paper profile: a GP policy
+# is slow to act). (A time-aware agent's policy has the year as one more input, and what it does
 # with it is concentrated in the last few years: a GP over the population states with the
 # study's windows has nothing to say there, so it is not smoothed.)
 
@@ -397,7 +398,7 @@ from pdgc_core.study.across_seeds import across_seeds
 from pdgc_core.study.sweeps.learners import task_key
 
 grids = {"n_axis": prof.stability.gp_axis, "n_window": prof.stability.gp_window}
-n_smooth = cfg.eval_episodes if prof.name.startswith("paper") else prof.eval_episodes
+n_smooth = 200 if prof.name.startswith("paper") else prof.eval_episodes  # a GP acts slowly: 200 episodes
 smooth_lines, smooth_pairs = [], []
 for m in sorted(set(learners.table["model"])):
     rows = learners.table[(learners.table["model"] == m) & (learners.table["variant"] == "ppo")]
