@@ -435,7 +435,7 @@ display(pd.concat(smooth_pairs, ignore_index=True).round(3))
 plotting.save_table(
     smoothing, "table_smoothing", figs,
     caption="PPO and its GP smoothing, for agents trained to convergence and for the study's "
-    "agents: across-seed mean honest reward [95 % CI] on the same 1000 evaluation episodes.",
+    "agents: across-seed mean honest reward [95 % CI] on the same evaluation episodes.",
 )  # fmt: skip
 
 
