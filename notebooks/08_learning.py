@@ -257,7 +257,7 @@ display(clocks.round(3))
 plotting.save_table(
     clocks, "table_learners", figs,
     caption="PPO trained to convergence with each time input or with the model's tuned settings, across training seeds: the "
-    "across-seed mean honest reward [95 % CI] on 1000 evaluation episodes, its fraction of the "
+    "across-seed mean honest reward [95 \\% CI] on 1000 evaluation episodes, its fraction of the "
     "DP value, survival, steps and training CPU seconds per agent, alone and with its tuned end game.",
 )  # fmt: skip
 fig = plot_learners(clocks)
@@ -375,7 +375,8 @@ plotting.save_table(
     best, "table_best_agents", figs,
     caption="The best learned agent of each model (its variant; trained to convergence, seeds as "
     "given), alone and with its end game, beside the study's PPO agents: across-seed mean honest "
-    "reward [95 % CI] on the same 1000 evaluation episodes, and its fraction of the DP value.",
+    "reward [95 \\% CI] on the same 1000 evaluation episodes, and its fraction of the DP value and "
+    "of the optimal policy's simulated mean on those episodes.",
 )  # fmt: skip
 
 # %% [markdown]
@@ -435,7 +436,7 @@ display(pd.concat(smooth_pairs, ignore_index=True).round(3))
 plotting.save_table(
     smoothing, "table_smoothing", figs,
     caption="PPO and its GP smoothing, for agents trained to convergence and for the study's "
-    "agents: across-seed mean honest reward [95 % CI] on the same evaluation episodes.",
+    "agents: across-seed mean honest reward [95 \\% CI] on the same evaluation episodes.",
 )  # fmt: skip
 
 
