@@ -129,7 +129,8 @@ def test_the_best_agents_table_averages_seeds_and_divides_by_the_dp_value():
         }
     )  # fmt: skip
     study = rng.normal(45, 5, size=(5, 40))
-    lines, pairs = against_study(table, {"model4": "x"}, {"model4": study}, {"model4": 55.0}, {"model4": 56.0})
+    dp, simulated = {"model4": 55.0}, {"model4": 56.0}
+    lines, pairs = against_study(table, {"model4": "x"}, {"model4": study}, dp, simulated)
     got = lines.set_index("policy")
     assert got.loc["best agent", "mean"] == pytest.approx(rewards.mean(), rel=1e-12)
     assert got.loc["best agent + end game", "mean"] == pytest.approx(rewards.mean() + 1.0, rel=1e-12)

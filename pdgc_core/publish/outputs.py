@@ -99,6 +99,10 @@ def _reward_distributions(i: int, paper: str) -> Output:
     )
 
 
+def _learning(name: str, kind: str, what: str) -> Output:
+    return Output(name, kind, "08_learning", what, needs_rl=True)
+
+
 OUTPUTS: tuple[Output, ...] = (
     Output(
         "fig_model1_cmort_cesc_policies_and_trajectories",
@@ -269,89 +273,37 @@ OUTPUTS: tuple[Output, ...] = (
         "07_optimal",
         "the optimal escapement of X and Y against the predator Z (Models 3, 4) beside CEsc",
     ),
-    Output(
+    _learning(
         "table_screen",
         "table",
-        "08_learning",
         "each algorithm's best held-out mean within equal CPU budgets, as a fraction of the DP value",
-        needs_rl=True,
     ),
-    Output(
-        "fig_screen",
-        "figure",
-        "08_learning",
-        "held-out curves of every algorithm against CPU seconds",
-        needs_rl=True,
-    ),
-    Output(
-        "table_learners",
-        "table",
-        "08_learning",
-        "PPO to convergence with each time input, across seeds, alone and with its end game",
-        needs_rl=True,
-    ),
-    Output(
+    _learning("fig_screen", "figure", "held-out curves of every algorithm against CPU seconds"),
+    _learning("table_learners", "table", "PPO to convergence, each time input or tuned, across seeds"),
+    _learning(
         "fig_learners",
         "figure",
-        "08_learning",
         "each time input's across-seed mean as a fraction of the DP value, alone and with its end game",
-        needs_rl=True,
     ),
-    Output(
-        "fig_learner_curves",
-        "figure",
-        "08_learning",
-        "held-out curves of the agents trained to convergence against training steps",
-        needs_rl=True,
-    ),
-    Output(
-        "table_tuning",
-        "table",
-        "08_learning",
-        "the Optuna study of each model and its best trial",
-        needs_rl=True,
-    ),
-    Output(
-        "fig_tuning",
-        "figure",
-        "08_learning",
-        "each trial's held-out score and the best so far, per model",
-        needs_rl=True,
-    ),
-    Output(
+    _learning("fig_learner_curves", "figure", "held-out curves of the converged agents against steps"),
+    _learning("table_tuning", "table", "the Optuna study of each model and its best trial"),
+    _learning("fig_tuning", "figure", "each trial's held-out score and the best so far, per model"),
+    _learning(
         "table_best_agents",
         "table",
-        "08_learning",
         "the best learned agent of each model, alone and with its end game, beside the study's PPO",
-        needs_rl=True,
     ),
-    Output(
-        "table_smoothing",
-        "table",
-        "08_learning",
-        "PPO and its GP smoothing, for agents trained to convergence and for the study's agents",
-        needs_rl=True,
-    ),
-    Output(
+    _learning("table_smoothing", "table", "PPO and its GP smoothing, converged agents and the study's"),
+    _learning(
         "table_gap_by_year",
         "table",
-        "08_learning",
         "each strategy's gap to the optimum and the share of it lost in the final year",
-        needs_rl=True,
     ),
-    Output(
-        "fig_gap_by_year",
-        "figure",
-        "08_learning",
-        "each strategy's loss against the optimum summed over the years",
-        needs_rl=True,
-    ),
-    Output(
+    _learning("fig_gap_by_year", "figure", "each strategy's loss against the optimum summed over the years"),
+    _learning(
         "fig_best_agent_vs_optimal",
         "figure",
-        "08_learning",
         "the best agent's escapement against time beside the optimal policy's",
-        needs_rl=True,
     ),
     Output(
         "table_noise",
