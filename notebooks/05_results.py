@@ -192,7 +192,7 @@ if by_seed:
 # agent, and that agent with its tuned end-game rule.
 
 # %%
-from pdgc_core.rl.pretrained_agents import load_shipped_agent, shipped_agents
+from pdgc_core.study.shipped_agents import load_shipped_agent, shipped_agents
 
 best_results = {}
 for key in (k for k in MODEL_KEYS if k in by_seed):

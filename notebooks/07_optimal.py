@@ -198,7 +198,7 @@ for key in optimal:
         from pdgc_core.rl import load_pretrained
 
         policies["PPO (time-aware)"] = load_pretrained(key, "ppo-t")
-        from pdgc_core.rl.pretrained_agents import load_shipped_agent
+        from pdgc_core.study.shipped_agents import load_shipped_agent
 
         with contextlib.suppress(FileNotFoundError):  # the best learned agent, where one is shipped
             policies["best agent"] = load_shipped_agent(key)

@@ -342,7 +342,7 @@ plotting.save_figure(fig, "fig_tuning", figs)
 
 # %%
 from pdgc_core.rl.pretrained import pretrained_seeds
-from pdgc_core.rl.pretrained_agents import load_shipped_agent, shipped_agents
+from pdgc_core.study.shipped_agents import load_shipped_agent, shipped_agents
 
 cfg = learners.settings
 shipped = {}

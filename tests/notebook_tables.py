@@ -178,10 +178,14 @@ def optimal_gap(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
         assert rows["dp_value"].notna().sum() == 1, f"{model}: the DP value belongs to the optimum's row"
         fractions = rows["mean_reward"] / opt.mean_reward
         assert np.allclose(rows["fraction_of_optimum"], fractions), f"{model}: fraction != reward / optimum"
-        # no strategy beats the optimum by more than the sampling error of the two means
+        # no strategy beats the optimum by more than the sampling error of the two means (on
+        # the default grids: a coarse grid's policy is not the optimum, and a good agent beats it)
         error = (rows["ci_high"] - rows["ci_low"]) / 2 + (opt.ci_high - opt.ci_low) / 2
         beyond = rows[rows["mean_reward"] > opt.mean_reward + error]
-        assert beyond.empty, f"{model}: {beyond['policy'].tolist()} beat the optimum beyond sampling error"
+        coarse = prof.optimal.grid3 is not None or prof.optimal.grid1 is not None
+        assert coarse or beyond.empty, (
+            f"{model}: {beyond['policy'].tolist()} beat the optimum beyond sampling error"
+        )
 
 
 def noise(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
@@ -272,11 +276,11 @@ def screen(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
         ["Model", "variant", "budget", "best", "fraction_of_optimum", "best_steps", "steps_per_cpu_s"]
         + ["reached", "what"],
     )
-    _one_row_each(
-        table,
-        ["Model", "variant", "budget"],
-        set(zip(table["Model"], table["variant"], table["budget"], strict=True)),
-    )
+    _finite(table, "budget", "best", "fraction_of_optimum", "steps_per_cpu_s")
+    assert set(table["Model"]) <= set(MODELS), f"models {set(table['Model'])}"
+    pairs = set(zip(table["Model"], table["variant"], strict=True))
+    budgets = set(table["budget"])
+    _one_row_each(table, ["Model", "variant", "budget"], {(m, v, b) for m, v in pairs for b in budgets})
     for _, rows in table.groupby(["Model", "variant"]):  # a larger budget never scores less
         assert rows.sort_values("budget")["best"].is_monotonic_increasing
 
@@ -298,13 +302,20 @@ def learners(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
 
 
 def tuning(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
-    assert list(table.columns[:10]) == [
-        "Model", "trials", "complete", "pruned", "steps_per_trial", "cpu_h", "best_trial", "best_held_out",
-        "fraction_of_optimum", "clock",
-    ]  # fmt: skip
+    from pdgc_core.rl.algos.tuned import TUNED
+
+    _columns(
+        table,
+        ["Model", "trials", "complete", "pruned", "steps_per_trial", "cpu_h", "best_trial", "best_held_out"]
+        + ["fraction_of_optimum", "clock", "net", "activation", "learning_rate", "lr_schedule", "n_steps"]
+        + ["n_epochs", "gamma", "ent_coef"],
+    )
+    _finite(table, "cpu_h", "best_held_out", "fraction_of_optimum", "learning_rate", "gamma")
     assert (table["complete"] + table["pruned"] <= table["trials"]).all() and (table["complete"] >= 1).all()
     assert (table["best_trial"] < table["trials"]).all() and (table["cpu_h"] > 0).all()
     assert table["Model"].is_unique and set(table["Model"]) <= set(MODELS)
+    # every model with tuned settings has its study in the table
+    assert {f"Model {k[-1]}" for k in TUNED} <= set(table["Model"]), "a tuned model without its study"
 
 
 def best_agents(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
@@ -332,12 +343,23 @@ def gap_by_year(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
     _columns(table, ["model", "policy", "gap", "se", "final_share", "last10_share", "episodes"])
     _finite(table, "gap", "se", "final_share", "last10_share")
     assert (table["se"] >= 0).all() and (table["episodes"] == prof.optimal.episodes).all()
+    kinds = ["CEsc", "PPO", "best agent", "best agent + end game"]
+    _one_row_each(table, ["model", "policy"], {(m, k) for m in table["model"].unique() for k in kinds})
+    assert set(table["model"]) <= set(KEYS), f"models {set(table['model'])}"
 
 
 def seed_means_best_agents(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    _columns(
+        table,
+        ["Model", "policy", "mean_reward", "ci_low", "ci_high", "sd_seeds", "median", "iqm", "worst"]
+        + ["mean_harvest", "mean_penalty", "mean_length", "survival", "mean_study_reward"],
+    )
     _within(table, "ci_low", "mean_reward", "ci_high")
+    _episodes(table, "mean_reward", "mean_harvest", "mean_penalty", "mean_length")
+    _fraction(table, "survival")
+    assert set(table["Model"]) <= set(MODELS), f"models {set(table['Model'])}"
     kinds = ["CEsc", "CMort", "PPO", "best agent", "best agent + end game"]
-    _one_row_each(table, ["Model", "policy"], {(m, k) for m in table["Model"] for k in kinds})
+    _one_row_each(table, ["Model", "policy"], {(m, k) for m in table["Model"].unique() for k in kinds})
 
 
 TABLE_CHECKS: dict[str, Callable[[pd.DataFrame, Profile, bool], None]] = {

@@ -12,12 +12,12 @@ pytest.importorskip("stable_baselines3")
 from pdgc_core.core.batch import episode_seeds
 from pdgc_core.core.models import make_model
 from pdgc_core.core.simulate import rollout
-from pdgc_core.rl import pretrained_agents
 from pdgc_core.rl.algos import tuned
 from pdgc_core.rl.algos.agent import load_agent
 from pdgc_core.rl.pretrained import median_seed
 from pdgc_core.strategies.endgame import end_game
 from pdgc_core.strategies.policies import parse_policy
+from pdgc_core.study import shipped_agents as pretrained_agents
 from pdgc_core.study.sweeps.learners import LearnerSettings, learner_tasks, learners_sweep, load_learners
 from pdgc_core.utils.runner import Runner
 
@@ -62,7 +62,9 @@ def test_a_tuned_row_is_trained_with_the_tuned_settings_and_refused_once_they_ch
 
 def test_a_shipped_agent_acts_as_the_studys_agent_and_its_end_game_as_the_rows(study, tmp_path, monkeypatch):
     index = pretrained_agents.ship_agents(study, {"model1": "ppo-tuned"}, [0, 1, 2], tmp_path, n_episodes=30)
-    monkeypatch.setattr(pretrained_agents, "PRETRAINED_DIR", tmp_path)
+    from pdgc_core.rl import shipped
+
+    monkeypatch.setattr(shipped, "PRETRAINED_DIR", tmp_path)
     seeds, spec = episode_seeds(5, 30), make_model("model1")
     table = load_learners(study).table.set_index("seed")
     for s in (0, 1, 2):

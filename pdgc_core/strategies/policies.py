@@ -201,7 +201,7 @@ POLICY_KINDS: Mapping[str, PolicyKind] = MappingProxyType(
         ),
         "agent": PolicyKind(
             "agent:DIR|pretrained[@S]",
-            "pdgc_core.rl.algos.agent:build_agent",
+            "pdgc_core.rl.shipped:build_agent_policy",
             "a trained agent of any algorithm (pdgc train --algo ppo|sac|td3|tqc|recurrent-ppo); "
             "pretrained: the best learned agent shipped for the model",
         ),

@@ -367,13 +367,7 @@ def build_agent(args: str, spec: ModelSpec) -> AgentPolicy:
     """Builder of the ``agent:DIR`` policy kind (any algorithm)."""
     if not args:
         raise ValueError("policy 'agent:' needs a folder written by 'pdgc train' (any --algo)")
-    if args == "pretrained" or args.startswith("pretrained@"):
-        from pdgc_core.rl.pretrained import _pretrained_arg
-        from pdgc_core.rl.pretrained_agents import load_shipped_agent
-
-        policy = load_shipped_agent(spec, _pretrained_arg(args, "agent"))
-    else:
-        policy = load_agent(args)
+    policy = load_agent(args)
     if (policy.spec.key, policy.spec.variant) != (spec.key, spec.variant):
         raise ValueError(f"policy in {args} was trained on {policy.spec.name}, not {spec.name}")
     return policy

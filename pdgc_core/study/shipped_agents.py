@@ -24,7 +24,6 @@ import numpy as np
 
 from pdgc_core.core.models import ModelSpec
 from pdgc_core.rl.pretrained import (
-    PRETRAINED_DIR,
     RULE,
     SELECTION_EPISODES,
     SELECTION_SEED,
@@ -32,11 +31,21 @@ from pdgc_core.rl.pretrained import (
     median_seed,
     selection_scores,
 )
+from pdgc_core.rl.shipped import (
+    AGENT_KIND,
+    END_GAME_FILE,
+    _root,
+    build_agent_policy,
+    load_agent_alone,
+    shipped_agent_dir,
+    shipped_agents,
+)
 from pdgc_core.utils.files import atomic_write
 
 __all__ = [
     "AGENT_KIND",
     "CHOICE_SEED",
+    "build_agent_policy",
     "choose_variant",
     "load_shipped_agent",
     "ship_agents",
@@ -44,54 +53,21 @@ __all__ = [
     "shipped_agents",
 ]
 
-AGENT_KIND = "agent"  # the folder under <model>/
-END_GAME_FILE = "end_game.json"
 CHOICE_SEED = 100  # episode seed (stream 2) of the episodes the shipped variant is chosen on
 ROW_FACTS = ("variant", "label", "steps", "best_steps", "converged", "train_cpu_s", "agent_sha256")
-
-
-def _root(root: str | Path | None) -> Path:
-    return PRETRAINED_DIR if root is None else Path(root)
-
-
-def shipped_agents(model: str | ModelSpec, root: str | Path | None = None) -> dict[str, Any]:
-    """The index (``agent/seeds.json``) of the agents shipped for ``model`` (under ``root``)."""
-    spec = _base(model)
-    path = _root(root) / spec.key / AGENT_KIND / "seeds.json"
-    if not path.is_file():
-        raise FileNotFoundError(f"no shipped agents for {spec.name}: {path} is missing")
-    return json.loads(path.read_text())
-
-
-def shipped_agent_dir(
-    model: str | ModelSpec, seed: int | None = None, root: str | Path | None = None
-) -> Path:
-    """The folder of the shipped agent of ``model`` for training ``seed`` (default: the index's)."""
-    spec = _base(model)
-    index = shipped_agents(spec, root)
-    seed = int(index["default"]) if seed is None else int(seed)
-    if str(seed) not in index["scores"]:
-        raise ValueError(
-            f"no shipped agent seed {seed} for {spec.name}; shipped seeds: {', '.join(index['scores'])}"
-        )
-    return _root(root) / spec.key / AGENT_KIND / f"seed{seed}"
 
 
 def load_shipped_agent(
     model: str | ModelSpec, seed: int | None = None, end_game: bool = False, root: str | Path | None = None
 ) -> Any:
-    """The shipped agent of ``model`` (an :class:`~pdgc_core.rl.algos.agent.AgentPolicy`), or
-    with ``end_game`` that agent under its tuned end-game rule."""
-    from pdgc_core.rl.algos.agent import AgentPolicy
-
+    """The shipped agent of ``model``, or with ``end_game`` that agent under its tuned end-game rule."""
     spec = _base(model)
-    folder = shipped_agent_dir(spec, seed, root)
-    agent = AgentPolicy.load(folder, spec)
+    agent = load_agent_alone(spec, seed, root)
     if not end_game:
         return agent
     from pdgc_core.strategies.endgame import end_game as with_end_game
 
-    level = json.loads((folder / END_GAME_FILE).read_text())["escapement"]
+    level = json.loads((shipped_agent_dir(spec, seed, root) / END_GAME_FILE).read_text())["escapement"]
     return with_end_game(spec, agent, np.array([np.nan if v is None else v for v in level], dtype=float))
 
 
