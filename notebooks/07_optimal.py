@@ -86,7 +86,7 @@ from pdgc_core.publish.outputs import notebook_figures
 from pdgc_core.strategies.evaluate import EVALUATION_COLUMNS, evaluate
 from pdgc_core.study.classical import classical_policies, tuned_policies
 from pdgc_core.study.course import course_strategies
-from pdgc_core.study.optimum import gap_table, shape_vs_time, shape_vs_z, solve_cached
+from pdgc_core.study.optimum import gap_table, profile_grid, shape_vs_time, shape_vs_z, solve_cached
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.utils.paths import runs_dir as runs_folder
 
@@ -164,10 +164,7 @@ print(f"solve agrees: largest difference in V_0 {np.abs(small.v0 - v).max():.1e}
 # %%
 optimal, dp_value = {}, {}
 for key in ("model1", "model2", "model3", "model4"):
-    grid = (prof.optimal.grid1,) if key == "model1" and prof.optimal.grid1 else None
-    nodes = None
-    if key != "model1":
-        grid, nodes = prof.optimal.grid3, prof.optimal.nodes3
+    grid, nodes = profile_grid(prof, key)
     t0 = time.perf_counter()
     optimal[key] = solve_cached(key, grid, nodes, runs)
     sol = optimal[key].solution

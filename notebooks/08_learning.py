@@ -75,7 +75,7 @@ from pdgc_core.strategies.evaluate import evaluate
 from pdgc_core.strategies.policies import CEsc, parse_policy
 from pdgc_core.study.agents import require_rl
 from pdgc_core.study.classical import classical_policies, tuned_policies
-from pdgc_core.study.optimum import gap_by_year, shape_vs_time, solve_cached
+from pdgc_core.study.optimum import gap_by_year, profile_grid, shape_vs_time, solve_cached
 from pdgc_core.study.profiles import get_profile
 from pdgc_core.study.sweeps.learners import load_learners
 from pdgc_core.study.sweeps.screen import load_screen
@@ -360,10 +360,7 @@ for m in shipped:
 # value carries the grid's error, -0.7 % to +0.8 % by model; notebook 7)
 opt = {}
 for m in shipped:
-    grid, nodes = ((prof.optimal.grid1,), None) if m == "model1" and prof.optimal.grid1 else (None, None)
-    if m != "model1":
-        grid, nodes = prof.optimal.grid3, prof.optimal.nodes3
-    opt[m] = solve_cached(m, grid, nodes, runs)
+    opt[m] = solve_cached(m, *profile_grid(prof, m), runs)
 sim_opt = {
     m: float(evaluate(m, {"opt": p}, cfg.eval_episodes, seed=cfg.eval_seed).summary["mean_reward"].iloc[0])
     for m, p in opt.items()
@@ -461,12 +458,12 @@ years, gaps, shapes = [], [], {}
 classical = tuned_policies(prof, seed, figs)
 rich = {"model1": (1.0,), "model2": (0.9, 0.9, 0.3), "model3": (0.9, 0.9, 0.3), "model4": (0.9, 0.9, 0.3)}
 for m in (k for k in rich if k in shipped):
-    agent = load_shipped_agent(m)
+    agent, with_end = load_shipped_agent(m), load_shipped_agent(m, end_game=True)
     policies = {
         "CEsc": classical_policies(m, classical[m])["CEsc"],
         "PPO": parse_policy("ppo:pretrained", m),
         "best agent": agent,
-        "best agent + end game": load_shipped_agent(m, end_game=True),
+        "best agent + end game": with_end,
     }
     y, g = gap_by_year(opt[m], policies, prof.optimal.episodes, seed)
     years.append(y)
@@ -474,7 +471,7 @@ for m in (k for k in rich if k in shipped):
     shapes[make_model(m).name] = {
         "optimal": shape_vs_time(opt[m], rich[m]),
         "best agent": shape_vs_time(agent, rich[m]),
-        "best agent + end game": shape_vs_time(load_shipped_agent(m, end_game=True), rich[m]),
+        "best agent + end game": shape_vs_time(with_end, rich[m]),
     }
 years = pd.concat(years, ignore_index=True)
 gaps = pd.concat(gaps, ignore_index=True)

@@ -18,7 +18,23 @@ from pdgc_core.optimal.solve import default_nodes, make_grids, solve
 from pdgc_core.optimal.validate import start_value
 from pdgc_core.strategies.evaluate import Evaluation
 
-__all__ = ["escapement", "gap_by_year", "gap_table", "shape_vs_time", "shape_vs_z", "solve_cached"]
+__all__ = [
+    "escapement",
+    "gap_by_year",
+    "gap_table",
+    "profile_grid",
+    "shape_vs_time",
+    "shape_vs_z",
+    "solve_cached",
+]
+
+
+def profile_grid(profile: Any, model: str) -> tuple[tuple[int, ...] | None, int | None]:
+    """The DP grid and quadrature nodes a profile solves ``model`` with (None: the defaults)."""
+    opt = profile.optimal
+    if model == "model1":
+        return ((opt.grid1,) if opt.grid1 else None), None
+    return opt.grid3, opt.nodes3
 
 
 def solve_cached(
