@@ -11,7 +11,7 @@ pytest.importorskip("stable_baselines3")
 
 from pdgc_core.core.models import make_model
 from pdgc_core.rl import AgentPolicy, GPPolicy, fit_gp, load_pretrained
-from pdgc_core.rl.gp import SINGLE_POINTS, grids, popular_window
+from pdgc_core.rl.gp import PREDICT_ROWS, SINGLE_POINTS, grids, popular_window
 from pdgc_core.strategies.policies import parse_policy
 from pdgc_core.study.profiles import get_profile
 
@@ -185,9 +185,14 @@ def test_shipped_weights_predict_as_a_refit_here(model):
 
 
 def _assert_predicts_as_sklearn(policy: GPPolicy, pop: np.ndarray) -> None:
-    """``policy`` predicts exactly as sklearn's own predict with its kernels and data."""
+    """``policy`` predicts exactly as sklearn's own predict with its kernels and data, block
+    by block: the policy computes :data:`PREDICT_ROWS` states at a time, and a BLAS product's
+    last bits depend on the shape of the batch it is given (and on how its threads split it),
+    so sklearn gets the same blocks."""
     from sklearn.gaussian_process import GaussianProcessRegressor
 
+    assert len(pop) > PREDICT_ROWS  # more than one block
     for j, kernel in enumerate(policy.kernels_):
         gpr = GaussianProcessRegressor(kernel=kernel, optimizer=None).fit(policy.inputs, policy.targets[:, j])
-        assert np.array_equal(np.clip(gpr.predict(pop), 0, 1), policy(pop)[:, j])
+        blocks = [gpr.predict(pop[s : s + PREDICT_ROWS]) for s in range(0, len(pop), PREDICT_ROWS)]
+        assert np.array_equal(np.clip(np.concatenate(blocks), 0, 1), policy(pop)[:, j])

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from scipy.spatial.distance import cdist
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteKernel
 
@@ -56,6 +57,7 @@ from pdgc_core.rl.gpfit import fit_theta, predictor_weights
 __all__ = [
     "GP_FORMAT",
     "GP_FORMATS",
+    "PREDICT_ROWS",
     "SINGLE_POINTS",
     "GPPolicy",
     "fit_gp",
@@ -84,6 +86,11 @@ COVERAGE = 0.7
 # instead of a few.
 SINGLE_POINTS = 401
 WINDOW_STREAM = Stream.WINDOWS
+# States per block of the policy's kernel product: a block of 256 x 3825 kernel values is 7.8
+# MB, made once per policy and reused. Allocating the full (states x points) matrices afresh
+# for every call, as sklearn's kernels do, spent more CPU in the kernel's page faults than in
+# the arithmetic (Model 4's PPO+GP on 1000 episodes: 8.4 s system beside 29.6 s user).
+PREDICT_ROWS = 256
 # what fit_gp reports to its ``progress`` callback, one unit each
 FIT_PHASES = ("PPO episodes for the windows", "PPO actions on the grids", "GP fit")
 
@@ -195,6 +202,8 @@ class GPPolicy:
         self.alphas = np.asarray(alphas, dtype=float)
         self.y_mean = np.zeros(k) if y_mean is None else np.asarray(y_mean, dtype=float)
         self.y_std = np.ones(k) if y_std is None else np.asarray(y_std, dtype=float)
+        self._buffer: np.ndarray | None = None  # the kernel block of __call__, made on first use
+        self._scaled: list[np.ndarray] = []
         if self.alphas.shape != self.targets.shape or self.y_mean.shape != (k,) or self.y_std.shape != (k,):
             raise ValueError(f"GP weights must be (points, {k}) with {k} means and scales")
 
@@ -238,12 +247,28 @@ class GPPolicy:
     def __call__(self, pop: np.ndarray) -> np.ndarray:
         pop = batch_populations(self.spec, pop)
         flat = pop.reshape(-1, pop.shape[-1])
-        # sklearn's predictive mean, step by step: k(x, inputs) @ alpha, then undo the scaling
-        cols = [
-            self.y_std[j] * (kernel(flat, self.inputs) @ self.alphas[:, j]) + self.y_mean[j]
-            for j, kernel in enumerate(self.kernels_)
-        ]
-        return batch_mortalities(self.spec, pop, np.stack(cols, axis=-1))
+        means = np.empty((len(flat), len(self.kernels_)))
+        for start in range(0, len(flat), PREDICT_ROWS):
+            means[start : start + PREDICT_ROWS] = self._means(flat[start : start + PREDICT_ROWS])
+        return batch_mortalities(self.spec, pop, means)
+
+    def _means(self, x: np.ndarray) -> np.ndarray:
+        """sklearn's predictive mean for at most :data:`PREDICT_ROWS` states, the same
+        arithmetic (``c * exp(-0.5 * cdist(x / l, inputs / l)) @ alpha``, scaled back; the
+        white-noise term is zero off the training set) in one reused buffer, so that no call
+        allocates a kernel matrix afresh."""
+        if self._buffer is None:
+            self._buffer = np.empty((PREDICT_ROWS, len(self.inputs)))
+            self._scaled = [self.inputs / k.k1.k2.length_scale for k in self.kernels_]
+        block = self._buffer[: len(x)]
+        out = np.empty((len(x), len(self.kernels_)))
+        for j, kernel in enumerate(self.kernels_):
+            cdist(x / kernel.k1.k2.length_scale, self._scaled[j], "sqeuclidean", out=block)
+            np.multiply(block, -0.5, out=block)
+            np.exp(block, out=block)
+            np.multiply(kernel.k1.k1.constant_value, block, out=block)
+            out[:, j] = self.y_std[j] * (block @ self.alphas[:, j]) + self.y_mean[j]
+        return out
 
     @property
     def kernels(self) -> list[str]:
