@@ -48,18 +48,35 @@ figures_dir = None
 runs_dir = None
 
 # %%
+import json
+
+import matplotlib.pyplot as plt
 import numpy as np
+import pandas as pd
 from IPython.display import display
 
+from pdgc_core.core.batch import episode_seeds
 from pdgc_core.core.models import make_model
 from pdgc_core.core.perturb import DYNAMIC_PARAMS, episode_rng, perturb
+from pdgc_core.core.simulate import simulate
 from pdgc_core.publish import plotting
 from pdgc_core.publish.macros import record_macros
 from pdgc_core.publish.outputs import notebook_figures, shown
-from pdgc_core.publish.sweeps.robust import plot_robust
+from pdgc_core.publish.sweeps import dp_values
+from pdgc_core.publish.sweeps.learners import plot_learner_curves
+from pdgc_core.publish.sweeps.robust import CONVERGED, converged_table, plot_robust, plot_robust_converged
+from pdgc_core.rl.algos.agent import load_agent
 from pdgc_core.study.agents import require_rl
 from pdgc_core.study.profiles import get_profile
-from pdgc_core.study.sweeps.robust import RobustSettings, load_robust, robust_sweep, summarise_robust
+from pdgc_core.study.sweeps.learners import load_learners
+from pdgc_core.study.sweeps.robust import (
+    RobustSettings,
+    learned_convergence,
+    learner_agents,
+    load_robust,
+    robust_sweep,
+    summarise_robust,
+)
 from pdgc_core.study.sweeps.stability import STUDY_SIGMAS
 from pdgc_core.utils.paths import repo_root
 
@@ -226,7 +243,150 @@ for row in summary.to_dict("records"):
 # or showing the agent the time are the obvious next tries. Where every misapplied rule
 # collapses the ecosystems are harsh for everyone.
 #
-# ## Exercises
+# ## Trained to convergence
+#
+# A budget answers a question about the budget. The learners study of notebook 8 trains
+# agents until their held-out curve has plateaued (the rule of notebook 8, a 20 M-step cap):
+# the nominal PPO (variant `ppo`) and, at every strength $\sigma$, the robust agent with and
+# without the curriculum (`ppo-robust0.12`, `ppo-robust0.12-curriculum`, ...), each from
+# three training seeds and with the default PPO settings:
+#
+# ```
+# pdgc learners --out figures/learners --models model4 --seeds 0-2 \
+#     --variants ppo ppo-robust0.04 ... ppo-robust0.20-curriculum
+# pdgc robust --out figures/robust-converged --learners figures/learners
+# ```
+#
+# The second command scores all of them on the same sets and episodes as above: each
+# strategy's per-episode score is the mean of its three seeds' (the seeds' spread is part of
+# the strategy), and the paired differences are per set, with a bootstrap interval over the
+# sets. The robust agent's held-out curve is scored on perturbed models, so it says when the
+# agent stopped improving, not how it compares.
+
+# %%
+learners_dir = repo_root() / "figures" / "learners"
+committed_c = repo_root() / "figures" / "robust-converged"
+if use_committed and committed_c.is_dir():
+    folder_c = committed_c
+else:  # the same small design as above, with the committed converged agents
+    folder_c = figs / f"robust-converged-{prof.name}"
+    n_sets, episodes = (1, 20) if prof.name == "smoke" else (4, 100)
+    report = robust_sweep(
+        folder_c,
+        repo_root() / "figures" / "stability-full",
+        RobustSettings(eval_episodes=episodes, learners=str(learners_dir)),
+        STUDY_SIGMAS[::2] if prof.name == "smoke" else STUDY_SIGMAS,
+        n_sets,
+        workers=1,
+        progress=False,
+    )
+    assert report.ok, report.failed
+table_c, _ = load_robust(folder_c)
+summary_c = summarise_robust(table_c)
+learned = load_learners(learners_dir).table
+seeds_c = int(table_c["PPOc_seeds"].map(len).iloc[0])
+counts = learned_convergence(learned, summary_c["sigma_param"], seeds_c)
+converged = converged_table(summary_c, counts)
+print(f"{len(table_c)} sets from {shown(folder_c)}, {seeds_c} training seeds per agent")
+display(converged.round(2))
+
+# %%
+fig = plot_robust_converged(summary_c)
+plotting.save_figure(fig, "fig_model4_robust_converged", figs)
+plotting.save_table(
+    converged,
+    "table_robust_converged",
+    figs,
+    caption="Per strength: the converged agents' mean reward over the perturbed sets (each the "
+    "mean of its training seeds), the converged robust agents' paired differences to the "
+    "converged nominal PPO and to the nominal CEsc (95 \\% bootstrap interval over sets), and "
+    "how many agents met the convergence rule.",
+)
+
+# %% tags=["paper"]
+# numbers for the manuscript: the converged agents at the weakest, a middle and the strongest strength
+picks = summary_c.sort_values("sigma_param").reset_index(drop=True)
+picks = picks.iloc[[0, len(picks) // 2, len(picks) - 1]]
+numbers = {"RobcSeeds": (seeds_c, "{:d}"), "RobcSets": (len(table_c), "{:d}")}
+numbers["RobcIsFull"] = (int(folder_c == committed_c), "{:d}")
+robust_kinds = ("robustc", "robustc_curriculum")  # one set of agents per strength; PPOc one for all
+for part, tag in (("agents", "Agents"), ("converged", "Converged")):
+    total = counts[f"PPOc_{part}"].iloc[0] + sum(counts[f"{k}_{part}"].sum() for k in robust_kinds)
+    numbers[f"Robc{tag}"] = (int(total), "{:d}")
+for end, row in zip(("Low", "Mid", "High"), picks.to_dict("records"), strict=True):
+    numbers[f"RobcSigma{end}"] = (100 * row["sigma_param"], "{:.0f}")
+    for label, tag in (("PPOc", "PPO"), ("robustc", "Robust"), ("robustc_curriculum", "Curr")):
+        numbers[f"Robc{tag}{end}"] = (row[f"{label}_mean"], "{:.1f}")
+    for label, tag in (("robustc", "Robust"), ("robustc_curriculum", "Curr")):
+        for part, suffix in (("", ""), ("_ci_low", "Lo"), ("_ci_high", "Hi")):
+            numbers[f"Robc{tag}Vs{suffix}{end}"] = (row[f"{label}_vs_PPOc{part}"], "{:.2f}")
+record_macros(numbers, source="10_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
+
+# %%
+# the answer per strength, read off the paired intervals over sets
+for row in summary_c.to_dict("records"):
+    for label, name in (("robustc", "robust"), ("robustc_curriculum", "robust with curriculum")):
+        lo, hi = row[f"{label}_vs_PPOc_ci_low"], row[f"{label}_vs_PPOc_ci_high"]
+        verdict = "above" if lo > 0 else "below" if hi < 0 else "not distinguishable from"
+        print(
+            f"sigma {row['sigma_param']:.2f}: converged {name} {verdict} converged nominal PPO "
+            f"({row[f'{label}_vs_PPOc']:+.2f}, interval {lo:+.2f} to {hi:+.2f})"
+        )
+
+# %% [markdown]
+# **Why, in three pictures.** The learning curves (the nominal agent's on the nominal model,
+# the robust agents' on perturbed ones), one slice of the policies (mortality of X against X,
+# with Y and Z at their nominal-PPO medians), and the sets where the converged robust agent
+# wins or loses most against the converged nominal one at the strongest strength, with the
+# parameters that moved most there.
+
+# %%
+strong = float(summary_c["sigma_param"].max())
+variants = ["ppo", f"ppo-robust{strong:.2f}", f"ppo-robust{strong:.2f}-curriculum"]
+curves = learned[(learned["model"] == "model4") & learned["variant"].isin(variants)]
+plot_learner_curves(curves, {"model4": dp_values()["model4"]}, variants)
+plt.show()
+
+# %%
+agents_c = learner_agents(learners_dir, strong, seeds_c)
+ppo_c = load_agent(agents_c["PPOc"][0], nominal)
+traj = simulate(nominal, ppo_c, seeds=episode_seeds(seed, 100), trajectories=True).trajectories
+slice_pop = np.zeros((101, 3))
+slice_pop[:, 0] = np.linspace(0.0, 1.0, 101)
+slice_pop[:, 1:] = traj["Y"].median(), traj["Z"].median()
+fig, ax = plt.subplots(figsize=(5.5, 3.4), layout="constrained")
+for label, folders in agents_c.items():
+    legend, colour, marker, _ = CONVERGED[label]
+    for i, f in enumerate(folders):
+        m_x = load_agent(f, nominal)(slice_pop)[:, 0]
+        ax.plot(
+            slice_pop[:, 0],
+            m_x,
+            color=colour,
+            marker=marker,
+            markevery=10,
+            ms=4,
+            lw=1,
+            label=legend if i == 0 else None,
+        )
+ax.set(xlabel="X (Y, Z at the nominal PPO's medians)", ylabel="$M_X$")
+ax.set_title(f"Converged policies, robust at $\\sigma$ = {strong:g}")
+ax.legend(fontsize=7)
+plt.show()
+
+# %%
+at = table_c[np.isclose(table_c["sigma_param"], strong)].copy()
+stab = repo_root() / "figures" / "stability-full"
+params = pd.DataFrame([json.loads((stab / f"{k}.json").read_text()) for k in at["key"]])
+names = [c for c in params.columns if c.startswith("param_")]
+rel = params[names].to_numpy() / np.array([nominal.params[n[6:]] for n in names]) - 1
+at["robust_minus_nominal"] = (at["robustc"] - at["PPOc"]).to_numpy()
+at["moved most"] = [
+    ", ".join(f"{names[j][6:]} {100 * r[j]:+.0f}%" for j in np.argsort(-np.abs(r))[:3]) for r in rel
+]
+ranked = at.sort_values("robust_minus_nominal")
+cols = ["set", "PPOc", "robustc", "robust_minus_nominal", "moved most"]
+display(pd.concat([ranked.head(3), ranked.tail(3)])[cols].round(2))
 #
 # 1. Which perturbed parameters hurt the nominal CEsc most? Regress `diff_CEsc0` (nominal CEsc
 #    minus per-set CEsc) on the relative parameter changes of the stability rows.
@@ -240,11 +400,6 @@ for row in summary.to_dict("records"):
 # least-squares fit of the loss on the relative changes ranks the parameters.
 
 # %% tags=["solution"]
-import json
-
-import pandas as pd
-
-stab = repo_root() / "figures" / "stability-full"
 params = pd.DataFrame([json.loads((stab / f"{k}.json").read_text()) for k in table["key"]])
 names = [c for c in params.columns if c.startswith("param_")]
 rel = params[names].to_numpy() / np.array([nominal.params[n[6:]] for n in names]) - 1

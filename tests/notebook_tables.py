@@ -259,6 +259,41 @@ def robust(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
     assert (table["all_misapplied_collapse"] <= table["sets"]).all()
 
 
+CONVERGED_LABELS = ["PPOc", "robustc", "robustc_curriculum"]
+ROBUST_CONVERGED_COLUMNS = [
+    "sigma_param",
+    "sets",
+    *(f"{k}_mean" for k in ["CEsc", "CEsc0", "PPO0", "robust", *CONVERGED_LABELS]),
+    *(
+        f"{k}_vs_{o}{end}"
+        for k in CONVERGED_LABELS[1:]
+        for o in ("PPOc", "CEsc0")
+        for end in ("", "_ci_low", "_ci_high")
+    ),
+    *(f"{k}_{n}" for k in CONVERGED_LABELS for n in ("agents", "converged")),
+]
+
+
+def robust_converged(table: pd.DataFrame, prof: Profile, rl: bool) -> None:
+    """The profile's strengths; each converged robust agent's paired difference is the
+    difference of the means and lies in its interval; at least one agent per strategy and
+    strength, no more converged than there are."""
+    _columns(table, ROBUST_CONVERGED_COLUMNS)
+    _finite(table, *ROBUST_CONVERGED_COLUMNS)
+    study = [0.04, 0.08, 0.12, 0.16, 0.2]
+    wanted = study[::2] if prof.name == "smoke" else study
+    assert table["sigma_param"].tolist() == wanted, f"strengths {table['sigma_param'].tolist()}"
+    for k in CONVERGED_LABELS[1:]:
+        for other in ("PPOc", "CEsc0"):
+            name = f"{k}_vs_{other}"
+            _within(table, f"{name}_ci_low", name, f"{name}_ci_high")
+            diff = table[f"{k}_mean"] - table[f"{other}_mean"]
+            assert np.allclose(diff, table[name], atol=1e-9), name
+    for k in CONVERGED_LABELS:
+        assert (table[f"{k}_agents"] >= 1).all(), k
+        assert table[f"{k}_converged"].between(0, table[f"{k}_agents"]).all(), k
+
+
 def _across(table: pd.DataFrame) -> None:
     """Across-seed lines: a mean within its interval, a count of seeds, the fraction of the DP
     value the mean over that model's DP value."""
@@ -373,6 +408,7 @@ TABLE_CHECKS: dict[str, Callable[[pd.DataFrame, Profile, bool], None]] = {
     "table_optimal_gap.csv": optimal_gap,
     "table_noise.csv": noise,
     "table_robust.csv": robust,
+    "table_robust_converged.csv": robust_converged,
     "table_screen.csv": screen,
     "table_learners.csv": learners,
     "table_tuning.csv": tuning,

@@ -232,3 +232,46 @@ def test_a_learners_folders_converged_agents_are_scored_on_the_same_episodes(age
     shutil.rmtree(learners / "model4_ppo_s0")
     with pytest.raises(ValueError, match="lacks 1 agent"):
         robust_sweep(tmp_path / "x", COMMITTED, settings, STRENGTHS, n_sets=1, workers=1, progress=False)
+
+
+def test_convergence_counts_each_strategys_agents_of_the_wanted_seeds():
+    from pdgc_core.study.sweeps.robust import learned_convergence
+
+    rows = [
+        ("model4", "ppo", 0, True),
+        ("model4", "ppo", 1, False),
+        ("model4", "ppo", 2, True),  # a seed beyond the two wanted
+        ("model3", "ppo", 0, True),  # another model
+        ("model4", "ppo-robust0.04", 0, True),
+        ("model4", "ppo-robust0.04", 1, True),
+        ("model4", "ppo-robust0.04-curriculum", 0, False),
+        ("model4", "ppo-robust0.20", 0, True),
+    ]
+    learners = pd.DataFrame(rows, columns=["model", "variant", "seed", "converged"])
+    got = learned_convergence(learners, [0.04, 0.2], seeds=2).set_index("sigma_param")
+    assert got.loc[0.04, "PPOc_agents"] == 2 and got.loc[0.04, "PPOc_converged"] == 1
+    assert got.loc[0.04, "robustc_agents"] == 2 and got.loc[0.04, "robustc_converged"] == 2
+    assert got.loc[0.04, "robustc_curriculum_agents"] == 1 and got.loc[0.04, "robustc_curriculum_converged"] == 0
+    assert got.loc[0.2, "robustc_agents"] == 1 and got.loc[0.2, "robustc_curriculum_agents"] == 0
+
+
+def test_the_converged_table_holds_the_summarys_numbers_and_the_counts():
+    from pdgc_core.publish.sweeps.robust import converged_table
+
+    labels = ("CEsc", "CEsc0", "CMort0", "PPO0", "PPO0+GP", "robust", "robust+GP")
+    rows = []
+    for sigma in (0.04, 0.2):
+        for j, (ppoc, robc) in enumerate([(50.0, 51.0), (40.0, 43.0)]):
+            row = {"sigma_param": sigma, "set": j, "set_PPO": 45.0, "set_PPO+GP": 45.0}
+            row |= {label: 30.0 + j for label in labels} | {f"{k}_survival": 1.0 for k in labels}
+            row |= {"PPOc": ppoc, "robustc": robc, "robustc_curriculum": ppoc - 1}
+            rows.append(row)
+    summary = summarise_robust(pd.DataFrame(rows))
+    counts = pd.DataFrame(
+        {"sigma_param": [0.04, 0.2], "PPOc_agents": [3, 3], "PPOc_converged": [3, 3]}
+    )
+    table = converged_table(summary, counts)
+    assert table["robustc_vs_PPOc"].tolist() == [2.0, 2.0]  # (1 + 3) / 2 per strength
+    assert table["robustc_curriculum_vs_PPOc"].tolist() == [-1.0, -1.0]
+    assert table["robustc_vs_CEsc0_ci_low"].le(table["robustc_vs_CEsc0"]).all()
+    assert table["PPOc_converged"].tolist() == [3, 3] and table["robustc_mean"].tolist() == [47.0, 47.0]

@@ -103,6 +103,10 @@ def _learning(name: str, kind: str, what: str) -> Output:
     return Output(name, kind, "08_learning", what, needs_rl=True)
 
 
+def _uncertain(name: str, kind: str, what: str) -> Output:
+    return Output(name, kind, "10_uncertain", what, needs_rl=True)
+
+
 OUTPUTS: tuple[Output, ...] = (
     Output(
         "fig_model1_cmort_cesc_policies_and_trajectories",
@@ -317,19 +321,21 @@ OUTPUTS: tuple[Output, ...] = (
         "09_noise",
         "mean reward against measurement error and against implementation error, per strategy and model",
     ),
-    Output(
+    _uncertain(
         "fig_model4_robust",
         "figure",
-        "10_uncertain",
         "every strategy (nominal, robust, per set) on the perturbed Model 4 sets, against the strength",
-        needs_rl=True,
     ),
-    Output(
-        "table_robust",
-        "table",
-        "10_uncertain",
-        "the numbers of the robust figure, the robust agent against the nominal ones",
-        needs_rl=True,
+    _uncertain(
+        "table_robust", "table", "the numbers of the robust figure, the robust agent against the nominal ones"
+    ),
+    _uncertain(
+        "fig_model4_robust_converged",
+        "figure",
+        "the converged robust agents, with and without curriculum, against the converged nominal PPO",
+    ),
+    _uncertain(
+        "table_robust_converged", "table", "the numbers of the converged robust figure, with convergence"
     ),
 )
 

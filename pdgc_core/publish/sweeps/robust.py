@@ -14,7 +14,15 @@ from pdgc_core.publish.plotting.stability import sets_label
 from pdgc_core.publish.sweeps import write_summary
 from pdgc_core.study.sweeps.robust import load_robust, summarise_robust
 
-__all__ = ["PLOTTED", "plot_robust", "summarise_robust_folder", "write_robust_summary"]
+__all__ = [
+    "CONVERGED",
+    "PLOTTED",
+    "converged_table",
+    "plot_robust",
+    "plot_robust_converged",
+    "summarise_robust_folder",
+    "write_robust_summary",
+]
 
 # label in the rows -> (legend, colour, marker, filled): nominal ("0") ones open, per-set ones filled
 PLOTTED = {
@@ -27,6 +35,19 @@ PLOTTED = {
     "robust": ("robust PPO", STRATEGY_COLOURS["robust PPO"], "D", True),
     "robust+GP": ("robust PPO+GP", STRATEGY_COLOURS["robust PPO+GP"], "D", True),
 }
+
+# the agents of a learners folder, trained to convergence (robust rows made with --learners)
+CONVERGED = {
+    "PPOc": ("PPO, nominal, converged", STRATEGY_COLOURS["PPO"], "v", False),
+    "robustc": ("robust PPO, converged", STRATEGY_COLOURS["robust PPO"], "P", True),
+    "robustc_curriculum": ("robust PPO, converged, curriculum", STRATEGY_COLOURS["robust PPO"], "*", True),
+}
+# each paired difference of the converged figure: (summary column, legend, colour, marker, filled)
+CONVERGED_PAIRS = (
+    ("robustc_vs_PPOc", "robust PPO, converged", *CONVERGED["robustc"][1:]),
+    ("robustc_curriculum_vs_PPOc", "robust PPO, converged, curriculum", *CONVERGED["robustc_curriculum"][1:]),
+    ("robust_vs_PPO0", "robust PPO minus nominal PPO, study budget", *PLOTTED["robust"][1:3], False),
+)
 
 
 def plot_robust(summary: pd.DataFrame) -> Figure:
@@ -71,3 +92,62 @@ def summarise_robust_folder(
     the folder itself); returns the summary and the rows left out (file name -> why)."""
     table, left_out = load_robust(folder)
     return write_robust_summary(table, Path(figures) if figures else Path(folder), name), left_out
+
+
+def plot_robust_converged(summary: pd.DataFrame) -> Figure:
+    """Left: the converged agents' mean reward over sets (bar: standard deviation) beside the
+    nominal and per-set CEsc; right: the converged robust agents' paired difference to the
+    converged nominal PPO (95 % interval over sets), and the study-budget robust agent's to the
+    shipped nominal PPO."""
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 4.4), sharex=True, layout="constrained")
+    x = summary["sigma_param"].to_numpy()
+    shown = {k: PLOTTED[k] for k in ("CEsc", "CEsc0")} | CONVERGED
+    for k, (label, (legend, colour, marker, filled)) in enumerate(shown.items()):
+        dx = (k - (len(shown) - 1) / 2) * 0.004
+        style = {"fmt": marker, "capsize": 3, "color": colour, "ms": 6, "label": legend}
+        axes[0].errorbar(
+            x + dx,
+            summary[f"{label}_mean"],
+            yerr=summary[f"{label}_sd"].fillna(0.0),
+            mfc=colour if filled else "white",
+            **style,
+        )
+    for k, (name, legend, colour, marker, filled) in enumerate(CONVERGED_PAIRS):
+        dx = (k - 1) * 0.004
+        mean = summary[name].to_numpy()
+        err = [mean - summary[f"{name}_ci_low"].to_numpy(), summary[f"{name}_ci_high"].to_numpy() - mean]
+        axes[1].errorbar(
+            x + dx,
+            mean,
+            yerr=err,
+            fmt=marker,
+            capsize=3,
+            color=colour,
+            ms=6,
+            mfc=colour if filled else "white",
+            label=legend,
+        )
+    axes[1].axhline(0.0, color=STRATEGY_COLOURS["PPO"], lw=1, ls=":")
+    for ax in axes:
+        ax.set_xticks(x, [f"{v:g}" for v in x])
+        ax.set_xlabel(r"perturbation strength $\sigma_{param}$")
+    axes[0].set(ylabel="mean reward on the true model")
+    axes[0].set_title(f"Converged agents on the perturbed model ({sets_label(summary)})")
+    axes[1].set(ylabel="paired difference (95 % interval over sets)")
+    axes[1].set_title("Trained across models minus trained on the nominal model")
+    axes[0].legend(fontsize=8, loc="best")
+    axes[1].legend(fontsize=8, loc="best")
+    return fig
+
+
+def converged_table(summary: pd.DataFrame, converged: pd.DataFrame) -> pd.DataFrame:
+    """Per strength, the converged agents' means and their paired differences to the
+    converged nominal PPO and to the nominal CEsc (with intervals), beside the study-budget
+    robust agent, and ``converged``'s counts of the agents that met the convergence rule
+    (:func:`pdgc_core.study.sweeps.robust.learned_convergence`)."""
+    cols = ["sigma_param", "sets", "CEsc_mean", "CEsc0_mean", "PPO0_mean", "robust_mean"]
+    cols += [f"{label}_mean" for label in CONVERGED]
+    for label in ("robustc", "robustc_curriculum"):
+        for other in ("PPOc", "CEsc0"):
+            cols += [f"{label}_vs_{other}{end}" for end in ("", "_ci_low", "_ci_high")]
+    return summary[cols].merge(converged, on="sigma_param", how="left", validate="one_to_one")

@@ -64,6 +64,8 @@ __all__ = [
     "ROBUST",
     "ROBUST_DIR",
     "RobustSettings",
+    "learned_convergence",
+    "learner_agents",
     "load_robust",
     "robust_agent_dir",
     "robust_sweep",
@@ -151,6 +153,24 @@ def learner_agents(folder: str | os.PathLike[str], sigma: float, seeds: int) -> 
         label: [Path(folder) / AGENTS / learner_key("model4", variant.format(sigma), s) for s in range(seeds)]
         for label, variant in LEARNED.items()
     }
+
+
+def learned_convergence(learners: pd.DataFrame, sigmas: Sequence[float], seeds: int) -> pd.DataFrame:
+    """Per strength, how many of each converged strategy's agents (training seeds 0 ..
+    ``seeds`` - 1, rows of a ``pdgc learners`` folder) there are and how many met the
+    convergence rule: ``<label>_agents`` and ``<label>_converged``."""
+    out = []
+    for sigma in sigmas:
+        rec: dict[str, Any] = {"sigma_param": float(sigma)}
+        for label, variant in LEARNED.items():
+            rows = learners[
+                (learners["model"] == "model4")
+                & (learners["variant"] == variant.format(sigma))
+                & (learners["seed"] < seeds)
+            ]
+            rec[f"{label}_agents"], rec[f"{label}_converged"] = len(rows), int(rows["converged"].sum())
+        out.append(rec)
+    return pd.DataFrame(out)
 
 
 def _learned_fields(
