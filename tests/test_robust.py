@@ -251,7 +251,8 @@ def test_convergence_counts_each_strategys_agents_of_the_wanted_seeds():
     got = learned_convergence(learners, [0.04, 0.2], seeds=2).set_index("sigma_param")
     assert got.loc[0.04, "PPOc_agents"] == 2 and got.loc[0.04, "PPOc_converged"] == 1
     assert got.loc[0.04, "robustc_agents"] == 2 and got.loc[0.04, "robustc_converged"] == 2
-    assert got.loc[0.04, "robustc_curriculum_agents"] == 1 and got.loc[0.04, "robustc_curriculum_converged"] == 0
+    curriculum = got.loc[0.04, ["robustc_curriculum_agents", "robustc_curriculum_converged"]]
+    assert curriculum.tolist() == [1, 0]
     assert got.loc[0.2, "robustc_agents"] == 1 and got.loc[0.2, "robustc_curriculum_agents"] == 0
 
 
@@ -267,9 +268,7 @@ def test_the_converged_table_holds_the_summarys_numbers_and_the_counts():
             row |= {"PPOc": ppoc, "robustc": robc, "robustc_curriculum": ppoc - 1}
             rows.append(row)
     summary = summarise_robust(pd.DataFrame(rows))
-    counts = pd.DataFrame(
-        {"sigma_param": [0.04, 0.2], "PPOc_agents": [3, 3], "PPOc_converged": [3, 3]}
-    )
+    counts = pd.DataFrame({"sigma_param": [0.04, 0.2], "PPOc_agents": [3, 3], "PPOc_converged": [3, 3]})
     table = converged_table(summary, counts)
     assert table["robustc_vs_PPOc"].tolist() == [2.0, 2.0]  # (1 + 3) / 2 per strength
     assert table["robustc_curriculum_vs_PPOc"].tolist() == [-1.0, -1.0]
