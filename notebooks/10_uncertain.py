@@ -320,6 +320,9 @@ for end, row in zip(("Low", "Mid", "High"), picks.to_dict("records"), strict=Tru
     for label, tag in (("robustc", "Robust"), ("robustc_curriculum", "Curr")):
         for part, suffix in (("", ""), ("_ci_low", "Lo"), ("_ci_high", "Hi")):
             numbers[f"Robc{tag}Vs{suffix}{end}"] = (row[f"{label}_vs_PPOc{part}"], "{:.2f}")
+        # the verdict of the paired interval: 1 above the converged nominal PPO, -1 below, 0 neither
+        lo, hi = row[f"{label}_vs_PPOc_ci_low"], row[f"{label}_vs_PPOc_ci_high"]
+        numbers[f"Robc{tag}Verdict{end}"] = (1 if lo > 0 else -1 if hi < 0 else 0, "{:d}")
 record_macros(numbers, source="10_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %%

@@ -99,6 +99,33 @@ TUNED: Mapping[str, Tuned] = MappingProxyType(
             steps=1000000,
             cpu_s=1684.4,
         ),
+        # as Model 4's study: 16 complete, 14 pruned
+        "model2": Tuned(
+            model="model2",
+            algo="ppo",
+            overrides={
+                "n_envs": 256,
+                "n_steps": 64,
+                "batch_size": 2048,
+                "n_epochs": 5,
+                "learning_rate": 0.0016266250318039796,
+                "lr_schedule": "linear",
+                "gamma": 0.99,
+                "gae_lambda": 0.9,
+                "clip_range": 0.2,
+                "ent_coef": 0.001,
+                "log_std_init": -0.9072210594083132,
+                "net_arch": [64, 64, 64],
+                "activation": "relu",
+            },
+            flags={},
+            study="tune-model2.db",
+            trial=23,
+            value=20.00408844668937,
+            trials=30,
+            steps=1000000,
+            cpu_s=1077.9,
+        ),
         # as Model 4's study
         "model3": Tuned(
             model="model3",
