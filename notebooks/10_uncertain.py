@@ -239,9 +239,9 @@ for row in summary.to_dict("records"):
 # is close to the nominal agent at the weakest strengths and below it at the strongest:
 # with 1.2 M steps, one policy for a whole family of ecosystems is a harder task than one for
 # the nominal model, and the agent settles on a more cautious policy that harvests less
-# where the nominal one would have done well. More training, a curriculum (`--curriculum`)
-# or showing the agent the time are the obvious next tries. Where every misapplied rule
-# collapses the ecosystems are harsh for everyone.
+# where the nominal one would have done well. Where every misapplied rule collapses the
+# ecosystems are harsh for everyone. Whether the budget or the method is to blame is the
+# next section's question.
 #
 # ## Trained to convergence
 #
@@ -323,7 +323,7 @@ for end, row in zip(("Low", "Mid", "High"), picks.to_dict("records"), strict=Tru
         # the verdict of the paired interval: 1 above the converged nominal PPO, -1 below, 0 neither
         lo, hi = row[f"{label}_vs_PPOc_ci_low"], row[f"{label}_vs_PPOc_ci_high"]
         numbers[f"Robc{tag}Verdict{end}"] = (1 if lo > 0 else -1 if hi < 0 else 0, "{:d}")
-record_macros(numbers, source="10_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
+recorded = record_macros(numbers, source="10_uncertain", figures_dir=figs, profile=prof.name, seed=seed)
 
 # %%
 # the answer per strength, read off the paired intervals over sets
@@ -383,13 +383,34 @@ stab = repo_root() / "figures" / "stability-full"
 params = pd.DataFrame([json.loads((stab / f"{k}.json").read_text()) for k in at["key"]])
 names = [c for c in params.columns if c.startswith("param_")]
 rel = params[names].to_numpy() / np.array([nominal.params[n[6:]] for n in names]) - 1
-at["robust_minus_nominal"] = (at["robustc"] - at["PPOc"]).to_numpy()
+at["robust - PPOc"] = (at["robustc"] - at["PPOc"]).to_numpy()
+at["curriculum - PPOc"] = (at["robustc_curriculum"] - at["PPOc"]).to_numpy()
 at["moved most"] = [
     ", ".join(f"{names[j][6:]} {100 * r[j]:+.0f}%" for j in np.argsort(-np.abs(r))[:3]) for r in rel
 ]
-ranked = at.sort_values("robust_minus_nominal")
-cols = ["set", "PPOc", "robustc", "robust_minus_nominal", "moved most"]
+ranked = at.sort_values("curriculum - PPOc")  # the sets the curriculum agent loses and wins most
+cols = ["set", "PPOc", "robust - PPOc", "curriculum - PPOc", "moved most"]
 display(pd.concat([ranked.head(3), ranked.tail(3)])[cols].round(2))
+
+# %% [markdown]
+# **What it shows.** Trained to convergence, the two ways of training across models part.
+# Trained on perturbed models from its first step, the robust agent falls behind the
+# nominal one from $\sigma = 0.08$ on, more the stronger the perturbation. Its held-out
+# curve is flat from the first checks at about half the DP value: on a family of harsh
+# models it settles early on a policy close to constant mortality (it fishes at every
+# stock size, even the smallest, and little at large ones: the slice), and the rule rightly
+# calls that a plateau. It is worse on the nominal model too (the learners table of
+# notebook 8), so it is not a cautious policy that pays where caution pays; it is a worse
+# one. With the curriculum, which raises $\sigma$ from zero over the first half of training,
+# the agent first learns the nominal model's escapement-shaped policy and keeps its shape
+# as the models widen, fishing a little harder at large stocks. It then stays within 1.5 %
+# of the nominal agent at every strength: at $\sigma = 0.12$ and $0.20$ its paired interval
+# lies just above zero (a gain under 1 % of the reward, made on harsh sets where the
+# nominal agent fares worst: its largest wins in the table above are sets where the nominal
+# agent nearly collapses), at $0.16$ the two are level, and at the two weakest strengths it
+# gives up a little. So training across
+# models does answer the study's third direction, but only with a curriculum, and only by a
+# little: the nominal agent's state feedback was already most of the robustness there was.
 #
 # 1. Which perturbed parameters hurt the nominal CEsc most? Regress `diff_CEsc0` (nominal CEsc
 #    minus per-set CEsc) on the relative parameter changes of the stability rows.

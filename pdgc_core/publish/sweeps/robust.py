@@ -44,9 +44,13 @@ CONVERGED = {
 }
 # each paired difference of the converged figure: (summary column, legend, colour, marker, filled)
 CONVERGED_PAIRS = (
-    ("robustc_vs_PPOc", "robust PPO, converged", *CONVERGED["robustc"][1:]),
-    ("robustc_curriculum_vs_PPOc", "robust PPO, converged, curriculum", *CONVERGED["robustc_curriculum"][1:]),
-    ("robust_vs_PPO0", "robust PPO minus nominal PPO, study budget", *PLOTTED["robust"][1:3], False),
+    ("robustc_vs_PPOc", "converged: robust minus nominal", *CONVERGED["robustc"][1:]),
+    (
+        "robustc_curriculum_vs_PPOc",
+        "converged: robust with curriculum minus nominal",
+        *CONVERGED["robustc_curriculum"][1:],
+    ),
+    ("robust_vs_PPO0", "study budget: robust minus nominal (shipped)", *PLOTTED["robust"][1:3], False),
 )
 
 
@@ -104,7 +108,13 @@ def plot_robust_converged(summary: pd.DataFrame) -> Figure:
     shown = {k: PLOTTED[k] for k in ("CEsc", "CEsc0")} | CONVERGED
     for k, (label, (legend, colour, marker, filled)) in enumerate(shown.items()):
         dx = (k - (len(shown) - 1) / 2) * 0.004
-        style = {"fmt": marker, "capsize": 3, "color": colour, "ms": 6, "label": legend}
+        style = {
+            "fmt": marker,
+            "capsize": 3,
+            "color": colour,
+            "ms": 9 if marker == "*" else 6,
+            "label": legend,
+        }
         axes[0].errorbar(
             x + dx,
             summary[f"{label}_mean"],
