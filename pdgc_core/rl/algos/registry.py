@@ -25,7 +25,8 @@ collapsing policy). SAC's knobs, on 64 envs: updating every 4th VecEnv step 51.5
 transitions), minibatches of 128 50.5 and 50.8 (810). Fewer updates per transition (256
 envs, or the same 64 updated less often) let SAC and TQC see more transitions in the same
 time and end higher, but start slower; none reaches PPO at either budget. On Model 1
-PPO reaches 1.61 (DP value 2.07) and SAC, TQC and TD3 never leave a collapsing policy.
+PPO reaches 1.61 (DP value 2.07), RecurrentPPO 1.64, and SAC, TQC and TD3 never leave a
+collapsing policy, with any of the knobs above or with 256 envs (held-out best -5.4 to 0.0).
 """
 
 from __future__ import annotations
@@ -156,7 +157,7 @@ _PPO_LIKE = {
     "normalize_reward": True,
     "normalize_obs": True,
 }
-_WHY = "reasoned from PPO's measured default; to be chosen by measurement"
+_WHY = "reasoned from PPO's measured default; the screen above found none better at equal CPU"
 OFF_POLICY_DEFAULT = OffPolicyPreset(name="default", description=_WHY)
 RECURRENT_DEFAULT = RecurrentPreset(name="default", description=_WHY, **_PPO_LIKE)
 
