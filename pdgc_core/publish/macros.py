@@ -38,6 +38,7 @@ from pdgc_core.core.artifacts import read_json
 from pdgc_core.core.models import MODEL_KEYS
 from pdgc_core.study.profiles import STUDY_STABILITY, get_profile
 from pdgc_core.study.sweeps.base import SWEEP_FILE
+from pdgc_core.study.sweeps.robust import ROBUST, RobustSettings
 from pdgc_core.utils.files import atomic_write
 
 __all__ = [
@@ -288,6 +289,11 @@ def _noise_design(root: Path) -> int:
     return len(models) * len(levels) * len(strategies)
 
 
+def _robust_converged_settings(root: Path) -> RobustSettings:
+    settings = json.loads((root / "figures" / "robust-converged" / SWEEP_FILE).read_text())["settings"]
+    return ROBUST.settings_from(settings, "figures/robust-converged")
+
+
 def _sets_per_strength(root: Path) -> Counter:
     folder = root / "figures" / "stability-full"
     return Counter(m.group(1) for p in row_files(folder) if (m := _ROW_STRENGTH.match(p.name)))
@@ -307,6 +313,8 @@ COUNTS: Mapping[str, Callable[[Path], int]] = MappingProxyType(
         "NoiseMissingRows": lambda root: _noise_design(root) - len(row_files(root / "figures" / "noise")),
         "NoiseEpisodes": lambda root: int(_noise_settings(root)["eval_episodes"]),
         "RobSets": lambda root: len(row_files(root / "figures" / "robust-full")),
+        "RobcSets": lambda root: len(row_files(root / "figures" / "robust-converged")),
+        "RobcSeeds": lambda root: _robust_converged_settings(root).learner_seeds,
         "StabFullTasks": lambda root: len(row_files(root / "figures" / "stability-full")),
         "StabFullStudyTasks": lambda root: len(STUDY_STABILITY.sigmas) * STUDY_STABILITY.sets,
         "StabFullSetsMin": lambda root: min(_sets_per_strength(root).values()),
