@@ -330,8 +330,9 @@ plotting.save_figure(fig, "fig_tuning", figs)
 # trial's held-out mean is above the DP value itself. Trained again to convergence and scored
 # on the 1000 evaluation episodes, its settings do no better than the same clock with the
 # default preset (the table of the learners above: `ppo-tuned` against `ppo-last3`). On
-# Models 2, 3 and 4 the tuned settings hold up: they beat the default preset across seeds. A study's best value is a selection, not a
-# measurement; the measurement is the retrained agent on episodes the study never saw.
+# Models 2, 3 and 4 the tuned settings hold up: they beat the default preset across seeds.
+# A study's best value is a selection, not a measurement; the measurement is the retrained
+# agent on episodes the study never saw.
 # %% [markdown]
 # ## The best agents, shipped
 #
