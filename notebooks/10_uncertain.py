@@ -349,6 +349,10 @@ variants = ["ppo", f"ppo-robust{strong:.2f}", f"ppo-robust{strong:.2f}-curriculu
 curves = learned[(learned["model"] == "model4") & learned["variant"].isin(variants)]
 plot_learner_curves(curves, {"model4": dp_values()["model4"]}, variants)
 plt.show()
+# the same agents on the nominal model: the learners rows' means on their 1000 evaluation episodes
+at_home = learned[(learned["model"] == "model4") & learned["variant"].str.match(r"^ppo(-robust.*)?$")]
+at_home = at_home[at_home["seed"] < seeds_c].groupby("variant")[["mean_reward", "survival"]].mean()
+display(at_home.round(3))
 
 # %%
 agents_c = learner_agents(learners_dir, strong, seeds_c)
@@ -399,9 +403,8 @@ display(pd.concat([ranked.head(3), ranked.tail(3)])[cols].round(2))
 # curve is flat from the first checks at about half the DP value: on a family of harsh
 # models it settles early on a policy close to constant mortality (it fishes at every
 # stock size, even the smallest, and little at large ones: the slice), and the rule rightly
-# calls that a plateau. It is worse on the nominal model too (the learners table of
-# notebook 8), so it is not a cautious policy that pays where caution pays; it is a worse
-# one. With the curriculum, which raises $\sigma$ from zero over the first half of training,
+# calls that a plateau. It is worse on the nominal model too (the table under the
+# curves), so it is not a cautious policy that pays where caution pays; it is a worse one. With the curriculum, which raises $\sigma$ from zero over the first half of training,
 # the agent first learns the nominal model's escapement-shaped policy and keeps its shape
 # as the models widen, fishing a little harder at large stocks. It then stays within 1.5 %
 # of the nominal agent at every strength: at $\sigma = 0.12$ and $0.20$ its paired interval
