@@ -130,24 +130,23 @@ print(f"episode seed 11 by hand: r_X = {by_hand['r_X']:.3f}, d_Z = {by_hand['d_Z
 # into the run's figures folder.
 
 # %%
-committed = repo_root() / "figures" / "robust-full"
-use_committed = prof.name.startswith("paper") and committed.is_dir()
-if use_committed:
-    folder = committed
-else:  # a few sets per strength on fewer episodes (a prefix of the sweep's episodes)
-    folder = figs / f"robust-{prof.name}"
+stability = repo_root() / "figures" / "stability-full"
+
+
+def small_evaluation(out, **settings):
+    """A few sets per strength on fewer episodes (a prefix of the sweep's episodes): what a
+    profile that does not read the committed rows computes itself."""
     n_sets, episodes = (1, 20) if prof.name == "smoke" else (4, 100)
     sigmas = STUDY_SIGMAS[::2] if prof.name == "smoke" else STUDY_SIGMAS
-    report = robust_sweep(
-        folder,
-        repo_root() / "figures" / "stability-full",
-        RobustSettings(eval_episodes=episodes),
-        sigmas,
-        n_sets,
-        workers=1,
-        progress=False,
-    )
+    settings = RobustSettings(eval_episodes=episodes, **settings)
+    report = robust_sweep(out, stability, settings, sigmas, n_sets, workers=1, progress=False)
     assert report.ok, report.failed
+    return out
+
+
+committed = repo_root() / "figures" / "robust-full"
+use_committed = prof.name.startswith("paper") and committed.is_dir()
+folder = committed if use_committed else small_evaluation(figs / f"robust-{prof.name}")
 table, left_out = load_robust(folder)
 summary = summarise_robust(table)
 print(f"{len(table)} sets from {shown(folder)}; {table['cpu_seconds'].sum():.0f} CPU-s in all")
@@ -269,18 +268,7 @@ committed_c = repo_root() / "figures" / "robust-converged"
 if use_committed and committed_c.is_dir():
     folder_c = committed_c
 else:  # the same small design as above, with the committed converged agents
-    folder_c = figs / f"robust-converged-{prof.name}"
-    n_sets, episodes = (1, 20) if prof.name == "smoke" else (4, 100)
-    report = robust_sweep(
-        folder_c,
-        repo_root() / "figures" / "stability-full",
-        RobustSettings(eval_episodes=episodes, learners=str(learners_dir)),
-        STUDY_SIGMAS[::2] if prof.name == "smoke" else STUDY_SIGMAS,
-        n_sets,
-        workers=1,
-        progress=False,
-    )
-    assert report.ok, report.failed
+    folder_c = small_evaluation(figs / f"robust-converged-{prof.name}", learners=str(learners_dir))
 table_c, _ = load_robust(folder_c)
 summary_c = summarise_robust(table_c)
 learned = load_learners(learners_dir).table
@@ -381,12 +369,18 @@ ax.set_title(f"Converged policies, robust at $\\sigma$ = {strong:g}")
 ax.legend(fontsize=7)
 plt.show()
 
+
 # %%
+def relative_changes(keys):
+    """The perturbed parameters' names and their relative changes (sets x parameters),
+    read from the stability rows of the sets ``keys``."""
+    params = pd.DataFrame([json.loads((stability / f"{k}.json").read_text()) for k in keys])
+    names = [c for c in params.columns if c.startswith("param_")]
+    return names, params[names].to_numpy() / np.array([nominal.params[n[6:]] for n in names]) - 1
+
+
 at = table_c[np.isclose(table_c["sigma_param"], strong)].copy()
-stab = repo_root() / "figures" / "stability-full"
-params = pd.DataFrame([json.loads((stab / f"{k}.json").read_text()) for k in at["key"]])
-names = [c for c in params.columns if c.startswith("param_")]
-rel = params[names].to_numpy() / np.array([nominal.params[n[6:]] for n in names]) - 1
+names, rel = relative_changes(at["key"])
 at["robust - PPOc"] = (at["robustc"] - at["PPOc"]).to_numpy()
 at["curriculum - PPOc"] = (at["robustc_curriculum"] - at["PPOc"]).to_numpy()
 at["moved most"] = [
@@ -403,17 +397,20 @@ display(pd.concat([ranked.head(3), ranked.tail(3)])[cols].round(2))
 # curve is flat from the first checks at about half the DP value: on a family of harsh
 # models it settles early on a policy close to constant mortality (it fishes at every
 # stock size, even the smallest, and little at large ones: the slice), and the rule rightly
-# calls that a plateau. It is worse on the nominal model too (the table under the
-# curves), so it is not a cautious policy that pays where caution pays; it is a worse one. With the curriculum, which raises $\sigma$ from zero over the first half of training,
-# the agent first learns the nominal model's escapement-shaped policy and keeps its shape
-# as the models widen, fishing a little harder at large stocks. It then stays within 1.5 %
-# of the nominal agent at every strength: at $\sigma = 0.12$ and $0.20$ its paired interval
-# lies just above zero (a gain under 1 % of the reward, made on harsh sets where the
-# nominal agent fares worst: its largest wins in the table above are sets where the nominal
-# agent nearly collapses), at $0.16$ the two are level, and at the two weakest strengths it
-# gives up a little. So training across
-# models does answer the study's third direction, but only with a curriculum, and only by a
-# little: the nominal agent's state feedback was already most of the robustness there was.
+# calls that a plateau. It is worse on the nominal model too (the table under the curves),
+# so it is not a cautious policy that pays where caution pays; it is a worse one. With the
+# curriculum, which raises $\sigma$ from zero over the first half of training, the agent
+# first learns the nominal model's escapement-shaped policy and keeps its shape as the
+# models widen, fishing a little harder at large stocks. It then stays within 1.5 % of the
+# nominal agent at every strength: at $\sigma = 0.12$ and $0.20$ its paired interval lies
+# just above zero (a gain under 1 % of the reward, made on harsh sets where the nominal
+# agent fares worst: its largest wins in the table above are sets where the nominal agent
+# nearly collapses), at $0.16$ the two are level, and at the two weakest strengths it gives
+# up a little. So training across models does answer the study's third direction, but only
+# with a curriculum, and only by a little: the nominal agent's state feedback was already
+# most of the robustness there was.
+#
+# ## Exercises
 #
 # 1. Which perturbed parameters hurt the nominal CEsc most? Regress `diff_CEsc0` (nominal CEsc
 #    minus per-set CEsc) on the relative parameter changes of the stability rows.
@@ -427,9 +424,7 @@ display(pd.concat([ranked.head(3), ranked.tail(3)])[cols].round(2))
 # least-squares fit of the loss on the relative changes ranks the parameters.
 
 # %% tags=["solution"]
-params = pd.DataFrame([json.loads((stab / f"{k}.json").read_text()) for k in table["key"]])
-names = [c for c in params.columns if c.startswith("param_")]
-rel = params[names].to_numpy() / np.array([nominal.params[n[6:]] for n in names]) - 1
+names, rel = relative_changes(table["key"])
 y = table["diff_CEsc0"].to_numpy()
 if len(y) > len(names) + 1:
     coef, *_ = np.linalg.lstsq(np.column_stack([np.ones(len(y)), rel]), y, rcond=None)
@@ -461,7 +456,7 @@ with tempfile.TemporaryDirectory() as tmp:
     shutil.copytree(ROBUST_DIR / "sigma0.04", Path(tmp) / "agents" / "sigma0.20")
     swapped = robust_sweep(
         Path(tmp) / "rows",
-        repo_root() / "figures" / "stability-full",
+        stability,
         RobustSettings(eval_episodes=20, agents=str(Path(tmp) / "agents")),
         (0.20,),
         2,

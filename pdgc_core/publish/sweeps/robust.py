@@ -44,13 +44,13 @@ CONVERGED = {
 }
 # each paired difference of the converged figure: (summary column, legend, colour, marker, filled)
 CONVERGED_PAIRS = (
-    ("robustc_vs_PPOc", "converged: robust minus nominal", *CONVERGED["robustc"][1:]),
+    ("robustc_vs_PPOc", "robust minus nominal, converged", *CONVERGED["robustc"][1:]),
     (
         "robustc_curriculum_vs_PPOc",
-        "converged: robust with curriculum minus nominal",
+        "curriculum minus nominal, converged",
         *CONVERGED["robustc_curriculum"][1:],
     ),
-    ("robust_vs_PPO0", "study budget: robust minus nominal (shipped)", *PLOTTED["robust"][1:3], False),
+    ("robust_vs_PPO0", "robust minus nominal, study budget", *PLOTTED["robust"][1:3], False),
 )
 
 
@@ -107,47 +107,33 @@ def plot_robust_converged(summary: pd.DataFrame) -> Figure:
     x = summary["sigma_param"].to_numpy()
     shown = {k: PLOTTED[k] for k in ("CEsc", "CEsc0")} | CONVERGED
     for k, (label, (legend, colour, marker, filled)) in enumerate(shown.items()):
-        dx = (k - (len(shown) - 1) / 2) * 0.004
-        style = {
-            "fmt": marker,
-            "capsize": 3,
-            "color": colour,
-            "ms": 9 if marker == "*" else 6,
-            "label": legend,
-        }
-        axes[0].errorbar(
-            x + dx,
-            summary[f"{label}_mean"],
-            yerr=summary[f"{label}_sd"].fillna(0.0),
-            mfc=colour if filled else "white",
-            **style,
-        )
+        x_k = x + (k - (len(shown) - 1) / 2) * 0.004
+        sd = summary[f"{label}_sd"].fillna(0.0)
+        _marker(axes[0], x_k, summary[f"{label}_mean"].to_numpy(), sd, legend, colour, marker, filled)
     for k, (name, legend, colour, marker, filled) in enumerate(CONVERGED_PAIRS):
-        dx = (k - 1) * 0.004
         mean = summary[name].to_numpy()
         err = [mean - summary[f"{name}_ci_low"].to_numpy(), summary[f"{name}_ci_high"].to_numpy() - mean]
-        axes[1].errorbar(
-            x + dx,
-            mean,
-            yerr=err,
-            fmt=marker,
-            capsize=3,
-            color=colour,
-            ms=6,
-            mfc=colour if filled else "white",
-            label=legend,
-        )
+        _marker(axes[1], x + (k - 1) * 0.004, mean, err, legend, colour, marker, filled)
     axes[1].axhline(0.0, color=STRATEGY_COLOURS["PPO"], lw=1, ls=":")
     for ax in axes:
         ax.set_xticks(x, [f"{v:g}" for v in x])
         ax.set_xlabel(r"perturbation strength $\sigma_{param}$")
     axes[0].set(ylabel="mean reward on the true model")
-    axes[0].set_title(f"Converged agents on the perturbed model ({sets_label(summary)})")
-    axes[1].set(ylabel="paired difference (95 % interval over sets)")
+    axes[0].set_title(f"Converged agents, perturbed models ({sets_label(summary)})")
+    axes[1].set(ylabel="paired difference (95 % interval)")
     axes[1].set_title("Trained across models minus trained on the nominal model")
-    axes[0].legend(fontsize=8, loc="best")
-    axes[1].legend(fontsize=8, loc="best")
+    (h0, l0), (h1, l1) = (ax.get_legend_handles_labels() for ax in axes)
+    handles, labels = h0 + h1, l0 + l1
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, frameon=False)
     return fig
+
+
+def _marker(ax, x, y, yerr, legend: str, colour: str, marker: str, filled: bool) -> None:
+    """One strategy's points with error bars, open or filled (a star drawn larger)."""
+    ax.errorbar(
+        x, y, yerr=yerr, fmt=marker, capsize=3, color=colour, ms=9 if marker == "*" else 6,
+        mfc=colour if filled else "white", label=legend,
+    )  # fmt: skip
 
 
 def converged_table(summary: pd.DataFrame, converged: pd.DataFrame) -> pd.DataFrame:
