@@ -65,14 +65,17 @@ from pdgc_core.publish.outputs import notebook_figures, shown
 from pdgc_core.publish.plotting.noise import strategy_names
 from pdgc_core.publish.sweeps.noise import noise_table
 from pdgc_core.strategies.policies import CMort
+from pdgc_core.study.across_seeds import across_seeds
 from pdgc_core.study.agents import rl_status
 from pdgc_core.study.profiles import get_profile
+from pdgc_core.study.sweeps.learners import learner_scores, load_learners
 from pdgc_core.study.sweeps.noise import (
     LABELS,
     NoiseSettings,
-    load_noise_table,
+    load_noise,
     noise_levels,
     noise_sweep,
+    same_as_learners,
     summarise_noise,
 )
 from pdgc_core.utils.paths import repo_root
@@ -150,7 +153,10 @@ print("what the manager saw differs:", not np.array_equal(noisy["X_obs"], noisy[
 # * PPO trained under the noise, and PPO that sees its **last four estimates** (the learner
 #   that can filter: averaging four lognormal errors halves their spread; it keeps the
 #   batched environment and PPO's cost, where a recurrent policy costs several times more
-#   per step on two cores);
+#   per step on two cores). Each learned task trains three agents (training seeds 0, 1, 2),
+#   each until its held-out learning curve has plateaued, by the convergence rule of
+#   notebook 8 (a cap of 20 M steps); its row is the across-seed mean, with an interval over
+#   seeds and episodes;
 # * the DP policy (certainty-equivalent under measurement error).
 #
 # Levels: $s_m \in \{0, 0.05, 0.1, 0.2, 0.3\}$ with $s_i = 0$, and $s_i$ in the same set with
@@ -164,6 +170,7 @@ if prof.name == "smoke":
     strategies += [] if missing_rl else ["ppo", "ppo_stack"]
     tiny = NoiseSettings(
         seed=seed, eval_episodes=60, tune_episodes=20, tune_grid=11, train_steps=4096, train_eval_episodes=10,
+        converge=False, train_seeds=1,
         dp_grid=(101,),
     )  # fmt: skip
     rows_dir = Path(runs_dir or figs) / "noise"
@@ -180,8 +187,11 @@ if prof.name == "smoke":
     print(report)
 else:
     rows_dir = repo_root() / "figures" / "noise"
-table = summarise_noise(load_noise_table(rows_dir))
-stack = NoiseSettings().stack  # the estimates the filtering PPO sees (4)
+rows = load_noise(rows_dir)
+if rows.left_out:
+    print(f"{len(rows.left_out)} row(s) left out (another sweep's or damaged): {sorted(rows.left_out)[:3]}")
+table, sweep_settings = summarise_noise(rows.table), rows.settings
+stack = sweep_settings.stack  # the estimates the filtering PPO sees (4)
 table["label"] = table["strategy"].map(strategy_names(stack))  # "last 4 estimates", no "k"
 print(f"{len(table)} rows from {shown(rows_dir)}")
 designed = 3 * 9 * len(LABELS)
@@ -218,6 +228,72 @@ display(out[out["Model"] == "Model 1"].round(3))
 # %%
 fig = plotting.plot_noise(table, stack)
 plotting.save_figure(fig, "fig_noise", figs)
+
+# %% [markdown]
+# ## The learners, trained to convergence
+#
+# A learned row speaks of the learner only if its training had ended. Each PPO run stops
+# where its held-out curve stops rising (notebook 8's rule: a check on 500 held-out episodes
+# every 0.5 M steps; converged once the best of the last third of the checks is no higher
+# than the best before them plus that check's 95 % half-width; a cap of 20 M steps). The
+# row keeps each seed's steps and whether it converged; a run stopped by the cap would be
+# drawn hollow in the figure and marked in the table.
+
+# %%
+learned = table[table["strategy"].isin(["ppo", "ppo_stack"])]
+if "seed_train_steps" in learned and learned["seed_train_steps"].notna().all():
+    runs = pd.DataFrame(
+        [
+            {"strategy": r.strategy, "steps": st, "converged": ok}
+            for r in learned.itertuples()
+            for st, ok in zip(r.seed_train_steps, r.seed_converged, strict=True)
+        ]
+    )
+    budget = runs.groupby("strategy").agg(
+        runs=("steps", "size"), converged=("converged", "sum"), min_M=("steps", "min"), median_M=("steps", "median"),
+        max_M=("steps", "max"),
+    )  # fmt: skip
+    budget[["min_M", "median_M", "max_M"]] /= 1e6
+    budget["CPU_hours"] = learned.groupby("strategy")["cpu_seconds"].sum() / 3600
+    display(budget.round(2))
+else:
+    runs = pd.DataFrame(columns=["strategy", "steps", "converged"])
+    print(
+        "the learned rows here were trained to a fixed budget:", sorted(set(learned.get("train_steps", [])))
+    )
+
+# %% [markdown]
+# **The same PPO as notebook 8's.** Without noise a PPO task trains what the learners study
+# of notebook 8 trains as its PPO: one training loop, the same settings, the same seeds. So
+# the sweep's three agents must be the learners' agents of seeds 0, 1 and 2: the same
+# number of steps, and the same mean on the sweep's episodes when the learners' kept agents
+# are scored there again. On another CPU the policy network's last bits move, and the means
+# with them by about $10^{-8}$ of their size; agents of two training seeds differ by more
+# than $10^{-3}$, so the check below cannot mistake one for the other.
+
+# %%
+learners_dir = repo_root() / "figures" / "learners"
+same = pd.DataFrame()
+trained_alike = sweep_settings.converge and sweep_settings.train_seeds > 1  # as the learners study trains
+if prof.name != "smoke" and not missing_rl and trained_alike and (learners_dir / "agents").is_dir():
+    same = same_as_learners(table, learners_dir, sweep_settings)
+    display(same)
+    assert (same["sweep_steps"] == same["learners_steps"]).all(), "other agents than the learners'"
+    assert same["relative_difference"].max() < 1e-6, "other agents than the learners'"
+    # the learners' PPO of all their seeds, on their own evaluation episodes (notebook 8)
+    kept = learner_scores(load_learners(learners_dir).table)
+    learners_ppo = across_seeds({m: kept[(m, "ppo")] for m in ("model3", "model4")})[0].set_index("policy")
+    display(learners_ppo[["runs", "mean", "mean_ci_low", "mean_ci_high"]].round(2))
+    for model in ("model3", "model4"):
+        row, a = (
+            table.set_index(["model", "obs_noise", "impl_noise", "strategy"]).loc[(model, 0, 0, "ppo")],
+            learners_ppo.loc[model],
+        )
+        print(
+            f"{model} without noise: the sweep's PPO {row['mean_reward']:.2f} [{row['ci_low']:.2f}, {row['ci_high']:.2f}] "
+            f"({len(row['seed_means'])} seeds, its episodes); the learners' {a['mean']:.2f} "
+            f"[{a['mean_ci_low']:.2f}, {a['mean_ci_high']:.2f}] ({a['runs']} seeds, theirs)"
+        )
 
 # %% [markdown]
 # ## Does the rule need re-tuning? Model 1 at $s_m = 0.2$
@@ -279,17 +355,16 @@ numbers = {
     "NoiseMOneCEscFixedE": (fixed_row["param_E_X"], "{:.2f}"),
     "NoiseMOneCEscGain": (gain, "{:.3f}"),
 }
-ppo_steps = (
-    table.loc[table["strategy"] == "ppo", "train_steps"] if "train_steps" in table else pd.Series(dtype=float)
-)
-numbers["NoisePPOSteps"] = (int(ppo_steps.iloc[0]) if len(ppo_steps) else 0, "{:,d}")
 # Model 1 at the strongest measurement error in the table: each strategy's mean reward
 high = float(table.loc[table["impl_noise"] == 0, "obs_noise"].max())
 at_high = table[(table["model"] == "model1") & (table["obs_noise"] == high) & (table["impl_noise"] == 0)]
 at_high = at_high.set_index("strategy")["mean_reward"]
 numbers["NoiseHighLevel"] = (high, "{:g}")
-for key, macro in (("cesc", "CEsc"), ("precautionary", "Prec"), ("ppo", "PPO"), ("optimal", "Opt")):
+for key, macro in (
+    ("cesc", "CEsc"), ("precautionary", "Prec"), ("ppo", "PPO"), ("ppo_stack", "Stack"), ("optimal", "Opt"),
+):  # fmt: skip
     numbers[f"NoiseMOneHigh{macro}"] = (float(at_high.get(key, np.nan)), "{:.2f}")
+numbers["NoiseMOneHighBest"] = (strategy_names(stack)[at_high.idxmax()], "{}")
 # the optimum under the strongest implementation error, against its own row without noise
 strong = float(table.loc[table["obs_noise"] == 0, "impl_noise"].max())
 numbers["NoiseImplHighLevel"] = (strong, "{:g}")
@@ -301,21 +376,53 @@ for model, word in (("model1", "MOne"), ("model3", "Mthree"), ("model4", "Mfour"
     numbers[f"NoiseImplHigh{word}OptLoss"] = (
         (float(rows[0.0] - rows[strong]), "{:.2f}") if have else ("n/a", "{}")
     )
-# the sweep's PPO without noise (one training seed per task, a quarter of the study's budget)
-# against CMort, and the largest rise of its Model 4 line along s_m (training noise, not noise)
+# the learners' budget: training seeds, runs that converged, their steps (millions)
+numbers["NoisePPOSeeds"] = (int(sweep_settings.train_seeds), "{:d}")
+numbers["NoisePPORuns"] = (len(runs), "{:d}")
+numbers["NoisePPOConverged"] = (int(runs["converged"].sum()), "{:d}")
+numbers["NoisePPOAllConverged"] = (int(len(runs) > 0 and bool(runs["converged"].all())), "{:d}")
+numbers["NoisePPOCap"] = (sweep_settings.train_steps / 1e6, "{:g}")
+for name, q in (("Low", 0.0), ("Median", 0.5), ("High", 1.0)):
+    got = float(runs["steps"].quantile(q)) / 1e6 if len(runs) else np.nan
+    numbers[f"NoisePPOSteps{name}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
+# without noise: PPO against CMort and the optimum, and the learners' PPO (the same agents)
 zero = table[(table["obs_noise"] == 0) & (table["impl_noise"] == 0)].set_index(["model", "strategy"])
 for model, word in (("model3", "Mthree"), ("model4", "Mfour")):
-    for key, macro in (("ppo", "PPO"), ("cmort", "CMort")):
+    for key, macro in (("ppo", "PPO"), ("cmort", "CMort"), ("optimal", "Opt")):
         got = float(zero["mean_reward"].get((model, key), np.nan))
         numbers[f"NoiseZero{word}{macro}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
-line = table[(table["model"] == "model4") & (table["strategy"] == "ppo") & (table["impl_noise"] == 0)]
-line = line.sort_values("obs_noise")
-rise = line["mean_reward"].diff()
-i = int(np.nanargmax(rise.to_numpy())) if rise.notna().any() else 0
-numbers["NoisePPORises"] = (int(i > 0 and rise.iloc[i] > 0), "{:d}")  # 0: no rise to report
-for name, j in (("From", i - 1), ("To", i)):
-    numbers[f"NoisePPORise{name}"] = (line["obs_noise"].iloc[j], "{:g}") if i else ("n/a", "{}")
-    numbers[f"NoisePPORise{name}Reward"] = (line["mean_reward"].iloc[j], "{:.1f}") if i else ("n/a", "{}")
+    for end in ("low", "high"):
+        got = float(zero[f"ci_{end}"].get((model, "ppo"), np.nan))
+        numbers[f"NoiseZero{word}PPO{end.title()}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
+    for stat, name in (("mean", ""), ("mean_ci_low", "Low"), ("mean_ci_high", "High")):
+        got = float(learners_ppo.loc[model, stat]) if len(same) else np.nan
+        numbers[f"NoiseLearners{word}PPO{name}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
+numbers["NoiseLearnersPPOSeeds"] = (int(learners_ppo["runs"].min()) if len(same) else 0, "{:d}")
+worst = float(same["relative_difference"].max()) if len(same) else np.nan
+numbers["NoiseSameAgents"] = (int(len(same) > 0), "{:d}")
+numbers["NoiseSameAgentsDigits"] = (int(np.floor(-np.log10(max(worst, 1e-16)))) if len(same) else 0, "{:d}")
+# measurement error: from which level the learner beats the certainty-equivalent DP (its
+# interval above the DP's mean), and what the strongest error of each kind costs PPO
+for model, word in (("model3", "Mthree"), ("model4", "Mfour")):
+    part = table[(table["model"] == model) & (table["impl_noise"] == 0)].set_index(["strategy", "obs_noise"])
+    above = [
+        m
+        for m in sorted(set(table["obs_noise"]))
+        if ("ppo", m) in part.index
+        and ("optimal", m) in part.index
+        and part.loc[("ppo", m), "ci_low"] > part.loc[("optimal", m), "mean_reward"]
+    ]
+    numbers[f"NoisePPOAbove{word}"] = (int(bool(above)), "{:d}")
+    numbers[f"NoisePPOAbove{word}From"] = (min(above), "{:g}") if above else ("n/a", "{}")
+    for key, macro in (("ppo", "PPO"), ("optimal", "Opt")):
+        got = float(part["mean_reward"].get((key, high), np.nan))
+        numbers[f"NoiseHigh{word}{macro}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
+    ppo = table[(table["model"] == model) & (table["strategy"] == "ppo")].set_index(
+        ["obs_noise", "impl_noise"]
+    )
+    for name, level in (("Obs", (high, 0.0)), ("Impl", (0.0, strong))):
+        got = float(ppo["loss"].get(level, np.nan))
+        numbers[f"NoisePPO{name}Loss{word}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
 # the design's tasks without a row, by strategy: "Optimal (DP) on Models 3 and 4"
 counts = table.groupby(["strategy", "model"]).size()
 gaps = {}
@@ -337,6 +444,14 @@ record_macros(numbers, source="09_noise", figures_dir=figs, profile=prof.name, s
 # (black) is exact on the right; on the left it is only the certainty-equivalent policy, so
 # a strategy above it is not impossible there: it filters, or it is more cautious, where
 # the certainty-equivalent policy takes the estimate at face value.
+#
+# On Models 3 and 4 that is what happens. The DP's line falls steeply on the left, the
+# learners' lines hardly move: from $s_m = 0.2$ on, PPO trained on the estimates scores above
+# the certainty-equivalent policy. A policy that takes each estimate at face value fishes
+# hard in every year whose estimate is high; the learner has seen, in training, how far the
+# estimates can be trusted. The gap is a lower bound on what solving the POMDP would add to
+# the certainty-equivalent policy. On the right the DP is exact and stays on top, and
+# implementation error costs the learners more than measurement error of the same size.
 #
 # ## Exercises
 #

@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 from pdgc_core.study.sweeps.noise import (
     LEVELS,
     NoiseSettings,
+    load_noise,
     load_noise_table,
     noise_sweep,
     noise_tasks,
+    same_as_learners,
     summarise_noise,
 )
+
+FIGURES = Path(__file__).resolve().parents[1] / "figures"
 
 TINY = NoiseSettings(eval_episodes=40, tune_episodes=20, tune_grid=11)
 
@@ -80,3 +85,19 @@ def test_a_stability_sweep_folder_is_refused(tmp_path) -> None:
     with pytest.raises(ValueError, match="names a stability sweep, not a noise sweep"):
         noise_sweep(tmp_path, models=["model1"], levels=[(0.0, 0.0)], strategies=["cmort"], settings=TINY)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["_sweep.json"]
+
+
+def test_the_committed_ppo_without_noise_is_the_learners_ppo() -> None:
+    """Without noise the sweep trains PPO as the learners study does (one training loop, the
+    same settings and seeds): the committed rows' agents are the learners' kept agents. On
+    another CPU the float32 policy's last bits move the means by about 1e-8 of their size
+    (measured: 4e-10 to 3e-8); agents of two training seeds differ by more than 1e-3."""
+    pytest.importorskip("torch")
+    rows = load_noise(FIGURES / "noise")
+    model4 = rows.table[rows.table["model"] == "model4"]
+    got = same_as_learners(model4, FIGURES / "learners", rows.settings)
+    assert list(got["seed"]) == list(range(rows.settings.train_seeds)) and rows.settings.train_seeds > 1
+    assert (got["sweep_steps"] == got["learners_steps"]).all()
+    assert got["relative_difference"].max() < 1e-6
+    means = got["sweep_mean"].to_numpy()
+    assert abs(means[0] - means[1]) / abs(means[0]) > 1e-3  # the tolerance separates seeds

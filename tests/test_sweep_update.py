@@ -26,12 +26,26 @@ def _copy(tmp_path: Path) -> Path:
     return out
 
 
-def test_committed_rows_are_rows_of_the_settings_with_the_added_fields_at_their_defaults(tmp_path):
+def test_committed_rows_are_rows_of_their_settings(tmp_path):
     out = _copy(tmp_path)
     settings = NOISE.read_settings(out)
-    assert settings.converge is False and settings.train_seeds == 1
+    assert settings.converge is True and settings.train_seeds == 3 and settings == NoiseSettings()
     assert NOISE.settings_dict(settings) == json.loads((out / SWEEP_FILE).read_text())["settings"]
     assert len(load_noise(out).table) == 2 and load_noise(out).left_out == {}
+
+
+def test_a_folder_from_before_the_added_fields_reads_as_it_was_made(tmp_path):
+    """Folders written before ``converge`` and ``train_seeds`` existed trained one agent for
+    ``train_steps`` steps: they read so, though the defaults are now convergence and 3 seeds."""
+    out = _copy(tmp_path)
+    data = json.loads((out / SWEEP_FILE).read_text())
+    older = {k: v for k, v in data["settings"].items() if k not in ("converge", "train_seeds")}
+    (out / SWEEP_FILE).write_text(json.dumps({**data, "settings": {**older, "train_steps": 300_000}}))
+    settings = NOISE.read_settings(out)
+    assert settings.converge is False and settings.train_seeds == 1 and settings.train_steps == 300_000
+    assert NOISE.settings_dict(settings) == {**older, "train_steps": 300_000}  # written back as it was
+    left = load_noise(out).left_out
+    assert list(left) == [f"{ROWS[1]}.json"] and "converge True there, False here" in left[f"{ROWS[1]}.json"]
 
 
 def test_an_update_redoes_only_the_rows_that_depend_on_what_changed(tmp_path):
@@ -44,10 +58,10 @@ def test_an_update_redoes_only_the_rows_that_depend_on_what_changed(tmp_path):
         noise_sweep(out, settings=new, **run)
     report = noise_sweep(out, settings=new, update=True, **run)
     assert report.skipped == [ROWS[0]] and list(report.redone) == [ROWS[1]]
-    assert "converge" in report.redone[ROWS[1]] and "train_steps" in report.redone[ROWS[1]]
+    assert "train_seeds" in report.redone[ROWS[1]] and "train_steps" in report.redone[ROWS[1]]
     assert (out / f"{ROWS[0]}.json").read_text() == committed[ROWS[0]]  # the classical row kept
     saved = json.loads((out / SWEEP_FILE).read_text())
-    assert saved["settings"]["train_seeds"] == 2 and saved["replaced"]["train_steps"] == 300_000
+    assert saved["settings"]["train_seeds"] == 2 and saved["replaced"]["train_steps"] == 20_000_000
     assert saved["converted"] == json.loads((FIGURES / "noise" / SWEEP_FILE).read_text())["converted"]
     row = json.loads((out / f"{ROWS[1]}.json").read_text())
     assert len(row["seed_means"]) == 2 and len(row["seed_converged"]) == 2
@@ -62,7 +76,11 @@ def test_learned_rows_say_their_budget_and_the_ones_at_the_cap_are_hollow():
 
     table = load_noise(FIGURES / "noise").table
     ppo = table[table["strategy"] == "ppo"]
-    assert learner_budget(ppo) == f"{ppo['train_steps'].max() / 1e6:.1f} M steps, 1 seed"
+    assert learner_budget(ppo) == "to convergence, 3 seeds"  # every committed run converged
+    assert (
+        learner_budget(ppo.drop(columns=["converged", "seed_means"]))
+        == f"{ppo['train_steps'].max() / 1e6:.1f} M steps, 1 seed"
+    )
     part = table[table["model"] == "model1"].copy()
     learned = part["strategy"] == "ppo"
     part["converged"] = None

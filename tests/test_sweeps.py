@@ -254,8 +254,12 @@ def test_the_runner_refuses_an_address_without_ray_before_writing(tmp_path, caps
 
 def test_conversion_seals_old_rows_once_and_refuses_an_edited_one(tmp_path):
     old = tmp_path / "old"
-    shutil.copytree(FIGURES / "noise", old, ignore=shutil.ignore_patterns("model[34]*", "*_i0.[1-9]*"))
-    settings = json.loads((old / SWEEP_FILE).read_text())["settings"]
+    # the rows of Model 1's classical rules and DP, all sealed with one folder's settings (the
+    # learned rows were made anew since, with other training settings)
+    shutil.copytree(
+        FIGURES / "noise", old, ignore=shutil.ignore_patterns("model[34]*", "*_i0.[1-9]*", "*_ppo*")
+    )
+    settings = json.loads(next(old.glob("model*.json")).read_text())["settings"]
     (old / SWEEP_FILE).unlink()
     (old / "_noise_sweep.json").write_text(
         json.dumps({"kind": "pdgc noise sweep", "schema": 1, "settings": settings})

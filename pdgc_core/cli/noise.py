@@ -3,7 +3,7 @@ summarise one.
 
 pdgc noise --out figures/noise                                   # the whole design, resumable
 pdgc noise --models model1 --strategies cesc cesc_fixed --out runs/noise --workers 2
-pdgc noise --out figures/noise --converge --train-seeds 3 --update-settings   # learned rows anew
+pdgc noise --out runs/noise --no-converge --train-steps 300000 --train-seeds 1   # PPO to a fixed budget
 """
 
 from __future__ import annotations

@@ -289,6 +289,12 @@ def _noise_design(root: Path) -> int:
     return len(models) * len(levels) * len(strategies)
 
 
+def _learners_ppo_seeds(root: Path) -> int:
+    """Training seeds of the learners study's PPO on Models 3 and 4, the fewer of the two."""
+    folder = root / "figures" / "learners"
+    return min(len(list(folder.glob(f"{model}_ppo_s*.json"))) for model in ("model3", "model4"))
+
+
 def _robust_converged_settings(root: Path) -> RobustSettings:
     settings = json.loads((root / "figures" / "robust-converged" / SWEEP_FILE).read_text())["settings"]
     return ROBUST.settings_from(settings, "figures/robust-converged")
@@ -312,6 +318,8 @@ COUNTS: Mapping[str, Callable[[Path], int]] = MappingProxyType(
         "NoiseDesign": _noise_design,
         "NoiseMissingRows": lambda root: _noise_design(root) - len(row_files(root / "figures" / "noise")),
         "NoiseEpisodes": lambda root: int(_noise_settings(root)["eval_episodes"]),
+        "NoisePPOSeeds": lambda root: int(_noise_settings(root).get("train_seeds", 1)),
+        "NoiseLearnersPPOSeeds": _learners_ppo_seeds,
         "RobSets": lambda root: len(row_files(root / "figures" / "robust-full")),
         "RobcSets": lambda root: len(row_files(root / "figures" / "robust-converged")),
         "RobcSeeds": lambda root: _robust_converged_settings(root).learner_seeds,

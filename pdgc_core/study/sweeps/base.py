@@ -14,8 +14,9 @@ reads. It owns everything the three sweeps share:
   when its settings are not the sweep's; a sweep whose tasks depend on part of the settings
   only (``depends``) checks a row against that part, so that a folder's settings may be
   changed on purpose (``update=True``): the rows a change touches are redone, the others kept;
-* settings fields added after a folder was written (``metadata["added"]``) read as their
-  default there, the behaviour from before they existed;
+* settings fields added after a folder was written (``metadata["added"]``) read there as
+  the behaviour from before they existed: ``metadata["before"]`` where the default has
+  changed since, else their default;
 * the task list (:meth:`Sweep.tasks`: checked for repeated keys and for memory before it is
   built), the run and its resume through :func:`pdgc_core.utils.runner.run_tasks` (a sealed
   valid row is skipped, any other is redone and named), and loading (:meth:`Sweep.load`).
@@ -100,8 +101,8 @@ class Sweep:
 
     # --- settings ---------------------------------------------------------------------------
     def settings_dict(self, settings: Any) -> dict[str, Any]:
-        """The JSON form of ``settings`` (tuples become lists). A field added later, at its
-        default, is left out: the settings of folders made before it existed stay as written."""
+        """The JSON form of ``settings`` (tuples become lists). A field added later, at the
+        value folders had before it existed, is left out: their settings stay as written."""
         data = json.loads(json.dumps(dataclasses.asdict(settings)))
         defaults = self._added_defaults()
         return {k: v for k, v in data.items() if k not in defaults or v != defaults[k]}
@@ -118,7 +119,9 @@ class Sweep:
             raise ValueError(f"{where}: unknown {self.kind} settings {', '.join(unknown)}")
         if missing:
             raise ValueError(f"{where}: the settings lack {', '.join(missing)}")
-        values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        values = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in {**self._added_defaults(), **data}.items()
+        }
         try:
             return self.settings(**values)
         except (TypeError, ValueError) as err:
@@ -133,8 +136,9 @@ class Sweep:
         return {name: full.get(name) for name in names}
 
     def _added_defaults(self) -> dict[str, Any]:
+        """Each added field's value in folders made before it existed."""
         return {
-            f.name: json.loads(json.dumps(f.default))
+            f.name: json.loads(json.dumps(f.metadata.get("before", f.default)))
             for f in dataclasses.fields(self.settings)
             if f.metadata.get("added")
         }

@@ -13,8 +13,9 @@ Strategies (:data:`STRATEGIES`):
 * ``cesc``, ``cmort``, ``precautionary``: the classical rules tuned on the grid under the noise;
 * ``cesc_fixed``: CEsc tuned without noise, applied to the noisy estimates (the rule a manager
   who ignores the noise would use; the gap to ``cesc`` is the value of re-tuning);
-* ``ppo``: PPO trained under the noise for ``train_steps`` steps, or until its held-out
-  curve has plateaued with ``converge`` (``train_steps`` the cap), once per training seed
+* ``ppo``: PPO trained under the noise until its held-out curve has plateaued (the
+  convergence rule of :mod:`pdgc_core.rl.train`, ``train_steps`` the cap; without
+  ``converge``, for ``train_steps`` steps), once per training seed
   (``train_seeds`` of them; the row gives the across-seed mean with its interval over seeds
   and episodes, each seed's mean, steps and whether it converged);
 * ``ppo_stack``: PPO that sees the last ``stack`` estimates (the filtering learner), when
@@ -57,6 +58,7 @@ __all__ = [
     "noise_sweep",
     "noise_tasks",
     "run_noise_task",
+    "same_as_learners",
     "summarise_noise",
 ]
 
@@ -116,15 +118,16 @@ class NoiseSettings:
     tune_grid: int | None = _flag(
         None, "grid points per axis of the classical rules (default: the study's)", low=2
     )
-    train_steps: int = _flag(300_000, "PPO steps per task")
-    train_eval_episodes: int = _flag(100, "held-out episodes per score while PPO trains (keeps the best)")
+    train_steps: int = _flag(20_000_000, "PPO steps per training seed: the cap with --converge")
+    train_eval_episodes: int = _flag(500, "held-out episodes per score while PPO trains (keeps the best)")
     preset: str = _flag("default", "PPO hyperparameters")
     stack: int = _flag(4, "estimates the stacked PPO sees")
     dp_grid: tuple[int, ...] | None = _flag(None, "", flag=None)  # None: the DP's default grid
+    # folders made before these two existed trained one agent for train_steps (before=...)
     converge: bool = _flag(
-        False, "train PPO until its held-out curve plateaus (--train-steps: the cap)", added=True
+        True, "train PPO until its held-out curve plateaus (--train-steps: the cap)", added=True, before=False
     )
-    train_seeds: int = _flag(1, "PPO agents per task, one per training seed", added=True)
+    train_seeds: int = _flag(3, "PPO agents per task, one per training seed", added=True, before=1)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "seed", check_int(self.seed, "seed", 0))
@@ -373,3 +376,43 @@ def summarise_noise(table: pd.DataFrame) -> pd.DataFrame:
         ascending=False, method="min"
     )
     return out
+
+
+def same_as_learners(
+    table: pd.DataFrame, learners: str | os.PathLike[str], settings: NoiseSettings | None = None
+) -> pd.DataFrame:
+    """The sweep's PPO without noise beside the PPO agents of a ``pdgc learners`` folder
+    (variant ``ppo``, the same training seeds), those scored again on the sweep's
+    evaluation episodes: per model and seed, the steps and the mean of both and their
+    relative difference. Both come out of the one training loop with the same settings,
+    so equal steps and means say that they are the same agents."""
+    from pdgc_core.rl.algos.agent import load_agent  # optional dependency: torch
+    from pdgc_core.study.across_seeds import evaluate_seeds
+    from pdgc_core.study.sweeps.learners import AGENTS, load_learners
+    from pdgc_core.study.sweeps.learners import task_key as learner_key
+
+    cfg = settings or NoiseSettings()
+    kept = load_learners(learners).table.set_index(["model", "variant", "seed"])
+    zero = table[(table["strategy"] == "ppo") & (table["obs_noise"] == 0) & (table["impl_noise"] == 0)]
+    out = []
+    for row in zero.itertuples():
+        seeds = range(cfg.seed, cfg.seed + len(row.seed_means))
+        spec = make_model(row.model)
+        folders = {s: Path(learners) / AGENTS / learner_key(row.model, "ppo", s) for s in seeds}
+        agents = {s: load_agent(folder, spec) for s, folder in folders.items()}
+        ev = evaluate_seeds(spec, {}, {"PPO": agents}, cfg.eval_episodes, seed=cfg.seed + 1)
+        again = ev.per_seed.set_index("train_seed")["mean_reward"]
+        for i, s in enumerate(seeds):
+            mean = float(again[s])
+            out.append(
+                {
+                    "model": row.model,
+                    "seed": s,
+                    "sweep_steps": int(row.seed_train_steps[i]),
+                    "learners_steps": int(kept.loc[(row.model, "ppo", s), "steps"]),
+                    "sweep_mean": float(row.seed_means[i]),
+                    "learners_mean": mean,
+                    "relative_difference": abs(mean - row.seed_means[i]) / abs(row.seed_means[i]),
+                }
+            )
+    return pd.DataFrame(out)
