@@ -364,7 +364,6 @@ for key, macro in (
     ("cesc", "CEsc"), ("precautionary", "Prec"), ("ppo", "PPO"), ("ppo_stack", "Stack"), ("optimal", "Opt"),
 ):  # fmt: skip
     numbers[f"NoiseMOneHigh{macro}"] = (float(at_high.get(key, np.nan)), "{:.2f}")
-numbers["NoiseMOneHighBest"] = (strategy_names(stack)[at_high.idxmax()], "{}")
 # the optimum under the strongest implementation error, against its own row without noise
 strong = float(table.loc[table["obs_noise"] == 0, "impl_noise"].max())
 numbers["NoiseImplHighLevel"] = (strong, "{:g}")
