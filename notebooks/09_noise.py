@@ -375,6 +375,13 @@ for model, word in (("model1", "MOne"), ("model3", "Mthree"), ("model4", "Mfour"
     numbers[f"NoiseImplHigh{word}OptLoss"] = (
         (float(rows[0.0] - rows[strong]), "{:.2f}") if have else ("n/a", "{}")
     )
+
+
+def one_decimal(value: float) -> tuple[object, str]:
+    """A macro's number to one decimal, or "n/a" where the table has no row for it."""
+    return (value, "{:.1f}") if np.isfinite(value) else ("n/a", "{}")
+
+
 # the learners' budget: training seeds, runs that converged, their steps (millions)
 numbers["NoisePPOSeeds"] = (int(sweep_settings.train_seeds), "{:d}")
 numbers["NoisePPORuns"] = (len(runs), "{:d}")
@@ -383,19 +390,19 @@ numbers["NoisePPOAllConverged"] = (int(len(runs) > 0 and bool(runs["converged"].
 numbers["NoisePPOCap"] = (sweep_settings.train_steps / 1e6, "{:g}")
 for name, q in (("Low", 0.0), ("Median", 0.5), ("High", 1.0)):
     got = float(runs["steps"].quantile(q)) / 1e6 if len(runs) else np.nan
-    numbers[f"NoisePPOSteps{name}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
+    numbers[f"NoisePPOSteps{name}"] = one_decimal(got)
 # without noise: PPO against CMort and the optimum, and the learners' PPO (the same agents)
 zero = table[(table["obs_noise"] == 0) & (table["impl_noise"] == 0)].set_index(["model", "strategy"])
 for model, word in (("model3", "Mthree"), ("model4", "Mfour")):
     for key, macro in (("ppo", "PPO"), ("cmort", "CMort"), ("optimal", "Opt")):
         got = float(zero["mean_reward"].get((model, key), np.nan))
-        numbers[f"NoiseZero{word}{macro}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
+        numbers[f"NoiseZero{word}{macro}"] = one_decimal(got)
     for end in ("low", "high"):
         got = float(zero[f"ci_{end}"].get((model, "ppo"), np.nan))
-        numbers[f"NoiseZero{word}PPO{end.title()}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
+        numbers[f"NoiseZero{word}PPO{end.title()}"] = one_decimal(got)
     for stat, name in (("mean", ""), ("mean_ci_low", "Low"), ("mean_ci_high", "High")):
         got = float(learners_ppo.loc[model, stat]) if len(same) else np.nan
-        numbers[f"NoiseLearners{word}PPO{name}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
+        numbers[f"NoiseLearners{word}PPO{name}"] = one_decimal(got)
 numbers["NoiseLearnersPPOSeeds"] = (int(learners_ppo["runs"].min()) if len(same) else 0, "{:d}")
 worst = float(same["relative_difference"].max()) if len(same) else np.nan
 numbers["NoiseSameAgents"] = (int(len(same) > 0), "{:d}")
@@ -415,13 +422,13 @@ for model, word in (("model3", "Mthree"), ("model4", "Mfour")):
     numbers[f"NoisePPOAbove{word}From"] = (min(above), "{:g}") if above else ("n/a", "{}")
     for key, macro in (("ppo", "PPO"), ("optimal", "Opt")):
         got = float(part["mean_reward"].get((key, high), np.nan))
-        numbers[f"NoiseHigh{word}{macro}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
+        numbers[f"NoiseHigh{word}{macro}"] = one_decimal(got)
     ppo = table[(table["model"] == model) & (table["strategy"] == "ppo")].set_index(
         ["obs_noise", "impl_noise"]
     )
     for name, level in (("Obs", (high, 0.0)), ("Impl", (0.0, strong))):
         got = float(ppo["loss"].get(level, np.nan))
-        numbers[f"NoisePPO{name}Loss{word}"] = (got, "{:.1f}") if got == got else ("n/a", "{}")
+        numbers[f"NoisePPO{name}Loss{word}"] = one_decimal(got)
 # the design's tasks without a row, by strategy: "Optimal (DP) on Models 3 and 4"
 counts = table.groupby(["strategy", "model"]).size()
 gaps = {}

@@ -387,7 +387,6 @@ def same_as_learners(
     relative difference. Both come out of the one training loop with the same settings,
     so equal steps and means say that they are the same agents."""
     from pdgc_core.rl.algos.agent import load_agent  # optional dependency: torch
-    from pdgc_core.study.across_seeds import evaluate_seeds
     from pdgc_core.study.sweeps.learners import AGENTS, load_learners
     from pdgc_core.study.sweeps.learners import task_key as learner_key
 
@@ -400,10 +399,9 @@ def same_as_learners(
         spec = make_model(row.model)
         folders = {s: Path(learners) / AGENTS / learner_key(row.model, "ppo", s) for s in seeds}
         agents = {s: load_agent(folder, spec) for s, folder in folders.items()}
-        ev = evaluate_seeds(spec, {}, {"PPO": agents}, cfg.eval_episodes, seed=cfg.seed + 1)
-        again = ev.per_seed.set_index("train_seed")["mean_reward"]
+        again = _scores(spec, LABELS["ppo"], agents, cfg)["seed_means"]  # as the sweep scores its row
         for i, s in enumerate(seeds):
-            mean = float(again[s])
+            mean = again[i]
             out.append(
                 {
                     "model": row.model,
